@@ -1,0 +1,13 @@
+# One static library per concept, in pipeline order; each folder's CMakeLists.txt owns its target.
+include_directories(${CMAKE_CURRENT_SOURCE_DIR})
+add_subdirectory(util)
+add_subdirectory(colmap)
+add_subdirectory(index)
+add_subdirectory(model)
+add_subdirectory(build)
+add_subdirectory(synth)
+add_subdirectory(matching)
+add_subdirectory(filtering)
+add_subdirectory(geometry)
+add_subdirectory(pipeline)
+add_subdirectory(tools)

@@ -1,0 +1,1 @@
+# Owned by the colmap unit; see src/colmap/.

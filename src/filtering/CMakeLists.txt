@@ -1,0 +1,1 @@
+# Owned by the filtering unit; see src/filtering/.

@@ -1,0 +1,1 @@
+# Owned by the geometry unit; see src/geometry/.

@@ -1,0 +1,1 @@
+# Owned by the index unit; see src/index/.

@@ -1,0 +1,1 @@
+# Owned by the matching unit; see src/matching/.

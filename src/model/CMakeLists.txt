@@ -1,0 +1,1 @@
+# Owned by the model unit; see src/model/.

@@ -1,0 +1,1 @@
+# Owned by the pipeline unit; see src/pipeline/.

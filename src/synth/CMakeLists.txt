@@ -1,0 +1,1 @@
+# Owned by the synth unit; see src/synth/.

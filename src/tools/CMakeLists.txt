@@ -1,0 +1,1 @@
+# The cpfloc command-line tool. Owned by the lead until subcommands exist.

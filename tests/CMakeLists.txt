@@ -1,0 +1,18 @@
+# Tests mirror src/: tests/<concept>/<unit>_test.cc. cpfloc_add_test(name SOURCES... LIBS...)
+function(cpfloc_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
+  target_link_libraries(${name} PRIVATE ${T_LIBS} cpfloc_test_support GTest::gtest_main)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "CPFLOC_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endfunction()
+
+add_library(cpfloc_test_support STATIC test_support/datasets.cc)
+target_include_directories(cpfloc_test_support PUBLIC ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
+target_link_libraries(cpfloc_test_support PUBLIC GTest::gtest cpfloc_util)
+
+foreach(dir util colmap index model build synth matching filtering geometry pipeline tools)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()
