@@ -42,6 +42,8 @@ class FeatureDatabase {
   // Creates a new database with COLMAP 3.8's schema; fails if the file exists.
   static StatusOr<std::unique_ptr<FeatureDatabase>> Create(const std::string& path);
   ~FeatureDatabase();
+  FeatureDatabase(const FeatureDatabase&) = delete;
+  FeatureDatabase& operator=(const FeatureDatabase&) = delete;
 
   const std::string& path() const { return path_; }
 
@@ -52,17 +54,30 @@ class FeatureDatabase {
   StatusOr<Descriptors> ReadDescriptors(uint32_t image_id) const;
 
   // Writers (only on a database from Create()). Ids are given explicitly.
+  // prior_focal_length is written as 1: cameras written here carry known intrinsics.
   Status WriteCamera(const Camera& camera);
+  Status WriteCamera(const Camera& camera, bool prior_focal_length);
   Status WriteImage(const DatabaseImage& image);
   Status WriteKeypoints(uint32_t image_id, const Keypoints& keypoints);
   Status WriteDescriptors(uint32_t image_id, const Descriptors& descriptors);
   Status BeginTransaction();
   Status CommitTransaction();
+  // Discards the writes since BeginTransaction (also done on destruction of an open transaction).
+  Status RollbackTransaction();
+
+  // Image ids that have a keypoints / descriptors row (sorted).
+  StatusOr<std::vector<uint32_t>> ReadKeypointImageIds() const;
+  StatusOr<std::vector<uint32_t>> ReadDescriptorImageIds() const;
 
  private:
   FeatureDatabase(std::string path, sqlite3* db) : path_(std::move(path)), db_(db) {}
+  Status Execute(const char* sql, const std::string& what);
+  Status RequireWritable(const char* operation) const;
+  StatusOr<std::vector<uint32_t>> ReadImageIds(const char* table) const;
   std::string path_;
   sqlite3* db_;
+  bool writable_ = false;
+  bool in_transaction_ = false;
 };
 
 }  // namespace cpfloc::colmap

@@ -24,10 +24,8 @@ void SiftToRootSift(const uint8_t* sift, uint8_t* root_sift) {
   SiftToRootSift(as_float, root_sift);
 }
 
-// Statistic: L1 / L2 of the descriptor. RootSIFT is the square root of a distribution, which is
-// flatter than the L2-normalised SIFT vector it came from, so its L1/L2 ratio is higher. The
-// threshold was calibrated on the castle map (RootSIFT as stored, and the same descriptors turned
-// back into L2 SIFT); see tests/util/descriptor_test.cc.
+// RootSIFT is the square root of a distribution, flatter than the L2-normalised SIFT vector it
+// came from, so its L1/L2 ratio is higher (threshold: descriptor.h).
 DescriptorKind DetectDescriptorKind(std::span<const uint8_t> descriptors, size_t count) {
   constexpr double kRatioThreshold = kRootSiftL1L2Threshold;
   size_t root_votes = 0, sift_votes = 0;

@@ -20,8 +20,10 @@ enum class DescriptorKind { kRootSift, kSift };
 // Guesses whether uint8 descriptors are RootSIFT or plain L2-normalised SIFT. Both have an L2
 // norm of about 512; RootSIFT is flatter, so its L1/L2 ratio is higher. Majority vote over the
 // `count` descriptors given.
-// L1/L2 ratio separating RootSIFT (above) from L2 SIFT (below); calibrated on real data.
-inline constexpr double kRootSiftL1L2Threshold = 8.0;
+// L1/L2 ratio separating RootSIFT (above) from L2 SIFT (below). On the castle map the median
+// ratio is 8.7 for its RootSIFT descriptors and 6.6 for the same descriptors turned back into
+// L2 SIFT; 7.6 lies between, and the majority vote over many descriptors is robust to overlap.
+inline constexpr double kRootSiftL1L2Threshold = 7.6;
 
 DescriptorKind DetectDescriptorKind(std::span<const uint8_t> descriptors, size_t count);
 

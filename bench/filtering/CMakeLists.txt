@@ -1,0 +1,2 @@
+add_executable(cascade_bench cascade_bench.cc)
+target_link_libraries(cascade_bench PRIVATE cpfloc_filtering benchmark::benchmark)

@@ -1,0 +1,3 @@
+add_executable(solvers_bench solvers_bench.cc)
+target_include_directories(solvers_bench PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
+target_link_libraries(solvers_bench PRIVATE cpfloc_geometry benchmark::benchmark)

@@ -1,0 +1,124 @@
+// Timings of the minimal solvers and of RANSAC on 100 correspondences with 50% outliers.
+#include <random>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+
+#include "geometry/absolute_pose_estimators.h"
+#include "geometry/solvers/p3p.h"
+#include "geometry/solvers/p4pf.h"
+#include "geometry/synthetic.h"
+
+namespace cpfloc {
+namespace {
+
+using testing::Project;
+using testing::RandomPose;
+using testing::RandomVisiblePoint;
+
+constexpr int kNumProblems = 256;
+
+void BM_P3P(benchmark::State& state) {
+  std::mt19937_64 rng(1);
+  std::vector<std::array<Eigen::Vector3d, 3>> bearings(kNumProblems), points(kNumProblems);
+  for (int p = 0; p < kNumProblems; ++p) {
+    const CameraPose truth = RandomPose(rng);
+    for (int i = 0; i < 3; ++i) {
+      points[p][i] = RandomVisiblePoint(truth, 0.6, rng);
+      bearings[p][i] = truth.Transform(points[p][i]).normalized();
+    }
+  }
+  std::vector<CameraPose> poses;
+  poses.reserve(4);
+  int p = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(SolveP3P(bearings[p].data(), points[p].data(), &poses));
+    p = (p + 1) % kNumProblems;
+  }
+}
+BENCHMARK(BM_P3P);
+
+void BM_P4Pf(benchmark::State& state) {
+  std::mt19937_64 rng(2);
+  std::vector<std::array<Eigen::Vector2d, 4>> points2d(kNumProblems);
+  std::vector<std::array<Eigen::Vector3d, 4>> points3d(kNumProblems);
+  for (int p = 0; p < kNumProblems; ++p) {
+    const CameraPose truth = RandomPose(rng);
+    for (int i = 0; i < 4; ++i) {
+      points3d[p][i] = RandomVisiblePoint(truth, 0.6, rng);
+      points2d[p][i] = Project(truth, 1000.0, points3d[p][i]);
+    }
+  }
+  std::vector<CameraPose> poses;
+  std::vector<double> focals;
+  poses.reserve(8);
+  focals.reserve(8);
+  const P4PfOptions options;
+  int p = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(SolveP4Pf(points2d[p].data(), points3d[p].data(), options, &poses, &focals));
+    p = (p + 1) % kNumProblems;
+  }
+}
+BENCHMARK(BM_P4Pf);
+
+struct Data {
+  std::vector<Eigen::Vector2d> points2d;
+  std::vector<Eigen::Vector3d> points3d;
+};
+
+Data MakeData(size_t num, double outlier_ratio) {
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  std::uniform_real_distribution<double> image(-600.0, 600.0), unit(0.0, 1.0);
+  const CameraPose truth = RandomPose(rng);
+  Data data;
+  for (size_t i = 0; i < num; ++i) {
+    data.points3d.push_back(RandomVisiblePoint(truth, 0.6, rng));
+    data.points2d.push_back(unit(rng) < outlier_ratio
+                                ? Eigen::Vector2d(image(rng), image(rng))
+                                : Project(truth, 1000.0, data.points3d.back()) +
+                                      Eigen::Vector2d(noise(rng), noise(rng)));
+  }
+  return data;
+}
+
+// Fixed 1000 iterations (min_iterations = max_iterations) as in the paper, and adaptive.
+void BM_RansacP3P(benchmark::State& state) {
+  const Data data = MakeData(100, 0.5);
+  RansacOptions options;
+  options.min_iterations = state.range(0) ? 1000 : 0;
+  options.enable_local_optimization = state.range(1);
+  size_t iterations = 0;
+  for (auto _ : state) {
+    const auto result = EstimateAbsolutePose(data.points2d, data.points3d, 1000.0, options, 4.0);
+    iterations = result->stats.iterations;
+    benchmark::DoNotOptimize(result->num_inliers);
+  }
+  state.counters["ransac_iterations"] = static_cast<double>(iterations);
+}
+BENCHMARK(BM_RansacP3P)->Args({1, 0})->Args({0, 0})->Args({0, 1})->Unit(benchmark::kMicrosecond);
+
+void BM_RansacP4Pf(benchmark::State& state) {
+  const Data data = MakeData(100, 0.5);
+  RansacOptions options;
+  options.min_iterations = state.range(0) ? 1000 : 0;
+  options.enable_local_optimization = state.range(1);
+  options.num_hypotheses_to_keep = 10;
+  P4PfOptions p4pf;
+  p4pf.min_focal = 100.0;
+  p4pf.max_focal = 10000.0;
+  size_t iterations = 0;
+  for (auto _ : state) {
+    const auto result = EstimateAbsolutePoseUnknownFocal(data.points2d, data.points3d, p4pf, options, 10.0);
+    iterations = result->stats.iterations;
+    benchmark::DoNotOptimize(result->num_inliers);
+  }
+  state.counters["ransac_iterations"] = static_cast<double>(iterations);
+}
+BENCHMARK(BM_RansacP4Pf)->Args({1, 0})->Args({0, 0})->Args({0, 1})->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+}  // namespace cpfloc
+
+BENCHMARK_MAIN();

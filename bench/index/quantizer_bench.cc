@@ -1,0 +1,224 @@
+// Vocabulary figures: training time (10k words from ~1M descriptors), Assign of 5,000 query
+// descriptors at 10k words for 1-4 coarse probes, the recall of each probe count against the
+// exhaustive search, and the Hamming-embedding signature batch.
+//
+// Data: the castle map's descriptors (144,540 RootSIFT) from $CPFLOC_DATASETS (default
+// ../shared/datasets beside the checkout, i.e. /work/shared/datasets here); the 1M training set
+// is those descriptors resampled with +-6 uniform noise per dimension. Queries are the castle
+// query images' descriptors (held out from the map).
+#include <benchmark/benchmark.h>
+#include <sqlite3.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "index/hamming_embedding.h"
+#include "index/quantizer.h"
+#include "index/vocabulary_training.h"
+#include "util/progress.h"
+#include "util/timer.h"
+
+namespace cpfloc {
+namespace {
+
+std::string DatasetRoot() {
+  const char* env = std::getenv("CPFLOC_DATASETS");
+  return env != nullptr ? env : "/work/shared/datasets";
+}
+
+std::vector<uint8_t> ReadDescriptors(const std::string& path) {
+  std::vector<uint8_t> out;
+  sqlite3* db = nullptr;
+  const std::string uri = "file:" + path + "?mode=ro";
+  if (sqlite3_open_v2(uri.c_str(), &db, SQLITE_OPEN_READONLY | SQLITE_OPEN_URI, nullptr) != SQLITE_OK) {
+    std::fprintf(stderr, "cannot open %s\n", path.c_str());
+    std::exit(1);
+  }
+  sqlite3_stmt* statement = nullptr;
+  sqlite3_prepare_v2(db, "SELECT rows, cols, data FROM descriptors ORDER BY image_id", -1,
+                     &statement, nullptr);
+  while (sqlite3_step(statement) == SQLITE_ROW) {
+    const auto* data = static_cast<const uint8_t*>(sqlite3_column_blob(statement, 2));
+    out.insert(out.end(), data, data + sqlite3_column_bytes(statement, 2));
+  }
+  sqlite3_finalize(statement);
+  sqlite3_close(db);
+  return out;
+}
+
+struct Fixture {
+  std::vector<uint8_t> map;
+  std::vector<uint8_t> queries;  // 5,000 castle query descriptors
+  TrainedVocabulary vocabulary;  // 10k words trained on 1M resampled descriptors
+  double training_seconds = 0;
+  size_t training_count = 0;
+  std::vector<float> projection64, thresholds64, projection128, thresholds128;
+};
+
+const Fixture& GetFixture() {
+  static const Fixture fixture = [] {
+    Fixture f;
+    const std::string root = DatasetRoot() + "/strecha_castle_p30";
+    f.map = ReadDescriptors(root + "/map/database.db");
+    const std::vector<uint8_t> queries = ReadDescriptors(root + "/queries/query_features.db");
+    f.queries.assign(queries.begin(), queries.begin() + std::min<size_t>(queries.size(), 5000 * 128));
+
+    const size_t map_count = f.map.size() / 128;
+    f.training_count = 1'000'000;
+    std::vector<uint8_t> training(f.training_count * 128);
+    std::mt19937_64 rng(1);
+    std::uniform_int_distribution<int> noise(-6, 6);
+    for (size_t i = 0; i < f.training_count; ++i) {
+      const uint8_t* base = f.map.data() + (rng() % map_count) * 128;
+      for (int d = 0; d < 128; ++d) {
+        training[i * 128 + d] = static_cast<uint8_t>(std::clamp(base[d] + noise(rng), 0, 255));
+      }
+    }
+    VocabularyTrainingOptions options;  // defaults: 10k words, 100 x 100, 2 threads here
+    const Timer timer;
+    auto vocabulary = TrainVocabulary(training, f.training_count, options);
+    f.training_seconds = timer.ElapsedSeconds();
+    if (!vocabulary.ok()) {
+      std::fprintf(stderr, "%s\n", vocabulary.status().ToString().c_str());
+      std::exit(1);
+    }
+    f.vocabulary = std::move(vocabulary).value();
+
+    // HE thresholds over the map descriptors' words (exhaustive assignment).
+    QuantizerOptions exact;
+    exact.coarse_probes = f.vocabulary.num_coarse();
+    auto quantizer = Quantizer::Create(f.vocabulary.view(), exact);
+    std::vector<uint32_t> words(map_count);
+    (void)quantizer->AssignBatch(f.map, map_count, words);
+    f.projection64 = *MakeRandomOrthogonalProjection(64, 1);
+    f.thresholds64 = *ComputeMedianThresholds(f.projection64, 64, f.vocabulary.num_words, words,
+                                              f.map, map_count);
+    f.projection128 = *MakeRandomOrthogonalProjection(128, 1);
+    f.thresholds128 = *ComputeMedianThresholds(f.projection128, 128, f.vocabulary.num_words,
+                                               words, f.map, map_count);
+    return f;
+  }();
+  return fixture;
+}
+
+void BM_TrainVocabulary10kFrom1M(benchmark::State& state) {
+  const Fixture& f = GetFixture();
+  for (auto _ : state) state.SetIterationTime(f.training_seconds);
+  state.counters["words"] = f.vocabulary.num_words;
+  state.counters["descriptors"] = static_cast<double>(f.training_count);
+}
+BENCHMARK(BM_TrainVocabulary10kFrom1M)->Iterations(1)->UseManualTime()->Unit(benchmark::kSecond);
+
+void BM_TrainVocabulary10kCastleMap(benchmark::State& state) {
+  const Fixture& f = GetFixture();
+  for (auto _ : state) {
+    auto vocabulary = TrainVocabulary(f.map, f.map.size() / 128, VocabularyTrainingOptions{});
+    benchmark::DoNotOptimize(vocabulary);
+    state.counters["words"] = vocabulary->num_words;
+  }
+}
+BENCHMARK(BM_TrainVocabulary10kCastleMap)->Iterations(1)->Unit(benchmark::kSecond);
+
+void BM_Assign5000(benchmark::State& state) {
+  const Fixture& f = GetFixture();
+  QuantizerOptions options;
+  options.coarse_probes = static_cast<uint32_t>(state.range(0));
+  options.allow_simd = state.range(1) != 0;
+  auto quantizer = Quantizer::Create(f.vocabulary.view(), options);
+  const size_t n = f.queries.size() / 128;
+  std::vector<uint32_t> words(n);
+  QuantizerScratch scratch;
+  for (auto _ : state) {
+    (void)quantizer->AssignBatch(f.queries, n, words, &scratch);
+    benchmark::DoNotOptimize(words.data());
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+  state.SetLabel(quantizer->uses_simd() ? "avx2" : "portable");
+}
+BENCHMARK(BM_Assign5000)
+    ->ArgsProduct({{1, 2, 3, 4}, {1}})
+    ->Args({2, 0})
+    ->Unit(benchmark::kMillisecond);
+
+void BM_AssignSingle(benchmark::State& state) {
+  const Fixture& f = GetFixture();
+  QuantizerOptions options;
+  options.coarse_probes = 2;
+  auto quantizer = Quantizer::Create(f.vocabulary.view(), options);
+  size_t i = 0;
+  const size_t n = f.queries.size() / 128;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(quantizer->Assign(f.queries.data() + (i++ % n) * 128));
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_AssignSingle)->Unit(benchmark::kMicrosecond);
+
+void BM_Signatures5000(benchmark::State& state) {
+  const Fixture& f = GetFixture();
+  const uint32_t bits = static_cast<uint32_t>(state.range(0));
+  HammingEmbeddingView view;
+  view.signature_bits = bits;
+  view.words_per_signature = bits / 64;
+  view.projection = bits == 64 ? f.projection64 : f.projection128;
+  view.thresholds = bits == 64 ? f.thresholds64 : f.thresholds128;
+  auto embedder = HammingEmbedder::Create(view, state.range(1) != 0);
+  const size_t n = f.queries.size() / 128;
+  std::vector<uint32_t> words(n);
+  for (size_t i = 0; i < n; ++i) words[i] = static_cast<uint32_t>((i * 7919) % f.vocabulary.num_words);
+  std::vector<uint64_t> signatures(n * bits / 64);
+  for (auto _ : state) {
+    (void)embedder->ComputeSignatures(words, f.queries, n, signatures);
+    benchmark::DoNotOptimize(signatures.data());
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+  state.SetLabel(embedder->uses_simd() ? "avx2" : "portable");
+}
+BENCHMARK(BM_Signatures5000)->Args({64, 1})->Args({128, 1})->Args({64, 0})->Unit(benchmark::kMillisecond);
+
+// Recall of each probe count: the fraction of query descriptors whose word is the exhaustive
+// search's word (the tests check the exhaustive search against double-precision brute force).
+void PrintRecallTable(const TrainedVocabulary& vocabulary, const std::vector<uint8_t>& queries,
+                      const char* label) {
+  const size_t n = queries.size() / 128;
+  QuantizerOptions exact;
+  exact.coarse_probes = vocabulary.num_coarse();
+  std::vector<uint32_t> reference(n), words(n);
+  (void)Quantizer::Create(vocabulary.view(), exact)->AssignBatch(queries, n, reference);
+  std::printf("recall vs exhaustive, %s (%u words, %u cells, %zu queries):", label,
+              vocabulary.num_words, vocabulary.num_coarse(), n);
+  for (uint32_t probes : {1u, 2u, 3u, 4u, 6u, 8u}) {
+    QuantizerOptions options;
+    options.coarse_probes = probes;
+    (void)Quantizer::Create(vocabulary.view(), options)->AssignBatch(queries, n, words);
+    size_t same = 0;
+    for (size_t i = 0; i < n; ++i) same += words[i] == reference[i];
+    std::printf("  p%u %.3f", probes, static_cast<double>(same) / n);
+  }
+  std::printf("\n");
+}
+
+void BM_RecallTable(benchmark::State& state) {
+  const Fixture& f = GetFixture();
+  for (auto _ : state) {
+    PrintRecallTable(f.vocabulary, f.queries, "trained on 1M resampled castle");
+    auto castle = TrainVocabulary(f.map, f.map.size() / 128, VocabularyTrainingOptions{});
+    PrintRecallTable(*castle, f.queries, "trained on the castle map");
+  }
+}
+BENCHMARK(BM_RecallTable)->Iterations(1)->Unit(benchmark::kSecond);
+
+}  // namespace
+}  // namespace cpfloc
+
+int main(int argc, char** argv) {
+  cpfloc::Progress::SetQuiet(true);
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

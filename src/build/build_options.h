@@ -1,0 +1,50 @@
+// Options of `cpfloc build`: COLMAP reconstruction + feature database -> compact model file.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "colmap/reconstruction_io.h"
+#include "util/status.h"
+
+namespace cpfloc {
+
+enum class DescriptorInput { kAuto, kRootSift, kSift };
+
+struct BuildOptions {
+  std::string sparse_dir;     // COLMAP sparse model folder (text or binary)
+  std::string database_path;  // COLMAP SQLite database with the map images' features
+  std::string out_path;       // model file to write (atomically)
+  colmap::ModelFormat sparse_format = colmap::ModelFormat::kAuto;
+  // RootSIFT is COLMAP's default; plain SIFT is converted (METHOD.md "descriptors").
+  DescriptorInput descriptor_input = DescriptorInput::kAuto;
+
+  // Vocabulary (METHOD.md "vocabulary"): K words, 0 = automatic: the paper's 10,000 for large
+  // maps, fewer for small ones so that each word keeps about `descriptors_per_word` training
+  // descriptors (see ChooseNumWords).
+  uint32_t num_words = 0;
+  uint32_t descriptors_per_word = 50;
+  uint32_t max_words = 10000;  // K of the paper (Dubrovnik)
+  uint32_t min_words = 256;
+  size_t max_training_descriptors = 2'000'000;  // k-means trains on a sample of this size
+  int kmeans_iterations = 15;
+  // Coarse cells searched when assigning the map's descriptors to words.
+  int build_coarse_probes = 4;
+  // Reuse the vocabulary (and projection) of another model instead of training one; one general
+  // vocabulary can serve many maps, as the paper does for Dubrovnik.
+  std::string vocabulary_from;
+
+  // Hamming embedding (METHOD.md): B bits, projection seed (stored in the model).
+  uint32_t signature_bits = 64;
+  uint64_t projection_seed = 20190601;
+  uint64_t seed = 1;  // k-means seed
+
+  int num_threads = 2;
+
+  Status Validate() const;
+};
+
+// The automatic vocabulary size for a map with `num_descriptors` descriptors.
+uint32_t ChooseNumWords(const BuildOptions& options, uint64_t num_descriptors);
+
+}  // namespace cpfloc

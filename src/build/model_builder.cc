@@ -1,0 +1,428 @@
+#include "build/model_builder.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <numeric>
+#include <thread>
+#include <unordered_map>
+
+#include "colmap/database.h"
+#include "colmap/reconstruction_io.h"
+#include "index/hamming_embedding.h"
+#include "index/quantizer.h"
+#include "index/vocabulary_training.h"
+#include "model/model.h"
+#include "model/model_writer.h"
+#include "util/descriptor.h"
+#include "util/progress.h"
+#include "util/timer.h"
+
+namespace cpfloc {
+namespace {
+
+constexpr int kDim = kDescriptorDim;
+
+// Every observation of every 3D point with its descriptor, ordered by point.
+struct Observations {
+  std::vector<uint32_t> point_index;  // per observation
+  std::vector<uint32_t> image_index;  // per observation
+  std::vector<uint8_t> descriptors;   // per observation x 128
+  size_t size() const { return point_index.size(); }
+};
+
+std::string AbsolutePath(const std::string& path) {
+  std::error_code ec;
+  const auto absolute = std::filesystem::absolute(path, ec);
+  return ec ? path : absolute.lexically_normal().string();
+}
+
+// Runs f(begin, end) over [0, count) split into `threads` contiguous chunks.
+template <typename F>
+void ParallelChunks(size_t count, int threads, F&& f) {
+  threads = std::max(1, std::min<int>(threads, static_cast<int>(count / 1024) + 1));
+  if (threads == 1) {
+    f(size_t{0}, count);
+    return;
+  }
+  std::vector<std::thread> workers;
+  const size_t chunk = (count + threads - 1) / threads;
+  for (int t = 0; t < threads; ++t) {
+    const size_t begin = std::min(count, t * chunk), end = std::min(count, begin + chunk);
+    workers.emplace_back([&f, begin, end] { f(begin, end); });
+  }
+  for (auto& w : workers) w.join();
+}
+
+// Checks that the database holds every image of the reconstruction under the same id and name.
+Status CheckDatabaseImages(const colmap::Reconstruction& reconstruction,
+                           const colmap::FeatureDatabase& database, const std::string& sparse_dir) {
+  CPFLOC_ASSIGN_OR_RETURN(const std::vector<colmap::DatabaseImage> db_images,
+                          database.ReadImages());
+  std::unordered_map<uint32_t, const colmap::DatabaseImage*> by_id;
+  for (const auto& image : db_images) by_id[image.image_id] = &image;
+  for (const auto& [image_id, image] : reconstruction.images) {
+    const auto it = by_id.find(image_id);
+    if (it == by_id.end()) {
+      return InvalidArgumentError("image id " + std::to_string(image_id) + " ('" + image.name +
+                                  "') of " + sparse_dir + " is not in database " +
+                                  database.path() +
+                                  " (the database must be the one the model was built from)");
+    }
+    if (it->second->name != image.name) {
+      return InvalidArgumentError("image id " + std::to_string(image_id) + " is '" + image.name +
+                                  "' in " + sparse_dir + " but '" + it->second->name +
+                                  "' in database " + database.path());
+    }
+  }
+  return Status::Ok();
+}
+
+StatusOr<Observations> GatherObservations(const colmap::Reconstruction& reconstruction,
+                                          const colmap::FeatureDatabase& database,
+                                          const std::unordered_map<uint32_t, uint32_t>& image_index,
+                                          const std::string& sparse_dir) {
+  // Observations grouped per image so each image's descriptor blob is read once.
+  struct PerImage {
+    std::vector<std::pair<uint32_t, uint32_t>> point2d_and_observation;
+  };
+  std::vector<PerImage> per_image(image_index.size());
+  Observations obs;
+  uint32_t point = 0;
+  for (const auto& [point_id, point3d] : reconstruction.points3D) {
+    if (point3d.track.empty()) {
+      return InvalidArgumentError("point3D " + std::to_string(point_id) + " in " + sparse_dir +
+                                  " has an empty track");
+    }
+    for (const auto& element : point3d.track) {
+      const auto it = image_index.find(element.image_id);
+      if (it == image_index.end()) {
+        return InvalidArgumentError("point3D " + std::to_string(point_id) + " in " + sparse_dir +
+                                    " is observed by unknown image id " +
+                                    std::to_string(element.image_id));
+      }
+      per_image[it->second].point2d_and_observation.emplace_back(
+          element.point2D_idx, static_cast<uint32_t>(obs.point_index.size()));
+      obs.point_index.push_back(point);
+      obs.image_index.push_back(it->second);
+    }
+    ++point;
+  }
+  obs.descriptors.resize(obs.size() * kDim);
+
+  std::vector<uint32_t> image_ids(image_index.size());
+  for (const auto& [id, index] : image_index) image_ids[index] = id;
+  Progress progress("reading descriptors", per_image.size());
+  for (size_t i = 0; i < per_image.size(); ++i) {
+    progress.Advance();
+    if (per_image[i].point2d_and_observation.empty()) continue;
+    CPFLOC_ASSIGN_OR_RETURN(const colmap::Descriptors descriptors,
+                            database.ReadDescriptors(image_ids[i]));
+    for (const auto& [point2d, observation] : per_image[i].point2d_and_observation) {
+      if (point2d >= descriptors.num_descriptors) {
+        return InvalidArgumentError(
+            "image id " + std::to_string(image_ids[i]) + ": point2D index " +
+            std::to_string(point2d) + " of a track in " + sparse_dir + " is beyond the " +
+            std::to_string(descriptors.num_descriptors) + " descriptors in database " +
+            database.path());
+      }
+      std::copy_n(descriptors.data.data() + static_cast<size_t>(point2d) * kDim, kDim,
+                  obs.descriptors.data() + static_cast<size_t>(observation) * kDim);
+    }
+  }
+  return obs;
+}
+
+// Integer mean descriptors per (point, word) entry; entries ordered by word, then point.
+struct Entries {
+  std::vector<uint32_t> word_offsets;  // num_words + 1
+  std::vector<uint32_t> point_ids;
+  std::vector<uint32_t> words;         // per entry, for the median thresholds
+  std::vector<uint8_t> mean_descriptors;
+};
+
+Entries MakeEntries(const Observations& obs, const std::vector<uint32_t>& word_of_observation,
+                    uint32_t num_words) {
+  std::vector<uint32_t> order(obs.size());
+  std::iota(order.begin(), order.end(), 0u);
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+    if (word_of_observation[a] != word_of_observation[b])
+      return word_of_observation[a] < word_of_observation[b];
+    if (obs.point_index[a] != obs.point_index[b]) return obs.point_index[a] < obs.point_index[b];
+    return a < b;
+  });
+  Entries entries;
+  entries.word_offsets.assign(num_words + 1, 0);
+  uint32_t sums[kDim];
+  for (size_t i = 0; i < order.size();) {
+    const uint32_t word = word_of_observation[order[i]];
+    const uint32_t point = obs.point_index[order[i]];
+    std::fill(std::begin(sums), std::end(sums), 0u);
+    size_t j = i;
+    for (; j < order.size() && word_of_observation[order[j]] == word &&
+           obs.point_index[order[j]] == point;
+         ++j) {
+      const uint8_t* d = obs.descriptors.data() + static_cast<size_t>(order[j]) * kDim;
+      for (int k = 0; k < kDim; ++k) sums[k] += d[k];
+    }
+    const uint32_t n = static_cast<uint32_t>(j - i);
+    for (int k = 0; k < kDim; ++k) {
+      entries.mean_descriptors.push_back(static_cast<uint8_t>((sums[k] + n / 2) / n));  // rounded
+    }
+    entries.point_ids.push_back(point);
+    entries.words.push_back(word);
+    ++entries.word_offsets[word + 1];
+    i = j;
+  }
+  for (uint32_t w = 0; w < num_words; ++w) entries.word_offsets[w + 1] += entries.word_offsets[w];
+  return entries;
+}
+
+}  // namespace
+
+StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildReport* report) {
+  CPFLOC_RETURN_IF_ERROR(options.Validate());
+  BuildReport local_report;
+  BuildReport& rep = report != nullptr ? *report : local_report;
+  Timer total, step;
+
+  // --- Reading.
+  spdlog::info("reading COLMAP model {}", options.sparse_dir);
+  CPFLOC_ASSIGN_OR_RETURN(colmap::Reconstruction reconstruction,
+                          colmap::ReadReconstruction(options.sparse_dir, options.sparse_format));
+  if (reconstruction.points3D.empty()) {
+    return InvalidArgumentError("COLMAP model " + options.sparse_dir + " has no 3D points");
+  }
+  if (reconstruction.points3D.size() >= (1ull << 32) - 1) {
+    return InvalidArgumentError("COLMAP model " + options.sparse_dir + " has " +
+                                std::to_string(reconstruction.points3D.size()) +
+                                " points; the limit is 4294967294");
+  }
+  CPFLOC_ASSIGN_OR_RETURN(auto database,
+                          colmap::FeatureDatabase::OpenReadOnly(options.database_path));
+  CPFLOC_RETURN_IF_ERROR(CheckDatabaseImages(reconstruction, *database, options.sparse_dir));
+
+  ModelContent content;
+  std::unordered_map<uint32_t, uint32_t> camera_index, image_index;
+  for (const auto& [camera_id, camera] : reconstruction.cameras) {
+    camera_index[camera_id] = static_cast<uint32_t>(content.cameras.size());
+    ModelCameraInfo info;
+    info.colmap_camera_id = camera_id;
+    info.model_id = static_cast<int32_t>(camera.model);
+    info.width = static_cast<uint32_t>(camera.width);
+    info.height = static_cast<uint32_t>(camera.height);
+    info.params = camera.params;
+    content.cameras.push_back(std::move(info));
+  }
+  for (const auto& [image_id, image] : reconstruction.images) {
+    const auto cam = camera_index.find(image.camera_id);
+    if (cam == camera_index.end()) {
+      return InvalidArgumentError("image id " + std::to_string(image_id) + " in " +
+                                  options.sparse_dir + " names unknown camera id " +
+                                  std::to_string(image.camera_id));
+    }
+    image_index[image_id] = static_cast<uint32_t>(content.images.size());
+    ModelImageInfo info;
+    info.name = image.name;
+    info.colmap_image_id = image_id;
+    info.camera_index = cam->second;
+    const auto& q = image.cam_from_world_rotation;
+    info.cam_from_world_rotation = {q.w(), q.x(), q.y(), q.z()};
+    for (int k = 0; k < 3; ++k) info.cam_from_world_translation[k] = image.cam_from_world_translation[k];
+    content.images.push_back(std::move(info));
+  }
+  CPFLOC_ASSIGN_OR_RETURN(Observations obs, GatherObservations(reconstruction, *database,
+                                                               image_index, options.sparse_dir));
+  rep.seconds_reading = step.ElapsedSeconds();
+  spdlog::info("read {} points, {} images, {} observations in {:.1f} s",
+               reconstruction.points3D.size(), reconstruction.images.size(), obs.size(),
+               rep.seconds_reading);
+
+  // --- Descriptor kind: RootSIFT is used as is, SIFT converted (METHOD.md "descriptors").
+  DescriptorKind kind = DescriptorKind::kRootSift;
+  if (options.descriptor_input == DescriptorInput::kSift) kind = DescriptorKind::kSift;
+  if (options.descriptor_input == DescriptorInput::kAuto) {
+    kind = DetectDescriptorKind(obs.descriptors, std::min<size_t>(obs.size(), 20000));
+  }
+  if (kind == DescriptorKind::kSift) {
+    spdlog::info("descriptors are plain SIFT: converting to RootSIFT");
+    uint8_t converted[kDim];
+    for (size_t i = 0; i < obs.size(); ++i) {
+      uint8_t* d = obs.descriptors.data() + i * kDim;
+      SiftToRootSift(d, converted);
+      std::copy_n(converted, kDim, d);
+    }
+  }
+  rep.descriptor_kind = kind == DescriptorKind::kSift ? "sift (converted to rootsift)" : "rootsift";
+
+  // --- Vocabulary: trained on this map, or reused from another model.
+  step.Restart();
+  std::vector<float> reused_projection;
+  uint64_t projection_seed = options.projection_seed;
+  if (!options.vocabulary_from.empty()) {
+    CPFLOC_ASSIGN_OR_RETURN(const auto other,
+                            Model::Open(options.vocabulary_from, ModelOpenOptions{}));
+    CPFLOC_ASSIGN_OR_RETURN(ModelContent other_content, ReadModelContent(*other));
+    content.num_words = other_content.num_words;
+    content.coarse_centroids = std::move(other_content.coarse_centroids);
+    content.coarse_word_offsets = std::move(other_content.coarse_word_offsets);
+    content.word_centroids = std::move(other_content.word_centroids);
+    if (other_content.signature_bits == options.signature_bits) {
+      reused_projection = std::move(other_content.projection);
+      projection_seed = other_content.projection_seed;
+    }
+    rep.vocabulary_source = "reused from " + AbsolutePath(options.vocabulary_from);
+  } else {
+    VocabularyTrainingOptions vocabulary_options;
+    vocabulary_options.num_words = ChooseNumWords(options, obs.size());
+    vocabulary_options.iterations = options.kmeans_iterations;
+    vocabulary_options.seed = options.seed;
+    vocabulary_options.max_training_descriptors = options.max_training_descriptors;
+    vocabulary_options.num_threads = options.num_threads;
+    spdlog::info("training a {}-word vocabulary on {} descriptors", vocabulary_options.num_words,
+                 std::min(obs.size(), options.max_training_descriptors));
+    CPFLOC_ASSIGN_OR_RETURN(TrainedVocabulary vocabulary,
+                            TrainVocabulary(obs.descriptors, obs.size(), vocabulary_options));
+    rep.vocabulary_source = "trained: " + std::to_string(vocabulary.num_words) + " words (asked " +
+                            std::to_string(vocabulary_options.num_words) + ") on " +
+                            std::to_string(std::min(obs.size(), options.max_training_descriptors)) +
+                            " descriptors";
+    vocabulary.MoveInto(content);
+  }
+  rep.seconds_vocabulary = step.ElapsedSeconds();
+
+  // --- Assignment of every observation to its word.
+  step.Restart();
+  const VocabularyView vocabulary_view{content.num_coarse(), content.num_words,
+                                       content.coarse_centroids, content.coarse_word_offsets,
+                                       content.word_centroids};
+  QuantizerOptions quantizer_options;
+  quantizer_options.coarse_probes = static_cast<uint32_t>(options.build_coarse_probes);
+  CPFLOC_ASSIGN_OR_RETURN(const Quantizer quantizer,
+                          Quantizer::Create(vocabulary_view, quantizer_options));
+  std::vector<uint32_t> word_of_observation(obs.size());
+  {
+    Progress progress("assigning descriptors to words", obs.size());
+    Status failure;
+    std::mutex failure_mutex;
+    ParallelChunks(obs.size(), options.num_threads, [&](size_t begin, size_t end) {
+      QuantizerScratch scratch;
+      constexpr size_t kBatch = 4096;
+      for (size_t b = begin; b < end; b += kBatch) {
+        const size_t n = std::min(kBatch, end - b);
+        Status s = quantizer.AssignBatch(
+            std::span<const uint8_t>(obs.descriptors.data() + b * kDim, n * kDim), n,
+            std::span<uint32_t>(word_of_observation.data() + b, n), &scratch);
+        if (!s.ok()) {
+          std::lock_guard<std::mutex> lock(failure_mutex);
+          failure = s;
+          return;
+        }
+        progress.Advance(n);
+      }
+    });
+    CPFLOC_RETURN_IF_ERROR(failure);
+  }
+  Entries entries = MakeEntries(obs, word_of_observation, content.num_words);
+  rep.seconds_assignment = step.ElapsedSeconds();
+
+  // --- Hamming embedding of the per-(point, word) integer means.
+  step.Restart();
+  content.signature_bits = options.signature_bits;
+  content.projection_seed = projection_seed;
+  if (!reused_projection.empty()) {
+    content.projection = std::move(reused_projection);
+  } else {
+    CPFLOC_ASSIGN_OR_RETURN(content.projection, MakeRandomOrthogonalProjection(
+                                                    options.signature_bits, projection_seed));
+  }
+  const size_t num_entries = entries.point_ids.size();
+  CPFLOC_ASSIGN_OR_RETURN(content.thresholds,
+                          ComputeMedianThresholds(content.projection, content.signature_bits,
+                                                  content.num_words, entries.words,
+                                                  entries.mean_descriptors, num_entries));
+  const HammingEmbeddingView embedding_view{content.signature_bits, content.signature_bits / 64,
+                                            content.projection, content.thresholds};
+  CPFLOC_ASSIGN_OR_RETURN(const HammingEmbedder embedder, HammingEmbedder::Create(embedding_view));
+  content.entry_signatures.resize(num_entries * embedder.words_per_signature());
+  CPFLOC_RETURN_IF_ERROR(embedder.ComputeSignatures(entries.words, entries.mean_descriptors,
+                                                    num_entries, content.entry_signatures));
+  content.word_entry_offsets = std::move(entries.word_offsets);
+  content.entry_point_ids = std::move(entries.point_ids);
+  rep.seconds_embedding = step.ElapsedSeconds();
+
+  // --- Points (double origin + float offsets) and the visibility graph.
+  const uint32_t num_points = static_cast<uint32_t>(reconstruction.points3D.size());
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  for (const auto& [id, p] : reconstruction.points3D) origin += p.xyz;
+  origin /= num_points;
+  content.origin = {origin.x(), origin.y(), origin.z()};
+  content.point_offsets_xyz.reserve(3ull * num_points);
+  content.point_colmap_ids.reserve(num_points);
+  for (const auto& [id, p] : reconstruction.points3D) {
+    for (int k = 0; k < 3; ++k) content.point_offsets_xyz.push_back(static_cast<float>(p.xyz[k] - origin[k]));
+    content.point_colmap_ids.push_back(id);
+  }
+  // Observations are ordered by point; an image is listed once per point.
+  content.point_image_offsets.assign(num_points + 1, 0);
+  for (size_t i = 0; i < obs.size();) {
+    const uint32_t point = obs.point_index[i];
+    size_t j = i;
+    while (j < obs.size() && obs.point_index[j] == point) ++j;
+    std::vector<uint32_t> images(obs.image_index.begin() + i, obs.image_index.begin() + j);
+    std::sort(images.begin(), images.end());
+    images.erase(std::unique(images.begin(), images.end()), images.end());
+    for (uint32_t image : images) {
+      content.point_image_ids.push_back(image);
+      ++content.images[image].num_points_seen;
+    }
+    content.point_image_offsets[point + 1] = static_cast<uint32_t>(content.point_image_ids.size());
+    i = j;
+  }
+
+  rep.num_points = num_points;
+  rep.num_images = static_cast<uint32_t>(content.images.size());
+  rep.num_observations = content.point_image_ids.size();
+  rep.num_entries = content.entry_point_ids.size();
+  rep.num_words = content.num_words;
+
+  nlohmann::json metadata;
+  metadata["tool"] = "cpfloc build";
+  metadata["tool_version"] = CPFLOC_VERSION_STRING;
+  metadata["source"] = {{"sparse_dir", AbsolutePath(options.sparse_dir)},
+                        {"database", AbsolutePath(options.database_path)}};
+  metadata["options"] = {{"num_words_requested", options.num_words},
+                         {"descriptors_per_word", options.descriptors_per_word},
+                         {"max_words", options.max_words},
+                         {"min_words", options.min_words},
+                         {"max_training_descriptors", options.max_training_descriptors},
+                         {"kmeans_iterations", options.kmeans_iterations},
+                         {"build_coarse_probes", options.build_coarse_probes},
+                         {"vocabulary_from", options.vocabulary_from},
+                         {"signature_bits", options.signature_bits},
+                         {"projection_seed", projection_seed},
+                         {"seed", options.seed}};
+  metadata["counts"] = {{"points", rep.num_points},         {"images", rep.num_images},
+                        {"observations", rep.num_observations}, {"entries", rep.num_entries},
+                        {"words", rep.num_words},           {"cameras", content.cameras.size()}};
+  metadata["descriptors"] = rep.descriptor_kind;
+  metadata["vocabulary"] = rep.vocabulary_source;
+  content.metadata_json = metadata.dump();
+  rep.seconds_total = total.ElapsedSeconds();
+  return content;
+}
+
+StatusOr<BuildReport> BuildModel(const BuildOptions& options) {
+  BuildReport report;
+  Timer total;
+  CPFLOC_ASSIGN_OR_RETURN(const ModelContent content, BuildModelContent(options, &report));
+  Timer writing;
+  CPFLOC_RETURN_IF_ERROR(WriteModel(content, options.out_path));
+  report.seconds_writing = writing.ElapsedSeconds();
+  report.seconds_total = total.ElapsedSeconds();
+  return report;
+}
+
+}  // namespace cpfloc

@@ -1,0 +1,39 @@
+// Per-stage counts and timings of one query through METHOD.md steps 2-8.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "filtering/image_voting.h"
+
+namespace cpfloc {
+
+struct CascadeDiagnostics {
+  size_t num_query_descriptors = 0;
+  size_t num_matches = 0;               // step 2: h <= tau
+  size_t num_ratio_test_passed = 0;     // step 3: t >= phi (all, in baseline voting)
+  size_t num_pool = 0;                  // step 4: |M|
+  size_t num_feature_confident = 0;     // step 4: |FC|
+  size_t num_images_voted = 0;          // step 5: images with >= 1 vote
+  size_t num_images_ranked = 0;         // step 5: images with >= min_votes votes
+  std::vector<ImageVote> top_k_images;  // step 6: d(k), ids and scores S(d)
+  size_t num_visibility_confident = 0;  // step 6: |VC|
+  size_t num_visibility_pool = 0;       // step 6: |M^{d(k1)}|
+  size_t num_vfc = 0;                   // step 7
+  size_t num_vnfc = 0;                  // step 7
+  size_t num_vfc_inferred = 0;          // step 7: |VFC-I|
+  size_t num_selected = 0;              // step 8: QSR selection size
+  size_t num_selected_vfc = 0;          // step 8: N_VFC
+  size_t num_selected_vfc_inferred = 0; // step 8
+  // Wall time of each stage, milliseconds.
+  double matching_ms = 0;
+  double ratio_test_ms = 0;
+  double scoring_ms = 0;
+  double voting_ms = 0;
+  double visibility_ms = 0;
+  double two_step_ms = 0;
+  double qsr_ms = 0;
+};
+
+}  // namespace cpfloc

@@ -1,0 +1,105 @@
+#include "filtering/filter_cascade.h"
+
+#include <string>
+
+#include "filtering/feature_scoring.h"
+#include "filtering/gaussian_weight.h"
+#include "util/timer.h"
+
+namespace cpfloc {
+
+Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityView& visibility,
+                        const CascadeQuery& query, const CascadeOptions& options,
+                        CascadeScratch& scratch, CascadeResult& result) {
+  result.selection.clear();
+  result.visibility_pool.clear();
+  CascadeDiagnostics& d = result.diagnostics;
+  std::vector<ImageVote> top_k_images = std::move(d.top_k_images);  // keep its capacity
+  d = CascadeDiagnostics();
+  top_k_images.clear();
+  d.top_k_images = std::move(top_k_images);
+  CPFLOC_RETURN_IF_ERROR(options.Validate());
+  if (options.signature_bits != 64 * inverted_file.words_per_signature) {
+    return InvalidArgumentError(
+        "cascade options: signature_bits = " + std::to_string(options.signature_bits) +
+        " but the model's signatures have " +
+        std::to_string(64 * inverted_file.words_per_signature) + " bits");
+  }
+  d.num_query_descriptors = query.words.size();
+
+  Timer timer;
+  CPFLOC_RETURN_IF_ERROR(MatchAgainstInvertedFile(inverted_file, query.words, query.signatures,
+                                                  options.hamming_threshold, scratch.matching,
+                                                  result.matches));
+  d.num_matches = result.matches.size();
+  d.matching_ms = timer.ElapsedMs();
+
+  timer.Restart();
+  const GaussianWeight weight(options.gaussian_sigma, options.hamming_threshold);
+  FeatureScoringCounts scoring;
+  if (options.baseline_voting) {
+    d.num_ratio_test_passed = result.matches.size();
+    d.ratio_test_ms = 0;
+    scoring = ScoreMatchesBaselineAndKeepPool(weight, options.confidence_threshold, result.matches);
+  } else {
+    d.num_ratio_test_passed = ApplyBilateralHammingRatioTest(
+        result.matches, options.image_ratio_threshold, scratch.ratio_test);
+    d.ratio_test_ms = timer.ElapsedMs();
+    timer.Restart();
+    scoring = ScoreMatchesAndKeepPool(weight, options.confidence_threshold, result.matches);
+  }
+  d.num_pool = scoring.num_pool;
+  d.num_feature_confident = scoring.num_feature_confident;
+  d.scoring_ms = timer.ElapsedMs();
+
+  timer.Restart();
+  const VotingCounts voting =
+      VoteForImages(result.matches, visibility, options.confidence_threshold, options.min_votes,
+                    scratch.voting, scratch.ranked_images);
+  d.num_images_voted = voting.num_images_voted;
+  d.num_images_ranked = voting.num_images_ranked;
+  d.voting_ms = timer.ElapsedMs();
+
+  timer.Restart();
+  VisibilitySelection& vis = scratch.visibility_selection;
+  SelectVisibilityMatches(result.matches, visibility, scratch.ranked_images, options.top_k,
+                          options.top_k1, scratch.visibility, vis);
+  d.top_k_images = vis.top_k_images;
+  d.num_visibility_confident = vis.confident.size();
+  d.num_visibility_pool = vis.pool.size();
+  result.visibility_pool = vis.pool;
+  d.visibility_ms = timer.ElapsedMs();
+
+  timer.Restart();
+  TwoStepSelection& two_step = scratch.two_step_selection;
+  if (options.baseline_voting) {
+    SelectAllVisibilityConfident(vis.confident, two_step);
+  } else {
+    SelectTwoStep(result.matches, visibility, vis.top_k_images, vis.confident,
+                  options.confidence_threshold, scratch.two_step, two_step);
+  }
+  d.num_vfc = two_step.vfc.size();
+  d.num_vnfc = two_step.vnfc.size();
+  d.num_vfc_inferred = two_step.vfc_inferred.size();
+  d.two_step_ms = timer.ElapsedMs();
+
+  timer.Restart();
+  QsrSelection& qsr = scratch.qsr_selection;
+  if (options.spatial_reconfiguration) {
+    CPFLOC_RETURN_IF_ERROR(SelectWithSpatialReconfiguration(
+        result.matches, two_step.vfc, two_step.vfc_inferred, query.keypoints_xy, query.image_width,
+        query.image_height, options, scratch.qsr, qsr));
+  } else {
+    CPFLOC_RETURN_IF_ERROR(SelectWithoutSpatialReconfiguration(
+        result.matches, two_step.vfc, two_step.vfc_inferred, query.keypoints_xy, query.image_width,
+        query.image_height, options, scratch.qsr, qsr));
+  }
+  result.selection = qsr.selected;
+  d.num_selected = qsr.selected.size();
+  d.num_selected_vfc = qsr.num_vfc;
+  d.num_selected_vfc_inferred = qsr.num_vfc_inferred;
+  d.qsr_ms = timer.ElapsedMs();
+  return Status::Ok();
+}
+
+}  // namespace cpfloc

@@ -1,0 +1,59 @@
+// METHOD.md online steps 2-8 in order, for one query: matching, bilateral ratio test, Gaussian
+// scoring, voting, top-k / top-k1, two-step selection, QSR. Its outputs feed the geometry stage:
+// `selection` for the auxiliary pose (step 9) and `visibility_pool` for the geometry-wise filter
+// (step 10). Thread-safe with one shared read-only model and one CascadeScratch per thread.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "filtering/cascade_diagnostics.h"
+#include "filtering/cascade_options.h"
+#include "filtering/image_voting.h"
+#include "filtering/spatial_reconfiguration.h"
+#include "filtering/two_step_selection.h"
+#include "filtering/visibility_selection.h"
+#include "matching/hamming_ratio_test.h"
+#include "matching/inverted_file_matcher.h"
+#include "matching/match.h"
+#include "model/views.h"
+#include "util/status.h"
+
+namespace cpfloc {
+
+struct CascadeQuery {
+  std::span<const uint32_t> words;       // visual word per query descriptor (step 1)
+  std::span<const uint64_t> signatures;  // B/64 uint64 per descriptor (step 1)
+  std::span<const float> keypoints_xy;   // x, y per descriptor, pixels, origin top-left corner
+  uint32_t image_width = 0;
+  uint32_t image_height = 0;
+};
+
+struct CascadeScratch {
+  MatchingScratch matching;
+  RatioTestScratch ratio_test;
+  VotingScratch voting;
+  VisibilityScratch visibility;
+  TwoStepScratch two_step;
+  QsrScratch qsr;
+  std::vector<ImageVote> ranked_images;
+  VisibilitySelection visibility_selection;
+  TwoStepSelection two_step_selection;
+  QsrSelection qsr_selection;
+};
+
+struct CascadeResult {
+  std::vector<Match> matches;             // the pool M (E > 0), with all scores
+  std::vector<uint32_t> selection;        // QSR selection: indices into matches (step 8)
+  std::vector<uint32_t> visibility_pool;  // M^{d(k1)}: indices into matches (step 6)
+  CascadeDiagnostics diagnostics;
+};
+
+// Errors: invalid options (Validate), signature_bits not matching the inverted file, and the
+// input errors of MatchAgainstInvertedFile / SelectWithSpatialReconfiguration.
+Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityView& visibility,
+                        const CascadeQuery& query, const CascadeOptions& options,
+                        CascadeScratch& scratch, CascadeResult& result);
+
+}  // namespace cpfloc

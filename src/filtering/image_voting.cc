@@ -1,0 +1,77 @@
+#include "filtering/image_voting.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "filtering/feature_scoring.h"
+
+namespace cpfloc {
+namespace {
+constexpr uint32_t kNoQuery = std::numeric_limits<uint32_t>::max();
+}  // namespace
+
+VotingCounts VoteForImages(std::span<const Match> pool, const VisibilityView& visibility,
+                           double confidence_threshold, uint32_t min_votes,
+                           VotingScratch& scratch, std::vector<ImageVote>& ranked_images) {
+  ranked_images.clear();
+  VotingCounts counts;
+
+  scratch.order.clear();
+  for (size_t i = 0; i < pool.size(); ++i) {
+    if (IsFeatureConfident(pool[i], confidence_threshold)) {
+      scratch.order.push_back(static_cast<uint32_t>(i));
+    }
+  }
+  counts.num_voting_matches = scratch.order.size();
+  // Grouped by query descriptor, best match first: "already voted for d" is then a comparison
+  // with the last voter of d, and the vote that stays is the best one.
+  std::sort(scratch.order.begin(), scratch.order.end(), [&](uint32_t a, uint32_t b) {
+    const Match& x = pool[a];
+    const Match& y = pool[b];
+    if (x.query_index != y.query_index) return x.query_index < y.query_index;
+    if (x.score != y.score) return x.score > y.score;
+    return x.point_id < y.point_id;
+  });
+
+  const uint32_t num_images = visibility.num_images;
+  if (scratch.image_num_votes.size() != num_images) {
+    scratch.image_num_votes.assign(num_images, 0);
+    scratch.image_score_sums.assign(num_images, 0.0);
+    scratch.image_last_query.assign(num_images, kNoQuery);
+  }
+  scratch.touched_images.clear();
+
+  for (uint32_t index : scratch.order) {
+    const Match& m = pool[index];
+    if (m.point_id >= visibility.num_points) continue;
+    visibility.ForEachImage(m.point_id, [&](uint32_t image) {
+      if (image >= num_images || scratch.image_last_query[image] == m.query_index) return;
+      scratch.image_last_query[image] = m.query_index;
+      if (scratch.image_num_votes[image] == 0) scratch.touched_images.push_back(image);
+      scratch.image_num_votes[image] += 1;
+      scratch.image_score_sums[image] += m.score;
+    });
+  }
+  counts.num_images_voted = scratch.touched_images.size();
+
+  for (uint32_t image : scratch.touched_images) {
+    const uint32_t votes = scratch.image_num_votes[image];
+    if (votes >= min_votes) {
+      const uint32_t seen =
+          image < visibility.image_num_points.size() ? visibility.image_num_points[image] : 0;
+      const double norm = std::sqrt(static_cast<double>(std::max<uint32_t>(seen, 1)));
+      ranked_images.push_back({image, votes, scratch.image_score_sums[image] / norm});
+    }
+    scratch.image_num_votes[image] = 0;
+    scratch.image_score_sums[image] = 0.0;
+    scratch.image_last_query[image] = kNoQuery;
+  }
+  counts.num_images_ranked = ranked_images.size();
+  std::sort(ranked_images.begin(), ranked_images.end(), [](const ImageVote& a, const ImageVote& b) {
+    return a.score != b.score ? a.score > b.score : a.image_id < b.image_id;
+  });
+  return counts;
+}
+
+}  // namespace cpfloc

@@ -1,0 +1,49 @@
+#include "filtering/visibility_selection.h"
+
+#include <algorithm>
+#include <limits>
+
+namespace cpfloc {
+namespace {
+constexpr uint32_t kUnranked = std::numeric_limits<uint32_t>::max();
+}  // namespace
+
+void SelectVisibilityMatches(std::span<const Match> pool, const VisibilityView& visibility,
+                             std::span<const ImageVote> ranked_images, uint32_t top_k,
+                             uint32_t top_k1, VisibilityScratch& scratch,
+                             VisibilitySelection& selection) {
+  top_k1 = std::max(top_k1, top_k);
+  const size_t num_k = std::min<size_t>(top_k, ranked_images.size());
+  const size_t num_k1 = std::min<size_t>(top_k1, ranked_images.size());
+  selection.top_k_images.assign(ranked_images.begin(), ranked_images.begin() + num_k);
+  selection.top_k1_images.assign(ranked_images.begin(), ranked_images.begin() + num_k1);
+  selection.confident.clear();
+  selection.pool.clear();
+  if (num_k1 == 0) return;
+
+  const uint32_t num_images = visibility.num_images;
+  if (scratch.image_rank.size() != num_images) scratch.image_rank.assign(num_images, kUnranked);
+  for (size_t r = 0; r < num_k1; ++r) {
+    const uint32_t image = ranked_images[r].image_id;
+    if (image < num_images) scratch.image_rank[image] = static_cast<uint32_t>(r);
+  }
+
+  for (size_t i = 0; i < pool.size(); ++i) {
+    const uint32_t point = pool[i].point_id;
+    if (point >= visibility.num_points) continue;
+    uint32_t best_rank = kUnranked;
+    visibility.ForEachImage(point, [&](uint32_t image) {
+      if (image < num_images) best_rank = std::min(best_rank, scratch.image_rank[image]);
+    });
+    if (best_rank == kUnranked) continue;
+    selection.pool.push_back(static_cast<uint32_t>(i));
+    if (best_rank < num_k) selection.confident.push_back(static_cast<uint32_t>(i));
+  }
+
+  for (size_t r = 0; r < num_k1; ++r) {
+    const uint32_t image = ranked_images[r].image_id;
+    if (image < num_images) scratch.image_rank[image] = kUnranked;
+  }
+}
+
+}  // namespace cpfloc

@@ -1,0 +1,214 @@
+#include "geometry/absolute_pose_estimators.h"
+
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "geometry/solvers/p3p.h"
+
+namespace cpfloc {
+namespace {
+
+// LO step: a few robust Gauss-Newton iterations on the current inliers.
+PoseRefinementOptions LocalOptimizationOptions(double squared_threshold, bool refine_focal) {
+  PoseRefinementOptions options;
+  options.max_iterations = 5;
+  options.loss = RobustLoss::kCauchy;
+  options.loss_scale = std::sqrt(squared_threshold);
+  options.refine_focal = refine_focal;
+  return options;
+}
+
+Status ValidateInputs(std::span<const Eigen::Vector2d> points2d,
+                      std::span<const Eigen::Vector3d> points3d, const RansacOptions& options,
+                      double pixel_threshold) {
+  if (points2d.size() != points3d.size()) {
+    return InvalidArgumentError("points2d has " + std::to_string(points2d.size()) +
+                                " entries but points3d has " + std::to_string(points3d.size()));
+  }
+  if (!(pixel_threshold > 0.0) || !std::isfinite(pixel_threshold)) {
+    return InvalidArgumentError("pixel_threshold = " + std::to_string(pixel_threshold) +
+                                " must be finite and > 0");
+  }
+  return options.Validate();
+}
+
+}  // namespace
+
+double SquaredReprojectionError(const CameraPose& cam_from_world, double focal,
+                                const Eigen::Vector2d& point2d, const Eigen::Vector3d& point3d) {
+  const Eigen::Vector3d cam = cam_from_world.Transform(point3d);
+  if (!(cam.z() > 0.0)) return std::numeric_limits<double>::infinity();
+  const double e = (focal * cam.head<2>() / cam.z() - point2d).squaredNorm();
+  return std::isfinite(e) ? e : std::numeric_limits<double>::infinity();
+}
+
+// ---- known focal ----------------------------------------------------------------------------
+
+KnownFocalPoseEstimator::KnownFocalPoseEstimator(std::span<const Eigen::Vector2d> points2d,
+                                                 std::span<const Eigen::Vector3d> points3d,
+                                                 double focal, double pixel_threshold)
+    : points2d_(points2d),
+      points3d_(points3d),
+      focal_(focal),
+      squared_threshold_(pixel_threshold * pixel_threshold) {
+  bearings_.reserve(points2d.size());
+  for (const Eigen::Vector2d& p : points2d) {
+    bearings_.push_back(Eigen::Vector3d(p.x() / focal, p.y() / focal, 1.0).normalized());
+  }
+  scratch_inliers_.reserve(points2d.size());
+}
+
+int KnownFocalPoseEstimator::GenerateModels(const size_t* sample, std::vector<Model>* models) const {
+  const Eigen::Vector3d bearings[3] = {bearings_[sample[0]], bearings_[sample[1]], bearings_[sample[2]]};
+  const Eigen::Vector3d points[3] = {points3d_[sample[0]], points3d_[sample[1]], points3d_[sample[2]]};
+  return SolveP3P(bearings, points, models);
+}
+
+double KnownFocalPoseEstimator::ScoreModel(const Model& model, size_t* num_inliers) const {
+  double score = 0.0;
+  size_t inliers = 0;
+  for (size_t i = 0; i < points2d_.size(); ++i) {
+    const double e = SquaredReprojectionError(model, focal_, points2d_[i], points3d_[i]);
+    if (e < squared_threshold_) {
+      ++inliers;
+      score += e;
+    } else {
+      score += squared_threshold_;
+    }
+  }
+  *num_inliers = inliers;
+  return score;
+}
+
+void KnownFocalPoseEstimator::InlierMask(const Model& model, std::vector<char>* mask) const {
+  mask->assign(points2d_.size(), 0);
+  for (size_t i = 0; i < points2d_.size(); ++i) {
+    (*mask)[i] = SquaredReprojectionError(model, focal_, points2d_[i], points3d_[i]) < squared_threshold_;
+  }
+}
+
+void KnownFocalPoseEstimator::Refine(Model* model) const {
+  scratch_inliers_.clear();
+  for (size_t i = 0; i < points2d_.size(); ++i) {
+    if (SquaredReprojectionError(*model, focal_, points2d_[i], points3d_[i]) < squared_threshold_) {
+      scratch_inliers_.push_back(i);
+    }
+  }
+  if (scratch_inliers_.size() <= static_cast<size_t>(kSampleSize)) return;
+  double focal = focal_;
+  RefinePose(points2d_, points3d_, scratch_inliers_, LocalOptimizationOptions(squared_threshold_, false),
+             model, &focal);
+}
+
+// ---- unknown focal --------------------------------------------------------------------------
+
+UnknownFocalPoseEstimator::UnknownFocalPoseEstimator(std::span<const Eigen::Vector2d> points2d,
+                                                     std::span<const Eigen::Vector3d> points3d,
+                                                     const P4PfOptions& p4pf_options,
+                                                     double pixel_threshold)
+    : points2d_(points2d),
+      points3d_(points3d),
+      p4pf_options_(p4pf_options),
+      squared_threshold_(pixel_threshold * pixel_threshold) {
+  scratch_poses_.reserve(8);
+  scratch_focals_.reserve(8);
+  scratch_inliers_.reserve(points2d.size());
+}
+
+int UnknownFocalPoseEstimator::GenerateModels(const size_t* sample, std::vector<Model>* models) const {
+  const Eigen::Vector2d x[4] = {points2d_[sample[0]], points2d_[sample[1]], points2d_[sample[2]],
+                                points2d_[sample[3]]};
+  const Eigen::Vector3d X[4] = {points3d_[sample[0]], points3d_[sample[1]], points3d_[sample[2]],
+                                points3d_[sample[3]]};
+  models->clear();
+  const int n = SolveP4Pf(x, X, p4pf_options_, &scratch_poses_, &scratch_focals_);
+  for (int s = 0; s < n; ++s) models->push_back({scratch_poses_[s], scratch_focals_[s]});
+  return n;
+}
+
+double UnknownFocalPoseEstimator::ScoreModel(const Model& model, size_t* num_inliers) const {
+  double score = 0.0;
+  size_t inliers = 0;
+  for (size_t i = 0; i < points2d_.size(); ++i) {
+    const double e = SquaredReprojectionError(model.cam_from_world, model.focal, points2d_[i], points3d_[i]);
+    if (e < squared_threshold_) {
+      ++inliers;
+      score += e;
+    } else {
+      score += squared_threshold_;
+    }
+  }
+  *num_inliers = inliers;
+  return score;
+}
+
+void UnknownFocalPoseEstimator::InlierMask(const Model& model, std::vector<char>* mask) const {
+  mask->assign(points2d_.size(), 0);
+  for (size_t i = 0; i < points2d_.size(); ++i) {
+    (*mask)[i] = SquaredReprojectionError(model.cam_from_world, model.focal, points2d_[i],
+                                          points3d_[i]) < squared_threshold_;
+  }
+}
+
+void UnknownFocalPoseEstimator::Refine(Model* model) const {
+  scratch_inliers_.clear();
+  for (size_t i = 0; i < points2d_.size(); ++i) {
+    if (SquaredReprojectionError(model->cam_from_world, model->focal, points2d_[i], points3d_[i]) <
+        squared_threshold_) {
+      scratch_inliers_.push_back(i);
+    }
+  }
+  if (scratch_inliers_.size() <= static_cast<size_t>(kSampleSize)) return;
+  PoseWithFocal refined = *model;
+  RefinePose(points2d_, points3d_, scratch_inliers_, LocalOptimizationOptions(squared_threshold_, true),
+             &refined.cam_from_world, &refined.focal);
+  if (refined.focal >= p4pf_options_.min_focal && refined.focal <= p4pf_options_.max_focal) *model = refined;
+}
+
+// ---- entry points ---------------------------------------------------------------------------
+
+StatusOr<AbsolutePoseResult> EstimateAbsolutePose(std::span<const Eigen::Vector2d> points2d,
+                                                  std::span<const Eigen::Vector3d> points3d,
+                                                  double focal, const RansacOptions& ransac_options,
+                                                  double pixel_threshold) {
+  CPFLOC_RETURN_IF_ERROR(ValidateInputs(points2d, points3d, ransac_options, pixel_threshold));
+  if (!(focal > 0.0) || !std::isfinite(focal)) {
+    return InvalidArgumentError("focal = " + std::to_string(focal) + " must be finite and > 0");
+  }
+  const KnownFocalPoseEstimator estimator(points2d, points3d, focal, pixel_threshold);
+  RansacResult<CameraPose> ransac = Ransac(estimator, ransac_options);
+  AbsolutePoseResult result;
+  result.success = ransac.success;
+  result.cam_from_world = ransac.model;
+  result.focal = focal;
+  result.num_inliers = ransac.stats.num_inliers;
+  result.inlier_indices = ransac.stats.inlier_indices;
+  result.inlier_mask = ransac.stats.inlier_mask;
+  for (const auto& h : ransac.hypotheses) result.hypotheses.push_back({h.model, focal, h.num_inliers, h.score});
+  result.stats = std::move(ransac.stats);
+  return result;
+}
+
+StatusOr<AbsolutePoseResult> EstimateAbsolutePoseUnknownFocal(
+    std::span<const Eigen::Vector2d> points2d, std::span<const Eigen::Vector3d> points3d,
+    const P4PfOptions& p4pf_options, const RansacOptions& ransac_options, double pixel_threshold) {
+  CPFLOC_RETURN_IF_ERROR(ValidateInputs(points2d, points3d, ransac_options, pixel_threshold));
+  CPFLOC_RETURN_IF_ERROR(p4pf_options.Validate());
+  const UnknownFocalPoseEstimator estimator(points2d, points3d, p4pf_options, pixel_threshold);
+  RansacResult<PoseWithFocal> ransac = Ransac(estimator, ransac_options);
+  AbsolutePoseResult result;
+  result.success = ransac.success;
+  result.cam_from_world = ransac.model.cam_from_world;
+  result.focal = ransac.model.focal;
+  result.num_inliers = ransac.stats.num_inliers;
+  result.inlier_indices = ransac.stats.inlier_indices;
+  result.inlier_mask = ransac.stats.inlier_mask;
+  for (const auto& h : ransac.hypotheses) {
+    result.hypotheses.push_back({h.model.cam_from_world, h.model.focal, h.num_inliers, h.score});
+  }
+  result.stats = std::move(ransac.stats);
+  return result;
+}
+
+}  // namespace cpfloc

@@ -1,0 +1,111 @@
+// Absolute pose by RANSAC over 2D-3D correspondences: known focal (P3P) and unknown focal (P4Pf).
+//
+// points2d are centred pixels: principal point subtracted and undistorted (in pixels, i.e.
+// CameraModel::ImageToNormalized(p) * focal, or p - principal point for a pinhole camera).
+// Scores are pixel reprojection errors against `pixel_threshold`; points behind the camera count
+// as outliers.
+#pragma once
+
+#include <cstddef>
+#include <span>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "geometry/camera_pose.h"
+#include "geometry/pose_refinement.h"
+#include "geometry/ransac/ransac.h"
+#include "geometry/solvers/p4pf.h"
+#include "util/status.h"
+
+namespace cpfloc {
+
+struct PoseWithFocal {
+  CameraPose cam_from_world;
+  double focal = 0.0;
+};
+
+struct PoseHypothesis {
+  CameraPose cam_from_world;
+  double focal = 0.0;
+  size_t num_inliers = 0;
+  double score = 0.0;  // MSAC score, lower is better
+};
+
+struct AbsolutePoseResult {
+  bool success = false;  // false: fewer correspondences than a sample, or no inlier at all
+  CameraPose cam_from_world;
+  double focal = 0.0;  // the given focal, or the estimated one
+  size_t num_inliers = 0;
+  std::vector<size_t> inlier_indices;
+  std::vector<char> inlier_mask;
+  RansacStats stats;
+  // Best distinct hypotheses (RansacOptions::num_hypotheses_to_keep), most inliers first.
+  std::vector<PoseHypothesis> hypotheses;
+};
+
+// Known focal: P3P on bearings normalize(x / f, y / f, 1). Model = CameraPose.
+class KnownFocalPoseEstimator {
+ public:
+  using Model = CameraPose;
+  static constexpr int kSampleSize = 3;
+
+  KnownFocalPoseEstimator(std::span<const Eigen::Vector2d> points2d,
+                          std::span<const Eigen::Vector3d> points3d, double focal,
+                          double pixel_threshold);
+
+  size_t num_data() const { return points2d_.size(); }
+  int GenerateModels(const size_t* sample, std::vector<Model>* models) const;
+  double ScoreModel(const Model& model, size_t* num_inliers) const;
+  void InlierMask(const Model& model, std::vector<char>* mask) const;
+  void Refine(Model* model) const;
+
+ private:
+  std::span<const Eigen::Vector2d> points2d_;
+  std::span<const Eigen::Vector3d> points3d_;
+  std::vector<Eigen::Vector3d> bearings_;
+  double focal_;
+  double squared_threshold_;
+  mutable std::vector<size_t> scratch_inliers_;
+};
+
+// Unknown focal: P4Pf. Model = PoseWithFocal.
+class UnknownFocalPoseEstimator {
+ public:
+  using Model = PoseWithFocal;
+  static constexpr int kSampleSize = 4;
+
+  UnknownFocalPoseEstimator(std::span<const Eigen::Vector2d> points2d,
+                            std::span<const Eigen::Vector3d> points3d,
+                            const P4PfOptions& p4pf_options, double pixel_threshold);
+
+  size_t num_data() const { return points2d_.size(); }
+  int GenerateModels(const size_t* sample, std::vector<Model>* models) const;
+  double ScoreModel(const Model& model, size_t* num_inliers) const;
+  void InlierMask(const Model& model, std::vector<char>* mask) const;
+  void Refine(Model* model) const;
+
+ private:
+  std::span<const Eigen::Vector2d> points2d_;
+  std::span<const Eigen::Vector3d> points3d_;
+  P4PfOptions p4pf_options_;
+  double squared_threshold_;
+  mutable std::vector<CameraPose> scratch_poses_;
+  mutable std::vector<double> scratch_focals_;
+  mutable std::vector<size_t> scratch_inliers_;
+};
+
+// Squared pixel reprojection error, or +infinity when the point is behind the camera.
+double SquaredReprojectionError(const CameraPose& cam_from_world, double focal,
+                                const Eigen::Vector2d& point2d, const Eigen::Vector3d& point3d);
+
+StatusOr<AbsolutePoseResult> EstimateAbsolutePose(std::span<const Eigen::Vector2d> points2d,
+                                                  std::span<const Eigen::Vector3d> points3d,
+                                                  double focal, const RansacOptions& ransac_options,
+                                                  double pixel_threshold);
+
+StatusOr<AbsolutePoseResult> EstimateAbsolutePoseUnknownFocal(
+    std::span<const Eigen::Vector2d> points2d, std::span<const Eigen::Vector3d> points3d,
+    const P4PfOptions& p4pf_options, const RansacOptions& ransac_options, double pixel_threshold);
+
+}  // namespace cpfloc

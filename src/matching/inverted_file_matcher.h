@@ -1,0 +1,36 @@
+// METHOD.md step 2: query descriptors against the inverted file of the compact model.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "matching/match.h"
+#include "model/views.h"
+#include "util/status.h"
+
+namespace cpfloc {
+
+// Reusable per-query buffers; after the first queries no call allocates. One per thread.
+struct MatchingScratch {
+  std::vector<uint32_t> candidate_entries;
+  std::vector<uint32_t> candidate_distances;
+};
+
+// Appends to `matches` (cleared first) one match {q <-> p} for every entry of q's word whose
+// Hamming distance to s_q is <= hamming_threshold (tau). Matches come out grouped by query index,
+// ascending; within a query by point id, ascending. A point has at most one entry per word; if a
+// malformed inverted file lists it twice in a word, the pair (q, p) is kept once with the smaller
+// distance. A point with entries in several words is matched through whichever word q falls in.
+//
+// query_words[i] is the word of query descriptor i; query_signatures holds
+// query_words.size() * inverted_file.words_per_signature uint64 values (signature i at
+// i * words_per_signature). Errors (InvalidArgument): size mismatch, word >= num_words,
+// words_per_signature of 0.
+Status MatchAgainstInvertedFile(const InvertedFileView& inverted_file,
+                                std::span<const uint32_t> query_words,
+                                std::span<const uint64_t> query_signatures,
+                                uint32_t hamming_threshold, MatchingScratch& scratch,
+                                std::vector<Match>& matches);
+
+}  // namespace cpfloc

@@ -1,0 +1,46 @@
+// What one localization returns: the pose, how sure it is, and why (per-stage counts and times).
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "filtering/cascade_diagnostics.h"
+
+namespace cpfloc {
+
+struct PoseDiagnostics {
+  bool focal_known = false;
+  size_t auxiliary_inliers = 0;           // step 9: inliers of the auxiliary pose
+  size_t auxiliary_iterations = 0;
+  double principal_focal_length = 0;      // step 9: f (the PFL focal, or the known one)
+  std::vector<double> pfl_hypothesis_focals;     // step 9: the hypotheses behind the PFL choice
+  std::vector<size_t> pfl_hypothesis_inliers;
+  size_t num_geometry_filtered = 0;       // step 10: pool matches within theta of the aux pose
+  size_t final_iterations = 0;
+  size_t final_inliers = 0;               // step 11
+  double quantization_ms = 0;             // step 1 (quantization + embedding)
+  double auxiliary_pose_ms = 0;
+  double geometry_filter_ms = 0;
+  double final_pose_ms = 0;
+  double refinement_ms = 0;
+  double total_ms = 0;
+};
+
+struct LocalizationResult {
+  bool success = false;        // final pose with >= min_inliers inliers
+  std::string failure_reason;  // when !success: which stage stopped it and why
+  Eigen::Quaterniond cam_from_world_rotation = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d cam_from_world_translation = Eigen::Vector3d::Zero();
+  Eigen::Vector3d camera_center = Eigen::Vector3d::Zero();  // world frame
+  double focal_length = 0;     // pixels
+  size_t num_inliers = 0;
+  std::vector<uint32_t> inlier_query_indices;  // keypoint indices of the final inliers
+  std::vector<uint32_t> inlier_point_ids;      // their model point ids
+  CascadeDiagnostics cascade;
+  PoseDiagnostics pose;
+};
+
+}  // namespace cpfloc

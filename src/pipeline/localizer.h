@@ -1,0 +1,55 @@
+// The whole cascade for one query (METHOD.md online steps 1-11): quantize + embed, the
+// filtering cascade (steps 2-8), the auxiliary pose with the principal focal length (step 9),
+// the geometry-wise filter (step 10) and the final P3P pose (step 11).
+//
+// One Localizer per loaded model; Localize() is const and thread-safe (per-thread scratch
+// buffers, reused across queries; no locks on the request path).
+#pragma once
+
+#include <memory>
+
+#include "index/hamming_embedding.h"
+#include "index/quantizer.h"
+#include "model/model.h"
+#include "pipeline/localization_result.h"
+#include "pipeline/localizer_options.h"
+#include "pipeline/query.h"
+#include "util/status.h"
+
+namespace cpfloc {
+
+class Localizer {
+ public:
+  // Errors: invalid options; options whose signature_bits differ from the model's.
+  static StatusOr<std::unique_ptr<Localizer>> Create(std::shared_ptr<const Model> model,
+                                                     const LocalizerOptions& options = {});
+
+  // A query that cannot be localized (too few matches, no pose, < min_inliers) is a successful
+  // call with result.success == false and a failure_reason; a malformed query is an
+  // InvalidArgument error naming the field.
+  StatusOr<LocalizationResult> Localize(const QueryView& query) const {
+    return Localize(query, options_);
+  }
+  // Per-request options (e.g. a request's overrides); the model-dependent ones must match.
+  StatusOr<LocalizationResult> Localize(const QueryView& query,
+                                        const LocalizerOptions& options) const;
+
+  const LocalizerOptions& options() const { return options_; }
+  const Model& model() const { return *model_; }
+  const std::shared_ptr<const Model>& model_handle() const { return model_; }
+
+ private:
+  Localizer(std::shared_ptr<const Model> model, const LocalizerOptions& options,
+            Quantizer quantizer, HammingEmbedder embedder)
+      : model_(std::move(model)),
+        options_(options),
+        quantizer_(std::move(quantizer)),
+        embedder_(std::move(embedder)) {}
+
+  std::shared_ptr<const Model> model_;
+  LocalizerOptions options_;
+  Quantizer quantizer_;
+  HammingEmbedder embedder_;
+};
+
+}  // namespace cpfloc

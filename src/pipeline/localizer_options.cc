@@ -1,0 +1,74 @@
+#include "pipeline/localizer_options.h"
+
+#include <cmath>
+#include <string>
+
+namespace cpfloc {
+namespace {
+
+Status Positive(const char* field, double value) {
+  if (!(value > 0.0) || !std::isfinite(value)) {
+    return InvalidArgumentError(std::string(field) + " is " + std::to_string(value) +
+                                "; must be a positive finite number");
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status PoseStageOptions::Validate() const {
+  if (auxiliary_ransac_iterations < 1 || auxiliary_ransac_iterations > 1'000'000) {
+    return InvalidArgumentError("auxiliary_ransac_iterations is " +
+                                std::to_string(auxiliary_ransac_iterations) +
+                                "; must be in [1, 1000000]");
+  }
+  if (final_ransac_iterations < 1 || final_ransac_iterations > 1'000'000) {
+    return InvalidArgumentError("final_ransac_iterations is " +
+                                std::to_string(final_ransac_iterations) +
+                                "; must be in [1, 1000000]");
+  }
+  CPFLOC_RETURN_IF_ERROR(Positive("auxiliary_inlier_threshold_px", auxiliary_inlier_threshold_px));
+  CPFLOC_RETURN_IF_ERROR(Positive("geometry_filter_threshold_px", geometry_filter_threshold_px));
+  CPFLOC_RETURN_IF_ERROR(Positive("final_inlier_threshold_px", final_inlier_threshold_px));
+  if (pfl_num_hypotheses < 1 || pfl_num_hypotheses > 1000) {
+    return InvalidArgumentError("pfl_num_hypotheses is " + std::to_string(pfl_num_hypotheses) +
+                                "; must be in [1, 1000]");
+  }
+  if (!(pfl_inlier_ratio > 0.0 && pfl_inlier_ratio <= 1.0)) {
+    return InvalidArgumentError("pfl_inlier_ratio is " + std::to_string(pfl_inlier_ratio) +
+                                "; must be in (0, 1]");
+  }
+  if (min_inliers < 4) {
+    return InvalidArgumentError("min_inliers is " + std::to_string(min_inliers) +
+                                "; must be >= 4");
+  }
+  CPFLOC_RETURN_IF_ERROR(Positive("min_focal_factor", min_focal_factor));
+  if (!(max_focal_factor > min_focal_factor) || !std::isfinite(max_focal_factor)) {
+    return InvalidArgumentError("max_focal_factor is " + std::to_string(max_focal_factor) +
+                                "; must be finite and > min_focal_factor (" +
+                                std::to_string(min_focal_factor) + ")");
+  }
+  if (!(ransac_confidence > 0.0 && ransac_confidence <= 1.0)) {
+    return InvalidArgumentError("ransac_confidence is " + std::to_string(ransac_confidence) +
+                                "; must be in (0, 1]");
+  }
+  return Status::Ok();
+}
+
+Status LocalizerOptions::Validate() const {
+  CPFLOC_RETURN_IF_ERROR(cascade.Validate());
+  CPFLOC_RETURN_IF_ERROR(pose.Validate());
+  if (coarse_probes < 1) return InvalidArgumentError("coarse_probes is 0; must be >= 1");
+  if (max_features < 1) return InvalidArgumentError("max_features is 0; must be >= 1");
+  return Status::Ok();
+}
+
+StatusOr<LocalizerOptions> LocalizerOptions::Preset(std::string_view name) {
+  CPFLOC_ASSIGN_OR_RETURN(CascadeOptions cascade, CascadeOptions::PresetByName(name));
+  LocalizerOptions options;
+  options.cascade = cascade;
+  // The pose-stage parameters are the same in all the paper's settings (METHOD.md's table).
+  return options;
+}
+
+}  // namespace cpfloc

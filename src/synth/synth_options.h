@@ -1,0 +1,76 @@
+// Options of `cpfloc synth`: the size and the realism knobs of a synthetic COLMAP reconstruction,
+// its feature database and its queries with exact poses. Defaults give a small scene (20k
+// points, 60 images, 10 queries) that generates in about a second; Dubrovnik-like scale is
+// num_points = 1,890,000, num_images = 6,044, mean_track_length = 5, features_per_query = 5,000.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "util/status.h"
+
+namespace cpfloc::synth {
+
+enum class SynthCameraModel { kSimpleRadial, kPinhole };
+
+struct SynthOptions {
+  // --- Size ---
+  uint64_t num_points = 20000;     // 3D points, each observed by >= 2 map images
+  uint32_t num_images = 60;        // map images
+  double mean_track_length = 5.0;  // mean observations per point (>= 2; Dubrovnik: about 5)
+  uint32_t num_queries = 10;       // query images with exact reference poses
+
+  // --- One shared camera (map and queries) ---
+  SynthCameraModel camera_model = SynthCameraModel::kSimpleRadial;
+  uint32_t image_width = 1600;
+  uint32_t image_height = 1200;
+  double focal_length_px = 1400.0;
+  double radial_k = -0.01;  // SIMPLE_RADIAL k; must be 0 with PINHOLE
+
+  // --- Noise ---
+  // Std-dev of the pixel noise added to each projection, per axis, truncated at 3 sigma so that
+  // every keypoint lies within 3 * sqrt(2) * sigma of the exact projection.
+  double keypoint_noise_px = 0.5;
+  // Std-dev of the per-observation descriptor noise in unit-L2 RootSIFT space (each observation
+  // draws its own scale around it, log-normally, as real tracks mix easy and hard views). The
+  // default gives within-track pairwise L2 distances (uint8 units) like the real castle tracks:
+  // synthetic mean 112 / median 100 / p10 52 / p90 186, castle mean 110 / median 97 / p10 47 /
+  // p90 193 (random pairs of castle descriptors: mean 425).
+  double descriptor_noise = 0.014;
+
+  // --- Ambiguity ---
+  // Fraction of points in groups sharing nearly the same descriptor prototype (repetitive
+  // façades: a row of identical windows). Members of a group lie side by side on one façade.
+  double repeated_structure_fraction = 0.1;
+  uint32_t repeated_group_size = 6;  // points per group (>= 2)
+  // Spread of the members' prototypes around the group's one; below descriptor_noise, so a
+  // member's observations are about as close to the other members as to their own track.
+  double repeated_prototype_noise = 0.006;
+  // Fraction of each image's keypoints (map and queries) that are in no track (castle: 0.61).
+  double outlier_fraction = 0.5;
+  uint32_t features_per_query = 4000;  // keypoints per query (true correspondences + outliers)
+
+  // --- Scene layout: a grid of building blocks, cameras in the streets facing the façades ---
+  double cameras_per_facade_metre = 1.0;  // map camera density along the façades
+  double max_view_distance_m = 60.0;      // a camera observes points up to this distance
+
+  // --- Descriptors ---
+  // Optional real COLMAP database (e.g. the castle's map/database.db): its RootSIFT descriptors
+  // (and 90-degree rotated / mirrored variants of them) seed the prototypes, so that filtering
+  // meets real descriptor statistics. Empty: generate RootSIFT-like vectors.
+  std::string descriptor_source_db;
+
+  uint64_t seed = 1;
+  bool binary = false;       // write the model as .bin instead of .txt
+  uint32_t num_threads = 0;  // 0: hardware concurrency; the result does not depend on it
+
+  // Names the first bad field, its value and the allowed range.
+  Status Validate() const;
+};
+
+const char* SynthCameraModelName(SynthCameraModel model);
+
+// The options as a JSON object (written to synth_options.json).
+std::string SynthOptionsToJson(const SynthOptions& options);
+
+}  // namespace cpfloc::synth

@@ -1,0 +1,151 @@
+// The cpfloc command-line tool. CLI11 is heavy to compile, so it lives in this one translation
+// unit; each subcommand only fills an options struct and calls a Run* function of its library.
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <iostream>
+
+#include "tools/commands.h"
+#include "tools/localize_command.h"
+#include "util/progress.h"
+
+namespace {
+
+void AddBuildCommand(CLI::App& app, cpfloc::BuildOptions& o, bool& json) {
+  auto* cmd = app.add_subcommand("build", "Build a compact model from a COLMAP reconstruction");
+  cmd->add_option("--sparse", o.sparse_dir, "COLMAP sparse model folder (text or binary)")->required();
+  cmd->add_option("--database", o.database_path, "COLMAP SQLite database of the map images")->required();
+  cmd->add_option("--out", o.out_path, "Model file to write (atomically)")->required();
+  cmd->add_option("--words", o.num_words,
+                  "Vocabulary size K (0: automatic, about one word per "
+                  "--descriptors-per-word descriptors, at most 10000)");
+  cmd->add_option("--descriptors-per-word", o.descriptors_per_word, "Automatic K: descriptors per word");
+  cmd->add_option("--vocabulary-from", o.vocabulary_from, "Reuse the vocabulary of this model file");
+  cmd->add_option("--bits", o.signature_bits, "Hamming signature bits B (64 or 128)");
+  cmd->add_option("--projection-seed", o.projection_seed, "Seed of the random orthogonal projection");
+  cmd->add_option("--seed", o.seed, "k-means seed");
+  cmd->add_option("--max-training-descriptors", o.max_training_descriptors,
+                  "k-means trains on a random sample of at most this many descriptors");
+  cmd->add_option("--kmeans-iterations", o.kmeans_iterations, "Lloyd iterations per k-means level");
+  cmd->add_option("--threads", o.num_threads, "Worker threads");
+  std::string descriptors = "auto";
+  cmd->add_option_function<std::string>(
+         "--descriptors",
+         [&o](const std::string& v) {
+           o.descriptor_input = v == "sift"       ? cpfloc::DescriptorInput::kSift
+                                : v == "rootsift" ? cpfloc::DescriptorInput::kRootSift
+                                                  : cpfloc::DescriptorInput::kAuto;
+         },
+         "Descriptor kind in the database: auto (detect), rootsift or sift (converted)")
+      ->check(CLI::IsMember({"auto", "rootsift", "sift"}));
+  cmd->add_option_function<std::string>(
+         "--format",
+         [&o](const std::string& v) {
+           o.sparse_format = v == "text"     ? cpfloc::colmap::ModelFormat::kText
+                             : v == "binary" ? cpfloc::colmap::ModelFormat::kBinary
+                                             : cpfloc::colmap::ModelFormat::kAuto;
+         },
+         "COLMAP model format: auto, text or binary")
+      ->check(CLI::IsMember({"auto", "text", "binary"}));
+  cmd->add_flag("--json", json, "Print the build report as JSON");
+}
+
+void AddSynthCommand(CLI::App& app, cpfloc::synth::SynthOptions& o, std::string& out_dir) {
+  auto* cmd = app.add_subcommand(
+      "synth", "Write a synthetic COLMAP reconstruction + database + queries with exact poses");
+  cmd->add_option("--out", out_dir, "Output folder (must not exist or be empty)")->required();
+  cmd->add_option("--points", o.num_points, "3D points (Dubrovnik-like: 1890000)");
+  cmd->add_option("--images", o.num_images, "Map images (Dubrovnik-like: 6044)");
+  cmd->add_option("--track-length", o.mean_track_length, "Mean track length (>= 2)");
+  cmd->add_option("--queries", o.num_queries, "Query images with exact reference poses");
+  cmd->add_option("--features-per-query", o.features_per_query, "Keypoints per query image");
+  cmd->add_option("--width", o.image_width, "Image width in pixels");
+  cmd->add_option("--height", o.image_height, "Image height in pixels");
+  cmd->add_option("--focal", o.focal_length_px, "Focal length in pixels");
+  cmd->add_option("--radial-k", o.radial_k, "SIMPLE_RADIAL distortion k");
+  cmd->add_option_function<std::string>(
+         "--camera-model",
+         [&o](const std::string& v) {
+           o.camera_model = v == "PINHOLE" ? cpfloc::synth::SynthCameraModel::kPinhole
+                                           : cpfloc::synth::SynthCameraModel::kSimpleRadial;
+         },
+         "SIMPLE_RADIAL or PINHOLE")
+      ->check(CLI::IsMember({"SIMPLE_RADIAL", "PINHOLE"}));
+  cmd->add_option("--keypoint-noise", o.keypoint_noise_px, "Keypoint noise std-dev (px)");
+  cmd->add_option("--descriptor-noise", o.descriptor_noise, "Descriptor noise (unit-L2 RootSIFT)");
+  cmd->add_option("--repeated-fraction", o.repeated_structure_fraction,
+                  "Fraction of points in repeated-structure groups");
+  cmd->add_option("--repeated-group-size", o.repeated_group_size, "Points per repeated group");
+  cmd->add_option("--outlier-fraction", o.outlier_fraction, "Fraction of keypoints in no track");
+  cmd->add_option("--descriptor-source", o.descriptor_source_db,
+                  "Real COLMAP database whose descriptors seed the prototypes");
+  cmd->add_option("--seed", o.seed, "Random seed (the output is deterministic by seed)");
+  cmd->add_flag("--binary", o.binary, "Write the COLMAP model as .bin instead of .txt");
+  cmd->add_option("--threads", o.num_threads, "Threads (0: all cores; output does not depend on it)");
+}
+
+void AddLocalizeCommand(CLI::App& app, cpfloc::LocalizeCommandOptions& o) {
+  auto* cmd = app.add_subcommand("localize", "Localize a list of queries against a model");
+  cmd->add_option("--model", o.model_path, "Model file")->required();
+  cmd->add_option("--queries", o.queries_path, "Query list: name [MODEL w h params...] per line")->required();
+  cmd->add_option("--features", o.features_path,
+                  "COLMAP-schema database of query features, or a folder of images")->required();
+  cmd->add_option("--out", o.out_path, "Results: name qw qx qy qz tx ty tz (world->camera)")->required();
+  cmd->add_option("--diagnostics", o.diagnostics_path, "Per-query diagnostics as JSON lines");
+  cmd->add_option("--preset", o.preset, "Parameter preset: dubrovnik, robotcar, aachen, sf0");
+  cmd->add_option("--focal", o.focal, "known: the list's intrinsics; unknown: P4Pf + PFL; auto")
+      ->check(CLI::IsMember({"known", "unknown", "auto"}));
+  cmd->add_option("--threads", o.threads, "Queries localized in parallel");
+  cmd->add_option("--coarse-probes", o.coarse_probes, "Coarse vocabulary cells searched per descriptor");
+  cmd->add_flag("--verify-checksums", o.verify_checksums, "Verify the model's section checksums at load");
+  cmd->add_flag("--baseline-voting", o.baseline_voting, "Ablation: the paper's baseline voting");
+  cmd->add_flag("--no-qsr", o.no_qsr, "Ablation: without quality-aware spatial reconfiguration");
+  cmd->add_flag("--no-pfl", o.no_pfl, "Ablation: without the principal focal length");
+  cmd->add_flag("--lo", o.local_optimization, "Beyond the paper: LO-RANSAC");
+  cmd->add_flag("--no-refine", o.no_refine,
+                "The paper's plain final pose (no non-linear refinement of pose and focal)");
+  cmd->add_flag("--center-principal-point", o.center_principal_point,
+                "Unknown focal: principal point at the image centre even when the list gives one");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"cpfloc: memory-efficient image-based localization (cascaded parallel filtering)"};
+  app.set_version_flag("--version", std::string("cpfloc ") + CPFLOC_VERSION_STRING);
+  app.require_subcommand(1);
+  app.fallthrough();  // global flags (-v, -q) are accepted after the subcommand too
+  bool verbose = false, quiet = false;
+  app.add_flag("-v,--verbose", verbose, "Debug logging");
+  app.add_flag("-q,--quiet", quiet, "Only warnings and errors; no progress output");
+
+  cpfloc::BuildOptions build_options;
+  bool build_json = false;
+  AddBuildCommand(app, build_options, build_json);
+
+  std::string inspect_path;
+  bool inspect_json = false, inspect_verify = false;
+  auto* inspect = app.add_subcommand("inspect", "Counts and memory breakdown of a model file");
+  inspect->add_option("model", inspect_path, "Model file")->required();
+  inspect->add_flag("--json", inspect_json, "Machine-readable output");
+  inspect->add_flag("--verify", inspect_verify, "Also verify every section's checksum");
+
+
+  cpfloc::synth::SynthOptions synth_options;
+  std::string synth_out;
+  AddSynthCommand(app, synth_options, synth_out);
+
+  cpfloc::LocalizeCommandOptions localize_options;
+  AddLocalizeCommand(app, localize_options);
+
+  CLI11_PARSE(app, argc, argv);
+  spdlog::set_level(verbose ? spdlog::level::debug : quiet ? spdlog::level::warn : spdlog::level::info);
+  if (quiet) cpfloc::Progress::SetQuiet(true);
+
+  if (app.got_subcommand("build")) return cpfloc::RunBuildCommand(build_options, build_json);
+  if (app.got_subcommand("inspect")) return cpfloc::RunInspectCommand(inspect_path, inspect_json, inspect_verify);
+  if (app.got_subcommand("localize")) return cpfloc::RunLocalizeCommand(localize_options);
+  if (app.got_subcommand("synth")) return cpfloc::RunSynthCommand(synth_options, synth_out);
+  return 2;
+}

@@ -1,0 +1,35 @@
+// `cpfloc localize`: a query list through the localizer, results in the benchmark format.
+#pragma once
+
+#include <string>
+
+#include "pipeline/localizer_options.h"
+
+namespace cpfloc {
+
+struct LocalizeCommandOptions {
+  std::string model_path;
+  std::string queries_path;   // hloc list: name [MODEL w h params...]
+  std::string features_path;  // COLMAP-schema database or folder of images
+  std::string out_path;       // name qw qx qy qz tx ty tz (world->camera)
+  std::string diagnostics_path;  // optional JSON lines, one per query
+  std::string preset = "dubrovnik";
+  std::string focal = "known";  // known | unknown
+  int threads = 1;
+  bool verify_checksums = false;
+  // Ablations and beyond-the-paper switches.
+  bool baseline_voting = false;
+  bool no_qsr = false;
+  bool no_pfl = false;
+  bool local_optimization = false;
+  bool no_refine = false;        // the paper's plain final RANSAC pose
+  bool center_principal_point = false;  // unknown focal: ignore the list's principal point
+  uint32_t coarse_probes = 2;
+};
+
+int RunLocalizeCommand(const LocalizeCommandOptions& options);
+
+// The LocalizerOptions a LocalizeCommandOptions describes (preset + switches).
+StatusOr<LocalizerOptions> MakeLocalizerOptions(const LocalizeCommandOptions& options);
+
+}  // namespace cpfloc

@@ -1,0 +1,99 @@
+#include "geometry/camera_model.h"
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace cpfloc {
+namespace {
+
+struct ModelCase {
+  const char* name;
+  std::vector<double> params;
+};
+
+std::vector<ModelCase> RealisticModels() {
+  return {
+      {"SIMPLE_PINHOLE", {1000.0, 640.0, 480.0}},
+      {"PINHOLE", {1000.0, 1010.0, 640.0, 470.0}},
+      {"SIMPLE_RADIAL", {1000.0, 640.0, 480.0, -0.12}},
+      {"RADIAL", {1000.0, 640.0, 480.0, -0.15, 0.03}},
+      {"OPENCV", {1000.0, 1005.0, 645.0, 475.0, -0.2, 0.05, 0.001, -0.0015}},
+      {"FULL_OPENCV", {1000.0, 1005.0, 645.0, 475.0, -0.2, 0.05, 0.001, -0.0015, 0.01, 0.02, 0.001, 0.0005}},
+  };
+}
+
+TEST(CameraModelTest, RoundTripsPixelsThroughNormalizedCoordinates) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1280.0), v(0.0, 960.0);
+  for (const ModelCase& model : RealisticModels()) {
+    const StatusOr<CameraModel> camera = CameraModel::Create(model.name, 1280, 960, model.params);
+    ASSERT_TRUE(camera.ok()) << camera.status().ToString();
+    EXPECT_EQ(camera->model_name(), model.name);
+    double worst = 0.0;
+    for (int i = 0; i < 2000; ++i) {
+      const Eigen::Vector2d pixel(u(rng), v(rng));
+      const Eigen::Vector2d back = camera->NormalizedToImage(camera->ImageToNormalized(pixel));
+      worst = std::max(worst, (back - pixel).norm());
+    }
+    EXPECT_LT(worst, 1e-6) << model.name;
+  }
+}
+
+TEST(CameraModelTest, UndistortionInvertsDistortionInNormalizedCoordinates) {
+  std::mt19937_64 rng(6);
+  std::uniform_real_distribution<double> n(-0.6, 0.6);
+  for (const ModelCase& model : RealisticModels()) {
+    const CameraModel camera = *CameraModel::Create(model.name, 1280, 960, model.params);
+    for (int i = 0; i < 1000; ++i) {
+      const Eigen::Vector2d normalized(n(rng), n(rng));
+      const Eigen::Vector2d pixel = camera.NormalizedToImage(normalized);
+      EXPECT_LT((camera.ImageToNormalized(pixel) - normalized).norm(), 1e-9) << model.name;
+    }
+  }
+}
+
+TEST(CameraModelTest, PinholeFollowsColmapPixelConvention) {
+  const CameraModel camera = *CameraModel::Create(1, 640, 480, {500.0, 400.0, 320.0, 240.0});
+  // The principal point maps to the optical axis; one focal length right is x = 1.
+  EXPECT_LT(camera.ImageToNormalized({320.0, 240.0}).norm(), 1e-15);
+  EXPECT_LT((camera.ImageToNormalized({820.0, 640.0}) - Eigen::Vector2d(1.0, 1.0)).norm(), 1e-15);
+  EXPECT_DOUBLE_EQ(camera.focal_x(), 500.0);
+  EXPECT_DOUBLE_EQ(camera.focal_y(), 400.0);
+  EXPECT_FALSE(camera.has_distortion());
+}
+
+TEST(CameraModelTest, NamesAndIdsAgreeWithColmap) {
+  EXPECT_EQ(CameraModel::ModelIdFromName("SIMPLE_PINHOLE"), 0);
+  EXPECT_EQ(CameraModel::ModelIdFromName("PINHOLE"), 1);
+  EXPECT_EQ(CameraModel::ModelIdFromName("SIMPLE_RADIAL"), 2);
+  EXPECT_EQ(CameraModel::ModelIdFromName("RADIAL"), 3);
+  EXPECT_EQ(CameraModel::ModelIdFromName("OPENCV"), 4);
+  EXPECT_EQ(CameraModel::ModelIdFromName("FULL_OPENCV"), 6);
+  EXPECT_EQ(CameraModel::ModelIdFromName("FISHEYE"), -1);
+  EXPECT_EQ(CameraModel::NumParams(4), 8);
+  EXPECT_EQ(CameraModel::NumParams(5), -1);
+}
+
+void ExpectInvalid(const StatusOr<CameraModel>& camera, const std::string& mentions) {
+  ASSERT_FALSE(camera.ok());
+  EXPECT_EQ(camera.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(camera.status().message().find(mentions), std::string::npos) << camera.status().message();
+}
+
+TEST(CameraModelTest, RejectsInvalidParameters) {
+  ExpectInvalid(CameraModel::Create(5, 640, 480, {1, 2, 3}), "model id 5");
+  ExpectInvalid(CameraModel::Create("NOPE", 640, 480, {1, 2, 3}), "NOPE");
+  ExpectInvalid(CameraModel::Create(0, 640, 480, {500.0, 320.0}), "expected 3");
+  ExpectInvalid(CameraModel::Create(0, 0, 480, {500.0, 320.0, 240.0}), "width");
+  ExpectInvalid(CameraModel::Create(0, 640, 480, {-500.0, 320.0, 240.0}), "focal f");
+  ExpectInvalid(CameraModel::Create(1, 640, 480, {500.0, 0.0, 320.0, 240.0}), "focal fy");
+  ExpectInvalid(CameraModel::Create(0, 640, 480, {500.0, 700.0, 240.0}), "cx");
+  ExpectInvalid(CameraModel::Create(0, 640, 480, {500.0, 320.0, -1.0}), "cy");
+  ExpectInvalid(CameraModel::Create(2, 640, 480, {500.0, 320.0, 240.0, std::nan("")}), "param k");
+  ExpectInvalid(CameraModel::Create(0, 640, 480, {INFINITY, 320.0, 240.0}), "not finite");
+}
+
+}  // namespace
+}  // namespace cpfloc

@@ -1,0 +1,185 @@
+#include "geometry/ransac/ransac.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "geometry/absolute_pose_estimators.h"
+#include "geometry/synthetic.h"
+
+namespace cpfloc {
+namespace {
+
+using testing::Project;
+using testing::RandomPose;
+using testing::RandomVisiblePoint;
+
+struct Correspondences {
+  CameraPose truth;
+  double focal = 0.0;
+  std::vector<Eigen::Vector2d> points2d;  // centred pixels
+  std::vector<Eigen::Vector3d> points3d;
+  std::vector<char> is_inlier;
+};
+
+// `num` correspondences, a fraction `outlier_ratio` of them with random image positions.
+Correspondences MakeCorrespondences(uint64_t seed, size_t num, double outlier_ratio,
+                                    double noise_pixels) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, noise_pixels);
+  std::uniform_real_distribution<double> image(-600.0, 600.0);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  Correspondences c;
+  c.truth = RandomPose(rng);
+  c.focal = 1000.0;
+  for (size_t i = 0; i < num; ++i) {
+    const Eigen::Vector3d X = RandomVisiblePoint(c.truth, 0.6, rng);
+    const bool outlier = unit(rng) < outlier_ratio;
+    c.points3d.push_back(X);
+    c.points2d.push_back(outlier ? Eigen::Vector2d(image(rng), image(rng))
+                                 : Project(c.truth, c.focal, X) +
+                                       Eigen::Vector2d(noise(rng), noise(rng)));
+    c.is_inlier.push_back(!outlier);
+  }
+  return c;
+}
+
+size_t CountTrueInliersFound(const Correspondences& c, const std::vector<size_t>& inliers) {
+  size_t n = 0;
+  for (const size_t i : inliers) n += c.is_inlier[i];
+  return n;
+}
+
+TEST(RansacTest, KnownFocalFindsPoseWith80PercentOutliers) {
+  for (const bool lo : {false, true}) {
+    const Correspondences c = MakeCorrespondences(21, 500, 0.8, 0.5);
+    RansacOptions options;
+    options.max_iterations = 10000;
+    options.enable_local_optimization = lo;
+    const StatusOr<AbsolutePoseResult> result =
+        EstimateAbsolutePose(c.points2d, c.points3d, c.focal, options, 3.0);
+    ASSERT_TRUE(result.ok()) << result.status().ToString();
+    ASSERT_TRUE(result->success);
+    EXPECT_LT(testing::PoseError(result->cam_from_world, c.truth), 0.02) << "lo " << lo;
+    const size_t true_inliers = std::count(c.is_inlier.begin(), c.is_inlier.end(), 1);
+    EXPECT_GE(CountTrueInliersFound(c, result->inlier_indices), true_inliers * 95 / 100);
+    EXPECT_EQ(result->inlier_indices.size(), result->num_inliers);
+    if (lo) EXPECT_GT(result->stats.num_lo_runs, 0u);
+    else EXPECT_EQ(result->stats.num_lo_runs, 0u);
+  }
+}
+
+TEST(RansacTest, UnknownFocalFindsPoseAndFocalWith80PercentOutliers) {
+  for (const bool lo : {false, true}) {
+    const Correspondences c = MakeCorrespondences(22, 500, 0.8, 0.5);
+    RansacOptions options;
+    options.max_iterations = 20000;
+    options.enable_local_optimization = lo;
+    options.num_hypotheses_to_keep = 10;
+    P4PfOptions p4pf;
+    p4pf.min_focal = 100.0;
+    p4pf.max_focal = 10000.0;
+    const StatusOr<AbsolutePoseResult> result =
+        EstimateAbsolutePoseUnknownFocal(c.points2d, c.points3d, p4pf, options, 3.0);
+    ASSERT_TRUE(result.ok()) << result.status().ToString();
+    ASSERT_TRUE(result->success);
+    EXPECT_LT(testing::PoseError(result->cam_from_world, c.truth), 0.03) << "lo " << lo;
+    EXPECT_NEAR(result->focal, c.focal, 0.03 * c.focal) << "lo " << lo;
+    const size_t true_inliers = std::count(c.is_inlier.begin(), c.is_inlier.end(), 1);
+    EXPECT_GE(CountTrueInliersFound(c, result->inlier_indices), true_inliers * 9 / 10);
+    // Top-N hypotheses: at most N, sorted by inlier count, the first one as good as the best.
+    ASSERT_FALSE(result->hypotheses.empty());
+    EXPECT_LE(result->hypotheses.size(), 10u);
+    for (size_t h = 1; h < result->hypotheses.size(); ++h) {
+      EXPECT_GE(result->hypotheses[h - 1].num_inliers, result->hypotheses[h].num_inliers);
+    }
+    EXPECT_GE(result->hypotheses.front().num_inliers, result->num_inliers);
+    for (const PoseHypothesis& h : result->hypotheses) EXPECT_GT(h.focal, 0.0);
+  }
+}
+
+TEST(RansacTest, DeterministicForASeedAndAdaptiveStopping) {
+  const Correspondences c = MakeCorrespondences(23, 200, 0.3, 0.5);
+  RansacOptions options;
+  options.seed = 77;
+  const auto a = EstimateAbsolutePose(c.points2d, c.points3d, c.focal, options, 3.0);
+  const auto b = EstimateAbsolutePose(c.points2d, c.points3d, c.focal, options, 3.0);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(a->stats.iterations, b->stats.iterations);
+  EXPECT_EQ(a->inlier_indices, b->inlier_indices);
+  EXPECT_EQ(a->cam_from_world.rotation, b->cam_from_world.rotation);
+  // 70% inliers, 3-point samples: confidence 0.9999 needs ~ 23 samples, far below the cap.
+  EXPECT_LT(a->stats.iterations, 200u);
+  options.min_iterations = 500;
+  const auto c500 = EstimateAbsolutePose(c.points2d, c.points3d, c.focal, options, 3.0);
+  EXPECT_EQ(c500->stats.iterations, 500u);
+}
+
+TEST(RansacTest, HandlesTooFewPointsAndBadArguments) {
+  const Correspondences c = MakeCorrespondences(24, 3, 0.0, 0.0);
+  const auto few = EstimateAbsolutePoseUnknownFocal(c.points2d, c.points3d, P4PfOptions(), RansacOptions(), 3.0);
+  ASSERT_TRUE(few.ok());
+  EXPECT_FALSE(few->success);
+
+  std::vector<Eigen::Vector3d> shorter(c.points3d.begin(), c.points3d.end() - 1);
+  EXPECT_FALSE(EstimateAbsolutePose(c.points2d, shorter, 1000.0, RansacOptions(), 3.0).ok());
+  EXPECT_FALSE(EstimateAbsolutePose(c.points2d, c.points3d, -1.0, RansacOptions(), 3.0).ok());
+  EXPECT_FALSE(EstimateAbsolutePose(c.points2d, c.points3d, 1000.0, RansacOptions(), 0.0).ok());
+  RansacOptions bad;
+  bad.confidence = 1.5;
+  const auto status = EstimateAbsolutePose(c.points2d, c.points3d, 1000.0, bad, 3.0);
+  ASSERT_FALSE(status.ok());
+  EXPECT_NE(status.status().message().find("confidence"), std::string::npos);
+}
+
+// A toy estimator (1D line through the origin) checks the generic template on its own.
+struct SlopeEstimator {
+  using Model = double;
+  static constexpr int kSampleSize = 1;
+  std::vector<Eigen::Vector2d> points;
+  size_t num_data() const { return points.size(); }
+  int GenerateModels(const size_t* sample, std::vector<Model>* models) const {
+    models->clear();
+    if (points[sample[0]].x() == 0.0) return 0;
+    models->push_back(points[sample[0]].y() / points[sample[0]].x());
+    return 1;
+  }
+  double ScoreModel(const Model& slope, size_t* num_inliers) const {
+    double score = 0.0;
+    *num_inliers = 0;
+    for (const auto& p : points) {
+      const double e = std::pow(p.y() - slope * p.x(), 2);
+      if (e < 0.01) ++*num_inliers;
+      score += std::min(e, 0.01);
+    }
+    return score;
+  }
+  void InlierMask(const Model& slope, std::vector<char>* mask) const {
+    mask->clear();
+    for (const auto& p : points) mask->push_back(std::pow(p.y() - slope * p.x(), 2) < 0.01);
+  }
+  void Refine(Model*) const {}
+};
+
+TEST(RansacTest, KeepsDistinctTopHypotheses) {
+  SlopeEstimator estimator;
+  for (int i = 1; i <= 30; ++i) estimator.points.emplace_back(i, 2.0 * i);   // slope 2
+  for (int i = 1; i <= 20; ++i) estimator.points.emplace_back(i, -1.0 * i);  // slope -1
+  for (int i = 1; i <= 10; ++i) estimator.points.emplace_back(i, 5.0 * i);   // slope 5
+  RansacOptions options;
+  options.min_iterations = 300;
+  options.num_hypotheses_to_keep = 3;
+  const RansacResult<double> result = Ransac(estimator, options);
+  ASSERT_TRUE(result.success);
+  EXPECT_DOUBLE_EQ(result.model, 2.0);
+  ASSERT_EQ(result.hypotheses.size(), 3u);
+  EXPECT_DOUBLE_EQ(result.hypotheses[0].model, 2.0);
+  EXPECT_EQ(result.hypotheses[0].num_inliers, 30u);
+  EXPECT_DOUBLE_EQ(result.hypotheses[1].model, -1.0);
+  EXPECT_EQ(result.hypotheses[1].num_inliers, 20u);
+  EXPECT_DOUBLE_EQ(result.hypotheses[2].model, 5.0);
+  EXPECT_EQ(result.stats.inlier_indices.size(), 30u);
+}
+
+}  // namespace
+}  // namespace cpfloc

@@ -1,0 +1,177 @@
+#include "index/quantizer.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <random>
+#include <vector>
+
+#include "index/test_data.h"
+#include "index/vocabulary_training.h"
+#include "test_support/datasets.h"
+#include "util/progress.h"
+
+namespace cpfloc {
+namespace {
+
+using testing::BruteForceNearestWord;
+using testing::DistanceTolerance;
+using testing::ExactSquaredDistance;
+
+// A random vocabulary with uneven cells (sizes 1..20, not multiples of 8).
+TrainedVocabulary RandomVocabulary(uint32_t num_coarse, std::mt19937& rng) {
+  std::uniform_int_distribution<int> value(0, 255), cell_size(1, 20);
+  TrainedVocabulary v;
+  v.coarse_word_offsets.push_back(0);
+  for (uint32_t c = 0; c < num_coarse; ++c) {
+    for (int d = 0; d < 128; ++d) v.coarse_centroids.push_back(static_cast<float>(value(rng)));
+    const int n = cell_size(rng);
+    for (int i = 0; i < n * 128; ++i) v.word_centroids.push_back(value(rng) * 0.5f + 30.0f);
+    v.coarse_word_offsets.push_back(v.coarse_word_offsets.back() + n);
+  }
+  v.num_words = v.coarse_word_offsets.back();
+  return v;
+}
+
+std::vector<uint8_t> RandomDescriptors(size_t n, std::mt19937& rng) {
+  std::uniform_int_distribution<int> value(0, 255);
+  std::vector<uint8_t> out(n * 128);
+  for (uint8_t& b : out) b = static_cast<uint8_t>(value(rng));
+  return out;
+}
+
+TEST(QuantizerTest, AllProbesEqualsBruteForce) {
+  std::mt19937 rng(5);
+  const TrainedVocabulary vocabulary = RandomVocabulary(13, rng);
+  const std::vector<uint8_t> queries = RandomDescriptors(777, rng);
+  for (const bool simd : {true, false}) {
+    QuantizerOptions options;
+    options.coarse_probes = 13;
+    options.allow_simd = simd;
+    auto quantizer = Quantizer::Create(vocabulary.view(), options);
+    ASSERT_TRUE(quantizer.ok()) << quantizer.status().ToString();
+    std::vector<uint32_t> words(777);
+    ASSERT_TRUE(quantizer->AssignBatch(queries, 777, words).ok());
+    int identical = 0;
+    for (size_t i = 0; i < 777; ++i) {
+      const uint8_t* q = queries.data() + i * 128;
+      double best_distance = 0;
+      const uint32_t best = BruteForceNearestWord(vocabulary.view(), q, &best_distance);
+      const float* chosen = vocabulary.word_centroids.data() + words[i] * 128;
+      // The chosen word is a nearest word up to float rounding of the score.
+      EXPECT_LE(ExactSquaredDistance(q, chosen), best_distance + DistanceTolerance(q, chosen));
+      identical += words[i] == best;
+      EXPECT_EQ(quantizer->Assign(q), words[i]) << "single and batch paths differ";
+    }
+    EXPECT_GE(identical, 770) << "near-ties aside, the words are the brute-force ones";
+  }
+}
+
+TEST(QuantizerTest, OneProbeSearchesTheNearestCell) {
+  std::mt19937 rng(6);
+  const TrainedVocabulary vocabulary = RandomVocabulary(9, rng);
+  const std::vector<uint8_t> queries = RandomDescriptors(300, rng);
+  QuantizerOptions options;
+  options.coarse_probes = 1;
+  auto quantizer = Quantizer::Create(vocabulary.view(), options);
+  ASSERT_TRUE(quantizer.ok());
+  for (size_t i = 0; i < 300; ++i) {
+    const uint8_t* q = queries.data() + i * 128;
+    uint32_t cell = 0;
+    double cell_distance = 1e300;
+    for (uint32_t c = 0; c < 9; ++c) {
+      const double d = ExactSquaredDistance(q, vocabulary.coarse_centroids.data() + c * 128);
+      if (d < cell_distance) cell_distance = d, cell = c;
+    }
+    const uint32_t word = quantizer->Assign(q);
+    EXPECT_GE(word, vocabulary.coarse_word_offsets[cell]);
+    EXPECT_LT(word, vocabulary.coarse_word_offsets[cell + 1]);
+  }
+}
+
+TEST(QuantizerTest, RejectsInconsistentViews) {
+  std::mt19937 rng(7);
+  TrainedVocabulary vocabulary = RandomVocabulary(3, rng);
+  VocabularyView view = vocabulary.view();
+  view.num_words += 1;
+  EXPECT_NE(Quantizer::Create(view).status().message().find("word_centroids"), std::string::npos);
+  view = vocabulary.view();
+  view.coarse_word_offsets = view.coarse_word_offsets.subspan(1);
+  EXPECT_NE(Quantizer::Create(view).status().message().find("coarse_word_offsets"),
+            std::string::npos);
+  vocabulary.coarse_word_offsets[1] = 0;  // empty cell 0
+  EXPECT_NE(Quantizer::Create(vocabulary.view()).status().message().find("no words"),
+            std::string::npos);
+  QuantizerOptions options;
+  options.coarse_probes = 0;
+  EXPECT_FALSE(options.Validate().ok());
+  vocabulary = RandomVocabulary(3, rng);
+  auto quantizer = Quantizer::Create(vocabulary.view());
+  ASSERT_TRUE(quantizer.ok());
+  std::vector<uint8_t> descriptors(128 * 2);
+  std::vector<uint32_t> words(1);
+  EXPECT_FALSE(quantizer->AssignBatch(descriptors, 2, words).ok());
+  std::vector<uint32_t> three(3);
+  EXPECT_FALSE(quantizer->AssignBatch(descriptors, 3, three).ok());
+}
+
+TEST(QuantizerTest, CastleRecallAgainstBruteForce) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  Progress::SetQuiet(true);
+  std::string error;
+  const std::vector<uint8_t> map = testing::ReadAllDescriptors(dataset + "/map/database.db", &error);
+  ASSERT_FALSE(map.empty()) << error;
+  const std::vector<uint8_t> queries_all =
+      testing::ReadAllDescriptors(dataset + "/queries/query_features.db", &error);
+  ASSERT_FALSE(queries_all.empty()) << error;
+
+  VocabularyTrainingOptions training;
+  training.num_words = 1000;
+  training.max_training_descriptors = 20000;
+  training.iterations = 10;
+  auto vocabulary = TrainVocabulary(map, map.size() / 128, training);
+  ASSERT_TRUE(vocabulary.ok()) << vocabulary.status().ToString();
+  EXPECT_EQ(vocabulary->num_words, 1000u);
+
+  // Every 4th query descriptor (held-out images).
+  std::vector<uint8_t> queries;
+  for (size_t i = 0; i < queries_all.size() / 128; i += 4) {
+    queries.insert(queries.end(), queries_all.begin() + i * 128, queries_all.begin() + (i + 1) * 128);
+  }
+  const size_t n = queries.size() / 128;
+  std::vector<uint32_t> exact(n);
+  std::vector<double> exact_distance(n);
+  for (size_t i = 0; i < n; ++i) {
+    exact[i] = BruteForceNearestWord(vocabulary->view(), queries.data() + i * 128, &exact_distance[i]);
+  }
+  double previous_recall = 0.0;
+  const uint32_t num_coarse = vocabulary->num_coarse();
+  for (uint32_t probes : {1u, 2u, 3u, 4u, num_coarse}) {
+    QuantizerOptions options;
+    options.coarse_probes = probes;
+    auto quantizer = Quantizer::Create(vocabulary->view(), options);
+    ASSERT_TRUE(quantizer.ok());
+    std::vector<uint32_t> words(n);
+    ASSERT_TRUE(quantizer->AssignBatch(queries, n, words).ok());
+    size_t hits = 0;
+    for (size_t i = 0; i < n; ++i) {
+      const uint8_t* q = queries.data() + i * 128;
+      const float* chosen = vocabulary->word_centroids.data() + words[i] * 128;
+      hits += ExactSquaredDistance(q, chosen) <= exact_distance[i] + DistanceTolerance(q, chosen);
+    }
+    const double recall = static_cast<double>(hits) / n;
+    std::printf("castle, %u words in %u cells, %zu queries: probes %u recall %.4f\n",
+                vocabulary->num_words, num_coarse, n, probes, recall);
+    EXPECT_GE(recall, previous_recall) << "more probes never lose the nearest word";
+    previous_recall = recall;
+    if (probes == 1) {
+      EXPECT_GT(recall, 0.5);
+    }
+    if (probes == num_coarse) {
+      EXPECT_EQ(hits, n);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace cpfloc
