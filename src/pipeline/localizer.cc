@@ -56,8 +56,11 @@ const PoseHypothesis* PrincipalFocalHypothesis(const std::vector<PoseHypothesis>
   }
   std::stable_sort(candidates.begin(), candidates.end(),
                    [](const PoseHypothesis* a, const PoseHypothesis* b) { return a->focal < b->focal; });
-  // Lower median for an even count: the aux pose must be one of the hypotheses.
-  return candidates[(candidates.size() - 1) / 2];
+  // The aux pose must be one of the hypotheses: for an even count, of the two middle ones the
+  // one with more inliers (the lower one on a tie).
+  const size_t upper = candidates.size() / 2, lower = (candidates.size() - 1) / 2;
+  return candidates[upper]->num_inliers > candidates[lower]->num_inliers ? candidates[upper]
+                                                                         : candidates[lower];
 }
 
 // The request's camera with its focal replaced by `focal` (fx, fy scaled together), so that
@@ -223,6 +226,10 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     p4pf.min_focal = po.min_focal_factor * max_dimension;
     p4pf.max_focal = po.max_focal_factor * max_dimension;
     aux_ransac.num_hypotheses_to_keep = po.principal_focal_length ? po.pfl_num_hypotheses : 1;
+    if (po.principal_focal_length) {
+      aux_ransac.min_iterations = std::max<size_t>(
+          aux_ransac.min_iterations, std::min(po.pfl_min_iterations, po.auxiliary_ransac_iterations));
+    }
     CPFLOC_ASSIGN_OR_RETURN(const AbsolutePoseResult aux,
                             EstimateAbsolutePoseUnknownFocal(scratch.points2d, scratch.points3d,
                                                              p4pf, aux_ransac,
@@ -303,14 +310,21 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     step.Restart();
     PoseRefinementOptions refinement;
     refinement.refine_focal = po.refine_focal && !camera;
-    RefinePose(scratch.points2d, scratch.points3d, inliers, refinement, &cam_from_local, &focal);
     const double final_squared = po.final_inlier_threshold_px * po.final_inlier_threshold_px;
-    inliers.clear();
-    for (size_t i = 0; i < scratch.points2d.size(); ++i) {
-      if (SquaredReprojectionError(cam_from_local, focal, scratch.points2d[i], scratch.points3d[i]) <
-          final_squared) {
-        inliers.push_back(i);
+    // Refine on the inliers, re-select the inliers under the refined pose (and focal), and
+    // repeat while the inlier set changes: a focal that was a few percent off at RANSAC time
+    // left some true matches outside the threshold.
+    for (uint32_t round = 0; round < po.refinement_rounds; ++round) {
+      RefinePose(scratch.points2d, scratch.points3d, inliers, refinement, &cam_from_local, &focal);
+      const size_t previous = inliers.size();
+      inliers.clear();
+      for (size_t i = 0; i < scratch.points2d.size(); ++i) {
+        if (SquaredReprojectionError(cam_from_local, focal, scratch.points2d[i],
+                                     scratch.points3d[i]) < final_squared) {
+          inliers.push_back(i);
+        }
       }
+      if (inliers.size() == previous || inliers.size() < 4) break;
     }
     result.pose.refinement_ms = step.ElapsedMs();
   }

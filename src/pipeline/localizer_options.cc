@@ -38,6 +38,10 @@ Status PoseStageOptions::Validate() const {
     return InvalidArgumentError("pfl_inlier_ratio is " + std::to_string(pfl_inlier_ratio) +
                                 "; must be in (0, 1]");
   }
+  if (refinement_rounds < 1 || refinement_rounds > 20) {
+    return InvalidArgumentError("refinement_rounds is " + std::to_string(refinement_rounds) +
+                                "; must be in [1, 20]");
+  }
   if (min_inliers < 4) {
     return InvalidArgumentError("min_inliers is " + std::to_string(min_inliers) +
                                 "; must be >= 4");

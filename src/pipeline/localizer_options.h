@@ -28,6 +28,9 @@ struct PoseStageOptions {
   uint32_t pfl_num_hypotheses = 10;
   double pfl_inlier_ratio = 0.7;
   bool principal_focal_length = true;  // false: ablation "without PFL" (best-inlier hypothesis)
+  // The paper draws all 1000 aux samples; with early stopping (ransac_confidence) a clean
+  // selection stops after a handful, leaving PFL too few hypotheses to take a median of.
+  uint32_t pfl_min_iterations = 64;
   // Step 10: keep pool matches M^{d(k1)} whose reprojection error under the aux pose < theta.
   double geometry_filter_threshold_px = 10.0;  // theta
   // Step 11: P3P RANSAC with focal f on the geometry-filtered matches.
@@ -48,6 +51,7 @@ struct PoseStageOptions {
   // so on by default; false restores the paper's plain final RANSAC pose.
   bool refine_final_pose = true;    // robust non-linear refinement of the final pose on its inliers
   bool refine_focal = true;         // with refine_final_pose and an unknown focal: refine f too
+  uint32_t refinement_rounds = 3;   // refine / re-select inliers rounds (stops when stable)
 
   Status Validate() const;
 };

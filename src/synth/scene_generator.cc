@@ -31,7 +31,7 @@ constexpr uint64_t kTagPointColor = 10;
 constexpr uint64_t kTagTrack = 11;
 
 constexpr int kMaxPlacementAttempts = 12;   // new rays when fewer cameras look than wanted
-constexpr size_t kMaxObservers = 64;        // enough for any track length law we ask for
+constexpr size_t kMaxObservers = 64;        // candidates kept per point; tracks are drawn from them
 constexpr int kMaxFailedPlacements = 400;   // rays in a row that hit nothing observable
 constexpr int kMaxQueryPoseAttempts = 10;
 // Per-observation descriptor noise scale is log-normal around descriptor_noise with this spread:
@@ -238,7 +238,6 @@ bool Generator::TryPoint(uint32_t reference, const Eigen::Vector2d& pixel, Rng& 
                          margin_px_, &observer.pixel)) {
       observer.image = c;
       observers->push_back(observer);
-      if (observers->size() >= kMaxObservers) break;
     }
   }
   return observers->size() >= 2;
@@ -296,7 +295,13 @@ Status Generator::PlacePoint(uint64_t index, Rng& rng, int group_member, uint32_
   sample->track_uniform = track_uniform;
   sample->observers.clear();
   for (const Observer& observer : best_observers) sample->observers.push_back(observer.image);
-  std::sort(sample->observers.begin(), sample->observers.end());
+  // Keep a random subset of a crowded spot's observers (memory: 4 bytes each per point).
+  std::vector<uint32_t>& kept = sample->observers;
+  if (kept.size() > kMaxObservers) {
+    for (size_t i = 0; i < kMaxObservers; ++i) std::swap(kept[i], kept[i + rng.UniformIndex(kept.size() - i)]);
+    kept.resize(kMaxObservers);
+  }
+  std::sort(kept.begin(), kept.end());
   return Status::Ok();
 }
 
