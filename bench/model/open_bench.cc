@@ -114,19 +114,22 @@ int main(int argc, char** argv) {
   int repeats = 9;
   uint32_t bits = 64;
   bool keep = false;
+  bool existing = false;  // --open: time an existing model instead of a generated one
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     if (arg == "--path" && i + 1 < argc) path = argv[++i];
     else if (arg == "--repeats" && i + 1 < argc) repeats = std::max(1, std::atoi(argv[++i]));
     else if (arg == "--bits" && i + 1 < argc) bits = static_cast<uint32_t>(std::atoi(argv[++i]));
     else if (arg == "--keep") keep = true;
+    else if (arg == "--open" && i + 1 < argc) { path = argv[++i]; existing = true; keep = true; }
     else {
-      std::fprintf(stderr, "usage: %s [--path P] [--repeats N] [--bits 64|128] [--keep]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--path P] [--repeats N] [--bits 64|128] [--keep] | --open MODEL [--repeats N]\n", argv[0]);
       return 2;
     }
   }
 
   cpfloc::Timer timer;
+  if (!existing) {
   const ModelContent content = MakeDubrovnikScaleContent(bits);
   std::printf("generated synthetic content in %.0f ms\n", timer.ElapsedMs());
   timer.Restart();
@@ -135,6 +138,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   std::printf("wrote %s in %.0f ms (validation, write, fsync)\n", path.c_str(), timer.ElapsedMs());
+  }
 
   for (const bool verify : {false, true}) {
     std::vector<double> times;
