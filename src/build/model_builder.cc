@@ -339,6 +339,7 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
                                                     options.signature_bits, projection_seed));
   }
   const size_t num_entries = entries.point_ids.size();
+  spdlog::info("hamming embedding: per-word median thresholds over {} entries", num_entries);
   CPFLOC_ASSIGN_OR_RETURN(content.thresholds,
                           ComputeMedianThresholds(content.projection, content.signature_bits,
                                                   content.num_words, entries.words,
@@ -346,9 +347,21 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
   const HammingEmbeddingView embedding_view{content.signature_bits, content.signature_bits / 64,
                                             content.projection, content.thresholds};
   CPFLOC_ASSIGN_OR_RETURN(const HammingEmbedder embedder, HammingEmbedder::Create(embedding_view));
-  content.entry_signatures.resize(num_entries * embedder.words_per_signature());
-  CPFLOC_RETURN_IF_ERROR(embedder.ComputeSignatures(entries.words, entries.mean_descriptors,
-                                                    num_entries, content.entry_signatures));
+  const size_t signature_words = embedder.words_per_signature();
+  content.entry_signatures.resize(num_entries * signature_words);
+  {
+    Progress progress("hamming embedding: signatures", num_entries);
+    constexpr size_t kChunk = 1 << 16;
+    for (size_t b = 0; b < num_entries; b += kChunk) {
+      const size_t count = std::min(kChunk, num_entries - b);
+      CPFLOC_RETURN_IF_ERROR(embedder.ComputeSignatures(
+          std::span<const uint32_t>(entries.words.data() + b, count),
+          std::span<const uint8_t>(entries.mean_descriptors.data() + b * kDim, count * kDim), count,
+          std::span<uint64_t>(content.entry_signatures.data() + b * signature_words,
+                              count * signature_words)));
+      progress.Advance(count);
+    }
+  }
   content.word_entry_offsets = std::move(entries.word_offsets);
   content.entry_point_ids = std::move(entries.point_ids);
   rep.seconds_embedding = step.ElapsedSeconds();
