@@ -99,6 +99,9 @@ void AddLocalizeCommand(CLI::App& app, cpfloc::LocalizeCommandOptions& o) {
   cmd->add_option("--threads", o.threads, "Queries localized in parallel");
   cmd->add_option("--coarse-probes", o.coarse_probes, "Coarse vocabulary cells searched per descriptor");
   cmd->add_flag("--verify-checksums", o.verify_checksums, "Verify the model's section checksums at load");
+  cmd->add_option("--param", o.parameters,
+                  "Override one parameter, NAME=VALUE (repeatable; e.g. hamming_threshold=16; "
+                  "--param list prints the names)");
   cmd->add_flag("--baseline-voting", o.baseline_voting, "Ablation: the paper's baseline voting");
   cmd->add_flag("--no-qsr", o.no_qsr, "Ablation: without quality-aware spatial reconfiguration");
   cmd->add_flag("--no-pfl", o.no_pfl, "Ablation: without the principal focal length");

@@ -11,6 +11,7 @@
 #include "colmap/query_list.h"
 #include "features/query_source.h"
 #include "pipeline/localizer.h"
+#include "pipeline/option_overrides.h"
 #include "pipeline/result_json.h"
 #include "util/progress.h"
 
@@ -29,6 +30,9 @@ StatusOr<LocalizerOptions> MakeLocalizerOptions(const LocalizeCommandOptions& o)
   options.pose.refine_final_pose = !o.no_refine;
   if (o.center_principal_point) options.principal_point = UnknownFocalPrincipalPoint::kImageCenter;
   options.coarse_probes = o.coarse_probes;
+  for (const std::string& assignment : o.parameters) {
+    CPFLOC_RETURN_IF_ERROR(ApplyOptionOverride(assignment, &options).WithContext("--param"));
+  }
   CPFLOC_RETURN_IF_ERROR(options.Validate());
   return options;
 }
@@ -49,6 +53,12 @@ int Fail(const Status& status) {
 }  // namespace
 
 int RunLocalizeCommand(const LocalizeCommandOptions& o) {
+  if (o.parameters.size() == 1 && o.parameters[0] == "list") {
+    for (const auto& [name, description] : OptionOverrideNames()) {
+      std::printf("  %-30s %s\n", name.c_str(), description.c_str());
+    }
+    return 0;
+  }
   const auto options = MakeLocalizerOptions(o);
   if (!options.ok()) return Fail(options.status());
   if (o.threads < 1 || o.threads > 256) {

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "pipeline/localizer_options.h"
 
@@ -25,6 +26,7 @@ struct LocalizeCommandOptions {
   bool no_refine = false;        // the paper's plain final RANSAC pose
   bool center_principal_point = false;  // unknown focal: ignore the list's principal point
   uint32_t coarse_probes = 2;
+  std::vector<std::string> parameters;  // NAME=VALUE overrides, applied after the preset
 };
 
 int RunLocalizeCommand(const LocalizeCommandOptions& options);

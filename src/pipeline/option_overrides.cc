@@ -1,0 +1,111 @@
+#include "pipeline/option_overrides.h"
+
+#include <charconv>
+#include <cstdlib>
+#include <functional>
+#include <map>
+
+namespace cpfloc {
+namespace {
+
+struct Entry {
+  std::string description;
+  std::function<Status(std::string_view, LocalizerOptions*)> apply;
+};
+
+template <typename T>
+Status Parse(std::string_view name, std::string_view text, T* out) {
+  if constexpr (std::is_same_v<T, bool>) {
+    if (text == "true" || text == "1") { *out = true; return Status::Ok(); }
+    if (text == "false" || text == "0") { *out = false; return Status::Ok(); }
+  } else if constexpr (std::is_floating_point_v<T>) {
+    const std::string s(text);
+    char* end = nullptr;
+    const double v = std::strtod(s.c_str(), &end);
+    if (!s.empty() && end == s.c_str() + s.size()) { *out = static_cast<T>(v); return Status::Ok(); }
+  } else {
+    T v{};
+    const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+    if (ec == std::errc() && ptr == text.data() + text.size()) { *out = v; return Status::Ok(); }
+  }
+  return InvalidArgumentError("option " + std::string(name) + ": cannot parse '" +
+                              std::string(text) + "'");
+}
+
+#define CPFLOC_OPTION(map, key, member, text)                                            \
+  map[key] = Entry{text, [](std::string_view v, LocalizerOptions* o) {                  \
+                     return Parse(key, v, &o->member);                                  \
+                   }}
+
+const std::map<std::string, Entry, std::less<>>& Table() {
+  static const auto* table = [] {
+    auto* m = new std::map<std::string, Entry, std::less<>>();
+    auto& t = *m;
+    CPFLOC_OPTION(t, "hamming_threshold", cascade.hamming_threshold, "tau: match if h <= tau (step 2)");
+    CPFLOC_OPTION(t, "image_ratio_threshold", cascade.image_ratio_threshold, "phi: image-side ratio test (step 3)");
+    CPFLOC_OPTION(t, "gaussian_sigma", cascade.gaussian_sigma, "sigma of w(h) (step 4, default B/4)");
+    CPFLOC_OPTION(t, "confidence_threshold", cascade.confidence_threshold, "alpha: FC / VFC threshold (steps 4, 7)");
+    CPFLOC_OPTION(t, "min_votes", cascade.min_votes, "images with fewer votes dropped (step 5)");
+    CPFLOC_OPTION(t, "top_k", cascade.top_k, "k: images forming VC (step 6)");
+    CPFLOC_OPTION(t, "top_k1", cascade.top_k1, "k1: images forming the pool (step 6)");
+    CPFLOC_OPTION(t, "qsr_budget", cascade.qsr_budget, "N: QSR selection size (step 8)");
+    CPFLOC_OPTION(t, "qsr_bins_x", cascade.qsr_bins_x, "QSR bins across the width (step 8)");
+    CPFLOC_OPTION(t, "qsr_bins_y", cascade.qsr_bins_y, "QSR bins across the height (step 8)");
+    CPFLOC_OPTION(t, "inferred_ratio", cascade.inferred_ratio, "beta: VFC-I share in QSR (step 8)");
+    CPFLOC_OPTION(t, "baseline_voting", cascade.baseline_voting, "ablation: baseline voting");
+    CPFLOC_OPTION(t, "spatial_reconfiguration", cascade.spatial_reconfiguration, "false: ablation without QSR");
+    CPFLOC_OPTION(t, "auxiliary_ransac_iterations", pose.auxiliary_ransac_iterations, "aux RANSAC iterations (step 9)");
+    CPFLOC_OPTION(t, "auxiliary_inlier_threshold_px", pose.auxiliary_inlier_threshold_px, "aux RANSAC threshold (step 9)");
+    CPFLOC_OPTION(t, "pfl_num_hypotheses", pose.pfl_num_hypotheses, "PFL: top hypotheses (step 9)");
+    CPFLOC_OPTION(t, "pfl_inlier_ratio", pose.pfl_inlier_ratio, "PFL: inlier ratio to the best (step 9)");
+    CPFLOC_OPTION(t, "pfl_min_iterations", pose.pfl_min_iterations, "aux RANSAC minimum iterations with PFL");
+    CPFLOC_OPTION(t, "principal_focal_length", pose.principal_focal_length, "false: ablation without PFL");
+    CPFLOC_OPTION(t, "geometry_filter_threshold_px", pose.geometry_filter_threshold_px, "theta (step 10)");
+    CPFLOC_OPTION(t, "final_ransac_iterations", pose.final_ransac_iterations, "final RANSAC iterations (step 11)");
+    CPFLOC_OPTION(t, "final_inlier_threshold_px", pose.final_inlier_threshold_px, "final inlier threshold (step 11)");
+    CPFLOC_OPTION(t, "min_inliers", pose.min_inliers, "localized if inliers >= this (step 11)");
+    CPFLOC_OPTION(t, "min_focal_factor", pose.min_focal_factor, "P4Pf focal range, x max(w, h)");
+    CPFLOC_OPTION(t, "max_focal_factor", pose.max_focal_factor, "P4Pf focal range, x max(w, h)");
+    CPFLOC_OPTION(t, "ransac_confidence", pose.ransac_confidence, "early stopping confidence (1: fixed iterations)");
+    CPFLOC_OPTION(t, "ransac_seed", pose.ransac_seed, "RANSAC seed");
+    CPFLOC_OPTION(t, "local_optimization", pose.local_optimization, "LO-RANSAC (beyond the paper)");
+    CPFLOC_OPTION(t, "refine_final_pose", pose.refine_final_pose, "final non-linear refinement (beyond the paper)");
+    CPFLOC_OPTION(t, "refine_focal", pose.refine_focal, "refine the focal too when unknown");
+    CPFLOC_OPTION(t, "refinement_rounds", pose.refinement_rounds, "refine / re-select rounds");
+    CPFLOC_OPTION(t, "coarse_probes", coarse_probes, "coarse cells searched per descriptor (step 1)");
+    return m;
+  }();
+  return *table;
+}
+
+#undef CPFLOC_OPTION
+
+}  // namespace
+
+Status ApplyOptionOverride(std::string_view name, std::string_view value, LocalizerOptions* options) {
+  const auto& table = Table();
+  const auto it = table.find(name);
+  if (it == table.end()) {
+    std::string known;
+    for (const auto& [key, entry] : table) known += (known.empty() ? "" : ", ") + key;
+    return InvalidArgumentError("unknown option '" + std::string(name) + "'; known: " + known);
+  }
+  return it->second.apply(value, options);
+}
+
+Status ApplyOptionOverride(std::string_view assignment, LocalizerOptions* options) {
+  const size_t eq = assignment.find('=');
+  if (eq == std::string_view::npos || eq == 0) {
+    return InvalidArgumentError("option override '" + std::string(assignment) +
+                                "' is not of the form name=value");
+  }
+  return ApplyOptionOverride(assignment.substr(0, eq), assignment.substr(eq + 1), options);
+}
+
+std::vector<std::pair<std::string, std::string>> OptionOverrideNames() {
+  std::vector<std::pair<std::string, std::string>> names;
+  for (const auto& [key, entry] : Table()) names.emplace_back(key, entry.description);
+  return names;
+}
+
+}  // namespace cpfloc
