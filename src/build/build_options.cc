@@ -9,12 +9,17 @@ Status BuildOptions::Validate() const {
   if (database_path.empty()) return InvalidArgumentError("--database is required (COLMAP database)");
   if (out_path.empty()) return InvalidArgumentError("--out is required (model file to write)");
   if (signature_bits != 64 && signature_bits != 128) {
-    return InvalidArgumentError("signature_bits is " + std::to_string(signature_bits) +
+    return InvalidArgumentError("--bits (signature_bits) is " + std::to_string(signature_bits) +
                                 "; supported values are 64 and 128");
   }
   if (num_words != 0 && num_words < 2) {
     return InvalidArgumentError("num_words is " + std::to_string(num_words) +
                                 "; use 0 (automatic) or at least 2");
+  }
+  if (!vocabulary_from.empty() && num_words != 0) {
+    return InvalidArgumentError("--words (num_words " + std::to_string(num_words) +
+                                ") cannot be combined with --vocabulary-from: the reused "
+                                "vocabulary fixes the word count");
   }
   if (min_words < 2 || max_words < min_words) {
     return InvalidArgumentError("min_words / max_words are " + std::to_string(min_words) + " / " +

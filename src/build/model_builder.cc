@@ -346,7 +346,11 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
                                                   entries.mean_descriptors, num_entries));
   const HammingEmbeddingView embedding_view{content.signature_bits, content.signature_bits / 64,
                                             content.projection, content.thresholds};
-  CPFLOC_ASSIGN_OR_RETURN(const HammingEmbedder embedder, HammingEmbedder::Create(embedding_view));
+  // The portable kernel: the thresholds above are medians of exactly these projections, so a
+  // word's median entry gets bit 0 (not above its own threshold) and the model does not depend
+  // on the CPU that built it. FMA rounding would flip those ties.
+  CPFLOC_ASSIGN_OR_RETURN(const HammingEmbedder embedder,
+                          HammingEmbedder::Create(embedding_view, /*allow_simd=*/false));
   const size_t signature_words = embedder.words_per_signature();
   content.entry_signatures.resize(num_entries * signature_words);
   {
@@ -420,6 +424,7 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
   metadata["counts"] = {{"points", rep.num_points},         {"images", rep.num_images},
                         {"observations", rep.num_observations}, {"entries", rep.num_entries},
                         {"words", rep.num_words},           {"cameras", content.cameras.size()}};
+  metadata["num_words"] = rep.num_words;
   metadata["descriptors"] = rep.descriptor_kind;
   metadata["vocabulary"] = rep.vocabulary_source;
   content.metadata_json = metadata.dump();

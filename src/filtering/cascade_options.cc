@@ -90,7 +90,7 @@ StatusOr<CascadeOptions> CascadeOptions::PresetByName(std::string_view name) {
     if (!known.empty()) known += ", ";
     known += n;
   }
-  return NotFoundError("cascade preset '" + std::string(name) + "' is unknown; known presets: " +
+  return InvalidArgumentError("preset '" + std::string(name) + "' is unknown; known presets: " +
                        known);
 }
 

@@ -37,7 +37,7 @@ struct CascadeOptions {
   static CascadeOptions Dubrovnik();  // also RobotCar (METHOD.md table)
   static CascadeOptions Aachen();     // tau 16, k1 50
   static CascadeOptions Sf0();        // B 128, tau 32, alpha 0.4, sigma 32
-  // "dubrovnik", "robotcar", "aachen", "sf0"; NotFound listing the known names otherwise.
+  // "dubrovnik", "robotcar", "aachen", "sf0"; InvalidArgument listing the known names otherwise.
   static StatusOr<CascadeOptions> PresetByName(std::string_view name);
   static std::span<const std::string_view> PresetNames();
 };

@@ -112,6 +112,13 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
                                 std::to_string(options.cascade.signature_bits) +
                                 "; the model has " + std::to_string(model_->signature_bits()));
   }
+  // The quantizer (and its copy of the centroids) is built once per localizer.
+  if (options.coarse_probes != options_.coarse_probes) {
+    return InvalidArgumentError("coarse_probes is " + std::to_string(options.coarse_probes) +
+                                "; this localizer quantizes with " +
+                                std::to_string(options_.coarse_probes) +
+                                " (fixed when the model is loaded)");
+  }
   CPFLOC_RETURN_IF_ERROR(ValidateQuery(query, options.max_features, options.max_image_dimension));
 
   // Which focal the pose stages use.

@@ -64,6 +64,7 @@ Status LocalizerOptions::Validate() const {
   CPFLOC_RETURN_IF_ERROR(pose.Validate());
   if (coarse_probes < 1) return InvalidArgumentError("coarse_probes is 0; must be >= 1");
   if (max_features < 1) return InvalidArgumentError("max_features is 0; must be >= 1");
+  if (max_image_dimension < 1) return InvalidArgumentError("max_image_dimension is 0; must be >= 1");
   return Status::Ok();
 }
 

@@ -47,7 +47,7 @@ TEST(CascadeOptions, PresetsFollowTheMethodTable) {
 TEST(CascadeOptions, UnknownPresetListsTheKnownOnes) {
   auto preset = CascadeOptions::PresetByName("paris");
   ASSERT_FALSE(preset.ok());
-  EXPECT_EQ(preset.status().code(), StatusCode::kNotFound);
+  EXPECT_EQ(preset.status().code(), StatusCode::kInvalidArgument);
   const std::string& message = preset.status().message();
   EXPECT_NE(message.find("'paris'"), std::string::npos) << message;
   for (std::string_view name : CascadeOptions::PresetNames()) {
