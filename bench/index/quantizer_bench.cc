@@ -1,6 +1,8 @@
 // Vocabulary figures: training time (10k words from ~1M descriptors), Assign of 5,000 query
-// descriptors at 10k words for 1-4 coarse probes, the recall of each probe count against the
-// exhaustive search, and the Hamming-embedding signature batch.
+// descriptors for each quantizer kernel x 1-3 coarse probes at 10k words (100 x 100) and at the
+// castle's ~1.1k words (34 cells), with the share of words equal to the float reference and the
+// integer search's re-ranked candidates per descriptor; the recall of each probe count against
+// the exhaustive search, and the Hamming-embedding signature batch.
 //
 // Data: the castle map's descriptors (144,540 RootSIFT) from $CPFLOC_DATASETS (default
 // ../shared/datasets beside the checkout, i.e. /work/shared/datasets here); the 1M training set
@@ -57,6 +59,7 @@ struct Fixture {
   double training_seconds = 0;
   size_t training_count = 0;
   std::vector<float> projection64, thresholds64, projection128, thresholds128;
+  TrainedVocabulary castle;  // 1,127 words in 34 cells trained on the castle map
 };
 
 const Fixture& GetFixture() {
@@ -87,6 +90,9 @@ const Fixture& GetFixture() {
       std::exit(1);
     }
     f.vocabulary = std::move(vocabulary).value();
+    VocabularyTrainingOptions castle_options;
+    castle_options.num_words = 1127;
+    f.castle = *TrainVocabulary(f.map, map_count, castle_options);
 
     // HE thresholds over the map descriptors' words (exhaustive assignment).
     QuantizerOptions exact;
@@ -123,25 +129,45 @@ void BM_TrainVocabulary10kCastleMap(benchmark::State& state) {
 }
 BENCHMARK(BM_TrainVocabulary10kCastleMap)->Iterations(1)->Unit(benchmark::kSecond);
 
+constexpr QuantizerKernel kKernels[] = {
+    QuantizerKernel::kFloatAvx2, QuantizerKernel::kFloatPortable, QuantizerKernel::kInt8Avx512Vnni,
+    QuantizerKernel::kInt8Avx2, QuantizerKernel::kInt8Portable};
+
+// Args: probes, kernel index into kKernels, vocabulary (0: 10k words, 1: castle 1.1k words).
 void BM_Assign5000(benchmark::State& state) {
   const Fixture& f = GetFixture();
+  const TrainedVocabulary& vocabulary = state.range(2) == 0 ? f.vocabulary : f.castle;
   QuantizerOptions options;
   options.coarse_probes = static_cast<uint32_t>(state.range(0));
-  options.allow_simd = state.range(1) != 0;
-  auto quantizer = Quantizer::Create(f.vocabulary.view(), options);
+  options.kernel = kKernels[state.range(1)];
+  auto quantizer = Quantizer::Create(vocabulary.view(), options);
+  if (!quantizer.ok()) {
+    state.SkipWithError(quantizer.status().ToString().c_str());
+    return;
+  }
   const size_t n = f.queries.size() / 128;
-  std::vector<uint32_t> words(n);
+  QuantizerOptions reference_options = options;
+  reference_options.kernel = QuantizerKernel::kFloatAvx2;
+  std::vector<uint32_t> words(n), reference(n);
+  (void)Quantizer::Create(vocabulary.view(), reference_options)->AssignBatch(f.queries, n, reference);
   QuantizerScratch scratch;
   for (auto _ : state) {
     (void)quantizer->AssignBatch(f.queries, n, words, &scratch);
     benchmark::DoNotOptimize(words.data());
   }
+  size_t same = 0;
+  for (size_t i = 0; i < n; ++i) same += words[i] == reference[i];
   state.SetItemsProcessed(state.iterations() * n);
-  state.SetLabel(quantizer->uses_simd() ? "avx2" : "portable");
+  state.counters["words"] = vocabulary.num_words;
+  state.counters["equal_to_float"] = static_cast<double>(same) / n;
+  state.counters["reranked_per_desc"] =
+      static_cast<double>(scratch.int8.reranked) / (static_cast<double>(state.iterations()) * n);
+  state.SetLabel(QuantizerKernelName(quantizer->kernel()));
 }
 BENCHMARK(BM_Assign5000)
-    ->ArgsProduct({{1, 2, 3, 4}, {1}})
-    ->Args({2, 0})
+    ->ArgsProduct({{1, 2, 3}, {0, 1, 2, 3, 4}, {0, 1}})
+    ->ArgNames({"probes", "kernel", "castle"})
+    ->MeasureProcessCPUTime()
     ->Unit(benchmark::kMillisecond);
 
 void BM_AssignSingle(benchmark::State& state) {

@@ -4,6 +4,8 @@ add_library(cpfloc_index STATIC
   deterministic_random.cc
   distance_kernels.cc
   hamming_embedding.cc
+  int8_centroids.cc
+  int8_kernels.cc
   kmeans.cc
   quantizer.cc
   vocabulary_training.cc)

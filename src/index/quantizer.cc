@@ -61,20 +61,92 @@ StatusOr<Quantizer> Quantizer::Create(const VocabularyView& vocabulary,
                                   std::to_string(offsets[c + 1]) + "); every cell needs >= 1");
     }
   }
+  using index_internal::Int8Centroids;
+  const bool fits_int8 = Int8Centroids::CentroidsFitInt8(vocabulary.coarse_centroids) &&
+                         Int8Centroids::CentroidsFitInt8(vocabulary.word_centroids);
+  QuantizerKernel kernel = options.kernel;
+  if (kernel == QuantizerKernel::kAuto) {
+    if (!fits_int8) {
+      kernel = options.allow_simd && index_internal::Avx2Kernels() != nullptr
+                   ? QuantizerKernel::kFloatAvx2
+                   : QuantizerKernel::kFloatPortable;
+    } else if (!options.allow_simd) {
+      kernel = QuantizerKernel::kInt8Portable;
+    } else if (index_internal::Avx512VnniInt8Kernels() != nullptr) {
+      kernel = QuantizerKernel::kInt8Avx512Vnni;
+    } else if (index_internal::Avx2Int8Kernels() != nullptr) {
+      kernel = QuantizerKernel::kInt8Avx2;
+    } else {
+      kernel = QuantizerKernel::kInt8Portable;
+    }
+  }
   Quantizer quantizer;
   quantizer.num_words_ = vocabulary.num_words;
+  quantizer.num_coarse_ = num_coarse;
   quantizer.probes_ = std::min(options.coarse_probes, num_coarse);
-  quantizer.kernels_ = &index_internal::SelectKernels(options.allow_simd);
+  quantizer.kernel_ = kernel;
+  switch (kernel) {
+    case QuantizerKernel::kFloatPortable:
+      quantizer.kernels_ = &index_internal::PortableKernels();
+      break;
+    case QuantizerKernel::kFloatAvx2: quantizer.kernels_ = index_internal::Avx2Kernels(); break;
+    case QuantizerKernel::kInt8Portable:
+      quantizer.int8_kernels_ = &index_internal::PortableInt8Kernels();
+      break;
+    case QuantizerKernel::kInt8Avx2:
+      quantizer.int8_kernels_ = index_internal::Avx2Int8Kernels();
+      break;
+    case QuantizerKernel::kInt8Avx512Vnni:
+      quantizer.int8_kernels_ = index_internal::Avx512VnniInt8Kernels();
+      break;
+    case QuantizerKernel::kAuto: break;
+  }
+  if (quantizer.kernels_ == nullptr && quantizer.int8_kernels_ == nullptr) {
+    return InvalidArgumentError(std::string("QuantizerOptions.kernel is ") +
+                                QuantizerKernelName(kernel) +
+                                "; this CPU lacks its instructions");
+  }
+  if (quantizer.int8_kernels_ != nullptr && !fits_int8) {
+    return InvalidArgumentError(std::string("QuantizerOptions.kernel is ") +
+                                QuantizerKernelName(kernel) +
+                                "; it needs every centroid component finite and in [0, 255]");
+  }
   const uint32_t all_coarse[2] = {0, num_coarse};
-  quantizer.coarse_ = index_internal::CentroidPanels(vocabulary.coarse_centroids, all_coarse);
-  quantizer.words_ = index_internal::CentroidPanels(vocabulary.word_centroids, offsets);
+  if (quantizer.kernels_ != nullptr) {
+    quantizer.coarse_ = index_internal::CentroidPanels(vocabulary.coarse_centroids, all_coarse);
+    quantizer.words_ = index_internal::CentroidPanels(vocabulary.word_centroids, offsets);
+  } else {
+    quantizer.coarse_int8_ = Int8Centroids(vocabulary.coarse_centroids, all_coarse);
+    quantizer.words_int8_ = Int8Centroids(vocabulary.word_centroids, offsets);
+  }
   return quantizer;
 }
 
+bool Quantizer::uses_simd() const {
+  return kernels_ != nullptr ? kernels_->simd : int8_kernels_->simd;
+}
+
+const char* QuantizerKernelName(QuantizerKernel kernel) {
+  switch (kernel) {
+    case QuantizerKernel::kAuto: return "auto";
+    case QuantizerKernel::kFloatPortable: return "float-portable";
+    case QuantizerKernel::kFloatAvx2: return "float-avx2";
+    case QuantizerKernel::kInt8Portable: return "int8-portable";
+    case QuantizerKernel::kInt8Avx2: return "int8-avx2";
+    case QuantizerKernel::kInt8Avx512Vnni: return "int8-avx512vnni";
+  }
+  return "unknown";
+}
+
 uint32_t Quantizer::Assign(const uint8_t* descriptor) const {
-  QuantizerScratch scratch;
+  // One scratch per thread: no allocation per call after the first.
+  thread_local QuantizerScratch scratch;
   uint32_t word = 0;
-  AssignBlock(descriptor, 1, &word, scratch);
+  if (int8_kernels_ != nullptr) {
+    AssignBlockInt8(descriptor, 1, &word, scratch);
+  } else {
+    AssignBlock(descriptor, 1, &word, scratch);
+  }
   return word;
 }
 
@@ -94,14 +166,91 @@ Status Quantizer::AssignBatch(std::span<const uint8_t> descriptors, size_t count
   QuantizerScratch& s = scratch != nullptr ? *scratch : local;
   for (size_t begin = 0; begin < count; begin += kBlock) {
     const size_t n = std::min(kBlock, count - begin);
-    AssignBlock(descriptors.data() + begin * kDim, n, words_out.data() + begin, s);
+    if (int8_kernels_ != nullptr) {
+      AssignBlockInt8(descriptors.data() + begin * kDim, n, words_out.data() + begin, s);
+    } else {
+      AssignBlock(descriptors.data() + begin * kDim, n, words_out.data() + begin, s);
+    }
   }
   return Status::Ok();
 }
 
+void Quantizer::GroupPairsByCell(size_t count, QuantizerScratch& s) const {
+  // Each cell's words are then scored for many descriptors at once (full register tiles).
+  const uint32_t num_coarse = num_coarse_;
+  const size_t pairs = count * probes_;
+  s.cell_offsets.assign(num_coarse + 1, 0);
+  for (size_t k = 0; k < pairs; ++k) ++s.cell_offsets[s.probes[k] + 1];
+  for (uint32_t c = 0; c < num_coarse; ++c) s.cell_offsets[c + 1] += s.cell_offsets[c];
+  s.cell_queries.resize(pairs);
+  // cell_best serves as the fill cursor here; its real use comes later.
+  s.cell_best.assign(s.cell_offsets.begin(), s.cell_offsets.end() - 1);
+  for (size_t k = 0; k < pairs; ++k) {
+    s.cell_queries[s.cell_best[s.probes[k]]++] = static_cast<uint32_t>(k);
+  }
+}
+
+void Quantizer::AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32_t* words_out,
+                                QuantizerScratch& s) const {
+  const uint32_t probes = probes_;
+  const index_internal::Int8Kernels& kernels = *int8_kernels_;
+  const bool widen = kernels.reads_queries16;
+  s.widened.resize(widen ? count * kDim : 0);
+  s.int8_queries.resize(count);
+  s.query_ids.resize(count);
+  for (size_t i = 0; i < count; ++i) {
+    index_internal::PrepareInt8Query(descriptors + i * kDim,
+                                     widen ? s.widened.data() + i * kDim : nullptr,
+                                     &s.int8_queries[i]);
+    s.query_ids[i] = static_cast<uint32_t>(i);
+  }
+
+  // Coarse stage: the `probes` best cells of each descriptor, best first.
+  s.probes.resize(count * probes);
+  s.probe_score.resize(count * probes);
+  index_internal::NearestKInGroup(kernels, coarse_int8_, 0, s.int8_queries.data(),
+                                  s.query_ids.data(), count, probes, s.probes.data(),
+                                  s.probe_score.data(), s.int8);
+
+  GroupPairsByCell(count, s);
+
+  // Word stage, cell by cell; query ids are the pair index / probes.
+  const size_t pairs = count * probes;
+  s.cell_best.resize(pairs);
+  s.cell_best_fine.resize(pairs);
+  s.query_ids.resize(pairs);
+  for (size_t k = 0; k < pairs; ++k) s.query_ids[k] = s.cell_queries[k] / probes;
+  for (uint32_t c = 0; c < num_coarse_; ++c) {
+    const uint32_t begin = s.cell_offsets[c], end = s.cell_offsets[c + 1];
+    if (begin == end) continue;
+    index_internal::NearestKInGroup(kernels, words_int8_, c, s.int8_queries.data(),
+                                    s.query_ids.data() + begin, end - begin, 1,
+                                    s.cell_best.data() + begin, s.cell_best_fine.data() + begin,
+                                    s.int8);
+  }
+
+  // Back to (descriptor, probe rank) order; the best over the probes (ties: better-ranked cell).
+  s.pair_word.resize(pairs);
+  s.pair_fine.resize(pairs);
+  for (size_t k = 0; k < pairs; ++k) {
+    const uint32_t pair = s.cell_queries[k];
+    s.pair_word[pair] = words_int8_.group_first(s.probes[pair]) + s.cell_best[k];
+    s.pair_fine[pair] = s.cell_best_fine[k];
+  }
+  for (size_t i = 0; i < count; ++i) {
+    const uint32_t* word = s.pair_word.data() + i * probes;
+    const double* score = s.pair_fine.data() + i * probes;
+    uint32_t best = 0;
+    for (uint32_t r = 1; r < probes; ++r) {
+      if (score[r] < score[best]) best = r;
+    }
+    words_out[i] = word[best];
+  }
+}
+
 void Quantizer::AssignBlock(const uint8_t* descriptors, size_t count, uint32_t* words_out,
                            QuantizerScratch& s) const {
-  const uint32_t num_coarse = coarse_.group_size(0);
+  const uint32_t num_coarse = num_coarse_;
   const uint32_t coarse_slots = coarse_.group_num_panels(0) * index_internal::kPanelWidth;
   const uint32_t probes = probes_;
 
@@ -143,19 +292,7 @@ void Quantizer::AssignBlock(const uint8_t* descriptors, size_t count, uint32_t* 
     }
   }
 
-  // Group (descriptor, cell) pairs by cell so each cell's words are scored for many descriptors
-  // at once. Within a cell the descriptors stay in block order (deterministic).
-  s.cell_offsets.assign(num_coarse + 1, 0);
-  for (size_t k = 0; k < count * probes; ++k) ++s.cell_offsets[s.probes[k] + 1];
-  for (uint32_t c = 0; c < num_coarse; ++c) s.cell_offsets[c + 1] += s.cell_offsets[c];
-  s.cell_queries.resize(count * probes);
-  {
-    // Uses cell_best as the fill cursor before its real use below.
-    s.cell_best.assign(s.cell_offsets.begin(), s.cell_offsets.end() - 1);
-    for (size_t k = 0; k < count * probes; ++k) {
-      s.cell_queries[s.cell_best[s.probes[k]]++] = static_cast<uint32_t>(k);
-    }
-  }
+  GroupPairsByCell(count, s);
 
   s.cell_rows.resize(count * probes);
   s.cell_best.resize(count * probes);

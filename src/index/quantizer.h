@@ -1,6 +1,9 @@
 // Nearest visual word of RootSIFT descriptors over a two-level vocabulary (METHOD.md online
 // step 1): the `coarse_probes` nearest coarse cells, then the nearest word among their words.
-// Squared L2 through dot products with precomputed centroid norms, AVX2/FMA when available.
+// Squared L2 through dot products with precomputed centroid norms. The default integer search
+// scores uint8 descriptors against centroids rounded to int8 (AVX-512 VNNI / AVX2 / portable,
+// identical results), then re-ranks the few candidates the rounding could reorder with 1/128
+// precision (int8_centroids.h); the float search is the reference it is compared against.
 #pragma once
 
 #include <cstddef>
@@ -9,10 +12,21 @@
 #include <vector>
 
 #include "index/centroid_panels.h"
+#include "index/int8_centroids.h"
 #include "model/views.h"
 #include "util/status.h"
 
 namespace cpfloc {
+
+enum class QuantizerKernel {
+  kAuto,            // int8, the fastest the CPU has (float if a centroid is outside [0, 255])
+  kFloatPortable,   // float reference, portable
+  kFloatAvx2,       // float reference, AVX2/FMA
+  kInt8Portable,    // integer search, portable
+  kInt8Avx2,        // integer search, AVX2
+  kInt8Avx512Vnni,  // integer search, AVX-512 BW + VNNI
+};
+const char* QuantizerKernelName(QuantizerKernel kernel);
 
 struct QuantizerOptions {
   // Coarse cells searched per descriptor. 2 finds the exact nearest word for ~90% of real
@@ -20,6 +34,9 @@ struct QuantizerOptions {
   // >= num_coarse is exhaustive (exact).
   uint32_t coarse_probes = 2;
   bool allow_simd = true;  // false forces the portable kernels (tests, comparisons)
+  // kAuto picks the best available (portable only when !allow_simd); an explicit kernel the CPU
+  // or the vocabulary cannot run makes Create fail.
+  QuantizerKernel kernel = QuantizerKernel::kAuto;
 
   Status Validate() const;
 };
@@ -37,20 +54,29 @@ struct QuantizerScratch {
   std::vector<float> cell_best_score;
   std::vector<uint32_t> pair_word;
   std::vector<float> pair_score;
+  // Integer search.
+  std::vector<int16_t> widened;
+  std::vector<index_internal::Int8Query> int8_queries;
+  std::vector<uint32_t> query_ids;
+  std::vector<double> probe_score;
+  std::vector<double> cell_best_fine;
+  std::vector<double> pair_fine;
+  index_internal::Int8SearchScratch int8;
 };
 
 class Quantizer {
  public:
-  // Copies the centroids into the kernels' layout (about 5 MB at 10k words), so the view need not
-  // outlive the quantizer. Errors name the inconsistent field of the view.
+  // Copies the centroids into the kernels' layout (int8: about 2.7 MB at 10k words; float: about
+  // 5 MB), so the view need not outlive the quantizer. Errors name the inconsistent field of the view.
   static StatusOr<Quantizer> Create(const VocabularyView& vocabulary,
                                     const QuantizerOptions& options = {});
 
   uint32_t num_words() const { return num_words_; }
-  uint32_t num_coarse() const { return coarse_.group_size(0); }
+  uint32_t num_coarse() const { return num_coarse_; }
   // Effective probes: min(options.coarse_probes, num_coarse).
   uint32_t coarse_probes() const { return probes_; }
-  bool uses_simd() const { return kernels_->simd; }
+  bool uses_simd() const;
+  QuantizerKernel kernel() const { return kernel_; }
 
   // Nearest word among the probed cells (ties: the lower word id within a cell, the first probed
   // cell across cells). Thread-safe.
@@ -64,12 +90,23 @@ class Quantizer {
   // One block of at most kBlock descriptors.
   void AssignBlock(const uint8_t* descriptors, size_t count, uint32_t* words_out,
                    QuantizerScratch& scratch) const;
+  void AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32_t* words_out,
+                       QuantizerScratch& scratch) const;
+  // Groups the (descriptor, probe rank) pairs of s.probes by cell into s.cell_offsets /
+  // s.cell_queries (descriptors in block order within a cell).
+  void GroupPairsByCell(size_t count, QuantizerScratch& s) const;
 
   uint32_t num_words_ = 0;
   uint32_t probes_ = 1;
+  uint32_t num_coarse_ = 0;
+  QuantizerKernel kernel_ = QuantizerKernel::kAuto;
+  // Float search (kernels_ non-null) or integer search (int8_kernels_ non-null).
   const index_internal::Kernels* kernels_ = nullptr;
+  const index_internal::Int8Kernels* int8_kernels_ = nullptr;
   index_internal::CentroidPanels coarse_;  // one group: all coarse centroids
   index_internal::CentroidPanels words_;   // group c: the words of coarse cell c
+  index_internal::Int8Centroids coarse_int8_;
+  index_internal::Int8Centroids words_int8_;
 };
 
 }  // namespace cpfloc

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <cstdio>
 #include <random>
 #include <vector>
@@ -113,6 +115,145 @@ TEST(QuantizerTest, RejectsInconsistentViews) {
   EXPECT_FALSE(quantizer->AssignBatch(descriptors, 2, words).ok());
   std::vector<uint32_t> three(3);
   EXPECT_FALSE(quantizer->AssignBatch(descriptors, 3, three).ok());
+}
+
+// Every kernel the CPU has (float and integer, SIMD and portable).
+std::vector<QuantizerKernel> AvailableKernels(const VocabularyView& vocabulary) {
+  std::vector<QuantizerKernel> out;
+  for (const QuantizerKernel kernel :
+       {QuantizerKernel::kFloatPortable, QuantizerKernel::kFloatAvx2,
+        QuantizerKernel::kInt8Portable, QuantizerKernel::kInt8Avx2,
+        QuantizerKernel::kInt8Avx512Vnni}) {
+    QuantizerOptions options;
+    options.kernel = kernel;
+    if (Quantizer::Create(vocabulary, options).ok()) out.push_back(kernel);
+  }
+  return out;
+}
+
+TEST(QuantizerTest, EveryKernelEqualsBruteForceWithAllProbes) {
+  std::mt19937 rng(11);
+  const TrainedVocabulary vocabulary = RandomVocabulary(17, rng);
+  const std::vector<uint8_t> queries = RandomDescriptors(1500, rng);
+  const size_t n = queries.size() / 128;
+  std::vector<uint32_t> int8_reference;
+  for (const QuantizerKernel kernel : AvailableKernels(vocabulary.view())) {
+    QuantizerOptions options;
+    options.coarse_probes = 17;
+    options.kernel = kernel;
+    auto quantizer = Quantizer::Create(vocabulary.view(), options);
+    ASSERT_TRUE(quantizer.ok());
+    EXPECT_EQ(quantizer->kernel(), kernel);
+    std::vector<uint32_t> words(n);
+    ASSERT_TRUE(quantizer->AssignBatch(queries, n, words).ok());
+    for (size_t i = 0; i < n; ++i) {
+      const uint8_t* q = queries.data() + i * 128;
+      double best_distance = 0;
+      BruteForceNearestWord(vocabulary.view(), q, &best_distance);
+      const float* chosen = vocabulary.word_centroids.data() + words[i] * 128;
+      ASSERT_LE(ExactSquaredDistance(q, chosen), best_distance + DistanceTolerance(q, chosen))
+          << QuantizerKernelName(kernel) << " descriptor " << i;
+    }
+    // The integer kernels compute identical integer dots, hence identical words.
+    const std::string name = QuantizerKernelName(kernel);
+    if (name.rfind("int8", 0) == 0) {
+      if (int8_reference.empty()) {
+        int8_reference = words;
+      } else {
+        EXPECT_EQ(words, int8_reference) << name;
+      }
+    }
+  }
+}
+
+TEST(QuantizerTest, Int8KernelsAgreeForEveryProbeCount) {
+  std::mt19937 rng(12);
+  const TrainedVocabulary vocabulary = RandomVocabulary(23, rng);
+  const std::vector<uint8_t> queries = RandomDescriptors(600, rng);
+  const size_t n = queries.size() / 128;
+  for (uint32_t probes : {1u, 2u, 3u, 5u}) {
+    std::vector<uint32_t> reference;
+    for (const QuantizerKernel kernel :
+         {QuantizerKernel::kInt8Portable, QuantizerKernel::kInt8Avx2,
+          QuantizerKernel::kInt8Avx512Vnni}) {
+      QuantizerOptions options;
+      options.coarse_probes = probes;
+      options.kernel = kernel;
+      auto quantizer = Quantizer::Create(vocabulary.view(), options);
+      if (!quantizer.ok()) continue;  // the CPU lacks it
+      std::vector<uint32_t> words(n);
+      QuantizerScratch scratch;
+      ASSERT_TRUE(quantizer->AssignBatch(queries, n, words, &scratch).ok());
+      if (reference.empty()) {
+        reference = words;
+      } else {
+        EXPECT_EQ(words, reference) << QuantizerKernelName(kernel) << " probes " << probes;
+      }
+    }
+  }
+}
+
+TEST(QuantizerTest, OutOfRangeCentroidsFallBackToFloat) {
+  std::mt19937 rng(13);
+  TrainedVocabulary vocabulary = RandomVocabulary(4, rng);
+  vocabulary.word_centroids[5] = 300.0f;  // not a mean of uint8 values
+  auto automatic = Quantizer::Create(vocabulary.view());
+  ASSERT_TRUE(automatic.ok());
+  const std::string name = QuantizerKernelName(automatic->kernel());
+  EXPECT_EQ(name.rfind("float", 0), 0u) << name;
+  QuantizerOptions options;
+  options.kernel = QuantizerKernel::kInt8Portable;
+  const auto rejected = Quantizer::Create(vocabulary.view(), options);
+  ASSERT_FALSE(rejected.ok());
+  EXPECT_NE(rejected.status().message().find("[0, 255]"), std::string::npos);
+  vocabulary.word_centroids[5] = std::nanf("");
+  EXPECT_FALSE(Quantizer::Create(vocabulary.view(), options).ok());
+}
+
+// On real descriptors the integer search returns the float reference's word (they may differ
+// only where two words are tied to rounding).
+TEST(QuantizerTest, CastleInt8MatchesFloatReference) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  Progress::SetQuiet(true);
+  std::string error;
+  const std::vector<uint8_t> map = testing::ReadAllDescriptors(dataset + "/map/database.db", &error);
+  ASSERT_FALSE(map.empty()) << error;
+  const std::vector<uint8_t> queries =
+      testing::ReadAllDescriptors(dataset + "/queries/query_features.db", &error);
+  ASSERT_FALSE(queries.empty()) << error;
+  VocabularyTrainingOptions training;
+  training.num_words = 2000;
+  training.max_training_descriptors = 30000;
+  training.iterations = 8;
+  auto vocabulary = TrainVocabulary(map, map.size() / 128, training);
+  ASSERT_TRUE(vocabulary.ok()) << vocabulary.status().ToString();
+  const size_t n = queries.size() / 128;
+  for (uint32_t probes : {1u, 2u, 3u}) {
+    QuantizerOptions reference_options;
+    reference_options.coarse_probes = probes;
+    reference_options.kernel = Quantizer::Create(vocabulary->view(), [] {
+                                 QuantizerOptions o;
+                                 o.kernel = QuantizerKernel::kFloatAvx2;
+                                 return o;
+                               }()).ok()
+                                   ? QuantizerKernel::kFloatAvx2
+                                   : QuantizerKernel::kFloatPortable;
+    std::vector<uint32_t> reference(n), words(n);
+    ASSERT_TRUE(
+        Quantizer::Create(vocabulary->view(), reference_options)->AssignBatch(queries, n, reference).ok());
+    QuantizerOptions options;
+    options.coarse_probes = probes;
+    auto quantizer = Quantizer::Create(vocabulary->view(), options);
+    ASSERT_TRUE(quantizer.ok());
+    ASSERT_TRUE(quantizer->AssignBatch(queries, n, words).ok());
+    size_t same = 0;
+    for (size_t i = 0; i < n; ++i) same += words[i] == reference[i];
+    std::printf("castle, %u words, %zu queries, probes %u: %s equals %s for %zu (%.5f)\n",
+                vocabulary->num_words, n, probes, QuantizerKernelName(quantizer->kernel()),
+                QuantizerKernelName(reference_options.kernel), same,
+                static_cast<double>(same) / n);
+    EXPECT_GE(static_cast<double>(same), 0.999 * n);
+  }
 }
 
 TEST(QuantizerTest, CastleRecallAgainstBruteForce) {

@@ -1,0 +1,214 @@
+#include "index/int8_centroids.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace cpfloc::index_internal {
+namespace {
+
+// Score of padding slots: above any real A (|A| < 2^25 for components in [0, 255]).
+constexpr float kPaddingNorm = 1e30f;
+// Float rounding of A (each of its 4 operations on values < 2^25 rounds by < 2) and of the bound.
+constexpr double kScoreSlack = 32.0;
+
+}  // namespace
+
+bool Int8Centroids::CentroidsFitInt8(std::span<const float> centroids) {
+  for (const float v : centroids) {
+    if (!(v >= 0.0f && v <= 255.0f)) return false;  // also rejects NaN
+  }
+  return true;
+}
+
+Int8Centroids::Int8Centroids(std::span<const float> centroids,
+                             std::span<const uint32_t> group_offsets) {
+  const uint32_t num_groups = group_offsets.empty() ? 0 : group_offsets.size() - 1;
+  group_panel_offsets_.assign(num_groups + 1, 0);
+  group_first_.resize(num_groups);
+  group_size_.resize(num_groups);
+  group_spread_.assign(num_groups, 0.0);
+  for (uint32_t g = 0; g < num_groups; ++g) {
+    group_first_[g] = group_offsets[g];
+    group_size_[g] = group_offsets[g + 1] - group_offsets[g];
+    const uint32_t panels = (group_size_[g] + kInt8PanelWidth - 1) / kInt8PanelWidth;
+    group_panel_offsets_[g + 1] = group_panel_offsets_[g] + panels;
+    max_group_slots_ = std::max(max_group_slots_, panels * kInt8PanelWidth);
+  }
+  const size_t total_panels = group_panel_offsets_.back();
+  const size_t num_centroids = centroids.size() / kDim;
+  panels_.assign(total_panels * kInt8PanelBytes, 0);
+  slot_norm_.assign(total_panels * kInt8PanelWidth, kPaddingNorm);
+  slot_weight_.assign(total_panels * kInt8PanelWidth, 0.0f);
+  norm_.resize(num_centroids);
+  low_.resize(num_centroids * kDim);
+  for (uint32_t g = 0; g < num_groups; ++g) {
+    int8_t* panels = panels_.data() + static_cast<size_t>(group_panel_offsets_[g]) * kInt8PanelBytes;
+    for (uint32_t i = 0; i < group_size_[g]; ++i) {
+      const uint32_t index = group_first_[g] + i;
+      const float* c = centroids.data() + static_cast<size_t>(index) * kDim;
+      int8_t* panel = panels + static_cast<size_t>(i / kInt8PanelWidth) * kInt8PanelBytes;
+      const uint32_t lane = i % kInt8PanelWidth;
+      double norm = 0.0, error_sum = 0.0, error_square_sum = 0.0;
+      for (int d = 0; d < kDim; ++d) {
+        const double coarse = std::nearbyint(static_cast<double>(c[d]));       // 0..255
+        const double fine = std::nearbyint(static_cast<double>(c[d]) * 128.0);  // 0..32640
+        panel[(d / 4) * 4 * kInt8PanelWidth + lane * 4 + d % 4] =
+            static_cast<int8_t>(static_cast<int>(coarse) - 128);
+        low_[static_cast<size_t>(index) * kDim + d] =
+            static_cast<int8_t>(static_cast<int>(fine) - 128 * static_cast<int>(coarse));
+        norm += static_cast<double>(c[d]) * c[d];
+        const double error = fine / 128.0 - coarse;
+        error_sum += error;
+        error_square_sum += error * error;
+      }
+      const double mean_error = error_sum / kDim;
+      const double spread =
+          std::sqrt(std::max(0.0, error_square_sum - error_sum * mean_error)) * (1.0 + 1e-9);
+      group_spread_[g] = std::max(group_spread_[g], spread);
+      norm_[index] = norm;
+      const size_t slot = SlotBase(g) + i;
+      slot_norm_[slot] = static_cast<float>(norm);
+      slot_weight_[slot] = static_cast<float>(2.0 * (128.0 + mean_error));
+    }
+  }
+}
+
+void PrepareInt8Query(const uint8_t* descriptor, int16_t* widened, Int8Query* query) {
+  int32_t sum = 0, square_sum = 0;  // <= 128 * 255^2 < 2^31
+  for (int d = 0; d < kDim; ++d) {
+    sum += descriptor[d];
+    square_sum += static_cast<int32_t>(descriptor[d]) * descriptor[d];
+  }
+  if (widened != nullptr) {
+    for (int d = 0; d < kDim; ++d) widened[d] = descriptor[d];
+  }
+  const double centered = static_cast<double>(square_sum) - static_cast<double>(sum) * sum / kDim;
+  query->bytes = descriptor;
+  query->widened = widened;
+  query->sum = sum;
+  query->radius = static_cast<float>(std::sqrt(std::max(0.0, centered)) * (1.0 + 1e-6));
+}
+
+namespace {
+
+// The k best of one query's dot row (see NearestKInGroup).
+void SelectFromRow(const Int8Kernels& kernels, const Int8Centroids& centroids, uint32_t group,
+                   const Int8Query& query, const int32_t* dots, uint32_t k, uint32_t* best,
+                   double* best_score, Int8SearchScratch& s) {
+  const uint32_t size = centroids.group_size(group);
+  const uint32_t slots = centroids.group_num_panels(group) * kInt8PanelWidth;
+  float* approx = s.approx.data();
+  double kth = kernels.finish_row(dots, centroids.group_norms(group),
+                                  centroids.group_weights(group), query.sum, slots, approx);
+  const double margin =
+      4.0 * static_cast<double>(query.radius) * centroids.group_spread(group) + kScoreSlack;
+  uint32_t num_candidates =
+      kernels.collect_below(approx, size, static_cast<float>(kth + margin), s.candidates.data());
+  if (k > 1) {
+    // The k-th smallest A lies among the values within some margin of the minimum: widen the
+    // margin until >= k values are inside (usually at once), then select among those few.
+    double window = margin;
+    uint32_t n = num_candidates;
+    while (n < k) {
+      window *= 4.0;
+      const float limit = window < 1e12 ? static_cast<float>(kth + window) : 3.0e38f;
+      n = kernels.collect_below(approx, size, limit, s.candidates.data());
+    }
+    float* values = s.kth.data();
+    float kth_value;
+    if (n <= 32) {
+      // Few values: sorted insertion of the k smallest.
+      uint32_t filled = 0;
+      for (uint32_t i = 0; i < n; ++i) {
+        const float v = approx[s.candidates[i]];
+        if (filled == k && !(v < values[k - 1])) continue;
+        uint32_t pos = filled < k ? filled++ : k - 1;
+        while (pos > 0 && v < values[pos - 1]) {
+          values[pos] = values[pos - 1];
+          --pos;
+        }
+        values[pos] = v;
+      }
+      kth_value = values[k - 1];
+    } else {
+      for (uint32_t i = 0; i < n; ++i) values[i] = approx[s.candidates[i]];
+      std::nth_element(values, values + (k - 1), values + n);
+      kth_value = values[k - 1];
+    }
+    if (kth_value > kth || n != num_candidates) {
+      kth = kth_value;
+      num_candidates = kernels.collect_below(approx, size, static_cast<float>(kth + margin),
+                                             s.candidates.data());
+    }
+  }
+  s.reranked += num_candidates;
+  const uint32_t first = centroids.group_first(group);
+  // x.round(c) = dot + 128 sum(x); F = |c|^2 - 2 x.round(128 c) / 128.
+  const int64_t offset = 128 * static_cast<int64_t>(query.sum);
+  if (k == 1) {
+    // The common case (words): a branch-free minimum; strict < keeps the lower index on ties.
+    double best_value = 0.0;
+    uint32_t best_index = 0;
+    for (uint32_t i = 0; i < num_candidates; ++i) {
+      const uint32_t j = s.candidates[i];
+      const int64_t coarse_dot = dots[j] + offset;
+      const int32_t low_dot = kernels.low_dot(query.bytes, centroids.low_row(first + j));
+      const double score = centroids.norm(first + j) - 2.0 * static_cast<double>(coarse_dot) -
+                           static_cast<double>(low_dot) / 64.0;
+      const bool better = i == 0 || score < best_value;
+      best_value = better ? score : best_value;
+      best_index = better ? j : best_index;
+    }
+    best[0] = best_index;
+    best_score[0] = best_value;
+    return;
+  }
+  uint32_t filled = 0;
+  for (uint32_t i = 0; i < num_candidates; ++i) {
+    const uint32_t j = s.candidates[i];
+    const int64_t coarse_dot = dots[j] + offset;
+    const int32_t low_dot = kernels.low_dot(query.bytes, centroids.low_row(first + j));
+    const double score = centroids.norm(first + j) - 2.0 * static_cast<double>(coarse_dot) -
+                         static_cast<double>(low_dot) / 64.0;
+    // Sorted insertion into the k best; strict < keeps the lower index first on ties.
+    if (filled == k && !(score < best_score[k - 1])) continue;
+    uint32_t pos = filled < k ? filled++ : k - 1;
+    while (pos > 0 && score < best_score[pos - 1]) {
+      best[pos] = best[pos - 1];
+      best_score[pos] = best_score[pos - 1];
+      --pos;
+    }
+    best[pos] = j;
+    best_score[pos] = score;
+  }
+}
+
+}  // namespace
+
+void NearestKInGroup(const Int8Kernels& kernels, const Int8Centroids& centroids, uint32_t group,
+                     const Int8Query* queries, const uint32_t* ids, size_t num_ids, uint32_t k,
+                     uint32_t* best, double* best_score, Int8SearchScratch& s) {
+  const uint32_t num_panels = centroids.group_num_panels(group);
+  const uint32_t slots = num_panels * kInt8PanelWidth;
+  s.dots.resize(static_cast<size_t>(kInt8TileQueries) * centroids.max_group_slots());
+  s.approx.resize(centroids.max_group_slots());
+  s.kth.resize(centroids.max_group_slots());
+  s.candidates.resize(centroids.max_group_slots() + kInt8PanelWidth);
+  const int8_t* panels = centroids.group_panels(group);
+  for (size_t i = 0; i < num_ids; i += kInt8TileQueries) {
+    const int n = static_cast<int>(std::min<size_t>(kInt8TileQueries, num_ids - i));
+    const uint8_t* bytes[kInt8TileQueries];
+    const int16_t* widened[kInt8TileQueries];
+    for (int q = 0; q < n; ++q) {
+      bytes[q] = queries[ids[i + q]].bytes;
+      widened[q] = queries[ids[i + q]].widened;
+    }
+    kernels.dot_tile(bytes, widened, n, panels, static_cast<int>(num_panels), s.dots.data(), slots);
+    for (int q = 0; q < n; ++q) {
+      SelectFromRow(kernels, centroids, group, queries[ids[i + q]], s.dots.data() + q * slots, k,
+                    best + (i + q) * k, best_score + (i + q) * k, s);
+    }
+  }
+}
+
+}  // namespace cpfloc::index_internal

@@ -1,0 +1,98 @@
+// Centroids for the quantizer's integer search: each group (all coarse centroids, or one coarse
+// cell's words) as int8 panels of round(c) - 128 for the first pass, plus a row of
+// low = round(128 c) - 128 round(c) (in [-64, 64]) per centroid to re-rank the first pass's
+// candidates: x.round(128 c) = 128 x.round(c) + x.low, with x.round(c) from the first pass.
+//
+// Why the result is still the nearest word: with e = round(128 c) / 128 - round(c), the first
+// pass's score A(c) = |c|^2 - 2 x.round(c) - 2 sum(x) mean(e) differs from the re-ranking score
+// F(c) = |c|^2 - 2 x.round(128 c) / 128 by 2 (x - mean(x)).(e - mean(e)), at most
+// 2 |x - mean(x)| |e - mean(e)| (Cauchy-Schwarz). Every centroid whose A lies within twice that
+// bound of the k-th smallest A is re-ranked by F, so the k smallest F are found exactly; F itself
+// is |c|^2 - 2 x.c up to 2 |x| |c - round(128 c)/128| (about 1 for RootSIFT; float rounding in
+// the float kernel is of the same order).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "index/int8_kernels.h"
+
+namespace cpfloc::index_internal {
+
+class Int8Centroids {
+ public:
+  Int8Centroids() = default;
+  // Same grouping contract as CentroidPanels. Every component must satisfy
+  // CentroidsFitInt8 (checked by callers).
+  Int8Centroids(std::span<const float> centroids, std::span<const uint32_t> group_offsets);
+
+  // True when all components are finite and in [0, 255] (every mean of uint8 descriptors is).
+  static bool CentroidsFitInt8(std::span<const float> centroids);
+
+  uint32_t num_groups() const { return static_cast<uint32_t>(group_first_.size()); }
+  uint32_t group_first(uint32_t g) const { return group_first_[g]; }
+  uint32_t group_size(uint32_t g) const { return group_size_[g]; }
+  uint32_t group_num_panels(uint32_t g) const {
+    return group_panel_offsets_[g + 1] - group_panel_offsets_[g];
+  }
+  uint32_t max_group_slots() const { return max_group_slots_; }
+  const int8_t* group_panels(uint32_t g) const {
+    return panels_.data() + static_cast<size_t>(group_panel_offsets_[g]) * kInt8PanelBytes;
+  }
+  // Per slot of group g (padding slots: norm 1e30, weight 0).
+  const float* group_norms(uint32_t g) const { return slot_norm_.data() + SlotBase(g); }
+  const float* group_weights(uint32_t g) const { return slot_weight_.data() + SlotBase(g); }
+  // max over the group's centroids of |e - mean(e)|, rounded up.
+  double group_spread(uint32_t g) const { return group_spread_[g]; }
+  // Per centroid (index within the whole set).
+  double norm(uint32_t c) const { return norm_[c]; }
+  const int8_t* low_row(uint32_t c) const { return low_.data() + static_cast<size_t>(c) * kDim; }
+
+ private:
+  size_t SlotBase(uint32_t g) const {
+    return static_cast<size_t>(group_panel_offsets_[g]) * kInt8PanelWidth;
+  }
+
+  std::vector<int8_t> panels_;
+  std::vector<float> slot_norm_;    // |c|^2
+  std::vector<float> slot_weight_;  // 2 (128 + mean(e)): folds the -128 offset and mean(e) in
+  std::vector<double> group_spread_;
+  std::vector<double> norm_;
+  std::vector<int8_t> low_;
+  std::vector<uint32_t> group_panel_offsets_;
+  std::vector<uint32_t> group_first_;
+  std::vector<uint32_t> group_size_;
+  uint32_t max_group_slots_ = 0;
+};
+
+// One descriptor prepared for the integer search.
+struct Int8Query {
+  const uint8_t* bytes;
+  const int16_t* widened;  // the 128 values as int16
+  int32_t sum;             // sum(x)
+  float radius;            // |x - mean(x)|, rounded up
+};
+
+// Fills `query`; `widened` (128 int16) may be null when the kernel does not read it.
+void PrepareInt8Query(const uint8_t* descriptor, int16_t* widened, Int8Query* query);
+
+// Reusable buffers of the integer search.
+struct Int8SearchScratch {
+  std::vector<int32_t> dots;     // kInt8TileQueries x max slots
+  std::vector<float> approx;     // one row
+  std::vector<float> kth;        // one row (selection copy for large k)
+  std::vector<uint32_t> candidates;
+  std::vector<double> candidate_scores;
+  uint64_t reranked = 0;  // candidates scored by F so far (statistics for the benchmark)
+};
+
+// For each listed query (queries[ids[i]]), the `k` centroids of group g with the smallest F,
+// best first (ties: lower index), written to best[i * k ..] (indices within the group) and
+// best_score[i * k ..] (their F). k <= group_size(g).
+void NearestKInGroup(const Int8Kernels& kernels, const Int8Centroids& centroids, uint32_t group,
+                     const Int8Query* queries, const uint32_t* ids, size_t num_ids, uint32_t k,
+                     uint32_t* best, double* best_score, Int8SearchScratch& scratch);
+
+}  // namespace cpfloc::index_internal

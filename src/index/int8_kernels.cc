@@ -1,0 +1,305 @@
+#include "index/int8_kernels.h"
+
+#include <immintrin.h>
+
+#include <cstring>
+
+namespace cpfloc::index_internal {
+namespace {
+
+constexpr int kQuads = kDim / 4;
+
+void DotTilePortable(const uint8_t* const* queries, const int16_t* const* /*queries16*/,
+                     int num_queries, const int8_t* panels, int num_panels, int32_t* dots,
+                     size_t dot_stride) {
+  for (int q = 0; q < num_queries; ++q) {
+    const uint8_t* x = queries[q];
+    for (int p = 0; p < num_panels; ++p) {
+      const int8_t* panel = panels + static_cast<size_t>(p) * kInt8PanelBytes;
+      int32_t acc[kInt8PanelWidth] = {};
+      for (int k = 0; k < kQuads; ++k) {
+        const int8_t* column = panel + k * 4 * kInt8PanelWidth;
+        for (int j = 0; j < kInt8PanelWidth; ++j) {
+          int32_t sum = 0;
+          for (int t = 0; t < 4; ++t) sum += static_cast<int32_t>(x[4 * k + t]) * column[4 * j + t];
+          acc[j] += sum;
+        }
+      }
+      std::memcpy(dots + q * dot_stride + p * kInt8PanelWidth, acc, sizeof(acc));
+    }
+  }
+}
+
+// ---- AVX-512 VNNI: vpdpbusd multiplies 4 unsigned descriptor bytes by 4 signed centroid bytes
+// and adds the sum to each int32 lane; a tile is NQ queries x NP panels of accumulators.
+template <int NQ, int NP>
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) inline void TileVnni(
+    const uint8_t* const* queries, const int8_t* panels, int32_t* dots, size_t dot_stride,
+    int panel_index) {
+  __m512i acc[NQ][NP];
+  for (int q = 0; q < NQ; ++q) {
+    for (int p = 0; p < NP; ++p) acc[q][p] = _mm512_setzero_si512();
+  }
+  const int8_t* panel0 = panels + static_cast<size_t>(panel_index) * kInt8PanelBytes;
+  for (int k = 0; k < kQuads; ++k) {
+    __m512i column[NP];
+    for (int p = 0; p < NP; ++p) {
+      column[p] = _mm512_loadu_si512(panel0 + p * kInt8PanelBytes + k * 4 * kInt8PanelWidth);
+    }
+    for (int q = 0; q < NQ; ++q) {
+      int32_t quad;
+      std::memcpy(&quad, queries[q] + 4 * k, 4);
+      const __m512i xq = _mm512_set1_epi32(quad);
+      for (int p = 0; p < NP; ++p) acc[q][p] = _mm512_dpbusd_epi32(acc[q][p], xq, column[p]);
+    }
+  }
+  for (int q = 0; q < NQ; ++q) {
+    for (int p = 0; p < NP; ++p) {
+      _mm512_storeu_si512(dots + q * dot_stride + (panel_index + p) * kInt8PanelWidth, acc[q][p]);
+    }
+  }
+}
+
+template <int NQ>
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) void DotTileVnniRows(
+    const uint8_t* const* queries, const int8_t* panels, int num_panels, int32_t* dots,
+    size_t dot_stride) {
+  // Up to 4 panels per tile: 16 accumulators + 4 columns fit the 32 zmm registers.
+  int p = 0;
+  for (; p + 4 <= num_panels; p += 4) TileVnni<NQ, 4>(queries, panels, dots, dot_stride, p);
+  switch (num_panels - p) {
+    case 3: TileVnni<NQ, 3>(queries, panels, dots, dot_stride, p); break;
+    case 2: TileVnni<NQ, 2>(queries, panels, dots, dot_stride, p); break;
+    case 1: TileVnni<NQ, 1>(queries, panels, dots, dot_stride, p); break;
+    default: break;
+  }
+}
+
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) void DotTileVnni(
+    const uint8_t* const* queries, const int16_t* const* /*queries16*/, int num_queries,
+    const int8_t* panels, int num_panels, int32_t* dots, size_t dot_stride) {
+  switch (num_queries) {
+    case 1: DotTileVnniRows<1>(queries, panels, num_panels, dots, dot_stride); break;
+    case 2: DotTileVnniRows<2>(queries, panels, num_panels, dots, dot_stride); break;
+    case 3: DotTileVnniRows<3>(queries, panels, num_panels, dots, dot_stride); break;
+    default: DotTileVnniRows<4>(queries, panels, num_panels, dots, dot_stride); break;
+  }
+}
+
+// ---- AVX2: no byte dot product without VNNI (vpmaddubsw saturates at 16 bits), so 4 centroids
+// x 4 dims are sign-extended to int16 and vpmaddwd'ed with the query's 4 dims broadcast; lanes
+// hold (centroid, dim pair) partial sums, paired up once at the end. Half a panel (8 centroids)
+// per step keeps NQ x 2 accumulators in the 16 ymm registers.
+template <int NQ>
+__attribute__((target("avx2"))) inline void HalfPanelAvx2(const int16_t* const* queries16,
+                                                         const int8_t* panel, int half,
+                                                         int32_t* dots, size_t dot_stride,
+                                                         int slot) {
+  __m256i acc[NQ][2];
+  for (int q = 0; q < NQ; ++q) acc[q][0] = acc[q][1] = _mm256_setzero_si256();
+  for (int k = 0; k < kQuads; ++k) {
+    const int8_t* column = panel + k * 4 * kInt8PanelWidth + half * 32;
+    const __m256i c0 = _mm256_cvtepi8_epi16(
+        _mm_loadu_si128(reinterpret_cast<const __m128i*>(column)));
+    const __m256i c1 = _mm256_cvtepi8_epi16(
+        _mm_loadu_si128(reinterpret_cast<const __m128i*>(column + 16)));
+    for (int q = 0; q < NQ; ++q) {
+      int64_t quad;
+      std::memcpy(&quad, queries16[q] + 4 * k, 8);
+      const __m256i xq = _mm256_set1_epi64x(quad);
+      acc[q][0] = _mm256_add_epi32(acc[q][0], _mm256_madd_epi16(xq, c0));
+      acc[q][1] = _mm256_add_epi32(acc[q][1], _mm256_madd_epi16(xq, c1));
+    }
+  }
+  for (int q = 0; q < NQ; ++q) {
+    // hadd gives centroids (0 1 4 5 | 2 3 6 7); the 64-bit permute restores 0..7.
+    const __m256i pairs = _mm256_hadd_epi32(acc[q][0], acc[q][1]);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(dots + q * dot_stride + slot),
+                        _mm256_permute4x64_epi64(pairs, 0xD8));
+  }
+}
+
+template <int NQ>
+__attribute__((target("avx2"))) void DotTileAvx2Rows(const int16_t* const* queries16,
+                                                    const int8_t* panels, int num_panels,
+                                                    int32_t* dots, size_t dot_stride) {
+  for (int p = 0; p < num_panels; ++p) {
+    const int8_t* panel = panels + static_cast<size_t>(p) * kInt8PanelBytes;
+    HalfPanelAvx2<NQ>(queries16, panel, 0, dots, dot_stride, p * kInt8PanelWidth);
+    HalfPanelAvx2<NQ>(queries16, panel, 1, dots, dot_stride, p * kInt8PanelWidth + 8);
+  }
+}
+
+__attribute__((target("avx2"))) void DotTileAvx2(const uint8_t* const* /*queries*/,
+                                                 const int16_t* const* queries16,
+                                                 int num_queries, const int8_t* panels,
+                                                 int num_panels, int32_t* dots,
+                                                 size_t dot_stride) {
+  switch (num_queries) {
+    case 1: DotTileAvx2Rows<1>(queries16, panels, num_panels, dots, dot_stride); break;
+    case 2: DotTileAvx2Rows<2>(queries16, panels, num_panels, dots, dot_stride); break;
+    case 3: DotTileAvx2Rows<3>(queries16, panels, num_panels, dots, dot_stride); break;
+    default: DotTileAvx2Rows<4>(queries16, panels, num_panels, dots, dot_stride); break;
+  }
+}
+
+// ---- Row finishing, candidate collection and the re-ranking dot.
+float FinishRowPortable(const int32_t* dots, const float* norms, const float* weights,
+                        int32_t sum, uint32_t slots, float* approx) {
+  const float sum_f = static_cast<float>(sum);
+  float minimum = approx[0] = norms[0] - (2.0f * static_cast<float>(dots[0]) + sum_f * weights[0]);
+  for (uint32_t s = 1; s < slots; ++s) {
+    approx[s] = norms[s] - (2.0f * static_cast<float>(dots[s]) + sum_f * weights[s]);
+    minimum = approx[s] < minimum ? approx[s] : minimum;
+  }
+  return minimum;
+}
+
+uint32_t CollectBelowPortable(const float* values, uint32_t count, float threshold,
+                              uint32_t* out) {
+  uint32_t n = 0;
+  for (uint32_t s = 0; s < count; ++s) {
+    out[n] = s;
+    n += values[s] <= threshold ? 1 : 0;
+  }
+  return n;
+}
+
+int32_t LowDotPortable(const uint8_t* x, const int8_t* low) {
+  int32_t sum = 0;
+  for (int d = 0; d < kDim; ++d) sum += static_cast<int32_t>(x[d]) * low[d];
+  return sum;
+}
+
+__attribute__((target("avx2,fma"))) float FinishRowAvx2(const int32_t* dots, const float* norms,
+                                                        const float* weights, int32_t sum,
+                                                        uint32_t slots, float* approx) {
+  const __m256 sum_v = _mm256_set1_ps(static_cast<float>(sum));
+  const __m256 two = _mm256_set1_ps(2.0f);
+  __m256 minimum = _mm256_set1_ps(3.0e38f);
+  for (uint32_t s = 0; s < slots; s += 8) {
+    const __m256 dot = _mm256_cvtepi32_ps(
+        _mm256_loadu_si256(reinterpret_cast<const __m256i*>(dots + s)));
+    const __m256 a = _mm256_sub_ps(
+        _mm256_loadu_ps(norms + s),
+        _mm256_fmadd_ps(sum_v, _mm256_loadu_ps(weights + s), _mm256_mul_ps(two, dot)));
+    _mm256_storeu_ps(approx + s, a);
+    minimum = _mm256_min_ps(minimum, a);
+  }
+  __m128 m = _mm_min_ps(_mm256_castps256_ps128(minimum), _mm256_extractf128_ps(minimum, 1));
+  m = _mm_min_ps(m, _mm_movehl_ps(m, m));
+  m = _mm_min_ss(m, _mm_shuffle_ps(m, m, 1));
+  return _mm_cvtss_f32(m);
+}
+
+__attribute__((target("avx2,bmi"))) uint32_t CollectBelowAvx2(const float* values,
+                                                             uint32_t count, float threshold,
+                                                             uint32_t* out) {
+  const __m256 t = _mm256_set1_ps(threshold);
+  uint32_t n = 0, s = 0;
+  for (; s + 8 <= count; s += 8) {
+    uint32_t mask = static_cast<uint32_t>(
+        _mm256_movemask_ps(_mm256_cmp_ps(_mm256_loadu_ps(values + s), t, _CMP_LE_OQ)));
+    while (mask != 0) {
+      out[n++] = s + static_cast<uint32_t>(__builtin_ctz(mask));
+      mask &= mask - 1;
+    }
+  }
+  for (; s < count; ++s) {
+    if (values[s] <= threshold) out[n++] = s;
+  }
+  return n;
+}
+
+__attribute__((target("avx2"))) int32_t LowDotAvx2(const uint8_t* x, const int8_t* low) {
+  __m256i acc = _mm256_setzero_si256();
+  for (int d = 0; d < kDim; d += 16) {
+    const __m256i xv =
+        _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(x + d)));
+    const __m256i lv =
+        _mm256_cvtepi8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(low + d)));
+    acc = _mm256_add_epi32(acc, _mm256_madd_epi16(xv, lv));
+  }
+  __m128i s = _mm_add_epi32(_mm256_castsi256_si128(acc), _mm256_extracti128_si256(acc, 1));
+  s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0x4E));
+  s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0xB1));
+  return _mm_cvtsi128_si32(s);
+}
+
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) float FinishRowAvx512(
+    const int32_t* dots, const float* norms, const float* weights, int32_t sum, uint32_t slots,
+    float* approx) {
+  const __m512 sum_v = _mm512_set1_ps(static_cast<float>(sum));
+  const __m512 two = _mm512_set1_ps(2.0f);
+  __m512 minimum = _mm512_set1_ps(3.0e38f);
+  for (uint32_t s = 0; s < slots; s += 16) {
+    const __m512 dot = _mm512_cvtepi32_ps(_mm512_loadu_si512(dots + s));
+    const __m512 a = _mm512_sub_ps(
+        _mm512_loadu_ps(norms + s),
+        _mm512_fmadd_ps(sum_v, _mm512_loadu_ps(weights + s), _mm512_mul_ps(two, dot)));
+    _mm512_storeu_ps(approx + s, a);
+    minimum = _mm512_min_ps(minimum, a);
+  }
+  return _mm512_reduce_min_ps(minimum);
+}
+
+__attribute__((target("avx512f,avx512bw,avx512vnni,popcnt"))) uint32_t CollectBelowAvx512(
+    const float* values, uint32_t count, float threshold, uint32_t* out) {
+  // Branch-free: compress the passing lanes' indices in a register, store all 16 (out has room
+  // for count + 16), advance by the popcount.
+  const __m512 t = _mm512_set1_ps(threshold);
+  const __m512i step = _mm512_set1_epi32(16);
+  __m512i index = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  uint32_t n = 0, s = 0;
+  for (; s + 16 <= count; s += 16) {
+    const __mmask16 mask = _mm512_cmp_ps_mask(_mm512_loadu_ps(values + s), t, _CMP_LE_OQ);
+    _mm512_storeu_si512(out + n, _mm512_maskz_compress_epi32(mask, index));
+    n += static_cast<uint32_t>(__builtin_popcount(mask));
+    index = _mm512_add_epi32(index, step);
+  }
+  if (s < count) {
+    const __mmask16 valid = static_cast<__mmask16>((1u << (count - s)) - 1);
+    const __mmask16 mask =
+        _mm512_mask_cmp_ps_mask(valid, _mm512_maskz_loadu_ps(valid, values + s), t, _CMP_LE_OQ);
+    _mm512_storeu_si512(out + n, _mm512_maskz_compress_epi32(mask, index));
+    n += static_cast<uint32_t>(__builtin_popcount(mask));
+  }
+  return n;
+}
+
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) int32_t LowDotAvx512(const uint8_t* x,
+                                                                          const int8_t* low) {
+  __m512i acc = _mm512_dpbusd_epi32(_mm512_setzero_si512(), _mm512_loadu_si512(x),
+                                    _mm512_loadu_si512(low));
+  acc = _mm512_dpbusd_epi32(acc, _mm512_loadu_si512(x + 64), _mm512_loadu_si512(low + 64));
+  return _mm512_reduce_add_epi32(acc);
+}
+
+}  // namespace
+
+bool CpuHasAvx512Vnni() {
+  static const bool has = __builtin_cpu_supports("avx512f") &&
+                          __builtin_cpu_supports("avx512bw") &&
+                          __builtin_cpu_supports("avx512vnni");
+  return has;
+}
+
+const Int8Kernels& PortableInt8Kernels() {
+  static const Int8Kernels kernels{&DotTilePortable, &FinishRowPortable, &CollectBelowPortable,
+                                          &LowDotPortable, "int8-portable", false, false};
+  return kernels;
+}
+
+const Int8Kernels* Avx2Int8Kernels() {
+  static const Int8Kernels kernels{&DotTileAvx2, &FinishRowAvx2, &CollectBelowAvx2,
+                                          &LowDotAvx2, "int8-avx2", true, true};
+  return CpuHasAvx2Fma() ? &kernels : nullptr;
+}
+
+const Int8Kernels* Avx512VnniInt8Kernels() {
+  static const Int8Kernels kernels{&DotTileVnni, &FinishRowAvx512, &CollectBelowAvx512,
+                                          &LowDotAvx512, "int8-avx512vnni", true, false};
+  return CpuHasAvx512Vnni() ? &kernels : nullptr;
+}
+
+}  // namespace cpfloc::index_internal

@@ -1,0 +1,57 @@
+// Integer dot-product kernels for the quantizer's first pass: uint8 descriptors against centroids
+// rounded to integers and stored as int8 (value - 128) in panels of 16 centroids, 4 dimensions
+// interleaved (the AVX-512 VNNI `vpdpbusd` layout). Integer sums are exact, so the AVX-512, AVX2
+// and portable versions return identical dots and the quantizer's words cannot depend on the CPU.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "index/distance_kernels.h"
+
+namespace cpfloc::index_internal {
+
+// Centroids per int8 panel: one 512-bit register of int32 lanes.
+inline constexpr int kInt8PanelWidth = 16;
+// Bytes of one panel: for dimension quad k (dims 4k..4k+3), 16 centroids x 4 bytes.
+inline constexpr int kInt8PanelBytes = kDim * kInt8PanelWidth;
+// Query rows per call of DotTileFn.
+inline constexpr int kInt8TileQueries = 4;
+
+// For q < num_queries (1..kInt8TileQueries) and slot s < num_panels * 16:
+//   dots[q * dot_stride + s] = sum_d queries[q][d] * centroid_s[d]   (centroid_s as int8)
+// `queries16` holds the same rows widened to int16 (the AVX2 version reads those).
+using DotTileFn = void (*)(const uint8_t* const* queries, const int16_t* const* queries16,
+                           int num_queries, const int8_t* panels, int num_panels, int32_t* dots,
+                           size_t dot_stride);
+
+// approx[s] = norms[s] - (2 dots[s] + sum * weights[s]) for s < slots (a multiple of 16);
+// returns the smallest approx.
+using FinishRowFn = float (*)(const int32_t* dots, const float* norms, const float* weights,
+                              int32_t sum, uint32_t slots, float* approx);
+
+// Writes the indices s < count with values[s] <= threshold to out, ascending; returns how many.
+// `out` must hold count + 16 entries (vector versions store whole registers).
+using CollectBelowFn = uint32_t (*)(const float* values, uint32_t count, float threshold,
+                                    uint32_t* out);
+
+// sum_d x[d] * low[d] over 128 dims (low: int8).
+using LowDotFn = int32_t (*)(const uint8_t* x, const int8_t* low);
+
+struct Int8Kernels {
+  DotTileFn dot_tile;
+  FinishRowFn finish_row;
+  CollectBelowFn collect_below;
+  LowDotFn low_dot;
+  const char* name;  // "int8-portable", "int8-avx2", "int8-avx512vnni"
+  bool simd;
+  bool reads_queries16;  // dot_tile reads the widened rows (else they may be left unset)
+};
+
+bool CpuHasAvx512Vnni();  // avx512f + avx512bw + avx512vnni
+const Int8Kernels& PortableInt8Kernels();
+// Null when the CPU lacks the instructions.
+const Int8Kernels* Avx2Int8Kernels();
+const Int8Kernels* Avx512VnniInt8Kernels();
+
+}  // namespace cpfloc::index_internal
