@@ -5,10 +5,9 @@
 #include <algorithm>
 #include <filesystem>
 #include <nlohmann/json.hpp>
-#include <numeric>
-#include <thread>
 #include <unordered_map>
 
+#include "build/map_observations.h"
 #include "colmap/database.h"
 #include "colmap/reconstruction_io.h"
 #include "index/hamming_embedding.h"
@@ -25,14 +24,6 @@ namespace {
 
 constexpr int kDim = kDescriptorDim;
 
-// Every observation of every 3D point with its descriptor, ordered by point.
-struct Observations {
-  std::vector<uint32_t> point_index;  // per observation
-  std::vector<uint32_t> image_index;  // per observation
-  std::vector<uint8_t> descriptors;   // per observation x 128
-  size_t size() const { return point_index.size(); }
-};
-
 std::string AbsolutePath(const std::string& path) {
   std::error_code ec;
   const auto absolute = std::filesystem::absolute(path, ec);
@@ -40,22 +31,6 @@ std::string AbsolutePath(const std::string& path) {
 }
 
 // Runs f(begin, end) over [0, count) split into `threads` contiguous chunks.
-template <typename F>
-void ParallelChunks(size_t count, int threads, F&& f) {
-  threads = std::max(1, std::min<int>(threads, static_cast<int>(count / 1024) + 1));
-  if (threads == 1) {
-    f(size_t{0}, count);
-    return;
-  }
-  std::vector<std::thread> workers;
-  const size_t chunk = (count + threads - 1) / threads;
-  for (int t = 0; t < threads; ++t) {
-    const size_t begin = std::min(count, t * chunk), end = std::min(count, begin + chunk);
-    workers.emplace_back([&f, begin, end] { f(begin, end); });
-  }
-  for (auto& w : workers) w.join();
-}
-
 // Checks that the database holds every image of the reconstruction under the same id and name.
 Status CheckDatabaseImages(const colmap::Reconstruction& reconstruction,
                            const colmap::FeatureDatabase& database, const std::string& sparse_dir) {
@@ -78,106 +53,6 @@ Status CheckDatabaseImages(const colmap::Reconstruction& reconstruction,
     }
   }
   return Status::Ok();
-}
-
-StatusOr<Observations> GatherObservations(const colmap::Reconstruction& reconstruction,
-                                          const colmap::FeatureDatabase& database,
-                                          const std::unordered_map<uint32_t, uint32_t>& image_index,
-                                          const std::string& sparse_dir) {
-  // Observations grouped per image so each image's descriptor blob is read once.
-  struct PerImage {
-    std::vector<std::pair<uint32_t, uint32_t>> point2d_and_observation;
-  };
-  std::vector<PerImage> per_image(image_index.size());
-  Observations obs;
-  uint32_t point = 0;
-  for (const auto& [point_id, point3d] : reconstruction.points3D) {
-    if (point3d.track.empty()) {
-      return InvalidArgumentError("point3D " + std::to_string(point_id) + " in " + sparse_dir +
-                                  " has an empty track");
-    }
-    for (const auto& element : point3d.track) {
-      const auto it = image_index.find(element.image_id);
-      if (it == image_index.end()) {
-        return InvalidArgumentError("point3D " + std::to_string(point_id) + " in " + sparse_dir +
-                                    " is observed by unknown image id " +
-                                    std::to_string(element.image_id));
-      }
-      per_image[it->second].point2d_and_observation.emplace_back(
-          element.point2D_idx, static_cast<uint32_t>(obs.point_index.size()));
-      obs.point_index.push_back(point);
-      obs.image_index.push_back(it->second);
-    }
-    ++point;
-  }
-  obs.descriptors.resize(obs.size() * kDim);
-
-  std::vector<uint32_t> image_ids(image_index.size());
-  for (const auto& [id, index] : image_index) image_ids[index] = id;
-  Progress progress("reading descriptors", per_image.size());
-  for (size_t i = 0; i < per_image.size(); ++i) {
-    progress.Advance();
-    if (per_image[i].point2d_and_observation.empty()) continue;
-    CPFLOC_ASSIGN_OR_RETURN(const colmap::Descriptors descriptors,
-                            database.ReadDescriptors(image_ids[i]));
-    for (const auto& [point2d, observation] : per_image[i].point2d_and_observation) {
-      if (point2d >= descriptors.num_descriptors) {
-        return InvalidArgumentError(
-            "image id " + std::to_string(image_ids[i]) + ": point2D index " +
-            std::to_string(point2d) + " of a track in " + sparse_dir + " is beyond the " +
-            std::to_string(descriptors.num_descriptors) + " descriptors in database " +
-            database.path());
-      }
-      std::copy_n(descriptors.data.data() + static_cast<size_t>(point2d) * kDim, kDim,
-                  obs.descriptors.data() + static_cast<size_t>(observation) * kDim);
-    }
-  }
-  return obs;
-}
-
-// Integer mean descriptors per (point, word) entry; entries ordered by word, then point.
-struct Entries {
-  std::vector<uint32_t> word_offsets;  // num_words + 1
-  std::vector<uint32_t> point_ids;
-  std::vector<uint32_t> words;         // per entry, for the median thresholds
-  std::vector<uint8_t> mean_descriptors;
-};
-
-Entries MakeEntries(const Observations& obs, const std::vector<uint32_t>& word_of_observation,
-                    uint32_t num_words) {
-  std::vector<uint32_t> order(obs.size());
-  std::iota(order.begin(), order.end(), 0u);
-  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
-    if (word_of_observation[a] != word_of_observation[b])
-      return word_of_observation[a] < word_of_observation[b];
-    if (obs.point_index[a] != obs.point_index[b]) return obs.point_index[a] < obs.point_index[b];
-    return a < b;
-  });
-  Entries entries;
-  entries.word_offsets.assign(num_words + 1, 0);
-  uint32_t sums[kDim];
-  for (size_t i = 0; i < order.size();) {
-    const uint32_t word = word_of_observation[order[i]];
-    const uint32_t point = obs.point_index[order[i]];
-    std::fill(std::begin(sums), std::end(sums), 0u);
-    size_t j = i;
-    for (; j < order.size() && word_of_observation[order[j]] == word &&
-           obs.point_index[order[j]] == point;
-         ++j) {
-      const uint8_t* d = obs.descriptors.data() + static_cast<size_t>(order[j]) * kDim;
-      for (int k = 0; k < kDim; ++k) sums[k] += d[k];
-    }
-    const uint32_t n = static_cast<uint32_t>(j - i);
-    for (int k = 0; k < kDim; ++k) {
-      entries.mean_descriptors.push_back(static_cast<uint8_t>((sums[k] + n / 2) / n));  // rounded
-    }
-    entries.point_ids.push_back(point);
-    entries.words.push_back(word);
-    ++entries.word_offsets[word + 1];
-    i = j;
-  }
-  for (uint32_t w = 0; w < num_words; ++w) entries.word_offsets[w + 1] += entries.word_offsets[w];
-  return entries;
 }
 
 }  // namespace
@@ -205,7 +80,7 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
   CPFLOC_RETURN_IF_ERROR(CheckDatabaseImages(reconstruction, *database, options.sparse_dir));
 
   ModelContent content;
-  std::unordered_map<uint32_t, uint32_t> camera_index, image_index;
+  std::unordered_map<uint32_t, uint32_t> camera_index;
   for (const auto& [camera_id, camera] : reconstruction.cameras) {
     camera_index[camera_id] = static_cast<uint32_t>(content.cameras.size());
     ModelCameraInfo info;
@@ -223,7 +98,6 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
                                   options.sparse_dir + " names unknown camera id " +
                                   std::to_string(image.camera_id));
     }
-    image_index[image_id] = static_cast<uint32_t>(content.images.size());
     ModelImageInfo info;
     info.name = image.name;
     info.colmap_image_id = image_id;
@@ -233,29 +107,16 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
     for (int k = 0; k < 3; ++k) info.cam_from_world_translation[k] = image.cam_from_world_translation[k];
     content.images.push_back(std::move(info));
   }
-  CPFLOC_ASSIGN_OR_RETURN(Observations obs, GatherObservations(reconstruction, *database,
-                                                               image_index, options.sparse_dir));
+  CPFLOC_ASSIGN_OR_RETURN(MapObservations obs,
+                          GatherMapObservations(reconstruction, *database, options.sparse_dir));
   rep.seconds_reading = step.ElapsedSeconds();
   spdlog::info("read {} points, {} images, {} observations in {:.1f} s",
                reconstruction.points3D.size(), reconstruction.images.size(), obs.size(),
                rep.seconds_reading);
 
   // --- Descriptor kind: RootSIFT is used as is, SIFT converted (METHOD.md "descriptors").
-  DescriptorKind kind = DescriptorKind::kRootSift;
-  if (options.descriptor_input == DescriptorInput::kSift) kind = DescriptorKind::kSift;
-  if (options.descriptor_input == DescriptorInput::kAuto) {
-    kind = DetectDescriptorKind(obs.descriptors, std::min<size_t>(obs.size(), 20000));
-  }
-  if (kind == DescriptorKind::kSift) {
-    spdlog::info("descriptors are plain SIFT: converting to RootSIFT");
-    uint8_t converted[kDim];
-    for (size_t i = 0; i < obs.size(); ++i) {
-      uint8_t* d = obs.descriptors.data() + i * kDim;
-      SiftToRootSift(d, converted);
-      std::copy_n(converted, kDim, d);
-    }
-  }
-  rep.descriptor_kind = kind == DescriptorKind::kSift ? "sift (converted to rootsift)" : "rootsift";
+  rep.descriptor_kind = ConvertToRootSift(options.descriptor_input, &obs);
+  spdlog::info("descriptors: {}", rep.descriptor_kind);
 
   // --- Vocabulary: trained on this map, or reused from another model.
   step.Restart();
@@ -302,30 +163,9 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
   quantizer_options.coarse_probes = static_cast<uint32_t>(options.build_coarse_probes);
   CPFLOC_ASSIGN_OR_RETURN(const Quantizer quantizer,
                           Quantizer::Create(vocabulary_view, quantizer_options));
-  std::vector<uint32_t> word_of_observation(obs.size());
-  {
-    Progress progress("assigning descriptors to words", obs.size());
-    Status failure;
-    std::mutex failure_mutex;
-    ParallelChunks(obs.size(), options.num_threads, [&](size_t begin, size_t end) {
-      QuantizerScratch scratch;
-      constexpr size_t kBatch = 4096;
-      for (size_t b = begin; b < end; b += kBatch) {
-        const size_t n = std::min(kBatch, end - b);
-        Status s = quantizer.AssignBatch(
-            std::span<const uint8_t>(obs.descriptors.data() + b * kDim, n * kDim), n,
-            std::span<uint32_t>(word_of_observation.data() + b, n), &scratch);
-        if (!s.ok()) {
-          std::lock_guard<std::mutex> lock(failure_mutex);
-          failure = s;
-          return;
-        }
-        progress.Advance(n);
-      }
-    });
-    CPFLOC_RETURN_IF_ERROR(failure);
-  }
-  Entries entries = MakeEntries(obs, word_of_observation, content.num_words);
+  CPFLOC_ASSIGN_OR_RETURN(const std::vector<uint32_t> word_of_observation,
+                          AssignObservationsToWords(quantizer, obs, options.num_threads));
+  PointWordEntries entries = MakePointWordEntries(obs, word_of_observation, content.num_words);
   rep.seconds_assignment = step.ElapsedSeconds();
 
   // --- Hamming embedding of the per-(point, word) integer means.

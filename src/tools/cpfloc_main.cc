@@ -7,6 +7,9 @@
 #include <iostream>
 
 #include "tools/commands.h"
+#include "tools/compare_command.h"
+#include "tools/eval_command.h"
+#include "tools/import_command.h"
 #include "tools/localize_command.h"
 #include "util/progress.h"
 
@@ -112,6 +115,47 @@ void AddLocalizeCommand(CLI::App& app, cpfloc::LocalizeCommandOptions& o) {
                 "Unknown focal: principal point at the image centre even when the list gives one");
 }
 
+
+void AddEvalCommand(CLI::App& app, cpfloc::EvalCommandOptions& o) {
+  auto* cmd = app.add_subcommand("eval", "Accuracy of localization results against reference poses");
+  cmd->add_option("--results", o.results_paths, "Results file(s): name qw qx qy qz tx ty tz; repeat to compare")
+      ->required();
+  cmd->add_option("--label", o.labels, "Label per --results file (plots, tables)");
+  cmd->add_option("--diagnostics", o.diagnostics_paths,
+                  "Diagnostics JSON lines per --results file (inlier counts, latency, overlay)");
+  cmd->add_option("--reference", o.reference_path, "Reference poses: name qw qx qy qz tx ty tz")->required();
+  cmd->add_option("--queries", o.queries_path, "Query list: the set evaluated (default: the results' names)");
+  cmd->add_option("--model", o.model_path, "Model file whose memory is reported");
+  cmd->add_option("--min-inliers", o.min_inliers, "Inliers for a query to count as localized");
+  cmd->add_flag("--json", o.json, "Machine-readable output");
+  cmd->add_option("--plots", o.plots_dir, "Write PNG plots into this folder");
+  cmd->add_option("--overlay", o.overlay_query, "Query name: match overlay PNG (needs --plots, --diagnostics, --features, --images)");
+  cmd->add_option("--features", o.features_path, "Overlay: query features (database or image folder)");
+  cmd->add_option("--images", o.images_dir, "Overlay: folder of the query images");
+}
+
+void AddCompareOptions(CLI::App* cmd, cpfloc::CompareCommandOptions& o) {
+  cmd->add_option("--model", o.model_path, "Prebuilt compact model (else built from --sparse/--database)");
+  cmd->add_option("--sparse", o.sparse_dir, "COLMAP sparse model folder");
+  cmd->add_option("--database", o.database_path, "COLMAP database of the map images");
+  cmd->add_option("--queries", o.queries_path, "Query list: name [MODEL w h params...]")->required();
+  cmd->add_option("--features", o.features_path, "Query features database or image folder")->required();
+  cmd->add_option("--reference", o.reference_path, "Reference poses of the queries")->required();
+  cmd->add_option("--out-dir", o.out_dir, "Keep the model, results and diagnostics of every method here");
+  cmd->add_option("--preset", o.preset, "Parameter preset: dubrovnik, robotcar, aachen, sf0");
+  cmd->add_option("--focal", o.focal, "known, unknown or auto")->check(CLI::IsMember({"known", "unknown", "auto"}));
+  cmd->add_option("--words", o.num_words, "Vocabulary size when building (0: automatic)");
+  cmd->add_flag("--json", o.json, "Machine-readable output");
+}
+
+void AddImportCommand(CLI::App& app, cpfloc::ImportCommandOptions& o) {
+  auto* cmd = app.add_subcommand("import", "Convert a Bundler or NVM reconstruction to COLMAP text + database");
+  auto* bundler = cmd->add_option("--bundler", o.bundler_dir, "Folder with bundle.out (or bundle/bundle.out), list.txt, Lowe .key files");
+  auto* nvm = cmd->add_option("--nvm", o.nvm_path, "NVM_V3 file; Lowe .key files beside the images");
+  bundler->excludes(nvm);
+  cmd->add_option("--out", o.out_dir, "Output folder: cameras.txt images.txt points3D.txt database.db")->required();
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -142,6 +186,22 @@ int main(int argc, char** argv) {
   cpfloc::LocalizeCommandOptions localize_options;
   AddLocalizeCommand(app, localize_options);
 
+  cpfloc::EvalCommandOptions eval_options;
+  AddEvalCommand(app, eval_options);
+
+  cpfloc::CompareCommandOptions compare_options;
+  auto* compare = app.add_subcommand(
+      "compare", "CPF beside the full-descriptor baseline: memory and accuracy on the same queries");
+  AddCompareOptions(compare, compare_options);
+  compare->add_option("--ratio", compare_options.ratio, "Baseline: Lowe's ratio within the word");
+  cpfloc::CompareCommandOptions ablation_options;
+  auto* ablation = app.add_subcommand(
+      "ablation", "Baseline voting, without QSR, without PFL and the full method on the same queries");
+  AddCompareOptions(ablation, ablation_options);
+
+  cpfloc::ImportCommandOptions import_options;
+  AddImportCommand(app, import_options);
+
   CLI11_PARSE(app, argc, argv);
   spdlog::set_level(verbose ? spdlog::level::debug : quiet ? spdlog::level::warn : spdlog::level::info);
   if (quiet) cpfloc::Progress::SetQuiet(true);
@@ -149,6 +209,10 @@ int main(int argc, char** argv) {
   if (app.got_subcommand("build")) return cpfloc::RunBuildCommand(build_options, build_json);
   if (app.got_subcommand("inspect")) return cpfloc::RunInspectCommand(inspect_path, inspect_json, inspect_verify);
   if (app.got_subcommand("localize")) return cpfloc::RunLocalizeCommand(localize_options);
+  if (app.got_subcommand("eval")) return cpfloc::RunEvalCommand(eval_options);
+  if (app.got_subcommand("compare")) return cpfloc::RunCompareCommand(compare_options);
+  if (app.got_subcommand("ablation")) return cpfloc::RunAblationCommand(ablation_options);
+  if (app.got_subcommand("import")) return cpfloc::RunImportCommand(import_options);
   if (app.got_subcommand("synth")) return cpfloc::RunSynthCommand(synth_options, synth_out);
   return 2;
 }

@@ -1,0 +1,158 @@
+// cpfloc-client: talks to cpfloc-server. CLI11 is included here only; each subcommand fills an
+// options struct and calls its Run*Tool function.
+#include <CLI/CLI.hpp>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+
+#include "client/load_tool.h"
+#include "client/localization_client.h"
+#include "client/localize_tool.h"
+#include "client/replay_tool.h"
+#include "util/progress.h"
+
+namespace {
+
+using namespace cpfloc::client;
+
+void AddConnectionOptions(CLI::App* cmd, ConnectionOptions& c) {
+  cmd->add_option("--server", c.target,
+                  "Server address: HOST:PORT or any gRPC target (dns:///host:port, ipv4:1.2.3.4:5, unix:/path)")
+      ->required();
+  cmd->add_option("--deadline", c.deadline_seconds, "Deadline of each attempt, seconds")->capture_default_str();
+  cmd->add_option("--attempts", c.max_attempts, "Attempts per request (retries UNAVAILABLE and RESOURCE_EXHAUSTED)")
+      ->capture_default_str();
+  cmd->add_option("--backoff", c.initial_backoff_seconds, "Wait before the first retry, seconds (doubles each retry)")
+      ->capture_default_str();
+  cmd->add_option("--max-backoff", c.max_backoff_seconds, "Longest wait between retries, seconds")
+      ->capture_default_str();
+  cmd->add_flag("--tls", c.tls, "Use TLS with the system's root certificates");
+  cmd->add_option("--tls-ca", c.tls_ca_file, "PEM file of root certificates (implies --tls)");
+}
+
+void AddRequestOptions(CLI::App* cmd, RequestSettings& r) {
+  cmd->add_option("--model-version", r.model_version, "Model version (default: the one being served)");
+  cmd->add_option("--focal-mode", r.focal_mode, "Override: auto (intrinsics when given), known or unknown (P4Pf)")
+      ->check(CLI::IsMember({"auto", "known", "unknown"}));
+  cmd->add_option_function<uint32_t>("--min-inliers", [&r](const uint32_t& v) { r.min_inliers = v; },
+                                     "Override: final inliers needed to call a query localized");
+  cmd->add_option_function<uint64_t>("--ransac-seed", [&r](const uint64_t& v) { r.ransac_seed = v; },
+                                     "Override: RANSAC seed");
+}
+
+void AddSiftOptions(CLI::App* cmd, cpfloc::SiftExtractionOptions& s) {
+  cmd->add_option("--max-features", s.max_features, "SIFT from images: strongest keypoints kept (0: all)")
+      ->capture_default_str();
+  cmd->add_option("--max-image-size", s.max_image_size, "SIFT from images: downscale so max(w, h) <= this (0: keep)")
+      ->capture_default_str();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"cpfloc-client: localize images, replay query sets and load-test a cpfloc-server"};
+  app.require_subcommand(1);
+  bool quiet = false;
+  app.add_flag("--quiet", quiet, "No progress output");
+
+  LocalizeToolOptions localize;
+  auto* localize_cmd = app.add_subcommand("localize", "Localize images (or feature-database entries) and print the poses");
+  AddConnectionOptions(localize_cmd, localize.connection);
+  localize_cmd->add_option("--model", localize.request.model, "Model name on the server")->required();
+  AddRequestOptions(localize_cmd, localize.request);
+  AddSiftOptions(localize_cmd, localize.inputs.sift);
+  localize_cmd->add_option("--features", localize.inputs.features_path,
+                           "COLMAP-schema feature database; the IMAGE arguments are image names in it");
+  localize_cmd->add_option("--queries", localize.inputs.queries_path,
+                           "hloc query list giving image sizes and intrinsics by image name");
+  localize_cmd->add_option("--camera-model", localize.camera_model,
+                           "Intrinsics: SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV");
+  localize_cmd->add_option("--camera-params", localize.camera_params, "Intrinsics in COLMAP's order (f,cx,cy,k ...)")
+      ->delimiter(',');
+  localize_cmd->add_flag("--return-inliers", localize.request.return_inliers, "Ask for the inlier indices");
+  localize_cmd->add_flag("--json", localize.json, "One JSON object per image on stdout");
+  localize_cmd->add_option("IMAGE", localize.images, "Image files (or names with --features)")->required();
+
+  ReplayToolOptions replay;
+  auto* replay_cmd = app.add_subcommand("replay", "Run a query list through the server; results in the benchmark format");
+  AddConnectionOptions(replay_cmd, replay.connection);
+  replay_cmd->add_option("--model", replay.request.model, "Model name on the server")->required();
+  AddRequestOptions(replay_cmd, replay.request);
+  AddSiftOptions(replay_cmd, replay.sift);
+  replay_cmd->add_option("--queries", replay.queries_path, "hloc query list: name [MODEL w h params...]")
+      ->required();
+  auto* features_opt = replay_cmd->add_option("--features", replay.features_path, "COLMAP-schema feature database");
+  auto* images_opt = replay_cmd->add_option("--images", replay.images_dir, "Folder of the query images (SIFT here)");
+  features_opt->excludes(images_opt);
+  replay_cmd->add_option("--out", replay.out_path, "Results: name qw qx qy qz tx ty tz")->required();
+  replay_cmd->add_option("--diagnostics", replay.diagnostics_path, "JSON lines, one per query");
+  replay_cmd->add_option("--concurrency", replay.concurrency, "Requests in flight")->capture_default_str();
+  replay_cmd->add_flag("--return-inliers", replay.request.return_inliers,
+                       "Ask for the inlier indices (kept in --diagnostics, for eval's match overlay)");
+  replay_cmd->add_flag("--no-intrinsics", replay.ignore_intrinsics, "Send no intrinsics (focal estimated)");
+
+  LoadToolOptions load;
+  auto* load_cmd = app.add_subcommand("load", "Load-test: closed loop (--max) or open loop (--rate) for --duration");
+  AddConnectionOptions(load_cmd, load.connection);
+  load_cmd->add_option("--model", load.models, "Model name(s); requests alternate between them")->required();
+  AddRequestOptions(load_cmd, load.request);
+  AddSiftOptions(load_cmd, load.sift);
+  load_cmd->add_option("--queries", load.queries_path, "hloc query list (cycled)")->required();
+  load_cmd->add_option("--features", load.features_path, "COLMAP-schema feature database or folder of images")
+      ->required();
+  load_cmd->add_option("--concurrency", load.concurrency, "Requests in flight at most")->capture_default_str();
+  bool max_rate = false;
+  auto* rate_opt = load_cmd->add_option("--rate", load.rate, "Open loop: requests per second");
+  auto* max_opt = load_cmd->add_flag("--max", max_rate, "Closed loop: each slot sends again as soon as answered");
+  rate_opt->excludes(max_opt);
+  load_cmd->add_option("--duration", load.duration_seconds, "Seconds of load")->capture_default_str();
+  load_cmd->add_flag("--json", load.json, "Print the report as JSON");
+  load_cmd->add_option("--report", load.report_path, "Also write the JSON report to this file");
+
+  ConnectionOptions models_connection;
+  bool models_json = false;
+  auto* models_cmd = app.add_subcommand("models", "List the models the server hosts");
+  AddConnectionOptions(models_cmd, models_connection);
+  models_cmd->add_flag("--json", models_json, "Print as JSON");
+
+  CLI11_PARSE(app, argc, argv);
+  // stdout carries results (and JSON); progress and logs go to stderr.
+  spdlog::set_default_logger(spdlog::stderr_color_mt("cpfloc-client"));
+  cpfloc::Progress::SetQuiet(quiet);
+
+  if (localize_cmd->parsed()) return RunLocalizeTool(localize);
+  if (replay_cmd->parsed()) return RunReplayTool(replay);
+  if (load_cmd->parsed()) {
+    if (!max_rate && load.rate <= 0.0) {
+      std::fprintf(stderr, "cpfloc-client load: give --max (closed loop) or --rate R (open loop, R > 0)\n");
+      return 1;
+    }
+    return RunLoadTool(load);
+  }
+  if (models_cmd->parsed()) {
+    auto client = LocalizationClient::Create(models_connection);
+    if (!client.ok()) {
+      std::fprintf(stderr, "cpfloc-client models: %s\n", client.status().ToString().c_str());
+      return 1;
+    }
+    auto models = (*client)->ListModels();
+    if (!models.ok()) {
+      std::fprintf(stderr, "cpfloc-client models: %s\n", models.status().ToString().c_str());
+      return 1;
+    }
+    if (models_json) {
+      nlohmann::json j = nlohmann::json::array();
+      for (const auto& m : *models) j.push_back(ModelInfoToJson(m));
+      std::printf("%s\n", j.dump(2).c_str());
+    } else {
+      for (const auto& m : *models) {
+        std::printf("%s  version %s  %s  %u points  %u images  %.1f MB  %s%s%s\n", m.name.c_str(), m.version.c_str(),
+                    m.state.c_str(), m.num_points, m.num_images, static_cast<double>(m.file_bytes) / 1e6,
+                    m.path.c_str(), m.error.empty() ? "" : "  error: ", m.error.c_str());
+      }
+    }
+    return 0;
+  }
+  return 1;
+}

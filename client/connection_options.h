@@ -1,0 +1,28 @@
+// How cpfloc-client reaches a server: the gRPC target, the deadline of each attempt and the
+// retry policy for UNAVAILABLE / RESOURCE_EXHAUSTED.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "util/status.h"
+
+namespace cpfloc::client {
+
+struct ConnectionOptions {
+  // Any gRPC target: HOST:PORT, dns:///host:port, ipv4:127.0.0.1:50051, unix:/run/cpfloc.sock.
+  std::string target;
+  double deadline_seconds = 30.0;        // per attempt
+  uint32_t max_attempts = 4;             // the first try and up to 3 retries
+  double initial_backoff_seconds = 0.1;  // before the first retry
+  double max_backoff_seconds = 2.0;      // cap of the exponential backoff
+  double backoff_multiplier = 2.0;
+  bool tls = false;                      // TLS with the system roots (or tls_ca_file)
+  std::string tls_ca_file;               // PEM roots; implies tls
+  uint32_t max_message_bytes = 64u << 20;  // largest response accepted
+
+  // InvalidArgument naming the flag, the value and the limit.
+  Status Validate() const;
+};
+
+}  // namespace cpfloc::client

@@ -1,0 +1,231 @@
+#include "client/localization_client.h"
+
+#include <grpcpp/grpcpp.h>
+
+#include <chrono>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <thread>
+
+#include "client/request_conversion.h"
+#include "client/retry_policy.h"
+#include "cpfloc/v1/localization.grpc.pb.h"
+
+namespace cpfloc::client {
+
+std::string GrpcCodeName(int code) {
+  static const char* const kNames[] = {
+      "OK",        "CANCELLED",          "UNKNOWN",           "INVALID_ARGUMENT", "DEADLINE_EXCEEDED",
+      "NOT_FOUND", "ALREADY_EXISTS",     "PERMISSION_DENIED", "RESOURCE_EXHAUSTED",
+      "FAILED_PRECONDITION",             "ABORTED",           "OUT_OF_RANGE",     "UNIMPLEMENTED",
+      "INTERNAL",  "UNAVAILABLE",        "DATA_LOSS",         "UNAUTHENTICATED"};
+  if (code >= 0 && code < static_cast<int>(std::size(kNames))) return kNames[code];
+  return "CODE_" + std::to_string(code);
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double MillisecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+// The gRPC code kept as the Status code (the numbering is shared); the message says where and
+// how often it was tried, and names the code for codes cpfloc::StatusCode has no name for.
+Status FromGrpc(const grpc::Status& status, const std::string& call, const ConnectionOptions& options,
+                uint32_t attempts) {
+  const int code = static_cast<int>(status.error_code());
+  std::ostringstream message;
+  message << call << " on server '" << options.target << "'";
+  if (attempts > 1) message << " (" << attempts << " attempts)";
+  message << ": ";
+  const std::string name = GrpcCodeName(code);
+  if (std::string(StatusCodeName(static_cast<StatusCode>(code))) != name) message << name << ": ";
+  message << status.error_message();
+  if (status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) {
+    message << " (deadline " << options.deadline_seconds << " s per attempt; raise --deadline)";
+  }
+  return Status(static_cast<StatusCode>(code), message.str());
+}
+
+std::chrono::system_clock::time_point DeadlineFromNow(double seconds) {
+  return std::chrono::system_clock::now() +
+         std::chrono::duration_cast<std::chrono::system_clock::duration>(std::chrono::duration<double>(seconds));
+}
+
+// Sleeps `seconds` in short steps; false when `stop` was raised meanwhile.
+bool SleepUnlessStopped(double seconds, const std::atomic<bool>* stop) {
+  const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+  while (Clock::now() < until) {
+    if (stop != nullptr && stop->load(std::memory_order_relaxed)) return false;
+    std::this_thread::sleep_until(std::min(until, Clock::now() + std::chrono::milliseconds(10)));
+  }
+  return stop == nullptr || !stop->load(std::memory_order_relaxed);
+}
+
+// Waits up to `seconds` for the channel to become READY, in short steps; false when `stop` was
+// raised meanwhile.
+bool WaitForConnectionUnlessStopped(grpc::Channel& channel, double seconds, const std::atomic<bool>* stop) {
+  const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+  while (Clock::now() < until) {
+    if (stop != nullptr && stop->load(std::memory_order_relaxed)) return false;
+    const auto step = std::min(until - Clock::now(), std::chrono::duration_cast<Clock::duration>(std::chrono::milliseconds(20)));
+    if (channel.WaitForConnected(std::chrono::system_clock::now() +
+                                 std::chrono::duration_cast<std::chrono::system_clock::duration>(step))) {
+      return true;
+    }
+  }
+  return stop == nullptr || !stop->load(std::memory_order_relaxed);
+}
+
+double UnitRandom() {
+  thread_local std::mt19937_64 engine{std::random_device{}()};
+  return std::uniform_real_distribution<double>(0.0, 1.0)(engine);
+}
+
+}  // namespace
+
+struct LocalizationClient::Impl {
+  ConnectionOptions options;
+  std::shared_ptr<grpc::Channel> channel;
+  std::unique_ptr<v1::Localization::Stub> stub;
+
+  // Runs `call(context)` with a fresh context and deadline per attempt, retrying transient codes.
+  template <typename Call>
+  grpc::Status WithRetries(Call&& call, uint32_t* attempts, double* latency_ms,
+                           const std::atomic<bool>* stop) const {
+    grpc::Status status;
+    for (uint32_t attempt = 1;; ++attempt) {
+      grpc::ClientContext context;
+      context.set_deadline(DeadlineFromNow(options.deadline_seconds));
+      const auto start = Clock::now();
+      status = call(&context);
+      if (latency_ms != nullptr) *latency_ms = MillisecondsSince(start);
+      *attempts = attempt;
+      if (status.ok() || !IsRetryable(static_cast<StatusCode>(status.error_code())) ||
+          attempt >= options.max_attempts) {
+        return status;
+      }
+      const double backoff = BackoffSeconds(options, attempt, UnitRandom());
+      if (status.error_code() == grpc::StatusCode::UNAVAILABLE) {
+        // A channel in TRANSIENT_FAILURE fails calls at once without reconnecting; ask it to
+        // connect and spend the backoff waiting for it (returns early once it is READY).
+        channel->GetState(/*try_to_connect=*/true);
+        if (!WaitForConnectionUnlessStopped(*channel, backoff, stop)) return status;
+      } else if (!SleepUnlessStopped(backoff, stop)) {
+        return status;
+      }
+    }
+  }
+};
+
+LocalizationClient::LocalizationClient(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+LocalizationClient::~LocalizationClient() = default;
+
+StatusOr<std::unique_ptr<LocalizationClient>> LocalizationClient::Create(const ConnectionOptions& options) {
+  CPFLOC_RETURN_IF_ERROR(options.Validate());
+  std::shared_ptr<grpc::ChannelCredentials> credentials;
+  if (options.tls || !options.tls_ca_file.empty()) {
+    grpc::SslCredentialsOptions ssl;
+    if (!options.tls_ca_file.empty()) {
+      std::ifstream in(options.tls_ca_file);
+      if (!in) return NotFoundError("--tls-ca '" + options.tls_ca_file + "' cannot be read");
+      std::stringstream pem;
+      pem << in.rdbuf();
+      ssl.pem_root_certs = pem.str();
+    }
+    credentials = grpc::SslCredentials(ssl);
+  } else {
+    credentials = grpc::InsecureChannelCredentials();
+  }
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(static_cast<int>(options.max_message_bytes));
+  args.SetMaxSendMessageSize(-1);
+  // Reconnect about as eagerly as our own retries, so a retry can find a server that came back.
+  // (GRPC_ARG_MIN_RECONNECT_BACKOFF_MS is left alone: gRPC also uses it as the connect timeout.)
+  const int backoff_ms = std::max(1, static_cast<int>(options.initial_backoff_seconds * 1000.0));
+  args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, backoff_ms);
+  args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS,
+              std::max(backoff_ms, static_cast<int>(options.max_backoff_seconds * 1000.0)));
+  auto impl = std::make_unique<Impl>();
+  impl->options = options;
+  impl->channel = grpc::CreateCustomChannel(options.target, credentials, args);
+  if (impl->channel == nullptr) {
+    return InvalidArgumentError("--server '" + options.target + "' is not a usable gRPC target");
+  }
+  impl->stub = v1::Localization::NewStub(impl->channel);
+  return std::unique_ptr<LocalizationClient>(new LocalizationClient(std::move(impl)));
+}
+
+StatusOr<PreparedRequest> LocalizationClient::Prepare(const QueryView& query, const RequestSettings& settings) {
+  CPFLOC_ASSIGN_OR_RETURN(v1::LocalizeRequest request, MakeLocalizeRequest(query, settings, ""));
+  PreparedRequest prepared;
+  prepared.request_ = std::make_shared<const v1::LocalizeRequest>(std::move(request));
+  prepared.model_ = settings.model;
+  return prepared;
+}
+
+StatusOr<RemoteResult> LocalizationClient::Localize(const PreparedRequest& prepared, const std::string& request_id,
+                                                    const std::atomic<bool>* stop) const {
+  if (prepared.request_ == nullptr) return InvalidArgumentError("empty PreparedRequest");
+  const v1::LocalizeRequest* request = prepared.request_.get();
+  v1::LocalizeRequest with_id;
+  if (!request_id.empty()) {
+    with_id = *request;
+    with_id.set_request_id(request_id);
+    request = &with_id;
+  }
+  v1::LocalizeResponse response;
+  uint32_t attempts = 0;
+  double latency_ms = 0.0;
+  const grpc::Status status = impl_->WithRetries(
+      [&](grpc::ClientContext* context) {
+        response.Clear();
+        return impl_->stub->Localize(context, *request, &response);
+      },
+      &attempts, &latency_ms, stop);
+  if (!status.ok()) {
+    return FromGrpc(status, "Localize with model '" + prepared.model() + "'", impl_->options, attempts);
+  }
+  RemoteResult result = FromLocalizeResponse(response);
+  result.latency_ms = latency_ms;
+  result.attempts = attempts;
+  return result;
+}
+
+StatusOr<RemoteResult> LocalizationClient::Localize(const QueryView& query, const RequestSettings& settings,
+                                                    const std::string& request_id) const {
+  CPFLOC_ASSIGN_OR_RETURN(const PreparedRequest prepared, Prepare(query, settings));
+  return Localize(prepared, request_id);
+}
+
+StatusOr<ModelInfo> LocalizationClient::GetModelStatus(const std::string& model) const {
+  v1::GetModelStatusRequest request;
+  request.set_model(model);
+  v1::ModelStatus response;
+  uint32_t attempts = 0;
+  const grpc::Status status = impl_->WithRetries(
+      [&](grpc::ClientContext* context) { return impl_->stub->GetModelStatus(context, request, &response); },
+      &attempts, nullptr, nullptr);
+  if (!status.ok()) return FromGrpc(status, "GetModelStatus of model '" + model + "'", impl_->options, attempts);
+  return FromModelStatus(response);
+}
+
+StatusOr<std::vector<ModelInfo>> LocalizationClient::ListModels() const {
+  v1::ListModelsRequest request;
+  v1::ListModelsResponse response;
+  uint32_t attempts = 0;
+  const grpc::Status status = impl_->WithRetries(
+      [&](grpc::ClientContext* context) { return impl_->stub->ListModels(context, request, &response); },
+      &attempts, nullptr, nullptr);
+  if (!status.ok()) return FromGrpc(status, "ListModels", impl_->options, attempts);
+  std::vector<ModelInfo> models;
+  for (const auto& m : response.models()) models.push_back(FromModelStatus(m));
+  return models;
+}
+
+const ConnectionOptions& LocalizationClient::options() const { return impl_->options; }
+
+}  // namespace cpfloc::client

@@ -1,0 +1,68 @@
+// A connection to cpfloc-server: unary Localize with a deadline per attempt and retries with
+// backoff for UNAVAILABLE / RESOURCE_EXHAUSTED, plus the model-status calls. Thread-safe: one
+// client serves all the threads of a load run. The gRPC types stay inside the .cc file.
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "client/connection_options.h"
+#include "client/remote_result.h"
+#include "pipeline/query.h"
+#include "util/status.h"
+
+namespace cpfloc::v1 {
+class LocalizeRequest;
+}
+
+namespace cpfloc::client {
+
+// The API name of a gRPC status code ("UNAVAILABLE"); "CODE_<n>" for codes gRPC does not define.
+std::string GrpcCodeName(int code);
+
+// A request built once and sent many times (load runs); cheap to copy.
+class PreparedRequest {
+ public:
+  PreparedRequest() = default;
+  const std::string& model() const { return model_; }
+
+ private:
+  friend class LocalizationClient;
+  std::shared_ptr<const v1::LocalizeRequest> request_;
+  std::string model_;
+};
+
+class LocalizationClient {
+ public:
+  // Validates the options and creates the channel (it connects on first use).
+  static StatusOr<std::unique_ptr<LocalizationClient>> Create(const ConnectionOptions& options);
+  ~LocalizationClient();
+  LocalizationClient(const LocalizationClient&) = delete;
+  LocalizationClient& operator=(const LocalizationClient&) = delete;
+
+  static StatusOr<PreparedRequest> Prepare(const QueryView& query, const RequestSettings& settings);
+
+  // The server's answer (a query that could not be localized is a result with success = false).
+  // Errors carry the gRPC code (the values match cpfloc::StatusCode; see GrpcCodeName) and a
+  // message naming the server, the call and the attempts. `stop`, when set during a backoff,
+  // gives up the remaining retries.
+  StatusOr<RemoteResult> Localize(const PreparedRequest& request, const std::string& request_id,
+                                  const std::atomic<bool>* stop = nullptr) const;
+  StatusOr<RemoteResult> Localize(const QueryView& query, const RequestSettings& settings,
+                                  const std::string& request_id) const;
+
+  // NOT_FOUND when the server does not host `model`.
+  StatusOr<ModelInfo> GetModelStatus(const std::string& model) const;
+  StatusOr<std::vector<ModelInfo>> ListModels() const;
+
+  const ConnectionOptions& options() const;
+
+ private:
+  struct Impl;
+  explicit LocalizationClient(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace cpfloc::client

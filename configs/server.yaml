@@ -1,0 +1,50 @@
+# cpfloc-server configuration (cpfloc-server --config configs/server.yaml).
+# Every key is optional; the values shown are the defaults unless marked "example".
+# Command-line flags (--listen, --workers, --model NAME=PATH, ...) override this file.
+# SIGHUP re-reads the file and applies the `models` section (load / reload / unload); the other
+# keys take effect at the next start.
+
+# gRPC listen address. Port 0 picks a free port (the chosen one is logged and written to
+# --port-file). Use 0.0.0.0:50051 to accept connections from other machines.
+listen: 127.0.0.1:50051
+
+# Prometheus metrics over HTTP (GET /metrics). Empty or absent: no metrics listener.
+metrics_listen: 127.0.0.1:9464          # example
+
+# Threads running the localization pipeline. One query keeps one core busy; use the core count.
+workers: 2
+
+# Requests accepted beyond the busy workers. Past workers + queue_limit a request is refused at
+# once with RESOURCE_EXHAUSTED (clients should back off and retry).
+queue_limit: 64
+
+# SIGTERM / SIGINT: seconds the requests in flight get to finish before they are cancelled.
+shutdown_grace_seconds: 10
+
+# Unload / reload: seconds an unload waits for the requests still using the old version.
+drain_timeout_seconds: 30
+
+limits:
+  # Keypoints per request (a phone image rarely needs more than 8k).
+  max_features_per_request: 20000
+  # Image width and height, pixels.
+  max_image_dimension: 20000
+  # Largest gRPC message, bytes (a feature costs 136 bytes: 8 of keypoint, 128 of descriptor).
+  max_message_bytes: 16777216
+
+localizer:
+  # Option preset of the paper's table (docs/METHOD.md): dubrovnik (default), robotcar, aachen, sf0.
+  preset: dubrovnik
+  # Verify every section's CRC-32C when a model is opened (a few tens of ms per large model).
+  verify_checksums: true
+
+models:
+  # A repository laid out <repository>/<name>/<version>/model.cpfm. Each name serves its latest
+  # version: the largest number (1 < 2 < 10), or the last name in lexicographic order for
+  # non-numeric versions (e.g. dates). To roll out a new version, add its folder and send SIGHUP.
+  repository: /var/lib/cpfloc/models    # example
+  # And / or explicit files. A name must not be both in the repository and in the list.
+  list:                                 # example
+    - name: castle
+      path: /var/lib/cpfloc/extra/castle.cpfm
+      version: "2024-05-01"             # a label reported in responses; default "1"

@@ -1,0 +1,149 @@
+#include "server/localization_server.h"
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <spdlog/spdlog.h>
+
+#include "server/localization_service.h"
+#include "server/metrics_http_server.h"
+#include "server/model_admin_service.h"
+#include "server/worker_pool.h"
+
+namespace cpfloc::server {
+
+StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const ServerConfig& config) {
+  CPFLOC_RETURN_IF_ERROR(config.Validate());
+  std::string grpc_host;
+  int requested_port = 0;
+  CPFLOC_RETURN_IF_ERROR(SplitHostPort(config.listen_address, "listen", &grpc_host, &requested_port));
+  CPFLOC_ASSIGN_OR_RETURN(std::vector<ModelSpec> specs, ResolveModels(config));
+  CPFLOC_ASSIGN_OR_RETURN(LocalizerOptions localizer_options,
+                          LocalizerOptions::Preset(config.localizer_preset));
+  localizer_options.max_features = config.max_features_per_request;
+  localizer_options.max_image_dimension = config.max_image_dimension;
+
+  std::unique_ptr<LocalizationServer> server(new LocalizationServer());
+  server->config_ = config;
+  ModelLoaderOptions loader_options;
+  loader_options.open.verify_checksums = config.verify_checksums;
+  loader_options.localizer = localizer_options;
+  server->models_ = std::make_unique<ModelManager>(ModelLoader(loader_options));
+  server->workers_ = std::make_unique<WorkerPool>(config.workers, config.queue_limit);
+  server->admin_ = std::make_unique<WorkerPool>(1, 16);
+
+  const auto drain_timeout = std::chrono::milliseconds(
+      static_cast<int64_t>(config.drain_timeout_seconds * 1000.0));
+  for (const ModelSpec& spec : specs) {
+    // A model that fails is listed as failed; the others are still served.
+    const Status loaded = server->models_->Load(spec);
+    (void)loaded;
+  }
+
+  ServingState state;
+  state.models = server->models_.get();
+  state.workers = server->workers_.get();
+  state.admin = server->admin_.get();
+  state.metrics = &server->metrics_;
+  state.limits.max_features = config.max_features_per_request;
+  state.limits.max_image_dimension = config.max_image_dimension;
+  state.drain_timeout = drain_timeout;
+  server->localization_service_ = std::make_unique<LocalizationService>(state);
+  server->admin_service_ = std::make_unique<ModelAdminService>(state);
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  int bound_port = 0;
+  builder.AddListeningPort(config.listen_address, grpc::InsecureServerCredentials(), &bound_port);
+  builder.SetMaxReceiveMessageSize(static_cast<int>(config.max_message_bytes));
+  builder.SetMaxSendMessageSize(static_cast<int>(config.max_message_bytes));
+  builder.RegisterService(server->localization_service_.get());
+  builder.RegisterService(server->admin_service_.get());
+  server->grpc_server_ = builder.BuildAndStart();
+  if (!server->grpc_server_ || bound_port == 0) {
+    return UnavailableError("cannot listen for gRPC on '" + config.listen_address + "'");
+  }
+  const std::string host = grpc_host.find(':') != std::string::npos ? "[" + grpc_host + "]" : grpc_host;
+  server->address_ = host + ":" + std::to_string(bound_port);
+
+  grpc::HealthCheckServiceInterface* health = server->grpc_server_->GetHealthCheckService();
+  if (health != nullptr) {
+    health->SetServingStatus(true);  // overall ("")
+    for (const ModelStatusInfo& info : server->models_->List()) {
+      health->SetServingStatus(info.spec.name, info.state == ModelState::kReady);
+    }
+    server->models_->SetServingListener([health](const std::string& name, bool serving) {
+      health->SetServingStatus(name, serving);
+    });
+  }
+
+  if (!config.metrics_listen_address.empty()) {
+    LocalizationServer* raw = server.get();
+    auto metrics = MetricsHttpServer::Start(config.metrics_listen_address,
+                                            [raw] { return raw->RenderMetrics(); });
+    if (!metrics.ok()) {
+      server->Shutdown(std::chrono::milliseconds(0));
+      return metrics.status();
+    }
+    server->metrics_server_ = std::move(metrics).value();
+    server->metrics_address_ = server->metrics_server_->address();
+  }
+  spdlog::info("cpfloc-server listening on {} (gRPC){}{}; {} workers, queue limit {}, {} of {} "
+               "models ready",
+               server->address_, server->metrics_address_.empty() ? "" : ", metrics on http://",
+               server->metrics_address_.empty() ? "" : server->metrics_address_ + "/metrics",
+               config.workers, config.queue_limit, server->models_->num_ready(), specs.size());
+  return server;
+}
+
+std::string LocalizationServer::RenderMetrics() const {
+  ServerGauges gauges;
+  gauges.queue_depth = workers_->queue_depth();
+  gauges.running = workers_->running();
+  gauges.workers = workers_->threads();
+  gauges.models = models_->List();
+  return metrics_.Render(gauges);
+}
+
+Status LocalizationServer::ApplyConfig(const ServerConfig& config) {
+  CPFLOC_RETURN_IF_ERROR(config.Validate());
+  if (config.listen_address != config_.listen_address ||
+      config.metrics_listen_address != config_.metrics_listen_address ||
+      config.workers != config_.workers || config.queue_limit != config_.queue_limit ||
+      config.max_features_per_request != config_.max_features_per_request ||
+      config.max_image_dimension != config_.max_image_dimension ||
+      config.max_message_bytes != config_.max_message_bytes ||
+      config.localizer_preset != config_.localizer_preset) {
+    spdlog::warn("config reload: listener, worker, limit and localizer changes take effect only "
+                 "after a restart; applying the models");
+  }
+  CPFLOC_ASSIGN_OR_RETURN(std::vector<ModelSpec> specs, ResolveModels(config));
+  const auto drain_timeout = std::chrono::milliseconds(
+      static_cast<int64_t>(config.drain_timeout_seconds * 1000.0));
+  const Status applied = models_->Apply(specs, drain_timeout);
+  spdlog::info("config reload: {} model(s) ready{}", models_->num_ready(),
+               applied.ok() ? "" : "; first error: " + applied.ToString());
+  return applied;
+}
+
+void LocalizationServer::Shutdown(std::chrono::milliseconds grace) {
+  std::lock_guard lock(shutdown_mutex_);
+  if (shut_down_) return;
+  shut_down_ = true;
+  spdlog::info("shutting down: draining requests in flight for up to {} ms", grace.count());
+  if (grpc_server_) {
+    if (auto* health = grpc_server_->GetHealthCheckService()) health->Shutdown();
+    // Stops accepting; calls in flight finish (their workers call Finish) or are cancelled at
+    // the deadline.
+    grpc_server_->Shutdown(std::chrono::system_clock::now() + grace);
+  }
+  if (workers_) workers_->Join();
+  if (admin_) admin_->Join();
+  if (metrics_server_) metrics_server_->Stop();
+  spdlog::info("shut down");
+}
+
+LocalizationServer::~LocalizationServer() { Shutdown(std::chrono::milliseconds(0)); }
+
+}  // namespace cpfloc::server

@@ -1,0 +1,72 @@
+// The daemon: loads the configured models, then serves cpfloc.v1.Localization and
+// cpfloc.v1.ModelAdmin, grpc.health.v1.Health (overall "" and one service name per model) and
+// server reflection on one gRPC port, and Prometheus /metrics on another.
+//
+//   auto server = LocalizationServer::Start(config);   // binds, loads, serves
+//   ... (*server)->ApplyConfig(new_config);            // SIGHUP
+//   (*server)->Shutdown(grace);                        // SIGTERM: drain, stop
+#pragma once
+
+#include <chrono>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "server/model_manager.h"
+#include "server/server_config.h"
+#include "server/server_metrics.h"
+#include "util/status.h"
+
+namespace grpc {
+class Server;
+}
+
+namespace cpfloc::server {
+
+class LocalizationService;
+class ModelAdminService;
+class MetricsHttpServer;
+class WorkerPool;
+
+class LocalizationServer {
+ public:
+  // Validates the config, loads its models (a model that fails to load is reported and listed
+  // as failed; the others are served), binds the listeners and starts serving.
+  static StatusOr<std::unique_ptr<LocalizationServer>> Start(const ServerConfig& config);
+  ~LocalizationServer();  // Shutdown(0) if still running
+
+  // Bound addresses ("127.0.0.1:43121"); metrics_address() is empty without a metrics listener.
+  const std::string& address() const { return address_; }
+  const std::string& metrics_address() const { return metrics_address_; }
+
+  ModelManager& models() { return *models_; }
+  const ServerMetrics& metrics() const { return metrics_; }
+  std::string RenderMetrics() const;
+
+  // SIGHUP: applies the config's models (load / reload / unload). Listener, worker and limit
+  // changes need a restart and are only logged.
+  Status ApplyConfig(const ServerConfig& config);
+
+  // Stops accepting calls, lets the calls in flight finish within `grace` (then cancels them),
+  // stops the workers and the metrics listener. Idempotent.
+  void Shutdown(std::chrono::milliseconds grace);
+
+ private:
+  LocalizationServer() = default;
+
+  ServerConfig config_;
+  std::unique_ptr<ModelManager> models_;
+  std::unique_ptr<WorkerPool> workers_;
+  std::unique_ptr<WorkerPool> admin_;
+  ServerMetrics metrics_;
+  std::unique_ptr<LocalizationService> localization_service_;
+  std::unique_ptr<ModelAdminService> admin_service_;
+  std::unique_ptr<grpc::Server> grpc_server_;
+  std::unique_ptr<MetricsHttpServer> metrics_server_;
+  std::string address_;
+  std::string metrics_address_;
+  std::mutex shutdown_mutex_;
+  bool shut_down_ = false;
+};
+
+}  // namespace cpfloc::server

@@ -1,0 +1,241 @@
+#include "server/localization_service.h"
+
+#include <spdlog/spdlog.h>
+
+#include <optional>
+
+#include "server/grpc_status.h"
+#include "util/timer.h"
+
+namespace cpfloc::server {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double MsSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+const char* CodeName(grpc::StatusCode code) {
+  return StatusCodeName(static_cast<StatusCode>(static_cast<int>(code)));
+}
+
+size_t NumKeypoints(const v1::LocalizeRequest& request) {
+  return request.keypoints_xy_size() > 0 ? request.keypoints_xy_size() / 2
+                                         : request.keypoints_f32().size() / 8;
+}
+
+// Results of unknown models share one label so that arbitrary names cannot blow up the metrics.
+constexpr const char* kUnknownModelLabel = "_unknown";
+
+// Frames of one stream are answered one after the other, which keeps them in order.
+class LocalizeStreamReactor final
+    : public grpc::ServerBidiReactor<v1::LocalizeRequest, v1::LocalizeResponse> {
+ public:
+  LocalizeStreamReactor(LocalizationService* service, grpc::CallbackServerContext* context)
+      : service_(service), context_(context) {
+    StartRead(&request_);
+  }
+
+  void OnReadDone(bool ok) override {
+    if (!ok) {  // the client closed its side (or the call ended)
+      Finish(grpc::Status::OK);
+      return;
+    }
+    accepted_ = Clock::now();
+    response_.Clear();
+    model_ = service_->AcquireModel(request_);
+    if (!service_->state().workers->TrySubmit([this] { Run(); })) {
+      model_.reset();
+      const grpc::Status refused(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                                 "the server's work queue is full; retry later");
+      service_->RecordRefused(request_, refused);
+      Finish(refused);
+    }
+  }
+
+  void OnWriteDone(bool ok) override {
+    if (!ok) {
+      Finish(grpc::Status(grpc::StatusCode::CANCELLED, "the stream was closed"));
+      return;
+    }
+    StartRead(&request_);
+  }
+
+  void OnDone() override { delete this; }
+
+ private:
+  void Run() {
+    const grpc::Status status =
+        service_->Process(context_, request_, std::move(*model_), &response_, accepted_);
+    model_.reset();
+    if (!status.ok()) {
+      Finish(status);
+      return;
+    }
+    StartWrite(&response_);
+  }
+
+  LocalizationService* service_;
+  grpc::CallbackServerContext* context_;
+  v1::LocalizeRequest request_;
+  v1::LocalizeResponse response_;
+  std::optional<StatusOr<ModelManager::Handle>> model_;  // from accept until computed
+  Clock::time_point accepted_;
+};
+
+}  // namespace
+
+void FillModelStatus(const ModelStatusInfo& info, v1::ModelStatus* out) {
+  out->set_name(info.spec.name);
+  out->set_version(info.spec.version);
+  switch (info.state) {
+    case ModelState::kLoading: out->set_state(v1::MODEL_STATE_LOADING); break;
+    case ModelState::kReady: out->set_state(v1::MODEL_STATE_READY); break;
+    case ModelState::kUnloading: out->set_state(v1::MODEL_STATE_UNLOADING); break;
+    case ModelState::kFailed: out->set_state(v1::MODEL_STATE_FAILED); break;
+  }
+  out->set_path(info.spec.path);
+  out->set_file_bytes(info.file_bytes);
+  out->set_num_points(info.num_points);
+  out->set_num_images(info.num_images);
+  out->set_num_words(info.num_words);
+  out->set_num_entries(info.num_entries);
+  out->set_load_ms(info.load_ms);
+  out->set_loaded_unix_ms(info.loaded_unix_ms);
+  out->set_error(info.error);
+  out->set_requests_in_flight(info.requests_in_flight);
+}
+
+grpc::ServerUnaryReactor* LocalizationService::Localize(grpc::CallbackServerContext* context,
+                                                        const v1::LocalizeRequest* request,
+                                                        v1::LocalizeResponse* response) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  const Clock::time_point accepted = Clock::now();
+  auto model = std::make_shared<StatusOr<ModelManager::Handle>>(AcquireModel(*request));
+  const bool submitted = state_.workers->TrySubmit([=, this] {
+    reactor->Finish(Process(context, *request, std::move(*model), response, accepted));
+  });
+  if (!submitted) {
+    const grpc::Status refused(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                               "the server's work queue is full (" +
+                                   std::to_string(state_.workers->threads()) + " workers + " +
+                                   std::to_string(state_.workers->queue_limit()) +
+                                   " queued); retry later");
+    RecordRefused(*request, refused);
+    reactor->Finish(refused);
+  }
+  return reactor;
+}
+
+grpc::ServerBidiReactor<v1::LocalizeRequest, v1::LocalizeResponse>*
+LocalizationService::LocalizeStream(grpc::CallbackServerContext* context) {
+  return new LocalizeStreamReactor(this, context);
+}
+
+StatusOr<ModelManager::Handle> LocalizationService::AcquireModel(
+    const v1::LocalizeRequest& request) const {
+  if (request.model().empty()) return InvalidArgumentError("model is empty; name a served model");
+  return state_.models->Acquire(request.model(), request.model_version());
+}
+
+void LocalizationService::RecordRefused(const v1::LocalizeRequest& request,
+                                        const grpc::Status& status) {
+  const auto known = state_.models->Acquire(request.model());
+  const std::string label = known.ok() ? request.model() : kUnknownModelLabel;
+  state_.metrics->RecordRequest(label, CodeName(status.error_code()), 0.0);
+  spdlog::warn("request id={} model={} features={} status={} queue_depth={}", request.request_id(),
+               request.model(), NumKeypoints(request), CodeName(status.error_code()),
+               state_.workers->queue_depth());
+}
+
+grpc::Status LocalizationService::Process(grpc::CallbackServerContext* context,
+                                          const v1::LocalizeRequest& request,
+                                          StatusOr<ModelManager::Handle> handle_argument,
+                                          v1::LocalizeResponse* response,
+                                          Clock::time_point accepted) {
+  // A local, not the parameter: the caller may destroy a parameter only after Finish(), and
+  // the version must be released before the client can see the answer.
+  StatusOr<ModelManager::Handle> model_handle = std::move(handle_argument);
+  const double queue_ms = MsSince(accepted);
+  const Clock::time_point started = Clock::now();
+  std::string label = kUnknownModelLabel;
+  std::string version;
+  size_t inliers = 0;
+  bool localized = false;
+
+  if (model_handle.ok()) {
+    label = (*model_handle)->spec.name;
+    version = (*model_handle)->spec.version;
+  }
+  grpc::Status status = [&]() -> grpc::Status {
+    // Expired or abandoned work is not started.
+    if (std::chrono::system_clock::now() >= context->deadline()) {
+      return grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
+                          "the deadline passed after " + std::to_string(queue_ms) +
+                              " ms in the queue, before the request started");
+    }
+    if (context->IsCancelled()) {
+      return grpc::Status(grpc::StatusCode::CANCELLED, "the call was cancelled before it started");
+    }
+    if (!model_handle.ok()) return ToGrpcStatus(model_handle.status());
+    // The handle keeps this version mapped until the request is done, whatever reloads happen.
+    const LoadedModel& model = **model_handle;
+    ConvertedRequest converted;
+    const Status valid = ConvertRequest(request, model.localizer->options(), state_.limits, &converted);
+    if (!valid.ok()) return ToGrpcStatus(valid);
+    auto result = model.localizer->Localize(converted.query, converted.options);
+    if (!result.ok()) return ToGrpcStatus(result.status());
+    if (std::chrono::system_clock::now() >= context->deadline()) {
+      return grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
+                          "the deadline passed while the request was computed");
+    }
+    FillResponse(*result, request.return_inliers(), response);
+    response->set_request_id(request.request_id());
+    response->set_model(model.spec.name);
+    response->set_model_version(model.spec.version);
+    inliers = result->num_inliers;
+    localized = result->success;
+    return grpc::Status::OK;
+  }();
+
+  const double compute_ms = MsSince(started);
+  const double total_ms = MsSince(accepted);
+  if (status.ok()) {
+    v1::ServerTimings* timings = response->mutable_timings();
+    timings->set_queue_wait_ms(queue_ms);
+    timings->set_compute_ms(compute_ms);
+    timings->set_total_ms(total_ms);
+    state_.metrics->RecordLocalized(label, localized);
+  }
+  state_.metrics->RecordRequest(label, CodeName(status.error_code()), total_ms / 1000.0);
+  const auto level = status.ok() ? spdlog::level::info : spdlog::level::warn;
+  spdlog::log(level,
+              "request id={} model={} version={} features={} success={} inliers={} "
+              "latency_ms={:.2f} queue_ms={:.2f} compute_ms={:.2f} status={}{}{}",
+              request.request_id(), request.model(), version, NumKeypoints(request), localized,
+              inliers, total_ms, queue_ms, compute_ms, CodeName(status.error_code()),
+              status.ok() ? "" : " error=", status.error_message());
+  return status;
+}
+
+grpc::ServerUnaryReactor* LocalizationService::ListModels(grpc::CallbackServerContext* context,
+                                                          const v1::ListModelsRequest*,
+                                                          v1::ListModelsResponse* response) {
+  for (const ModelStatusInfo& info : state_.models->List()) FillModelStatus(info, response->add_models());
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  reactor->Finish(grpc::Status::OK);
+  return reactor;
+}
+
+grpc::ServerUnaryReactor* LocalizationService::GetModelStatus(
+    grpc::CallbackServerContext* context, const v1::GetModelStatusRequest* request,
+    v1::ModelStatus* response) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  auto info = state_.models->Get(request->model());
+  if (info.ok()) FillModelStatus(*info, response);
+  reactor->Finish(ToGrpcStatus(info.status()));
+  return reactor;
+}
+
+}  // namespace cpfloc::server

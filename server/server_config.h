@@ -1,0 +1,51 @@
+// The server's settings, from a YAML file (configs/server.yaml documents every key) or from
+// command-line flags. SIGHUP re-reads the file; only the models are re-applied at run time.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "server/model_spec.h"
+#include "util/status.h"
+
+namespace cpfloc::server {
+
+struct ServerConfig {
+  std::string listen_address = "127.0.0.1:50051";  // gRPC; port 0 picks a free port
+  std::string metrics_listen_address;              // Prometheus /metrics; empty = off
+  uint32_t workers = 2;                            // pipeline threads
+  uint32_t queue_limit = 64;                       // accepted requests waiting beyond the workers
+  // Limits of a request (validation).
+  uint32_t max_features_per_request = 20000;
+  uint32_t max_image_dimension = 20000;
+  uint32_t max_message_bytes = 16 * 1024 * 1024;
+  // Stop: requests in flight get this long to finish after SIGTERM / SIGINT.
+  double shutdown_grace_seconds = 10;
+  // Unload / reload: how long an unload waits for requests holding the old version.
+  double drain_timeout_seconds = 30;
+  // Localizer options of every model: a preset of METHOD.md's table.
+  std::string localizer_preset = "dubrovnik";
+  bool verify_checksums = true;  // CRC-32C of every section at load
+  // Models: a repository folder (<root>/<name>/<version>/model.cpfm, latest version served)
+  // and / or an explicit list. A name in both is an error.
+  std::string model_repository;
+  std::vector<ModelSpec> models;
+
+  std::string config_path;  // the file it was read from; empty for flags
+
+  // InvalidArgument naming the key and its limit.
+  Status Validate() const;
+};
+
+// Parses YAML text; `origin` names the source in error messages.
+StatusOr<ServerConfig> ParseServerConfig(const std::string& yaml_text, const std::string& origin);
+StatusOr<ServerConfig> LoadServerConfig(const std::string& path);
+
+// The models the config asks for: the repository's latest versions plus the explicit list.
+StatusOr<std::vector<ModelSpec>> ResolveModels(const ServerConfig& config);
+
+// "NAME=PATH" (a --model flag) -> spec with version "1".
+StatusOr<ModelSpec> ParseModelFlag(const std::string& flag);
+
+}  // namespace cpfloc::server

@@ -1,0 +1,129 @@
+// cpfloc-server: `--config FILE` or flags (`--listen`, `--model NAME=PATH`, ...). SIGTERM /
+// SIGINT drain and exit 0; SIGHUP re-reads the config (or re-checks the --model files) and
+// loads / unloads / reloads models. CLI11 is included here only.
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <pthread.h>
+
+#include "server/localization_server.h"
+
+namespace {
+
+using cpfloc::Status;
+using cpfloc::server::ServerConfig;
+
+int Fail(const Status& status) {
+  spdlog::error("cpfloc-server: {}", status.ToString());
+  return 1;
+}
+
+// Written whole then renamed, so that a reader polling for the file never sees half of it.
+Status WritePortFile(const std::string& path, const std::string& grpc_address,
+                     const std::string& metrics_address) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp);
+    out << grpc_address << "\n" << metrics_address << "\n";
+    if (!out.flush()) return cpfloc::FailedPreconditionError("cannot write --port-file '" + path + "'");
+  }
+  std::error_code error;
+  std::filesystem::rename(tmp, path, error);
+  if (error) return cpfloc::FailedPreconditionError("cannot write --port-file '" + path + "': " + error.message());
+  return Status::Ok();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"cpfloc-server: gRPC localization daemon hosting many compact models"};
+  std::string config_path, listen, metrics_listen, port_file, preset, repository;
+  std::vector<std::string> model_flags;
+  uint32_t workers = 0, queue_limit = 0, max_features = 0;
+  double grace_seconds = -1;
+  bool no_verify = false;
+  app.add_option("--config", config_path, "YAML configuration (see configs/server.yaml)");
+  app.add_option("--listen", listen, "gRPC address HOST:PORT (port 0: pick a free one)");
+  app.add_option("--model", model_flags, "NAME=PATH of a model file to serve (repeatable)");
+  app.add_option("--model-repository", repository, "Serve the latest version of every <DIR>/<name>/<version>/model.cpfm");
+  app.add_option("--workers", workers, "Pipeline worker threads");
+  app.add_option("--queue-limit", queue_limit, "Requests queued beyond the workers before RESOURCE_EXHAUSTED");
+  app.add_option("--max-features", max_features, "Keypoints allowed per request");
+  app.add_option("--metrics-listen", metrics_listen, "Prometheus /metrics HOST:PORT (port 0: free)");
+  app.add_option("--port-file", port_file, "Write the bound gRPC (line 1) and metrics (line 2) addresses here");
+  app.add_option("--preset", preset, "Localizer preset: dubrovnik, aachen, sf0, robotcar");
+  app.add_option("--shutdown-grace", grace_seconds, "Seconds to drain requests on SIGTERM");
+  app.add_flag("--no-verify-checksums", no_verify, "Skip the CRC-32C pass when opening models");
+  CLI11_PARSE(app, argc, argv);
+
+  // Flags override the file; without a file they are the whole configuration.
+  auto make_config = [&]() -> cpfloc::StatusOr<ServerConfig> {
+    ServerConfig config;
+    if (!config_path.empty()) {
+      CPFLOC_ASSIGN_OR_RETURN(config, cpfloc::server::LoadServerConfig(config_path));
+    }
+    if (!listen.empty()) config.listen_address = listen;
+    if (!metrics_listen.empty()) config.metrics_listen_address = metrics_listen;
+    if (!repository.empty()) config.model_repository = repository;
+    if (workers > 0) config.workers = workers;
+    if (app.count("--queue-limit") > 0) config.queue_limit = queue_limit;
+    if (max_features > 0) config.max_features_per_request = max_features;
+    if (!preset.empty()) config.localizer_preset = preset;
+    if (grace_seconds >= 0) config.shutdown_grace_seconds = grace_seconds;
+    if (no_verify) config.verify_checksums = false;
+    for (const std::string& flag : model_flags) {
+      CPFLOC_ASSIGN_OR_RETURN(auto spec, cpfloc::server::ParseModelFlag(flag));
+      config.models.push_back(spec);
+    }
+    CPFLOC_RETURN_IF_ERROR(config.Validate());
+    return config;
+  };
+  auto config = make_config();
+  if (!config.ok()) return Fail(config.status());
+
+  // Signals are taken synchronously by this thread; every thread started from here on
+  // (gRPC's, the workers) inherits the mask.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGHUP);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  std::signal(SIGPIPE, SIG_IGN);
+
+  auto server = cpfloc::server::LocalizationServer::Start(*config);
+  if (!server.ok()) return Fail(server.status());
+  if (!port_file.empty()) {
+    const Status written = WritePortFile(port_file, (*server)->address(), (*server)->metrics_address());
+    if (!written.ok()) {
+      (*server)->Shutdown(std::chrono::milliseconds(0));
+      return Fail(written);
+    }
+  }
+
+  for (;;) {
+    int signal = 0;
+    if (sigwait(&signals, &signal) != 0) continue;
+    if (signal == SIGHUP) {
+      spdlog::info("SIGHUP: re-reading the configuration");
+      auto reloaded = make_config();
+      if (!reloaded.ok()) {
+        spdlog::error("SIGHUP: keeping the current models: {}", reloaded.status().ToString());
+        continue;
+      }
+      const Status applied = (*server)->ApplyConfig(*reloaded);
+      (void)applied;  // logged by ApplyConfig
+      continue;
+    }
+    spdlog::info("{}: stopping", signal == SIGTERM ? "SIGTERM" : "SIGINT");
+    break;
+  }
+  const auto grace = std::chrono::milliseconds(
+      static_cast<int64_t>(config->shutdown_grace_seconds * 1000.0));
+  (*server)->Shutdown(grace);
+  return 0;
+}

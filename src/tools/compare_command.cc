@@ -1,0 +1,322 @@
+#include "tools/compare_command.h"
+
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iomanip>
+
+#include "baseline/full_descriptor_localizer.h"
+#include "build/model_builder.h"
+#include "colmap/pose_file.h"
+#include "colmap/query_list.h"
+#include "features/query_source.h"
+#include "model/inspect.h"
+#include "model/model.h"
+#include "model/model_writer.h"
+#include "pipeline/localizer.h"
+#include "pipeline/result_json.h"
+#include "tools/localize_command.h"
+
+namespace cpfloc {
+namespace {
+
+using LocalizeFn = std::function<StatusOr<LocalizationResult>(const QueryView&)>;
+
+// A folder removed when the comparison ends, unless it is the user's --out-dir.
+struct WorkDir {
+  std::string path;
+  bool temporary = false;
+  ~WorkDir() {
+    std::error_code ec;
+    if (temporary) std::filesystem::remove_all(path, ec);
+  }
+};
+
+StatusOr<std::unique_ptr<WorkDir>> MakeWorkDir(const std::string& out_dir) {
+  auto dir = std::make_unique<WorkDir>();
+  std::error_code ec;
+  if (!out_dir.empty()) {
+    dir->path = out_dir;
+  } else {
+    dir->path = (std::filesystem::temp_directory_path(ec) /
+                 ("cpfloc-compare-" + std::to_string(::getpid())))
+                    .string();
+    dir->temporary = true;
+  }
+  std::filesystem::create_directories(dir->path, ec);
+  if (ec) return FailedPreconditionError("cannot create folder '" + dir->path + "': " + ec.message());
+  return dir;
+}
+
+BuildOptions MakeBuildOptions(const CompareCommandOptions& o, const std::string& out_path) {
+  BuildOptions build;
+  build.sparse_dir = o.sparse_dir;
+  build.database_path = o.database_path;
+  build.out_path = out_path;
+  build.num_words = o.num_words;
+  return build;
+}
+
+// The prebuilt --model, or one built from --sparse / --database into `work`.
+StatusOr<std::shared_ptr<const Model>> OpenOrBuildModel(const CompareCommandOptions& o,
+                                                        const WorkDir& work) {
+  std::string path = o.model_path;
+  if (path.empty()) {
+    if (o.sparse_dir.empty() || o.database_path.empty()) {
+      return InvalidArgumentError("give --model, or --sparse and --database to build one");
+    }
+    path = work.path + "/model.cpfm";
+    spdlog::info("building the compact model into {}", path);
+    CPFLOC_ASSIGN_OR_RETURN(const BuildReport report, BuildModel(MakeBuildOptions(o, path)));
+    (void)report;
+  }
+  ModelOpenOptions open_options;
+  open_options.verify_checksums = o.model_path.empty() ? false : true;
+  return Model::Open(path, open_options);
+}
+
+struct QuerySet {
+  std::vector<colmap::QueryEntry> entries;
+  std::vector<Query> queries;
+  std::vector<colmap::NamedPose> references;
+};
+
+StatusOr<QuerySet> LoadQueries(const CompareCommandOptions& o) {
+  QuerySet set;
+  CPFLOC_ASSIGN_OR_RETURN(set.entries, colmap::ReadQueryList(o.queries_path));
+  CPFLOC_ASSIGN_OR_RETURN(set.references, colmap::ReadPoseFile(o.reference_path));
+  CPFLOC_ASSIGN_OR_RETURN(const auto source, QuerySource::Open(o.features_path));
+  for (const auto& entry : set.entries) {
+    CPFLOC_ASSIGN_OR_RETURN(Query query, source->Load(entry));
+    set.queries.push_back(std::move(query));
+  }
+  return set;
+}
+
+// Localizes every query, evaluates, and (with an out dir) writes `<slug>.txt` results and
+// `<slug>.jsonl` diagnostics in the format of `cpfloc localize`.
+StatusOr<eval::EvaluationReport> LocalizeAndEvaluate(const QuerySet& set, const LocalizeFn& localize,
+                                                     const std::string& label,
+                                                     const std::string& slug,
+                                                     const std::string& out_dir) {
+  std::vector<eval::ResultEntry> results;
+  std::map<std::string, eval::QueryDiagnostics> diagnostics;
+  std::ofstream results_file, diagnostics_file;
+  if (!out_dir.empty()) {
+    results_file.open(out_dir + "/" + slug + ".txt");
+    diagnostics_file.open(out_dir + "/" + slug + ".jsonl");
+    if (!results_file || !diagnostics_file) {
+      return FailedPreconditionError("cannot write results into '" + out_dir + "'");
+    }
+    results_file << std::setprecision(17);
+  }
+  for (size_t i = 0; i < set.entries.size(); ++i) {
+    const std::string& name = set.entries[i].name;
+    CPFLOC_ASSIGN_OR_RETURN(const LocalizationResult r, localize(set.queries[i].view()));
+    eval::ResultEntry entry;
+    entry.name = name;
+    entry.localized = r.success;
+    entry.failure_reason = r.failure_reason;
+    entry.cam_from_world_rotation = r.cam_from_world_rotation;
+    entry.cam_from_world_translation = r.cam_from_world_translation;
+    results.push_back(entry);
+    eval::QueryDiagnostics d;
+    d.name = name;
+    d.success = r.success;
+    d.num_inliers = r.num_inliers;
+    d.total_ms = r.pose.total_ms;
+    diagnostics[name] = d;
+    if (results_file.is_open()) {
+      const auto& q = r.cam_from_world_rotation;
+      const auto& t = r.cam_from_world_translation;
+      if (r.success) {
+        results_file << name << " " << q.w() << " " << q.x() << " " << q.y() << " " << q.z()
+                     << " " << t.x() << " " << t.y() << " " << t.z() << "\n";
+      } else {
+        results_file << "# FAILED " << name << ": " << r.failure_reason << "\n";
+      }
+      nlohmann::json j;
+      j["name"] = name;
+      j.update(LocalizationResultToJson(r, true));
+      diagnostics_file << j.dump() << "\n";
+    }
+  }
+  std::vector<std::string> names;
+  for (const auto& e : set.entries) names.push_back(e.name);
+  CPFLOC_ASSIGN_OR_RETURN(eval::EvaluationReport report,
+                          eval::Evaluate(results, set.references, &diagnostics, names,
+                                         eval::EvaluationOptions{}, label));
+  report.label = label;
+  return report;
+}
+
+int Fail(const char* command, const Status& status) {
+  std::fprintf(stderr, "cpfloc %s: %s\n", command, status.ToString().c_str());
+  return 1;
+}
+
+LocalizeCommandOptions SwitchesFrom(const CompareCommandOptions& o) {
+  LocalizeCommandOptions switches;
+  switches.preset = o.preset;
+  switches.focal = o.focal;
+  return switches;
+}
+
+std::string Percent(double part, double whole) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof(buffer), "%.1f %%", whole > 0 ? 100.0 * part / whole : 0.0);
+  return buffer;
+}
+
+}  // namespace
+
+StatusOr<ComparisonReport> RunComparison(const CompareCommandOptions& o) {
+  if (o.sparse_dir.empty() || o.database_path.empty()) {
+    return InvalidArgumentError(
+        "compare needs --sparse and --database: the baseline's descriptors come from them");
+  }
+  CPFLOC_ASSIGN_OR_RETURN(const auto work, MakeWorkDir(o.out_dir));
+  CPFLOC_ASSIGN_OR_RETURN(const std::shared_ptr<const Model> model, OpenOrBuildModel(o, *work));
+  CPFLOC_ASSIGN_OR_RETURN(const ModelContent content, ReadModelContent(*model));
+  spdlog::info("building the full-descriptor baseline with the model's vocabulary");
+  CPFLOC_ASSIGN_OR_RETURN(FullDescriptorModel baseline_model,
+                          BuildFullDescriptorModel(MakeBuildOptions(o, ""), content));
+  auto baseline_shared = std::make_shared<const FullDescriptorModel>(std::move(baseline_model));
+
+  CPFLOC_ASSIGN_OR_RETURN(const LocalizerOptions localizer_options, MakeLocalizerOptions(SwitchesFrom(o)));
+  CPFLOC_ASSIGN_OR_RETURN(const auto localizer, Localizer::Create(model, localizer_options));
+  FullDescriptorOptions baseline_options;
+  baseline_options.ratio = o.ratio;
+  baseline_options.localizer = localizer_options;
+  CPFLOC_ASSIGN_OR_RETURN(const auto baseline,
+                          FullDescriptorLocalizer::Create(baseline_shared, baseline_options));
+  CPFLOC_ASSIGN_OR_RETURN(const QuerySet set, LoadQueries(o));
+  const std::string out_dir = work->temporary ? std::string() : work->path;
+
+  ComparisonReport report;
+  report.model_path = o.model_path.empty() ? (work->temporary ? "(temporary)" : work->path + "/model.cpfm")
+                                           : o.model_path;
+  report.compact_bytes = model->file_size();
+  report.baseline_memory = baseline_shared->Memory();
+  report.memory_ratio = static_cast<double>(report.baseline_memory.total_bytes()) /
+                        static_cast<double>(report.compact_bytes);
+  report.num_entries = model->num_entries();
+  for (const ModelSectionInfo& section : model->sections()) {
+    if (section.name == "entry_signatures" || section.name == "entry_point_ids" ||
+        section.name == "word_entry_offsets") {
+      report.compact_inverted_file_bytes += section.bytes;
+    }
+  }
+  report.baseline_inverted_file_bytes = report.baseline_memory.descriptor_bytes +
+                                        report.baseline_memory.entry_point_id_bytes +
+                                        report.baseline_memory.word_offset_bytes;
+  report.num_points = model->num_points();
+  CPFLOC_ASSIGN_OR_RETURN(
+      report.compact,
+      LocalizeAndEvaluate(set, [&](const QueryView& q) { return localizer->Localize(q); },
+                          "CPF (compact model)", "cpf", out_dir));
+  CPFLOC_ASSIGN_OR_RETURN(
+      report.baseline,
+      LocalizeAndEvaluate(set, [&](const QueryView& q) { return baseline->Localize(q); },
+                          "full descriptors (baseline)", "full_descriptors", out_dir));
+  report.compact.model_bytes = report.compact_bytes;
+  report.baseline.model_bytes = report.baseline_memory.total_bytes();
+  return report;
+}
+
+int RunCompareCommand(const CompareCommandOptions& o) {
+  const auto report = RunComparison(o);
+  if (!report.ok()) return Fail("compare", report.status());
+  const ComparisonReport& r = *report;
+  const FullDescriptorMemory& b = r.baseline_memory;
+  if (o.json) {
+    nlohmann::json j;
+    j["model"] = r.model_path;
+    j["num_points"] = r.num_points;
+    j["num_entries"] = r.num_entries;
+    j["memory"] = {{"compact_bytes", r.compact_bytes},
+                   {"baseline_bytes", b.total_bytes()},
+                   {"ratio", r.memory_ratio},
+                   {"compact_inverted_file_bytes", r.compact_inverted_file_bytes},
+                   {"baseline_inverted_file_bytes", r.baseline_inverted_file_bytes},
+                   {"baseline_breakdown",
+                    {{"vocabulary", b.vocabulary_bytes},
+                     {"descriptors", b.descriptor_bytes},
+                     {"entry_point_ids", b.entry_point_id_bytes},
+                     {"word_offsets", b.word_offset_bytes},
+                     {"points", b.point_bytes}}}};
+    j["compact"] = eval::RenderEvaluationJson(r.compact);
+    j["baseline"] = eval::RenderEvaluationJson(r.baseline);
+    std::printf("%s\n", j.dump(2).c_str());
+    return 0;
+  }
+  std::printf("memory (%u points, %llu (point, word) entries):\n", r.num_points,
+              static_cast<unsigned long long>(r.num_entries));
+  std::printf("  %-30s %14s %12s\n", "representation", "bytes", "size");
+  std::printf("  %-30s %14llu %12s\n", "CPF compact model (file)",
+              static_cast<unsigned long long>(r.compact_bytes), FormatBytes(r.compact_bytes).c_str());
+  std::printf("  %-30s %14llu %12s\n", "full descriptors (baseline)",
+              static_cast<unsigned long long>(b.total_bytes()), FormatBytes(b.total_bytes()).c_str());
+  std::printf("    %-28s %14llu %12s\n", "of which descriptors",
+              static_cast<unsigned long long>(b.descriptor_bytes), Percent(b.descriptor_bytes, b.total_bytes()).c_str());
+  std::printf("  memory ratio baseline / CPF: %.2f (whole representations)\n", r.memory_ratio);
+  std::printf("  inverted file alone: CPF %s, baseline %s, ratio %.2f (the vocabulary, the same in both, dominates small maps)\n\n",
+              FormatBytes(r.compact_inverted_file_bytes).c_str(),
+              FormatBytes(r.baseline_inverted_file_bytes).c_str(),
+              r.compact_inverted_file_bytes == 0 ? 0.0
+                  : static_cast<double>(r.baseline_inverted_file_bytes) / r.compact_inverted_file_bytes);
+  std::printf("%s", eval::RenderComparisonTable({r.compact, r.baseline}).c_str());
+  if (!o.out_dir.empty()) std::printf("\nresults and diagnostics written to %s\n", o.out_dir.c_str());
+  return 0;
+}
+
+StatusOr<std::vector<eval::EvaluationReport>> RunAblation(const CompareCommandOptions& o) {
+  CPFLOC_ASSIGN_OR_RETURN(const auto work, MakeWorkDir(o.out_dir));
+  CPFLOC_ASSIGN_OR_RETURN(const std::shared_ptr<const Model> model, OpenOrBuildModel(o, *work));
+  CPFLOC_ASSIGN_OR_RETURN(const QuerySet set, LoadQueries(o));
+  const std::string out_dir = work->temporary ? std::string() : work->path;
+  struct Variant {
+    const char* label;
+    const char* slug;
+    void (*apply)(LocalizeCommandOptions&);
+  };
+  const Variant variants[] = {
+      {"baseline voting", "ablation_baseline_voting", [](LocalizeCommandOptions& s) { s.baseline_voting = true; }},
+      {"without QSR", "ablation_no_qsr", [](LocalizeCommandOptions& s) { s.no_qsr = true; }},
+      {"without PFL", "ablation_no_pfl", [](LocalizeCommandOptions& s) { s.no_pfl = true; }},
+      {"full method", "ablation_full", [](LocalizeCommandOptions&) {}},
+  };
+  std::vector<eval::EvaluationReport> reports;
+  for (const Variant& v : variants) {
+    LocalizeCommandOptions switches = SwitchesFrom(o);
+    v.apply(switches);
+    CPFLOC_ASSIGN_OR_RETURN(const LocalizerOptions options, MakeLocalizerOptions(switches));
+    CPFLOC_ASSIGN_OR_RETURN(const auto localizer, Localizer::Create(model, options));
+    CPFLOC_ASSIGN_OR_RETURN(
+        eval::EvaluationReport report,
+        LocalizeAndEvaluate(set, [&](const QueryView& q) { return localizer->Localize(q); },
+                            v.label, v.slug, out_dir));
+    reports.push_back(std::move(report));
+  }
+  return reports;
+}
+
+int RunAblationCommand(const CompareCommandOptions& o) {
+  const auto reports = RunAblation(o);
+  if (!reports.ok()) return Fail("ablation", reports.status());
+  if (o.json) {
+    nlohmann::json j = nlohmann::json::array();
+    for (const auto& r : *reports) j.push_back(eval::RenderEvaluationJson(r));
+    std::printf("%s\n", nlohmann::json{{"focal", o.focal}, {"preset", o.preset}, {"variants", j}}.dump(2).c_str());
+    return 0;
+  }
+  std::printf("ablation (focal %s, preset %s):\n%s", o.focal.c_str(), o.preset.c_str(),
+              eval::RenderComparisonTable(*reports).c_str());
+  return 0;
+}
+
+}  // namespace cpfloc

@@ -1,0 +1,148 @@
+#include "client/child_process.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+extern char** environ;
+
+namespace cpfloc::testing {
+
+namespace {
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// Spawns args with stdout / stderr to the given files; -1 on failure.
+pid_t Spawn(const std::vector<std::string>& args, const std::string& out_path, const std::string& err_path) {
+  std::vector<std::string> copy = args;
+  std::vector<char*> argv;
+  for (auto& a : copy) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  pid_t pid = -1;
+  const int rc = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  return rc == 0 ? pid : -1;
+}
+
+int DecodeWaitStatus(int status) {
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+}  // namespace
+
+ProcessResult RunProcess(const std::vector<std::string>& args, double timeout_seconds) {
+  ProcessResult result;
+  char dir_template[] = "/tmp/cpfloc-client-run-XXXXXX";
+  const char* dir = mkdtemp(dir_template);
+  if (dir == nullptr) {
+    result.err = "mkdtemp failed";
+    return result;
+  }
+  const std::string out_path = std::string(dir) + "/out", err_path = std::string(dir) + "/err";
+  const auto start = std::chrono::steady_clock::now();
+  const pid_t pid = Spawn(args, out_path, err_path);
+  if (pid < 0) {
+    result.err = "cannot start " + args[0];
+    return result;
+  }
+  const auto deadline = start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                    std::chrono::duration<double>(timeout_seconds));
+  int status = 0;
+  for (;;) {
+    const pid_t done = waitpid(pid, &status, WNOHANG);
+    if (done == pid) {
+      result.exit_code = DecodeWaitStatus(status);
+      break;
+    }
+    if (std::chrono::steady_clock::now() > deadline) {
+      kill(pid, SIGKILL);
+      waitpid(pid, &status, 0);
+      result.exit_code = -1;
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  result.out = ReadFile(out_path);
+  result.err = ReadFile(err_path);
+  std::remove(out_path.c_str());
+  std::remove(err_path.c_str());
+  rmdir(dir);
+  return result;
+}
+
+ServerProcess::~ServerProcess() {
+  if (pid_ > 0) {
+    kill(pid_, SIGKILL);
+    waitpid(pid_, nullptr, 0);
+  }
+}
+
+bool ServerProcess::Reap(int* exit_code) {
+  int status = 0;
+  if (pid_ <= 0 || waitpid(pid_, &status, WNOHANG) != pid_) return false;
+  pid_ = -1;
+  *exit_code = DecodeWaitStatus(status);
+  return true;
+}
+
+bool ServerProcess::Start(const std::string& binary, const std::vector<std::string>& args, const std::string& dir,
+                          const std::string& listen) {
+  const std::string port_file = dir + "/ports.txt";
+  log_path_ = dir + "/server.log";
+  std::vector<std::string> argv{binary, "--listen", listen, "--port-file", port_file};
+  argv.insert(argv.end(), args.begin(), args.end());
+  pid_ = Spawn(argv, log_path_, log_path_ + ".err");
+  if (pid_ < 0) {
+    error_ = "cannot start " + binary;
+    return false;
+  }
+  for (int i = 0; i < 2000; ++i) {
+    std::ifstream in(port_file);
+    if (in && std::getline(in, address_) && !address_.empty()) return true;
+    int exit_code = 0;
+    if (Reap(&exit_code)) {
+      error_ = "cpfloc-server exited with " + std::to_string(exit_code) + ": " + Log();
+      return false;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  error_ = "cpfloc-server wrote no port file within 20 s: " + Log();
+  return false;
+}
+
+int ServerProcess::Stop(int signal) {
+  if (pid_ <= 0) return -1;
+  kill(pid_, signal);
+  int exit_code = -1;
+  for (int i = 0; i < 2000; ++i) {
+    if (Reap(&exit_code)) return exit_code;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  kill(pid_, SIGKILL);
+  waitpid(pid_, nullptr, 0);
+  pid_ = -1;
+  return -1;
+}
+
+std::string ServerProcess::Log() const { return ReadFile(log_path_) + ReadFile(log_path_ + ".err"); }
+
+}  // namespace cpfloc::testing

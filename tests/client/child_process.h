@@ -1,0 +1,48 @@
+// Child processes for the end-to-end tests: run a binary to completion with its output captured
+// (bounded by a timeout), and a cpfloc-server on 127.0.0.1 with an ephemeral port.
+#pragma once
+
+#include <sys/types.h>
+
+#include <string>
+#include <vector>
+
+namespace cpfloc::testing {
+
+struct ProcessResult {
+  int exit_code = -1;  // 128 + signal when killed by one; -1 when it timed out
+  std::string out;
+  std::string err;
+  double seconds = 0.0;
+};
+
+// args[0] is the binary. Killed (SIGKILL) after timeout_seconds.
+ProcessResult RunProcess(const std::vector<std::string>& args, double timeout_seconds);
+
+class ServerProcess {
+ public:
+  ServerProcess() = default;
+  ServerProcess(const ServerProcess&) = delete;
+  ServerProcess& operator=(const ServerProcess&) = delete;
+  ~ServerProcess();
+
+  // cpfloc-server --listen LISTEN --port-file DIR/ports.txt ARGS...; its log goes to
+  // DIR/server.log. False (with `error` set) when it did not write its port file within 20 s.
+  bool Start(const std::string& binary, const std::vector<std::string>& args, const std::string& dir,
+             const std::string& listen = "127.0.0.1:0");
+  // Sends `signal` and waits up to 20 s: the exit code, or -1 when it had to be killed.
+  int Stop(int signal);
+
+  const std::string& address() const { return address_; }
+  const std::string& error() const { return error_; }
+  std::string Log() const;
+
+ private:
+  bool Reap(int* exit_code);
+  pid_t pid_ = -1;
+  std::string address_;
+  std::string log_path_;
+  std::string error_;
+};
+
+}  // namespace cpfloc::testing

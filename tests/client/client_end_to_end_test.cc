@@ -1,0 +1,399 @@
+// cpfloc-client against the real cpfloc-server, both as child processes on 127.0.0.1 (the
+// server on an ephemeral port announced through --port-file), on the castle dataset.
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+#include <sstream>
+#include <thread>
+
+#include "build/model_builder.h"
+#include "client/child_process.h"
+#include "colmap/pose_file.h"
+#include "eval/evaluation.h"
+#include "eval/pose_error.h"
+#include "test_support/datasets.h"
+
+namespace cpfloc::testing {
+namespace {
+
+// The localizer issue's bars for the castle queries.
+constexpr double kMaxPositionErrorM = 0.25;
+constexpr double kMaxRotationErrorDeg = 2.0;
+constexpr double kMaxMedianPositionErrorM = 0.05;
+constexpr double kTimeoutSeconds = 60.0;
+
+struct Castle {
+  std::string dataset;
+  std::string dir;
+  std::string queries;     // queries_with_intrinsics.txt
+  std::string features;    // query_features.db
+  std::string images;      // queries/images
+  std::map<std::string, colmap::NamedPose> reference;
+  ServerProcess server;
+  std::string error;
+};
+
+Castle* g_castle = nullptr;
+
+// Builds the castle model and starts one server hosting it twice ("castle", "castle_b") for
+// the whole suite.
+Castle& GetCastle(const std::string& dataset) {
+  if (g_castle != nullptr) return *g_castle;
+  g_castle = new Castle();
+  Castle& c = *g_castle;
+  spdlog::set_level(spdlog::level::warn);  // the model build's progress lines
+  c.dataset = dataset;
+  c.dir = MakeTempDir("cpfloc-client-e2e");
+  c.queries = dataset + "/queries/queries_with_intrinsics.txt";
+  c.features = dataset + "/queries/query_features.db";
+  c.images = dataset + "/queries/images";
+  auto reference = colmap::ReadPoseFile(dataset + "/queries/reference_poses.txt");
+  if (!reference.ok()) {
+    c.error = reference.status().ToString();
+    return c;
+  }
+  for (const auto& pose : *reference) c.reference[pose.name] = pose;
+  BuildOptions options;
+  options.sparse_dir = dataset + "/map";
+  options.database_path = dataset + "/map/database.db";
+  options.out_path = c.dir + "/castle.cpfm";
+  if (auto built = BuildModel(options); !built.ok()) {
+    c.error = built.status().ToString();
+    return c;
+  }
+  if (!c.server.Start(CPFLOC_SERVER_BINARY,
+                      {"--workers", "2", "--model", "castle=" + options.out_path, "--model",
+                       "castle_b=" + options.out_path},
+                      c.dir)) {
+    c.error = c.server.error();
+  }
+  return c;
+}
+
+class ClientEndToEnd : public ::testing::Test {
+ protected:
+  static void TearDownTestSuite() {
+    if (g_castle == nullptr) return;
+    if (!g_castle->server.address().empty()) {
+      // The server stops cleanly on SIGTERM after all the traffic of the suite.
+      EXPECT_EQ(g_castle->server.Stop(SIGTERM), 0) << g_castle->server.Log();
+    }
+    std::filesystem::remove_all(g_castle->dir);
+    delete g_castle;
+    g_castle = nullptr;
+  }
+
+  static ProcessResult Client(std::vector<std::string> args) {
+    args.insert(args.begin(), CPFLOC_CLIENT_BINARY);
+    return RunProcess(args, kTimeoutSeconds);
+  }
+
+  static PoseError ErrorAgainstReference(const Castle& c, const std::string& name, const nlohmann::json& pose) {
+    const auto& ref = c.reference.at(name);
+    const Eigen::Quaterniond q(pose["qw"].get<double>(), pose["qx"].get<double>(), pose["qy"].get<double>(),
+                               pose["qz"].get<double>());
+    const Eigen::Vector3d t(pose["tx"].get<double>(), pose["ty"].get<double>(), pose["tz"].get<double>());
+    return ComputePoseError(q, t, ref.cam_from_world_rotation, ref.cam_from_world_translation);
+  }
+
+  // Scores a results file the way `cpfloc eval` scores an offline run (with the diagnostics
+  // when given) and checks the localizer issue's bar on all six castle queries.
+  static void ExpectAccuracyBar(const Castle& c, const std::string& results, const std::string& diagnostics) {
+    auto entries = eval::ReadResultsFile(results);
+    ASSERT_TRUE(entries.ok()) << entries.status().ToString();
+    std::map<std::string, eval::QueryDiagnostics> diag;
+    if (!diagnostics.empty()) {
+      auto read = eval::ReadDiagnosticsFile(diagnostics);
+      ASSERT_TRUE(read.ok()) << read.status().ToString();
+      diag = std::move(read).value();
+      ASSERT_EQ(diag.size(), 6u);
+    }
+    std::vector<colmap::NamedPose> references;
+    for (const auto& [name, pose] : c.reference) references.push_back(pose);
+    auto report = eval::Evaluate(*entries, references, diagnostics.empty() ? nullptr : &diag, {},
+                                 eval::EvaluationOptions{});
+    ASSERT_TRUE(report.ok()) << report.status().ToString();
+    EXPECT_EQ(report->num_queries, 6u);
+    EXPECT_EQ(report->num_localized, 6u);
+    for (const auto& query : report->queries) {
+      EXPECT_LE(query.position_m, kMaxPositionErrorM) << query.name;
+      EXPECT_LE(query.rotation_deg, kMaxRotationErrorDeg) << query.name;
+      if (!diagnostics.empty()) {
+        EXPECT_GE(query.num_inliers, 12) << query.name;
+        EXPECT_GT(query.total_ms, 0.0) << query.name;
+      }
+    }
+    ASSERT_FALSE(report->within_counts.empty());
+    EXPECT_EQ(report->within_counts[0], 6u);  // (0.25 m, 2 deg)
+    EXPECT_LE(report->position_m.q50, kMaxMedianPositionErrorM);
+  }
+
+  static std::vector<nlohmann::json> JsonLines(const std::string& text) {
+    std::vector<nlohmann::json> lines;
+    std::istringstream in(text);
+    std::string line;
+    while (std::getline(in, line)) {
+      if (!line.empty()) lines.push_back(nlohmann::json::parse(line, nullptr, false));
+    }
+    return lines;
+  }
+};
+
+#define CPFLOC_CASTLE_SERVER(var)                             \
+  CPFLOC_REQUIRE_DATASET(dataset_path_, "strecha_castle_p30"); \
+  Castle& var = GetCastle(dataset_path_);                     \
+  ASSERT_TRUE(var.error.empty()) << var.error
+
+TEST_F(ClientEndToEnd, LocalizesAJpegWithSiftExtraction) {
+  CPFLOC_CASTLE_SERVER(c);
+  const auto run = Client({"localize", "--server", c.server.address(), "--model", "castle", "--queries", c.queries,
+                           "--json", c.images + "/0012.jpg"});
+  ASSERT_EQ(run.exit_code, 0) << run.err << run.out;
+  const auto lines = JsonLines(run.out);
+  ASSERT_EQ(lines.size(), 1u) << run.out;
+  const auto& j = lines[0];
+  ASSERT_TRUE(j.is_object()) << run.out;
+  EXPECT_EQ(j["image"], c.images + "/0012.jpg");
+  ASSERT_TRUE(j["success"].get<bool>()) << j.dump();
+  EXPECT_EQ(j["model"], "castle");
+  EXPECT_GT(j["diagnostics"]["num_query_descriptors"].get<uint64_t>(), 1000u);
+  EXPECT_TRUE(j["diagnostics"]["focal_known"].get<bool>());  // the list's intrinsics went along
+  EXPECT_GE(j["num_inliers"].get<uint32_t>(), 12u);
+  const PoseError error = ErrorAgainstReference(c, "0012.jpg", j["cam_from_world"]);
+  EXPECT_LE(error.position_m, kMaxPositionErrorM);
+  EXPECT_LE(error.rotation_deg, kMaxRotationErrorDeg);
+}
+
+TEST_F(ClientEndToEnd, LocalizesFromTheFeatureDatabase) {
+  CPFLOC_CASTLE_SERVER(c);
+  const auto text = Client({"localize", "--server", c.server.address(), "--model", "castle", "--features",
+                            c.features, "--queries", c.queries, "0002.jpg", "0017.jpg"});
+  ASSERT_EQ(text.exit_code, 0) << text.err << text.out;
+  for (const char* name : {"0002.jpg: localized", "0017.jpg: localized", "cam_from_world", "camera centre",
+                           "final inliers", "round trip"}) {
+    EXPECT_NE(text.out.find(name), std::string::npos) << name << " missing from:\n" << text.out;
+  }
+  const auto json = Client({"localize", "--server", c.server.address(), "--model", "castle_b", "--features",
+                            c.features, "--queries", c.queries, "--json", "--return-inliers", "0022.jpg"});
+  ASSERT_EQ(json.exit_code, 0) << json.err << json.out;
+  const auto lines = JsonLines(json.out);
+  ASSERT_EQ(lines.size(), 1u);
+  ASSERT_TRUE(lines[0]["success"].get<bool>()) << lines[0].dump();
+  EXPECT_EQ(lines[0]["model"], "castle_b");
+  EXPECT_EQ(lines[0]["inlier_keypoint_indices"].size(), lines[0]["num_inliers"].get<size_t>());
+  const PoseError error = ErrorAgainstReference(c, "0022.jpg", lines[0]["cam_from_world"]);
+  EXPECT_LE(error.position_m, kMaxPositionErrorM);
+  EXPECT_LE(error.rotation_deg, kMaxRotationErrorDeg);
+}
+
+TEST_F(ClientEndToEnd, ReplayOfAllQueriesMeetsTheAccuracyBar) {
+  CPFLOC_CASTLE_SERVER(c);
+  const std::string results = c.dir + "/replay_results.txt";
+  const std::string diagnostics = c.dir + "/replay_diagnostics.jsonl";
+  const auto run = Client({"replay", "--server", c.server.address(), "--model", "castle", "--queries", c.queries,
+                           "--features", c.features, "--out", results, "--diagnostics", diagnostics,
+                           "--concurrency", "2"});
+  ASSERT_EQ(run.exit_code, 0) << run.err << run.out;
+  EXPECT_NE(run.out.find("localized 6 / 6"), std::string::npos) << run.out;
+  ExpectAccuracyBar(c, results, diagnostics);
+}
+
+TEST_F(ClientEndToEnd, ReplayFromImagesMeetsTheAccuracyBar) {
+  CPFLOC_CASTLE_SERVER(c);
+  const std::string results = c.dir + "/replay_images.txt";
+  const auto run = Client({"replay", "--server", c.server.address(), "--model", "castle", "--queries", c.queries,
+                           "--images", c.images, "--out", results, "--concurrency", "2"});
+  ASSERT_EQ(run.exit_code, 0) << run.err << run.out;
+  ExpectAccuracyBar(c, results, "");
+}
+
+TEST_F(ClientEndToEnd, ClosedLoopLoadAtTwoConcurrentRequests) {
+  CPFLOC_CASTLE_SERVER(c);
+  const auto run = Client({"load", "--server", c.server.address(), "--model", "castle", "--queries", c.queries,
+                           "--features", c.features, "--concurrency", "2", "--max", "--duration", "2.5", "--json"});
+  ASSERT_EQ(run.exit_code, 0) << run.err << run.out;
+  const auto report = nlohmann::json::parse(run.out, nullptr, false);
+  ASSERT_TRUE(report.is_object()) << run.out;
+  EXPECT_EQ(report["mode"], "closed");
+  EXPECT_GT(report["throughput_rps"].get<double>(), 0.0);
+  EXPECT_GT(report["ok"].get<uint64_t>(), 0u);
+  EXPECT_EQ(report["errors"].get<uint64_t>(), 0u);
+  EXPECT_TRUE(report["errors_by_status"].empty()) << report["errors_by_status"].dump();
+  EXPECT_EQ(report["ok"], report["requests"]);
+  EXPECT_EQ(report["localized"], report["ok"]);
+  const auto& latency = report["latency_ms"];
+  EXPECT_GT(latency["p50"].get<double>(), 0.0);
+  EXPECT_LE(latency["p50"].get<double>(), latency["p90"].get<double>());
+  EXPECT_LE(latency["p90"].get<double>(), latency["p99"].get<double>());
+  EXPECT_LE(latency["p99"].get<double>(), latency["max"].get<double>());
+  // It stopped by itself: at the end of its duration plus the requests then in flight.
+  EXPECT_GE(report["elapsed_s"].get<double>(), 2.5);
+  EXPECT_LT(run.seconds, 2.5 + 10.0);
+}
+
+TEST_F(ClientEndToEnd, OpenLoopLoadSpreadsOverTwoModels) {
+  CPFLOC_CASTLE_SERVER(c);
+  constexpr double kRate = 8.0, kDuration = 2.0;
+  const auto run = Client({"load", "--server", c.server.address(), "--model", "castle", "--model", "castle_b",
+                           "--queries", c.queries, "--features", c.features, "--concurrency", "4", "--rate",
+                           std::to_string(kRate), "--duration", std::to_string(kDuration), "--json"});
+  ASSERT_EQ(run.exit_code, 0) << run.err << run.out;
+  const auto report = nlohmann::json::parse(run.out, nullptr, false);
+  ASSERT_TRUE(report.is_object()) << run.out;
+  EXPECT_EQ(report["mode"], "open");
+  // A fixed rate: the slots of the duration, whatever the latency.
+  EXPECT_EQ(report["requests"].get<uint64_t>(), static_cast<uint64_t>(kRate * kDuration));
+  EXPECT_EQ(report["errors"].get<uint64_t>(), 0u);
+  for (const char* model : {"castle", "castle_b"}) {
+    EXPECT_EQ(report["per_model"][model]["requests"].get<uint64_t>(), static_cast<uint64_t>(kRate * kDuration / 2))
+        << model;
+  }
+}
+
+TEST_F(ClientEndToEnd, UnreadableImageFailsWithItsName) {
+  CPFLOC_CASTLE_SERVER(c);
+  const std::string fake = c.dir + "/broken.jpg";
+  std::ofstream(fake) << "this is not a JPEG";
+  const auto run = Client({"localize", "--server", c.server.address(), "--model", "castle", fake});
+  EXPECT_NE(run.exit_code, 0);
+  EXPECT_NE(run.err.find(fake), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("cannot be decoded"), std::string::npos) << run.err;
+  const auto missing = Client({"localize", "--server", c.server.address(), "--model", "castle", c.dir + "/none.jpg"});
+  EXPECT_NE(missing.exit_code, 0);
+  EXPECT_NE(missing.err.find(c.dir + "/none.jpg"), std::string::npos) << missing.err;
+}
+
+TEST_F(ClientEndToEnd, MissingModelFailsWithNotFound) {
+  CPFLOC_CASTLE_SERVER(c);
+  const auto localize = Client({"localize", "--server", c.server.address(), "--model", "atlantis", "--features",
+                                c.features, "0002.jpg"});
+  EXPECT_NE(localize.exit_code, 0);
+  EXPECT_NE(localize.err.find("NOT_FOUND"), std::string::npos) << localize.err;
+  EXPECT_NE(localize.err.find("atlantis"), std::string::npos) << localize.err;
+  const auto replay = Client({"replay", "--server", c.server.address(), "--model", "atlantis", "--queries", c.queries,
+                              "--features", c.features, "--out", c.dir + "/never.txt"});
+  EXPECT_EQ(replay.exit_code, 1);
+  EXPECT_NE(replay.err.find("atlantis"), std::string::npos) << replay.err;
+  EXPECT_FALSE(std::filesystem::exists(c.dir + "/never.txt"));
+  const auto load = Client({"load", "--server", c.server.address(), "--model", "castle", "--model", "atlantis",
+                            "--queries", c.queries, "--features", c.features, "--max", "--duration", "1"});
+  EXPECT_EQ(load.exit_code, 1);
+  EXPECT_NE(load.err.find("atlantis"), std::string::npos) << load.err;
+}
+
+// A loopback port with nothing listening (bound, then released).
+int ClosedPort() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  address.sin_port = 0;
+  socklen_t length = sizeof(address);
+  if (bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)) != 0 ||
+      getsockname(fd, reinterpret_cast<sockaddr*>(&address), &length) != 0) {
+    close(fd);
+    return -1;
+  }
+  close(fd);
+  return ntohs(address.sin_port);
+}
+
+TEST_F(ClientEndToEnd, UnreachableServerFailsWithUnavailableAfterRetries) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  const int port = ClosedPort();
+  ASSERT_GT(port, 0);
+  const std::string address = "127.0.0.1:" + std::to_string(port);
+  const auto run = Client({"localize", "--server", address, "--model", "castle", "--features",
+                           dataset + "/queries/query_features.db", "--attempts", "3", "--backoff", "0.05", "0002.jpg"});
+  EXPECT_NE(run.exit_code, 0);
+  EXPECT_NE(run.err.find("UNAVAILABLE"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find(address), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("3 attempts"), std::string::npos) << run.err;
+  EXPECT_LT(run.seconds, 20.0);
+  const auto replay = Client({"replay", "--server", "ipv4:" + address, "--model", "castle", "--queries",
+                              dataset + "/queries/queries_with_intrinsics.txt", "--features",
+                              dataset + "/queries/query_features.db", "--out", "/tmp/never-written.txt",
+                              "--attempts", "2", "--backoff", "0.05"});
+  EXPECT_EQ(replay.exit_code, 1);
+  EXPECT_NE(replay.err.find("UNAVAILABLE"), std::string::npos) << replay.err;
+}
+
+}  // namespace
+}  // namespace cpfloc::testing
+
+namespace cpfloc::testing {
+namespace {
+
+// A server with one worker and no queue refuses what it cannot start: RESOURCE_EXHAUSTED,
+// counted by status in the load report; with retries most of those requests get through.
+TEST_F(ClientEndToEnd, LoadReportsResourceExhaustedAndRetriesIt) {
+  CPFLOC_CASTLE_SERVER(c);
+  const std::string dir = MakeTempDir("cpfloc-client-busy");
+  ServerProcess busy;
+  ASSERT_TRUE(busy.Start(CPFLOC_SERVER_BINARY,
+                         {"--workers", "1", "--queue-limit", "0", "--model", "castle=" + c.dir + "/castle.cpfm"}, dir))
+      << busy.error();
+  const std::vector<std::string> common{"load", "--server", busy.address(), "--model", "castle", "--queries",
+                                        c.queries, "--features", c.features, "--concurrency", "3", "--max",
+                                        "--duration", "1.5", "--json"};
+  std::vector<std::string> no_retries = common;
+  no_retries.insert(no_retries.end(), {"--attempts", "1"});
+  const auto refused = Client(no_retries);
+  EXPECT_EQ(refused.exit_code, 2) << refused.err;  // completed, with failed requests
+  const auto report = nlohmann::json::parse(refused.out, nullptr, false);
+  ASSERT_TRUE(report.is_object()) << refused.out;
+  EXPECT_GT(report["ok"].get<uint64_t>(), 0u);
+  EXPECT_GT(report["errors_by_status"].value("RESOURCE_EXHAUSTED", 0u), 0u) << report.dump();
+  EXPECT_EQ(report["errors_by_status"].size(), 1u) << report["errors_by_status"].dump();
+  EXPECT_EQ(report["retries"].get<uint64_t>(), 0u);
+
+  std::vector<std::string> retried = common;
+  retried.insert(retried.end(), {"--attempts", "50", "--backoff", "0.005", "--max-backoff", "0.02"});
+  const auto with_retries = Client(retried);
+  const auto retry_report = nlohmann::json::parse(with_retries.out, nullptr, false);
+  ASSERT_TRUE(retry_report.is_object()) << with_retries.out << with_retries.err;
+  EXPECT_GT(retry_report["retries"].get<uint64_t>(), 0u);
+  EXPECT_GT(retry_report["ok"].get<uint64_t>(), 0u);
+  EXPECT_LT(retry_report["errors"].get<uint64_t>(), report["errors"].get<uint64_t>());
+  EXPECT_EQ(busy.Stop(SIGTERM), 0);
+  std::filesystem::remove_all(dir);
+}
+
+// UNAVAILABLE is retried with backoff: a client started before its server gets its answer.
+TEST_F(ClientEndToEnd, RetriesUntilTheServerComesUp) {
+  CPFLOC_CASTLE_SERVER(c);
+  const int port = ClosedPort();
+  ASSERT_GT(port, 0);
+  const std::string address = "127.0.0.1:" + std::to_string(port);
+  ProcessResult run;
+  std::thread client([&] {
+    run = Client({"localize", "--server", address, "--model", "castle", "--features", c.features, "--attempts", "12",
+                  "--backoff", "0.1", "--max-backoff", "0.5", "--json", "0002.jpg"});
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  const std::string dir = MakeTempDir("cpfloc-client-late");
+  ServerProcess late;
+  const bool started = late.Start(CPFLOC_SERVER_BINARY, {"--model", "castle=" + c.dir + "/castle.cpfm"}, dir, address);
+  client.join();
+  ASSERT_TRUE(started) << late.error();
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const auto lines = JsonLines(run.out);
+  ASSERT_EQ(lines.size(), 1u) << run.out;
+  EXPECT_TRUE(lines[0]["success"].get<bool>());
+  EXPECT_GT(lines[0]["attempts"].get<uint32_t>(), 1u);
+  EXPECT_EQ(late.Stop(SIGTERM), 0);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace cpfloc::testing

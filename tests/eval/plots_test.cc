@@ -1,0 +1,80 @@
+#include "eval/plots.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "test_support/datasets.h"
+
+namespace cpfloc::eval {
+namespace {
+
+class PlotsTest : public ::testing::Test {
+ protected:
+  void SetUp() override { dir_ = testing::MakeTempDir("cpfloc-eval-plots"); }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  std::string dir_;
+};
+
+// Pixels of exactly this BGR colour.
+int CountColour(const cv::Mat& image, const cv::Vec3b& colour) {
+  int count = 0;
+  for (int y = 0; y < image.rows; ++y) {
+    for (int x = 0; x < image.cols; ++x) count += image.at<cv::Vec3b>(y, x) == colour;
+  }
+  return count;
+}
+
+TEST_F(PlotsTest, CumulativeCurveHasOneColourPerCurve) {
+  const std::string path = dir_ + "/curve.png";
+  CumulativePlotOptions options;
+  ASSERT_TRUE(WriteCumulativeErrorPlot({{"cpf", {0.02, 0.1, 1.0, INFINITY}}, {"baseline", {0.05, 0.5, 3.0, 20.0}}},
+                                       options, path)
+                  .ok());
+  const cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
+  ASSERT_FALSE(image.empty());
+  EXPECT_EQ(image.cols, options.width);
+  EXPECT_EQ(image.rows, options.height);
+  // The first two palette colours are the two curves (BGR 200,80,20 and 30,30,220).
+  EXPECT_GT(CountColour(image, {200, 80, 20}), 100);
+  EXPECT_GT(CountColour(image, {30, 30, 220}), 100);
+}
+
+TEST_F(PlotsTest, CumulativeCurveRejectsBadOptions) {
+  CumulativePlotOptions options;
+  options.min_error_m = 0;
+  EXPECT_FALSE(WriteCumulativeErrorPlot({{"x", {1.0}}}, options, dir_ + "/x.png").ok());
+  EXPECT_FALSE(WriteCumulativeErrorPlot({}, {}, dir_ + "/x.png").ok());
+}
+
+TEST_F(PlotsTest, OverlayMarksInliersGreenAndOthersRed) {
+  const std::string image_path = dir_ + "/query.png";
+  cv::imwrite(image_path, cv::Mat(200, 300, CV_8UC3, cv::Scalar(128, 128, 128)));
+  const std::vector<float> keypoints = {50.5f, 100.5f, 150.5f, 100.5f, 250.5f, 150.5f};
+  const std::vector<uint32_t> inliers = {1};
+  const std::string out = dir_ + "/overlay.png";
+  ASSERT_TRUE(WriteMatchOverlay(image_path, keypoints, inliers, "q", out).ok());
+  const cv::Mat image = cv::imread(out, cv::IMREAD_COLOR);
+  ASSERT_EQ(image.cols, 300);
+  // Centre of an outlier dot is pure red (BGR 0,0,230); a point on the inlier's ring is green.
+  EXPECT_EQ(image.at<cv::Vec3b>(100, 50), cv::Vec3b(0, 0, 230));
+  EXPECT_EQ(image.at<cv::Vec3b>(150, 250), cv::Vec3b(0, 0, 230));
+  EXPECT_EQ(image.at<cv::Vec3b>(100, 155), cv::Vec3b(0, 200, 0));
+  EXPECT_NE(image.at<cv::Vec3b>(100, 150), cv::Vec3b(0, 0, 230));  // inlier centre is not red
+}
+
+TEST_F(PlotsTest, OverlayErrors) {
+  const std::vector<float> keypoints = {1, 1};
+  const std::vector<uint32_t> bad = {3};
+  const auto status = WriteMatchOverlay(dir_ + "/none.png", keypoints, bad, "q", dir_ + "/o.png");
+  ASSERT_FALSE(status.ok());
+  EXPECT_NE(status.message().find("index 3"), std::string::npos);
+  EXPECT_EQ(WriteMatchOverlay(dir_ + "/none.png", keypoints, {}, "q", dir_ + "/o.png").code(),
+            StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace cpfloc::eval

@@ -1,0 +1,1 @@
+cpfloc_add_test(importers_tests SOURCES importers_test.cc LIBS cpfloc_importers cpfloc_build cpfloc_colmap)

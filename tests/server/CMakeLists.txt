@@ -1,0 +1,37 @@
+cpfloc_add_test(server_tests
+  SOURCES castle_models.cc grpc_test_client.cc server_config_test.cc model_manager_test.cc
+          server_test.cc server_process_test.cc
+  LIBS cpfloc_server cpfloc_build cpfloc_features)
+# The SIGTERM test runs the real binary as a child process.
+add_dependencies(server_tests cpfloc-server)
+target_compile_definitions(server_tests PRIVATE
+  CPFLOC_SERVER_BINARY="$<TARGET_FILE:cpfloc-server>")
+
+# A client in another language: Python stubs generated from our .proto at test time. Debian's
+# python3-grpcio / python3-grpc-tools live in /usr/bin/python3's path, which may differ from the
+# first python3 on PATH; use the first interpreter that has them.
+set(CPFLOC_GRPC_PYTHON "")
+foreach(candidate /usr/bin/python3 python3)
+  find_program(_cpfloc_python_${candidate} NAMES ${candidate})
+  set(_python "${_cpfloc_python_${candidate}}")
+  if(_python AND NOT CPFLOC_GRPC_PYTHON)
+    execute_process(COMMAND ${_python} -c "import grpc, grpc_tools.protoc"
+                    RESULT_VARIABLE _has_grpc OUTPUT_QUIET ERROR_QUIET)
+    if(_has_grpc EQUAL 0)
+      set(CPFLOC_GRPC_PYTHON "${_python}")
+    endif()
+  endif()
+endforeach()
+if(CPFLOC_GRPC_PYTHON)
+  add_test(NAME server_tests.python_client
+           COMMAND ${CPFLOC_GRPC_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python_client_test.py
+                   --server $<TARGET_FILE:cpfloc-server>
+                   --cpfloc $<TARGET_FILE:cpfloc>
+                   --proto-dir ${PROJECT_SOURCE_DIR}/proto)
+  set_tests_properties(server_tests.python_client PROPERTIES
+    TIMEOUT 120 SKIP_RETURN_CODE 77
+    ENVIRONMENT "CPFLOC_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+else()
+  message(WARNING "python3 with grpc and grpc_tools not found (apt-get install python3-grpcio "
+                  "python3-grpc-tools python3-protobuf): the Python client test is not registered")
+endif()

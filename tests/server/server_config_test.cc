@@ -1,0 +1,92 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "server/model_repository.h"
+#include "server/server_config.h"
+#include "test_support/datasets.h"
+
+namespace cpfloc::server {
+namespace {
+
+TEST(ServerConfig, ParsesEveryKey) {
+  auto config = ParseServerConfig(R"(
+listen: 0.0.0.0:6000
+metrics_listen: 127.0.0.1:0
+workers: 3
+queue_limit: 5
+shutdown_grace_seconds: 2.5
+limits: {max_features_per_request: 900, max_image_dimension: 4000, max_message_bytes: 2000000}
+localizer: {preset: aachen, verify_checksums: false}
+models:
+  list:
+    - {name: a, path: /m/a.cpfm}
+    - {name: b, path: /m/b.cpfm, version: "7"}
+)", "test.yaml");
+  ASSERT_TRUE(config.ok()) << config.status().ToString();
+  EXPECT_EQ(config->listen_address, "0.0.0.0:6000");
+  EXPECT_EQ(config->workers, 3u);
+  EXPECT_EQ(config->queue_limit, 5u);
+  EXPECT_DOUBLE_EQ(config->shutdown_grace_seconds, 2.5);
+  EXPECT_EQ(config->max_features_per_request, 900u);
+  EXPECT_EQ(config->localizer_preset, "aachen");
+  EXPECT_FALSE(config->verify_checksums);
+  ASSERT_EQ(config->models.size(), 2u);
+  EXPECT_EQ(config->models[0].version, "1");
+  EXPECT_EQ(config->models[1].version, "7");
+}
+
+TEST(ServerConfig, ErrorsNameTheKey) {
+  auto unknown = ParseServerConfig("listen: a:1\nworkerz: 2\n", "c.yaml");
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_NE(unknown.status().message().find("workerz"), std::string::npos);
+  auto range = ParseServerConfig("workers: 0\n", "c.yaml");
+  ASSERT_FALSE(range.ok());
+  EXPECT_NE(range.status().message().find("workers is 0"), std::string::npos);
+  auto twice = ParseServerConfig("models: {list: [{name: a, path: x}, {name: a, path: y}]}\n", "c.yaml");
+  ASSERT_FALSE(twice.ok());
+  EXPECT_NE(twice.status().message().find("twice"), std::string::npos);
+  auto preset = ParseServerConfig("localizer: {preset: nowhere}\n", "c.yaml");
+  EXPECT_FALSE(preset.ok());
+  EXPECT_FALSE(ParseServerConfig("workers: [1, 2]\n", "c.yaml").ok());
+}
+
+TEST(ServerConfig, ModelFlags) {
+  auto spec = ParseModelFlag("castle=/data/castle.cpfm");
+  ASSERT_TRUE(spec.ok());
+  EXPECT_EQ(spec->name, "castle");
+  EXPECT_EQ(spec->path, "/data/castle.cpfm");
+  EXPECT_FALSE(ParseModelFlag("castle").ok());
+  EXPECT_FALSE(ParseModelFlag("=x").ok());
+  EXPECT_FALSE(ParseModelFlag("bad name=x").ok());
+}
+
+TEST(ModelRepository, ServesTheLatestVersion) {
+  namespace fs = std::filesystem;
+  const std::string root = testing::MakeTempDir("cpfloc-repo");
+  auto touch = [&](const std::string& rel) {
+    fs::create_directories(fs::path(root) / rel);
+    std::ofstream(fs::path(root) / rel / kRepositoryModelFileName) << "x";
+  };
+  touch("city/2");
+  touch("city/10");
+  touch("city/9");
+  fs::create_directories(fs::path(root) / "city/11");  // no model file: skipped
+  touch("campus/2024-01-05");
+  touch("campus/2024-03-01");
+  fs::create_directories(fs::path(root) / "empty/1");
+  auto specs = ScanModelRepository(root);
+  ASSERT_TRUE(specs.ok()) << specs.status().ToString();
+  ASSERT_EQ(specs->size(), 2u);
+  EXPECT_EQ((*specs)[0].name, "campus");
+  EXPECT_EQ((*specs)[0].version, "2024-03-01");
+  EXPECT_EQ((*specs)[1].name, "city");
+  EXPECT_EQ((*specs)[1].version, "10");
+  EXPECT_EQ((*specs)[1].path, (fs::path(root) / "city/10/model.cpfm").string());
+  EXPECT_EQ(ScanModelRepository(root + "/missing").status().code(), StatusCode::kNotFound);
+  fs::remove_all(root);
+}
+
+}  // namespace
+}  // namespace cpfloc::server

@@ -1,0 +1,192 @@
+// The cpfloc-server binary as a child process: flags, --port-file, SIGTERM while requests are in
+// flight (they complete, exit code 0) and SIGHUP with a config file.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <condition_variable>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <thread>
+
+#include "server/castle_models.h"
+#include "server/grpc_test_client.h"
+#include "test_support/datasets.h"
+
+extern char** environ;
+
+namespace cpfloc::server {
+namespace {
+
+class ChildServer {
+ public:
+  // Starts the binary; false when it did not write its port file within 20 s.
+  bool Start(std::vector<std::string> args, const std::string& port_file) {
+    args.insert(args.begin(), CPFLOC_SERVER_BINARY);
+    args.push_back("--port-file");
+    args.push_back(port_file);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    if (posix_spawn(&pid_, argv[0], nullptr, nullptr, argv.data(), environ) != 0) return false;
+    for (int i = 0; i < 2000; ++i) {
+      std::ifstream in(port_file);
+      if (in && std::getline(in, address_) && std::getline(in, metrics_address_)) return true;
+      if (Reap()) return false;  // exited early
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return false;
+  }
+  // The exit code after `signal`, or -1 when it did not exit within 20 s (it is then killed).
+  int StopWith(int signal) {
+    if (pid_ <= 0) return exit_code_;
+    kill(pid_, signal);
+    return Wait();
+  }
+  int Wait() {
+    for (int i = 0; i < 2000; ++i) {
+      if (pid_ <= 0 || Reap()) return exit_code_;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    kill(pid_, SIGKILL);
+    waitpid(pid_, nullptr, 0);
+    pid_ = -1;
+    return -1;
+  }
+  ~ChildServer() {
+    if (pid_ > 0) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+    }
+  }
+  pid_t pid() const { return pid_; }
+
+  // True (and the exit code kept) once the child has exited.
+  bool Reap() {
+    int status = 0;
+    if (pid_ <= 0 || waitpid(pid_, &status, WNOHANG) != pid_) return false;
+    pid_ = -1;
+    exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    return true;
+  }
+  const std::string& address() const { return address_; }
+  const std::string& metrics_address() const { return metrics_address_; }
+
+ private:
+  pid_t pid_ = -1;
+  int exit_code_ = -1;
+  std::string address_, metrics_address_;
+};
+
+TEST(ServerProcess, SigtermDuringLoadCompletesRequestsInFlight) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  const auto& castle = testing::GetCastleModels(dataset);
+  ASSERT_TRUE(castle.error.empty()) << castle.error;
+  const std::string dir = testing::MakeTempDir("cpfloc-server-process");
+  ChildServer child;
+  ASSERT_TRUE(child.Start({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--workers", "1",
+                           "--shutdown-grace", "3", "--model", "castle=" + castle.castle_path},
+                          dir + "/ports.txt"));
+  auto channel = testing::Connect(child.address());
+  auto stub = v1::Localization::NewStub(channel);
+
+  // Many requests queued behind one worker; SIGTERM once the server holds some of them.
+  constexpr int kRequests = 16;
+  std::vector<v1::LocalizeRequest> requests;
+  for (int i = 0; i < kRequests; ++i) {
+    requests.push_back(testing::MakeLocalizeRequest(castle.loaded_queries[i % 6], "castle", std::to_string(i)));
+  }
+  std::vector<grpc::ClientContext> contexts(kRequests);
+  std::vector<v1::LocalizeResponse> responses(kRequests);
+  std::vector<grpc::Status> statuses(kRequests);
+  std::mutex mutex;
+  std::condition_variable done;
+  int remaining = kRequests;
+  for (int i = 0; i < kRequests; ++i) {
+    contexts[i].set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    stub->async()->Localize(&contexts[i], &requests[i], &responses[i], [&, i](grpc::Status s) {
+      std::lock_guard lock(mutex);
+      statuses[i] = s;
+      if (--remaining == 0) done.notify_all();
+    });
+  }
+  double held = 0;
+  for (int i = 0; i < 2000 && held < kRequests / 2; ++i) {
+    const std::string metrics = testing::HttpGet(child.metrics_address(), "/metrics");
+    held = testing::MetricValue(metrics, "cpfloc_queue_depth") +
+           testing::MetricValue(metrics, "cpfloc_requests_running");
+  }
+  EXPECT_GE(held, kRequests / 2) << "the requests did not queue up";
+  const int exit_code = child.StopWith(SIGTERM);
+  {
+    std::unique_lock lock(mutex);
+    done.wait_for(lock, std::chrono::seconds(30), [&] { return remaining == 0; });
+  }
+  EXPECT_EQ(exit_code, 0);
+  int completed = 0;
+  for (int i = 0; i < kRequests; ++i) {
+    // Accepted requests complete; a call gRPC had not yet handed to the service when SIGTERM
+    // came is refused (UNAVAILABLE) or, at the grace deadline, cancelled.
+    if (statuses[i].ok()) {
+      ++completed;
+      EXPECT_EQ(responses[i].request_id(), std::to_string(i));
+    } else {
+      EXPECT_TRUE(statuses[i].error_code() == grpc::StatusCode::UNAVAILABLE ||
+                  statuses[i].error_code() == grpc::StatusCode::CANCELLED)
+          << statuses[i].error_message();
+    }
+  }
+  EXPECT_GE(completed, static_cast<int>(held));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServerProcess, SighupAppliesTheConfigFile) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  const auto& castle = testing::GetCastleModels(dataset);
+  ASSERT_TRUE(castle.error.empty()) << castle.error;
+  const std::string dir = testing::MakeTempDir("cpfloc-server-sighup");
+  const std::string config = dir + "/server.yaml";
+  auto write_config = [&](const std::string& models) {
+    std::ofstream(config) << "listen: 127.0.0.1:0\nworkers: 1\nmodels:\n  list:\n" << models;
+  };
+  write_config("    - {name: a, path: " + castle.castle_path + "}\n");
+  ChildServer child;
+  ASSERT_TRUE(child.Start({"--config", config}, dir + "/ports.txt"));
+  std::unique_ptr<v1::Localization::Stub> stub = v1::Localization::NewStub(testing::Connect(child.address()));
+  auto names = [&] {
+    grpc::ClientContext context;
+    v1::ListModelsResponse list;
+    std::vector<std::string> out;
+    if (stub->ListModels(&context, v1::ListModelsRequest(), &list).ok()) {
+      for (const auto& m : list.models()) out.push_back(m.name() + "@" + m.version());
+    }
+    return out;
+  };
+  EXPECT_EQ(names(), std::vector<std::string>{"a@1"});
+  write_config("    - {name: b, path: " + castle.castle_alt_path + ", version: \"5\"}\n");
+  kill(child.pid(), SIGHUP);
+  std::vector<std::string> after;
+  for (int i = 0; i < 500; ++i) {
+    after = names();
+    if (after == std::vector<std::string>{"b@5"}) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_EQ(after, std::vector<std::string>{"b@5"});
+  stub.reset();  // an idle open connection would hold the server's shutdown up to gRPC's timeout
+  EXPECT_EQ(child.StopWith(SIGINT), 0);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(ServerProcess, BadFlagsExitWithAnError) {
+  const std::string dir = testing::MakeTempDir("cpfloc-server-flags");
+  ChildServer child;
+  EXPECT_FALSE(child.Start({"--listen", "127.0.0.1:0", "--model", "no-equals-sign"}, dir + "/ports.txt"));
+  EXPECT_EQ(child.Wait(), 1);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace cpfloc::server
