@@ -5,7 +5,7 @@
 // the exhaustive search, and the Hamming-embedding signature batch.
 //
 // Data: the castle map's descriptors (144,540 RootSIFT) from $CPFLOC_DATASETS (default
-// ../shared/datasets beside the checkout, i.e. /work/shared/datasets here); the 1M training set
+// ../shared/datasets beside the checkout); the 1M training set
 // is those descriptors resampled with +-6 uniform noise per dimension. Queries are the castle
 // query images' descriptors (held out from the map).
 #include <benchmark/benchmark.h>
@@ -29,7 +29,7 @@ namespace {
 
 std::string DatasetRoot() {
   const char* env = std::getenv("CPFLOC_DATASETS");
-  return env != nullptr ? env : "/work/shared/datasets";
+  return env != nullptr ? env : CPFLOC_DEFAULT_DATASETS;
 }
 
 std::vector<uint8_t> ReadDescriptors(const std::string& path) {
