@@ -104,7 +104,7 @@ int main(int argc, char** argv) {
   load_cmd->add_option("--concurrency", load.concurrency, "Requests in flight at most")->capture_default_str();
   bool max_rate = false;
   auto* rate_opt = load_cmd->add_option("--rate", load.rate, "Open loop: requests per second");
-  auto* max_opt = load_cmd->add_flag("--max", max_rate, "Closed loop: each slot sends again as soon as answered");
+  auto* max_opt = load_cmd->add_flag("--max", max_rate, "Closed loop (the default): each slot sends again as soon as answered");
   rate_opt->excludes(max_opt);
   load_cmd->add_option("--duration", load.duration_seconds, "Seconds of load")->capture_default_str();
   load_cmd->add_flag("--json", load.json, "Print the report as JSON");
@@ -124,8 +124,9 @@ int main(int argc, char** argv) {
   if (localize_cmd->parsed()) return RunLocalizeTool(localize);
   if (replay_cmd->parsed()) return RunReplayTool(replay);
   if (load_cmd->parsed()) {
-    if (!max_rate && load.rate <= 0.0) {
-      std::fprintf(stderr, "cpfloc-client load: give --max (closed loop) or --rate R (open loop, R > 0)\n");
+    // Neither flag: closed loop, as with --max.
+    if (load_cmd->count("--rate") > 0 && load.rate <= 0.0) {
+      std::fprintf(stderr, "cpfloc-client load: --rate is %g; give R > 0 requests/s, or --max\n", load.rate);
       return 1;
     }
     return RunLoadTool(load);

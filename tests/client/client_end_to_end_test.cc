@@ -334,14 +334,19 @@ TEST_F(ClientEndToEnd, UnreachableServerFailsWithUnavailableAfterRetries) {
 namespace cpfloc::testing {
 namespace {
 
+struct ScopedDir {
+  std::string path;
+  ~ScopedDir() { std::filesystem::remove_all(path); }
+};
+
 // A server with one worker and no queue refuses what it cannot start: RESOURCE_EXHAUSTED,
 // counted by status in the load report; with retries most of those requests get through.
 TEST_F(ClientEndToEnd, LoadReportsResourceExhaustedAndRetriesIt) {
   CPFLOC_CASTLE_SERVER(c);
-  const std::string dir = MakeTempDir("cpfloc-client-busy");
+  const ScopedDir dir{MakeTempDir("cpfloc-client-busy")};  // outlives the server below
   ServerProcess busy;
   ASSERT_TRUE(busy.Start(CPFLOC_SERVER_BINARY,
-                         {"--workers", "1", "--queue-limit", "0", "--model", "castle=" + c.dir + "/castle.cpfm"}, dir))
+                         {"--workers", "1", "--queue-limit", "0", "--model", "castle=" + c.dir + "/castle.cpfm"}, dir.path))
       << busy.error();
   const std::vector<std::string> common{"load", "--server", busy.address(), "--model", "castle", "--queries",
                                         c.queries, "--features", c.features, "--concurrency", "3", "--max",
@@ -366,7 +371,6 @@ TEST_F(ClientEndToEnd, LoadReportsResourceExhaustedAndRetriesIt) {
   EXPECT_GT(retry_report["ok"].get<uint64_t>(), 0u);
   EXPECT_LT(retry_report["errors"].get<uint64_t>(), report["errors"].get<uint64_t>());
   EXPECT_EQ(busy.Stop(SIGTERM), 0);
-  std::filesystem::remove_all(dir);
 }
 
 // UNAVAILABLE is retried with backoff: a client started before its server gets its answer.
@@ -381,18 +385,18 @@ TEST_F(ClientEndToEnd, RetriesUntilTheServerComesUp) {
                   "--backoff", "0.1", "--max-backoff", "0.5", "--json", "0002.jpg"});
   });
   std::this_thread::sleep_for(std::chrono::milliseconds(600));
-  const std::string dir = MakeTempDir("cpfloc-client-late");
+  const ScopedDir dir{MakeTempDir("cpfloc-client-late")};  // outlives the server below
   ServerProcess late;
-  const bool started = late.Start(CPFLOC_SERVER_BINARY, {"--model", "castle=" + c.dir + "/castle.cpfm"}, dir, address);
+  const bool started =
+      late.Start(CPFLOC_SERVER_BINARY, {"--model", "castle=" + c.dir + "/castle.cpfm"}, dir.path, address);
   client.join();
   ASSERT_TRUE(started) << late.error();
+  EXPECT_EQ(late.Stop(SIGTERM), 0);
   ASSERT_EQ(run.exit_code, 0) << run.err;
   const auto lines = JsonLines(run.out);
   ASSERT_EQ(lines.size(), 1u) << run.out;
   EXPECT_TRUE(lines[0]["success"].get<bool>());
   EXPECT_GT(lines[0]["attempts"].get<uint32_t>(), 1u);
-  EXPECT_EQ(late.Stop(SIGTERM), 0);
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace
