@@ -211,6 +211,7 @@ void FillResponse(const LocalizationResult& result, bool return_inliers,
   d->set_final_inliers(pd.final_inliers);
   d->set_focal_known(pd.focal_known);
   d->set_quantization_ms(pd.quantization_ms);
+  d->set_embedding_ms(pd.embedding_ms);
   d->set_matching_ms(cd.matching_ms);
   d->set_ratio_test_ms(cd.ratio_test_ms);
   d->set_scoring_ms(cd.scoring_ms);

@@ -32,7 +32,8 @@ double Percentile(std::vector<double> v, double p) {
 std::vector<std::pair<std::string, double>> StageTimes(const LocalizationResult& r) {
   const auto& c = r.cascade;
   const auto& p = r.pose;
-  return {{"quantization", p.quantization_ms}, {"matching", c.matching_ms},
+  return {{"quantization", p.quantization_ms}, {"embedding", p.embedding_ms},
+          {"matching", c.matching_ms},
           {"ratio_test", c.ratio_test_ms},     {"scoring", c.scoring_ms},
           {"voting", c.voting_ms},             {"visibility (top-k)", c.visibility_ms},
           {"two_step", c.two_step_ms},         {"qsr", c.qsr_ms},

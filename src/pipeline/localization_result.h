@@ -21,7 +21,8 @@ struct PoseDiagnostics {
   size_t num_geometry_filtered = 0;       // step 10: pool matches within theta of the aux pose
   size_t final_iterations = 0;
   size_t final_inliers = 0;               // step 11
-  double quantization_ms = 0;             // step 1 (quantization + embedding)
+  double quantization_ms = 0;             // step 1: nearest visual words
+  double embedding_ms = 0;                // step 1: Hamming signatures
   double auxiliary_pose_ms = 0;
   double geometry_filter_ms = 0;
   double final_pose_ms = 0;

@@ -143,8 +143,10 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   scratch.words.resize(n);
   scratch.signatures.resize(n * embedder_.words_per_signature());
   CPFLOC_RETURN_IF_ERROR(quantizer_.AssignBatch(query.descriptors, n, scratch.words, &scratch.quantizer));
-  CPFLOC_RETURN_IF_ERROR(embedder_.ComputeSignatures(scratch.words, query.descriptors, n, scratch.signatures));
   result.pose.quantization_ms = step.ElapsedMs();
+  step.Restart();
+  CPFLOC_RETURN_IF_ERROR(embedder_.ComputeSignatures(scratch.words, query.descriptors, n, scratch.signatures));
+  result.pose.embedding_ms = step.ElapsedMs();
 
   // Steps 2-8.
   const CascadeQuery cascade_query{scratch.words, scratch.signatures, query.keypoints_xy,

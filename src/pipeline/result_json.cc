@@ -49,6 +49,7 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
                {"auxiliary_iterations", r.pose.auxiliary_iterations},
                {"final_iterations", r.pose.final_iterations}};
   j["timings_ms"] = {{"quantization", r.pose.quantization_ms},
+                     {"embedding", r.pose.embedding_ms},
                      {"matching", c.matching_ms},
                      {"ratio_test", c.ratio_test_ms},
                      {"scoring", c.scoring_ms},
