@@ -143,6 +143,8 @@ StatusOr<std::unique_ptr<LocalizationClient>> LocalizationClient::Create(const C
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(static_cast<int>(options.max_message_bytes));
   args.SetMaxSendMessageSize(-1);
+  // Responses are small, but keep the window as large as the server's (localization_server.cc).
+  args.SetInt(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 8 << 20);
   // Reconnect about as eagerly as our own retries, so a retry can find a server that came back.
   // (GRPC_ARG_MIN_RECONNECT_BACKOFF_MS is left alone: gRPC also uses it as the connect timeout.)
   const int backoff_ms = std::max(1, static_cast<int>(options.initial_backoff_seconds * 1000.0));

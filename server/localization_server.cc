@@ -11,6 +11,9 @@
 #include "server/worker_pool.h"
 
 namespace cpfloc::server {
+namespace {
+constexpr int kStreamLookaheadBytes = 8 << 20;
+}  // namespace
 
 StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const ServerConfig& config) {
   CPFLOC_RETURN_IF_ERROR(config.Validate());
@@ -58,6 +61,9 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
   builder.AddListeningPort(config.listen_address, grpc::InsecureServerCredentials(), &bound_port);
   builder.SetMaxReceiveMessageSize(static_cast<int>(config.max_message_bytes));
   builder.SetMaxSendMessageSize(static_cast<int>(config.max_message_bytes));
+  // A request carries ~1 MB (5k keypoints + descriptors): a per-stream window of that size
+  // avoids HTTP/2 flow-control round trips inside one request.
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, kStreamLookaheadBytes);
   builder.RegisterService(server->localization_service_.get());
   builder.RegisterService(server->admin_service_.get());
   server->grpc_server_ = builder.BuildAndStart();
