@@ -7,7 +7,7 @@
 
 #include "geometry/absolute_pose_estimators.h"
 #include "geometry/camera_model.h"
-#include "geometry/pose_refinement.h"
+#include "pipeline/pose_finalization.h"
 #include "util/descriptor.h"
 #include "util/timer.h"
 
@@ -166,33 +166,14 @@ StatusOr<LocalizationResult> FullDescriptorLocalizer::Localize(const QueryView& 
   std::vector<size_t> inliers = estimated->inlier_indices;
   if (po.refine_final_pose) {
     step.Restart();
-    PoseRefinementOptions refinement;
-    refinement.refine_focal = po.refine_focal && !camera;
-    const double squared_threshold = po.final_inlier_threshold_px * po.final_inlier_threshold_px;
-    for (uint32_t round = 0; round < po.refinement_rounds; ++round) {
-      RefinePose(points2d, points3d, inliers, refinement, &cam_from_local, &focal);
-      const size_t previous = inliers.size();
-      inliers.clear();
-      for (size_t i = 0; i < points2d.size(); ++i) {
-        if (SquaredReprojectionError(cam_from_local, focal, points2d[i], points3d[i]) < squared_threshold) {
-          inliers.push_back(i);
-        }
-      }
-      if (inliers.size() == previous || inliers.size() < 4) break;
-    }
+    RefineAndReselectInliers(points2d, points3d, po, po.refine_focal && !camera, &cam_from_local,
+                             &focal, &inliers);
     result.pose.refinement_ms = step.ElapsedMs();
   }
   result.pose.final_inliers = inliers.size();
   result.pose.principal_focal_length = focal;
 
-  const Eigen::Vector3d origin(m.origin[0], m.origin[1], m.origin[2]);
-  const Eigen::Matrix3d& rotation = cam_from_local.rotation;
-  const Eigen::Vector3d translation = cam_from_local.translation - rotation * origin;
-  result.cam_from_world_rotation = Eigen::Quaterniond(rotation).normalized();
-  if (result.cam_from_world_rotation.w() < 0) result.cam_from_world_rotation.coeffs() *= -1.0;
-  result.cam_from_world_translation = translation;
-  result.camera_center = -rotation.transpose() * translation;
-  result.focal_length = focal;
+  SetWorldPose(cam_from_local, m.origin.data(), focal, &result);
   result.num_inliers = inliers.size();
   for (size_t i : inliers) {
     result.inlier_query_indices.push_back(match_query[i]);

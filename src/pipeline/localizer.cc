@@ -7,7 +7,7 @@
 #include "filtering/filter_cascade.h"
 #include "geometry/absolute_pose_estimators.h"
 #include "geometry/camera_model.h"
-#include "geometry/pose_refinement.h"
+#include "pipeline/pose_finalization.h"
 #include "util/timer.h"
 
 namespace cpfloc {
@@ -317,37 +317,13 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   std::vector<size_t> inliers = final_pose.inlier_indices;
   if (po.refine_final_pose) {
     step.Restart();
-    PoseRefinementOptions refinement;
-    refinement.refine_focal = po.refine_focal && !camera;
-    const double final_squared = po.final_inlier_threshold_px * po.final_inlier_threshold_px;
-    // Refine on the inliers, re-select the inliers under the refined pose (and focal), and
-    // repeat while the inlier set changes: a focal that was a few percent off at RANSAC time
-    // left some true matches outside the threshold.
-    for (uint32_t round = 0; round < po.refinement_rounds; ++round) {
-      RefinePose(scratch.points2d, scratch.points3d, inliers, refinement, &cam_from_local, &focal);
-      const size_t previous = inliers.size();
-      inliers.clear();
-      for (size_t i = 0; i < scratch.points2d.size(); ++i) {
-        if (SquaredReprojectionError(cam_from_local, focal, scratch.points2d[i],
-                                     scratch.points3d[i]) < final_squared) {
-          inliers.push_back(i);
-        }
-      }
-      if (inliers.size() == previous || inliers.size() < 4) break;
-    }
+    RefineAndReselectInliers(scratch.points2d, scratch.points3d, po, po.refine_focal && !camera,
+                             &cam_from_local, &focal, &inliers);
     result.pose.refinement_ms = step.ElapsedMs();
   }
   result.pose.final_inliers = inliers.size();
 
-  // Back to the world frame: X_local = X - origin, so t_world = t_local - R * origin.
-  const Eigen::Vector3d origin(points.origin[0], points.origin[1], points.origin[2]);
-  const Eigen::Matrix3d& rotation = cam_from_local.rotation;
-  const Eigen::Vector3d translation = cam_from_local.translation - rotation * origin;
-  result.cam_from_world_rotation = Eigen::Quaterniond(rotation).normalized();
-  if (result.cam_from_world_rotation.w() < 0) result.cam_from_world_rotation.coeffs() *= -1.0;
-  result.cam_from_world_translation = translation;
-  result.camera_center = -rotation.transpose() * translation;
-  result.focal_length = focal;
+  SetWorldPose(cam_from_local, points.origin, focal, &result);
   result.num_inliers = inliers.size();
   for (size_t i : inliers) {
     const Match& match = cascade.matches[scratch.match_indices[i]];

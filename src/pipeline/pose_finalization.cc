@@ -1,0 +1,44 @@
+#include "pipeline/pose_finalization.h"
+
+#include "geometry/absolute_pose_estimators.h"
+#include "geometry/pose_refinement.h"
+
+namespace cpfloc {
+
+void RefineAndReselectInliers(std::span<const Eigen::Vector2d> points2d,
+                              std::span<const Eigen::Vector3d> points3d,
+                              const PoseStageOptions& options, bool refine_focal,
+                              CameraPose* cam_from_local, double* focal,
+                              std::vector<size_t>* inliers) {
+  PoseRefinementOptions refinement;
+  refinement.refine_focal = refine_focal;
+  const double squared_threshold =
+      options.final_inlier_threshold_px * options.final_inlier_threshold_px;
+  for (uint32_t round = 0; round < options.refinement_rounds; ++round) {
+    RefinePose(points2d, points3d, *inliers, refinement, cam_from_local, focal);
+    const size_t previous = inliers->size();
+    inliers->clear();
+    for (size_t i = 0; i < points2d.size(); ++i) {
+      if (SquaredReprojectionError(*cam_from_local, *focal, points2d[i], points3d[i]) <
+          squared_threshold) {
+        inliers->push_back(i);
+      }
+    }
+    if (inliers->size() == previous || inliers->size() < 4) break;
+  }
+}
+
+void SetWorldPose(const CameraPose& cam_from_local, const double origin[3], double focal,
+                  LocalizationResult* result) {
+  // X_local = X - origin, so t_world = t_local - R * origin.
+  const Eigen::Vector3d origin_vector(origin[0], origin[1], origin[2]);
+  const Eigen::Matrix3d& rotation = cam_from_local.rotation;
+  const Eigen::Vector3d translation = cam_from_local.translation - rotation * origin_vector;
+  result->cam_from_world_rotation = Eigen::Quaterniond(rotation).normalized();
+  if (result->cam_from_world_rotation.w() < 0) result->cam_from_world_rotation.coeffs() *= -1.0;
+  result->cam_from_world_translation = translation;
+  result->camera_center = -rotation.transpose() * translation;
+  result->focal_length = focal;
+}
+
+}  // namespace cpfloc
