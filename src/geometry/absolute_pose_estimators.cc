@@ -33,6 +33,35 @@ Status ValidateInputs(std::span<const Eigen::Vector2d> points2d,
   return options.Validate();
 }
 
+// MSAC: inliers contribute their squared error, outliers the squared threshold.
+double MsacScore(const CameraPose& pose, double focal, std::span<const Eigen::Vector2d> points2d,
+                 std::span<const Eigen::Vector3d> points3d, double squared_threshold,
+                 size_t* num_inliers) {
+  double score = 0.0;
+  size_t inliers = 0;
+  for (size_t i = 0; i < points2d.size(); ++i) {
+    const double e = SquaredReprojectionError(pose, focal, points2d[i], points3d[i]);
+    if (e < squared_threshold) {
+      ++inliers;
+      score += e;
+    } else {
+      score += squared_threshold;
+    }
+  }
+  *num_inliers = inliers;
+  return score;
+}
+
+void ReprojectionInlierMask(const CameraPose& pose, double focal,
+                            std::span<const Eigen::Vector2d> points2d,
+                            std::span<const Eigen::Vector3d> points3d, double squared_threshold,
+                            std::vector<char>* mask) {
+  mask->assign(points2d.size(), 0);
+  for (size_t i = 0; i < points2d.size(); ++i) {
+    (*mask)[i] = SquaredReprojectionError(pose, focal, points2d[i], points3d[i]) < squared_threshold;
+  }
+}
+
 }  // namespace
 
 double SquaredReprojectionError(const CameraPose& cam_from_world, double focal,
@@ -66,26 +95,11 @@ int KnownFocalPoseEstimator::GenerateModels(const size_t* sample, std::vector<Mo
 }
 
 double KnownFocalPoseEstimator::ScoreModel(const Model& model, size_t* num_inliers) const {
-  double score = 0.0;
-  size_t inliers = 0;
-  for (size_t i = 0; i < points2d_.size(); ++i) {
-    const double e = SquaredReprojectionError(model, focal_, points2d_[i], points3d_[i]);
-    if (e < squared_threshold_) {
-      ++inliers;
-      score += e;
-    } else {
-      score += squared_threshold_;
-    }
-  }
-  *num_inliers = inliers;
-  return score;
+  return MsacScore(model, focal_, points2d_, points3d_, squared_threshold_, num_inliers);
 }
 
 void KnownFocalPoseEstimator::InlierMask(const Model& model, std::vector<char>* mask) const {
-  mask->assign(points2d_.size(), 0);
-  for (size_t i = 0; i < points2d_.size(); ++i) {
-    (*mask)[i] = SquaredReprojectionError(model, focal_, points2d_[i], points3d_[i]) < squared_threshold_;
-  }
+  ReprojectionInlierMask(model, focal_, points2d_, points3d_, squared_threshold_, mask);
 }
 
 void KnownFocalPoseEstimator::Refine(Model* model) const {
@@ -128,27 +142,13 @@ int UnknownFocalPoseEstimator::GenerateModels(const size_t* sample, std::vector<
 }
 
 double UnknownFocalPoseEstimator::ScoreModel(const Model& model, size_t* num_inliers) const {
-  double score = 0.0;
-  size_t inliers = 0;
-  for (size_t i = 0; i < points2d_.size(); ++i) {
-    const double e = SquaredReprojectionError(model.cam_from_world, model.focal, points2d_[i], points3d_[i]);
-    if (e < squared_threshold_) {
-      ++inliers;
-      score += e;
-    } else {
-      score += squared_threshold_;
-    }
-  }
-  *num_inliers = inliers;
-  return score;
+  return MsacScore(model.cam_from_world, model.focal, points2d_, points3d_, squared_threshold_,
+                   num_inliers);
 }
 
 void UnknownFocalPoseEstimator::InlierMask(const Model& model, std::vector<char>* mask) const {
-  mask->assign(points2d_.size(), 0);
-  for (size_t i = 0; i < points2d_.size(); ++i) {
-    (*mask)[i] = SquaredReprojectionError(model.cam_from_world, model.focal, points2d_[i],
-                                          points3d_[i]) < squared_threshold_;
-  }
+  ReprojectionInlierMask(model.cam_from_world, model.focal, points2d_, points3d_,
+                         squared_threshold_, mask);
 }
 
 void UnknownFocalPoseEstimator::Refine(Model* model) const {
