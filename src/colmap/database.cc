@@ -104,6 +104,26 @@ void CopyBlob(sqlite3_stmt* statement, int column, size_t count, std::vector<T>*
     std::memcpy(values->data(), sqlite3_column_blob(statement, column), count * sizeof(T));
 }
 
+// Selects the (rows, cols, data) row of image_id in a keypoints / descriptors table; `where`
+// names the file, table and image for every error message.
+Status SelectFeatureRow(sqlite3* db, const std::string& where, const char* table,
+                        uint32_t image_id, Statement* statement, int64_t* rows, int64_t* cols) {
+  const std::string sql = std::string("SELECT rows, cols, data FROM ") + table + " WHERE image_id=?";
+  if (sqlite3_prepare_v2(db, sql.c_str(), -1, statement->out(), nullptr) != SQLITE_OK) {
+    return InternalError(where + ": " + SqliteMessage(db));
+  }
+  sqlite3_bind_int64(statement->get(), 1, image_id);
+  const int rc = sqlite3_step(statement->get());
+  if (rc == SQLITE_DONE) return NotFoundError(where + ": no row");
+  if (rc != SQLITE_ROW) return InternalError(where + ": " + SqliteMessage(db));
+  *rows = sqlite3_column_int64(statement->get(), 0);
+  *cols = sqlite3_column_int64(statement->get(), 1);
+  if (*rows < 0 || *rows > std::numeric_limits<uint32_t>::max()) {
+    return InvalidArgumentError(where + ": rows " + std::to_string(*rows) + " out of range");
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 StatusOr<std::unique_ptr<FeatureDatabase>> FeatureDatabase::OpenReadOnly(const std::string& path) {
@@ -273,20 +293,9 @@ StatusOr<Keypoints> FeatureDatabase::ReadKeypoints(uint32_t image_id) const {
   const std::string where =
       "feature database '" + path_ + "', table keypoints, image_id " + std::to_string(image_id);
   Statement statement;
-  if (sqlite3_prepare_v2(db_, "SELECT rows, cols, data FROM keypoints WHERE image_id=?", -1,
-                         statement.out(), nullptr) != SQLITE_OK) {
-    return InternalError(where + ": " + SqliteMessage(db_));
-  }
-  sqlite3_bind_int64(statement.get(), 1, image_id);
-  const int rc = sqlite3_step(statement.get());
-  if (rc == SQLITE_DONE) return NotFoundError(where + ": no row");
-  if (rc != SQLITE_ROW) return InternalError(where + ": " + SqliteMessage(db_));
+  int64_t rows = 0, cols = 0;
+  CPFLOC_RETURN_IF_ERROR(SelectFeatureRow(db_, where, "keypoints", image_id, &statement, &rows, &cols));
   sqlite3_stmt* row = statement.get();
-  const int64_t rows = sqlite3_column_int64(row, 0);
-  const int64_t cols = sqlite3_column_int64(row, 1);
-  if (rows < 0 || rows > std::numeric_limits<uint32_t>::max()) {
-    return InvalidArgumentError(where + ": rows " + std::to_string(rows) + " out of range");
-  }
   if (cols != 2 && cols != 4 && cols != 6) {
     return InvalidArgumentError(
         where + ": cols " + std::to_string(cols) +
@@ -311,20 +320,9 @@ StatusOr<Descriptors> FeatureDatabase::ReadDescriptors(uint32_t image_id) const 
   const std::string where =
       "feature database '" + path_ + "', table descriptors, image_id " + std::to_string(image_id);
   Statement statement;
-  if (sqlite3_prepare_v2(db_, "SELECT rows, cols, data FROM descriptors WHERE image_id=?", -1,
-                         statement.out(), nullptr) != SQLITE_OK) {
-    return InternalError(where + ": " + SqliteMessage(db_));
-  }
-  sqlite3_bind_int64(statement.get(), 1, image_id);
-  const int rc = sqlite3_step(statement.get());
-  if (rc == SQLITE_DONE) return NotFoundError(where + ": no row");
-  if (rc != SQLITE_ROW) return InternalError(where + ": " + SqliteMessage(db_));
+  int64_t rows = 0, cols = 0;
+  CPFLOC_RETURN_IF_ERROR(SelectFeatureRow(db_, where, "descriptors", image_id, &statement, &rows, &cols));
   sqlite3_stmt* row = statement.get();
-  const int64_t rows = sqlite3_column_int64(row, 0);
-  const int64_t cols = sqlite3_column_int64(row, 1);
-  if (rows < 0 || rows > std::numeric_limits<uint32_t>::max()) {
-    return InvalidArgumentError(where + ": rows " + std::to_string(rows) + " out of range");
-  }
   if (cols != kDescriptorCols) {
     return InvalidArgumentError(where + ": cols " + std::to_string(cols) + ", expected " +
                                 std::to_string(kDescriptorCols) + " (uint8 SIFT descriptors)");
