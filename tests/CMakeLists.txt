@@ -7,7 +7,7 @@ function(cpfloc_add_test name)
   gtest_discover_tests(${name} TEST_PREFIX "${name}." DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "CPFLOC_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endfunction()
 
-add_library(cpfloc_test_support STATIC test_support/datasets.cc)
+add_library(cpfloc_test_support STATIC test_support/datasets.cc test_support/model_content_matchers.cc)
 target_include_directories(cpfloc_test_support PUBLIC ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(cpfloc_test_support PUBLIC GTest::gtest cpfloc_util)
 
