@@ -101,7 +101,8 @@ void AddLocalizeCommand(CLI::App& app, cpfloc::LocalizeCommandOptions& o) {
       ->check(CLI::IsMember({"known", "unknown", "auto"}));
   cmd->add_option("--threads", o.threads, "Queries localized in parallel");
   cmd->add_option("--coarse-probes", o.coarse_probes, "Coarse vocabulary cells searched per descriptor");
-  cmd->add_flag("--verify-checksums", o.verify_checksums, "Verify the model's section checksums at load");
+  cmd->add_flag("!--no-verify-checksums", o.verify_checksums,
+                "Skip the CRC-32C pass over the model at load (structure is still validated)");
   cmd->add_option("--param", o.parameters,
                   "Override one parameter, NAME=VALUE (repeatable; e.g. hamming_threshold=16; "
                   "--param list prints the names)");

@@ -75,6 +75,12 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
   auto source = QuerySource::Open(o.features_path);
   if (!source.ok()) return Fail(source.status());
 
+  // Fail before hours of work if the outputs cannot be written.
+  for (const std::string& path : {o.out_path + ".tmp", o.diagnostics_path}) {
+    if (path.empty()) continue;
+    std::ofstream probe(path, std::ios::app);
+    if (!probe) return Fail(FailedPreconditionError("cannot write '" + path + "'"));
+  }
   std::vector<QueryOutcome> outcomes(queries->size());
   std::atomic<size_t> next{0};
   Progress progress("localizing", queries->size());

@@ -17,7 +17,7 @@ struct LocalizeCommandOptions {
   std::string preset = "dubrovnik";
   std::string focal = "known";  // known | unknown
   int threads = 1;
-  bool verify_checksums = false;
+  bool verify_checksums = true;  // --no-verify-checksums skips the CRC pass (trusted files)
   // Ablations and beyond-the-paper switches.
   bool baseline_voting = false;
   bool no_qsr = false;

@@ -178,3 +178,36 @@ TEST_F(LocalizeCliTest, BadArgumentsFailWithAMessageNamingThem) {
 
 }  // namespace
 }  // namespace cpfloc::testing
+
+namespace cpfloc::testing {
+namespace {
+
+// A corrupted model (one flipped byte in the middle, i.e. inside a data section) is refused by
+// default (checksums are verified); --no-verify-checksums is the explicit opt-out. An output
+// path that cannot be written fails before any query is localized.
+TEST_F(LocalizeCliTest, CorruptModelIsRefusedByDefaultAndUnwritableOutputFailsFast) {
+  const std::string queries = Quote(castle_dir_ + "/queries/queries_with_intrinsics.txt");
+  const std::string features = Quote(castle_dir_ + "/queries/query_features.db");
+  std::string bytes = ReadBytes(castle_->path);
+  ASSERT_GT(bytes.size(), 1000u);
+  bytes[bytes.size() / 2] ^= 0x5a;
+  const std::string corrupt = OutputDir() + "/corrupt.cpfm";
+  { std::ofstream(corrupt, std::ios::binary) << bytes; }
+  const auto refused = RunCpfloc("localize --model " + Quote(corrupt) + " --queries " + queries +
+                                 " --features " + features + " --out " +
+                                 Quote(OutputDir() + "/corrupt.txt"));
+  EXPECT_NE(refused.exit_code, 0);
+  EXPECT_NE(refused.output.find("DATA_LOSS"), std::string::npos) << refused.output;
+
+  const auto unwritable = RunCpfloc("localize --model " + Quote(castle_->path) + " --queries " +
+                                    queries + " --features " + features +
+                                    " --out /nonexistent-dir/results.txt");
+  EXPECT_NE(unwritable.exit_code, 0);
+  EXPECT_NE(unwritable.output.find("/nonexistent-dir/results.txt"), std::string::npos)
+      << unwritable.output;
+  EXPECT_EQ(unwritable.output.find("localizing"), std::string::npos)
+      << "no query should be localized: " << unwritable.output;
+}
+
+}  // namespace
+}  // namespace cpfloc::testing
