@@ -32,6 +32,11 @@ StatusOr<std::vector<QueryEntry>> ReadQueryList(const std::string& path) {
       }
       auto model = CameraModelFromName(std::string(model_name));
       if (!model.ok()) return fields.Error(model.status().message());
+      if (camera.width == 0 || camera.height == 0) {
+        return fields.Error("query '" + entry.name + "': image size " +
+                            std::to_string(camera.width) + "x" + std::to_string(camera.height) +
+                            "; width and height must be >= 1");
+      }
       camera.model = *model;
       const size_t expected = static_cast<size_t>(CameraModelNumParams(camera.model));
       const size_t found = fields.tokens().CountRemaining();

@@ -24,11 +24,6 @@ StatusOr<std::unique_ptr<QuerySource>> QuerySource::Open(const std::string& path
 
 StatusOr<Query> QuerySource::Load(const colmap::QueryEntry& entry) const {
   Query query;
-  if (entry.camera && (entry.camera->width == 0 || entry.camera->height == 0)) {
-    return InvalidArgumentError("query '" + entry.name + "': the query list gives intrinsics with image size " +
-                                std::to_string(entry.camera->width) + "x" +
-                                std::to_string(entry.camera->height) + "; width and height must be >= 1");
-  }
   if (entry.camera) {
     query.image_width = static_cast<uint32_t>(entry.camera->width);
     query.image_height = static_cast<uint32_t>(entry.camera->height);

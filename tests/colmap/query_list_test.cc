@@ -93,6 +93,7 @@ TEST_F(QueryListTest, BadLinesNameFileAndLine) {
               "'abc' is not a finite number");
   ExpectError("a.jpg SIMPLE_RADIAL 1600.5 1067 1 2 3 4\n", 1, "WIDTH '1600.5' is not an integer");
   ExpectError("a.jpg SIMPLE_RADIAL\n", 1, "missing WIDTH");
+  ExpectError("a.jpg SIMPLE_RADIAL 0 0 100 0 0 0\n", 1, "image size 0x0; width and height must be >= 1");
   ExpectError("a.jpg\nb.jpg\na.jpg\n", 3, "duplicate query 'a.jpg' (first on line 1)");
 }
 

@@ -103,19 +103,6 @@ TEST_F(QuerySourceTest, DatabaseEntryWithoutIntrinsicsTakesTheSizeFromTheDatabas
   EXPECT_EQ(query->image_height, 1067u);
 }
 
-TEST_F(QuerySourceTest, IntrinsicsWithAZeroImageSizeAreRejected) {
-  auto source = QuerySource::Open(castle_ + "/queries/query_features.db");
-  ASSERT_TRUE(source.ok()) << source.status().ToString();
-  colmap::QueryEntry entry = entries_[0];
-  ASSERT_TRUE(entry.camera.has_value());
-  entry.camera->width = 0;
-  entry.camera->height = 0;
-  const auto query = (*source)->Load(entry);
-  ASSERT_FALSE(query.ok());
-  EXPECT_EQ(query.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_THAT(query.status().message(), HasSubstr("0x0"));
-}
-
 TEST_F(QuerySourceTest, UnknownImageNameIsNotFoundNamingItInBothKinds) {
   colmap::QueryEntry unknown;
   unknown.name = "9999.jpg";
