@@ -121,15 +121,20 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   }
   CPFLOC_RETURN_IF_ERROR(ValidateQuery(query, options.max_features, options.max_image_dimension));
 
-  // Which focal the pose stages use.
-  std::optional<CameraModel> camera;
-  if (query.intrinsics != nullptr && options.focal_mode != FocalMode::kUnknown) {
+  // The request's camera, validated once; the pose stages use its focal unless the focal is
+  // treated as unknown.
+  std::optional<CameraModel> request_camera;
+  if (query.intrinsics != nullptr) {
     auto created = CameraModel::Create(query.intrinsics->colmap_model_id,
                                        static_cast<int>(query.image_width),
                                        static_cast<int>(query.image_height),
                                        query.intrinsics->params);
     if (!created.ok()) return created.status().WithContext("intrinsics");
-    camera = std::move(created).value();
+    request_camera = std::move(created).value();
+  }
+  std::optional<CameraModel> camera;
+  if (request_camera && options.focal_mode != FocalMode::kUnknown) {
+    camera = request_camera;
   } else if (options.focal_mode == FocalMode::kKnown) {
     return InvalidArgumentError("focal mode is 'known' but the query carries no intrinsics");
   }
@@ -172,14 +177,9 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     // need the focal). The principal point is the image centre (METHOD.md step 9) unless the
     // request's intrinsics give it and the options allow using it.
     Eigen::Vector2d centre(0.5 * query.image_width, 0.5 * query.image_height);
-    if (query.intrinsics != nullptr &&
+    if (request_camera &&
         options.principal_point == UnknownFocalPrincipalPoint::kFromIntrinsics) {
-      auto intrinsics = CameraModel::Create(query.intrinsics->colmap_model_id,
-                                            static_cast<int>(query.image_width),
-                                            static_cast<int>(query.image_height),
-                                            query.intrinsics->params);
-      if (!intrinsics.ok()) return intrinsics.status().WithContext("intrinsics");
-      centre = intrinsics->principal_point();
+      centre = request_camera->principal_point();
     }
     for (size_t i = 0; i < n; ++i) {
       scratch.centred_keypoints[i] =
@@ -314,7 +314,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   if (!final_pose.success) return fail("final pose: RANSAC found no pose with inliers");
 
   CameraPose cam_from_local = final_pose.cam_from_world;
-  std::vector<size_t> inliers = final_pose.inlier_indices;
+  std::vector<size_t> inliers = std::move(final_pose.inlier_indices);
   if (po.refine_final_pose) {
     step.Restart();
     RefineAndReselectInliers(scratch.points2d, scratch.points3d, po, po.refine_focal && !camera,
