@@ -180,13 +180,7 @@ StatusOr<LocalizationResult> FullDescriptorLocalizer::Localize(const QueryView& 
     result.inlier_point_ids.push_back(match_point[i]);
   }
   result.pose.total_ms = total.ElapsedMs();
-  if (result.num_inliers < po.min_inliers) {
-    result.success = false;
-    result.failure_reason = "pose: " + std::to_string(result.num_inliers) +
-                            " inliers, need at least " + std::to_string(po.min_inliers);
-    return result;
-  }
-  result.success = true;
+  SetInlierVerdict(po.min_inliers, "pose", &result);
   return result;
 }
 

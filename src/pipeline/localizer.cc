@@ -331,13 +331,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     result.inlier_point_ids.push_back(match.point_id);
   }
   result.pose.total_ms = total.ElapsedMs();
-  if (result.num_inliers < po.min_inliers) {
-    result.success = false;
-    result.failure_reason = "final pose: " + std::to_string(result.num_inliers) +
-                            " inliers, need at least " + std::to_string(po.min_inliers);
-    return result;
-  }
-  result.success = true;
+  SetInlierVerdict(po.min_inliers, "final pose", &result);
   return result;
 }
 

@@ -1,5 +1,7 @@
 #include "pipeline/pose_finalization.h"
 
+#include <string>
+
 #include "geometry/absolute_pose_estimators.h"
 #include "geometry/pose_refinement.h"
 
@@ -39,6 +41,14 @@ void SetWorldPose(const CameraPose& cam_from_local, const double origin[3], doub
   result->cam_from_world_translation = translation;
   result->camera_center = -rotation.transpose() * translation;
   result->focal_length = focal;
+}
+
+void SetInlierVerdict(size_t min_inliers, const char* stage, LocalizationResult* result) {
+  result->success = result->num_inliers >= min_inliers;
+  if (!result->success) {
+    result->failure_reason = std::string(stage) + ": " + std::to_string(result->num_inliers) +
+                             " inliers, need at least " + std::to_string(min_inliers);
+  }
 }
 
 }  // namespace cpfloc

@@ -29,4 +29,8 @@ void RefineAndReselectInliers(std::span<const Eigen::Vector2d> points2d,
 void SetWorldPose(const CameraPose& cam_from_local, const double origin[3], double focal,
                   LocalizationResult* result);
 
+// The verdict of METHOD.md step 11: localized with >= min_inliers final inliers; otherwise a
+// failure reason naming `stage` and the count.
+void SetInlierVerdict(size_t min_inliers, const char* stage, LocalizationResult* result);
+
 }  // namespace cpfloc
