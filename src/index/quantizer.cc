@@ -10,6 +10,23 @@ using index_internal::kDim;
 using index_internal::kMaxTileQueries;
 
 namespace {
+
+// words_out[i] = the word of descriptor i's best-scored probe (ties: the better-ranked cell);
+// words / scores hold `probes` entries per descriptor in probe-rank order.
+template <typename Score>
+void PickBestOverProbes(const uint32_t* words, const Score* scores, size_t count, uint32_t probes,
+                        uint32_t* words_out) {
+  for (size_t i = 0; i < count; ++i) {
+    const uint32_t* word = words + i * probes;
+    const Score* score = scores + i * probes;
+    uint32_t best = 0;
+    for (uint32_t r = 1; r < probes; ++r) {
+      if (score[r] < score[best]) best = r;
+    }
+    words_out[i] = word[best];
+  }
+}
+
 // Descriptors per block: enough that each probed cell collects several queries (full register
 // tiles), few enough that their float rows (512 B each) stay in L2.
 constexpr size_t kBlock = 1024;
@@ -237,15 +254,7 @@ void Quantizer::AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32
     s.pair_word[pair] = words_int8_.group_first(s.probes[pair]) + s.cell_best[k];
     s.pair_fine[pair] = s.cell_best_fine[k];
   }
-  for (size_t i = 0; i < count; ++i) {
-    const uint32_t* word = s.pair_word.data() + i * probes;
-    const double* score = s.pair_fine.data() + i * probes;
-    uint32_t best = 0;
-    for (uint32_t r = 1; r < probes; ++r) {
-      if (score[r] < score[best]) best = r;
-    }
-    words_out[i] = word[best];
-  }
+  PickBestOverProbes(s.pair_word.data(), s.pair_fine.data(), count, probes, words_out);
 }
 
 void Quantizer::AssignBlock(const uint8_t* descriptors, size_t count, uint32_t* words_out,
@@ -317,15 +326,7 @@ void Quantizer::AssignBlock(const uint8_t* descriptors, size_t count, uint32_t* 
     s.pair_word[pair] = words_.group_first(s.probes[pair]) + s.cell_best[k];
     s.pair_score[pair] = s.cell_best_score[k];
   }
-  for (size_t i = 0; i < count; ++i) {
-    const uint32_t* word = s.pair_word.data() + i * probes;
-    const float* score = s.pair_score.data() + i * probes;
-    uint32_t best = 0;
-    for (uint32_t r = 1; r < probes; ++r) {
-      if (score[r] < score[best]) best = r;
-    }
-    words_out[i] = word[best];
-  }
+  PickBestOverProbes(s.pair_word.data(), s.pair_score.data(), count, probes, words_out);
 }
 
 }  // namespace cpfloc
