@@ -10,6 +10,7 @@
 #include "client/localization_client.h"
 #include "client/localize_tool.h"
 #include "client/replay_tool.h"
+#include "util/allocator.h"
 #include "util/progress.h"
 
 namespace {
@@ -120,6 +121,8 @@ int main(int argc, char** argv) {
   // stdout carries results (and JSON); progress and logs go to stderr.
   spdlog::set_default_logger(spdlog::stderr_color_mt("cpfloc-client"));
   cpfloc::Progress::SetQuiet(quiet);
+  // Requests of ~1 MB are built and sent again and again: keep their buffers mapped.
+  (void)cpfloc::RetainFreedMemory(size_t{256} << 20);
 
   if (localize_cmd->parsed()) return RunLocalizeTool(localize);
   if (replay_cmd->parsed()) return RunReplayTool(replay);

@@ -1,5 +1,6 @@
 #include "client/localization_client.h"
 
+#include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/grpcpp.h>
 
 #include <chrono>
@@ -10,6 +11,7 @@
 
 #include "client/request_conversion.h"
 #include "client/retry_policy.h"
+#include "cpfloc/transport.h"
 #include "cpfloc/v1/localization.grpc.pb.h"
 
 namespace cpfloc::client {
@@ -87,10 +89,59 @@ double UnitRandom() {
 
 }  // namespace
 
+// One reference-counted slice: every send of the request shares it.
+struct WireRequest {
+  grpc::Slice bytes;
+};
+
+namespace {
+
+constexpr const char* kLocalizeMethod = "/cpfloc.v1.Localization/Localize";
+
+// The request's bytes followed by a serialized message holding only `request_id`: protobuf
+// merges concatenated messages (the last value of a field wins), so the server reads the
+// prepared request with this id, and the ~1 MB of features are neither copied nor serialized.
+grpc::ByteBuffer WithRequestId(const WireRequest& wire, const std::string& request_id) {
+  if (request_id.empty()) {
+    grpc::Slice shared = wire.bytes;
+    return grpc::ByteBuffer(&shared, 1);
+  }
+  v1::LocalizeRequest id_only;
+  id_only.set_request_id(request_id);
+  grpc::Slice slices[2] = {wire.bytes, grpc::Slice(id_only.SerializeAsString())};
+  return grpc::ByteBuffer(slices, 2);
+}
+
+}  // namespace
+
 struct LocalizationClient::Impl {
   ConnectionOptions options;
   std::shared_ptr<grpc::Channel> channel;
   std::unique_ptr<v1::Localization::Stub> stub;
+  std::unique_ptr<grpc::GenericStub> generic_stub;  // Localize with pre-serialized requests
+
+  // A blocking unary Localize of already serialized bytes (what the typed stub does after
+  // serializing).
+  grpc::Status LocalizeBytes(grpc::ClientContext* context, const grpc::ByteBuffer& request,
+                             v1::LocalizeResponse* response) const {
+    grpc::CompletionQueue queue;
+    grpc::ByteBuffer reply;
+    grpc::Status status;
+    auto call = generic_stub->PrepareUnaryCall(context, kLocalizeMethod, request, &queue);
+    call->StartCall();
+    call->Finish(&reply, &status, call.get());
+    void* tag = nullptr;
+    bool ok = false;
+    queue.Next(&tag, &ok);
+    queue.Shutdown();
+    while (queue.Next(&tag, &ok)) {
+    }
+    if (status.ok() &&
+        !grpc::SerializationTraits<v1::LocalizeResponse>::Deserialize(&reply, response).ok()) {
+      return grpc::Status(grpc::StatusCode::INTERNAL, "the server's LocalizeResponse does not parse");
+    }
+    return status;
+  }
 
   // Runs `call(context)` with a fresh context and deadline per attempt, retrying transient codes.
   template <typename Call>
@@ -141,10 +192,7 @@ StatusOr<std::unique_ptr<LocalizationClient>> LocalizationClient::Create(const C
     credentials = grpc::InsecureChannelCredentials();
   }
   grpc::ChannelArguments args;
-  args.SetMaxReceiveMessageSize(static_cast<int>(options.max_message_bytes));
-  args.SetMaxSendMessageSize(-1);
-  // Responses are small, but keep the window as large as the server's (localization_server.cc).
-  args.SetInt(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 8 << 20);
+  transport::ApplyClientSettings(&args, options.max_message_bytes);
   // Reconnect about as eagerly as our own retries, so a retry can find a server that came back.
   // (GRPC_ARG_MIN_RECONNECT_BACKOFF_MS is left alone: gRPC also uses it as the connect timeout.)
   const int backoff_ms = std::max(1, static_cast<int>(options.initial_backoff_seconds * 1000.0));
@@ -158,34 +206,29 @@ StatusOr<std::unique_ptr<LocalizationClient>> LocalizationClient::Create(const C
     return InvalidArgumentError("--server '" + options.target + "' is not a usable gRPC target");
   }
   impl->stub = v1::Localization::NewStub(impl->channel);
+  impl->generic_stub = std::make_unique<grpc::GenericStub>(impl->channel);
   return std::unique_ptr<LocalizationClient>(new LocalizationClient(std::move(impl)));
 }
 
 StatusOr<PreparedRequest> LocalizationClient::Prepare(const QueryView& query, const RequestSettings& settings) {
   CPFLOC_ASSIGN_OR_RETURN(v1::LocalizeRequest request, MakeLocalizeRequest(query, settings, ""));
   PreparedRequest prepared;
-  prepared.request_ = std::make_shared<const v1::LocalizeRequest>(std::move(request));
+  prepared.wire_ = std::make_shared<const WireRequest>(WireRequest{grpc::Slice(request.SerializeAsString())});
   prepared.model_ = settings.model;
   return prepared;
 }
 
 StatusOr<RemoteResult> LocalizationClient::Localize(const PreparedRequest& prepared, const std::string& request_id,
                                                     const std::atomic<bool>* stop) const {
-  if (prepared.request_ == nullptr) return InvalidArgumentError("empty PreparedRequest");
-  const v1::LocalizeRequest* request = prepared.request_.get();
-  v1::LocalizeRequest with_id;
-  if (!request_id.empty()) {
-    with_id = *request;
-    with_id.set_request_id(request_id);
-    request = &with_id;
-  }
+  if (prepared.wire_ == nullptr) return InvalidArgumentError("empty PreparedRequest");
+  const grpc::ByteBuffer request = WithRequestId(*prepared.wire_, request_id);
   v1::LocalizeResponse response;
   uint32_t attempts = 0;
   double latency_ms = 0.0;
   const grpc::Status status = impl_->WithRetries(
       [&](grpc::ClientContext* context) {
         response.Clear();
-        return impl_->stub->Localize(context, *request, &response);
+        return impl_->LocalizeBytes(context, request, &response);
       },
       &attempts, &latency_ms, stop);
   if (!status.ok()) {

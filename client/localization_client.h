@@ -13,16 +13,15 @@
 #include "pipeline/query.h"
 #include "util/status.h"
 
-namespace cpfloc::v1 {
-class LocalizeRequest;
-}
-
 namespace cpfloc::client {
+
+struct WireRequest;  // the serialized request (localization_client.cc)
 
 // The API name of a gRPC status code ("UNAVAILABLE"); "CODE_<n>" for codes gRPC does not define.
 std::string GrpcCodeName(int code);
 
-// A request built once and sent many times (load runs); cheap to copy.
+// A request built and serialized once, sent many times (load runs) without being copied or
+// serialized again; cheap to copy.
 class PreparedRequest {
  public:
   PreparedRequest() = default;
@@ -30,7 +29,7 @@ class PreparedRequest {
 
  private:
   friend class LocalizationClient;
-  std::shared_ptr<const v1::LocalizeRequest> request_;
+  std::shared_ptr<const WireRequest> wire_;
   std::string model_;
 };
 

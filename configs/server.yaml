@@ -24,6 +24,11 @@ shutdown_grace_seconds: 10
 # Unload / reload: seconds an unload waits for the requests still using the old version.
 drain_timeout_seconds: 30
 
+# Freed memory (MB) the server keeps for reuse instead of returning it to the kernel at once.
+# Requests are ~1 MB each; with the C library's default (0 here) every request's buffers are
+# mapped and page-faulted in anew, which doubled the gRPC round trip on a VM (docs/SERVER.md).
+retain_freed_memory_mb: 256
+
 limits:
   # Keypoints per request (a phone image rarely needs more than 8k).
   max_features_per_request: 20000

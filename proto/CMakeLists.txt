@@ -2,7 +2,7 @@
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 
-add_library(cpfloc_proto STATIC cpfloc/v1/localization.proto)
+add_library(cpfloc_proto STATIC cpfloc/v1/localization.proto cpfloc/transport.cc)
 protobuf_generate(TARGET cpfloc_proto LANGUAGE cpp
                   IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
                   PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
@@ -14,5 +14,5 @@ protobuf_generate(TARGET cpfloc_proto LANGUAGE grpc
 # Generated code is not ours to lint.
 target_compile_options(cpfloc_proto PRIVATE -w)
 # Include as "cpfloc/v1/localization.grpc.pb.h".
-target_include_directories(cpfloc_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+target_include_directories(cpfloc_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cpfloc_proto PUBLIC gRPC::grpc++ protobuf::libprotobuf)

@@ -5,16 +5,13 @@
 #include <grpcpp/health_check_service_interface.h>
 #include <spdlog/spdlog.h>
 
+#include "cpfloc/transport.h"
 #include "server/localization_service.h"
 #include "server/metrics_http_server.h"
 #include "server/model_admin_service.h"
 #include "server/worker_pool.h"
 
 namespace cpfloc::server {
-namespace {
-constexpr int kStreamLookaheadBytes = 8 << 20;
-}  // namespace
-
 StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const ServerConfig& config) {
   CPFLOC_RETURN_IF_ERROR(config.Validate());
   std::string grpc_host;
@@ -59,11 +56,7 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
   grpc::ServerBuilder builder;
   int bound_port = 0;
   builder.AddListeningPort(config.listen_address, grpc::InsecureServerCredentials(), &bound_port);
-  builder.SetMaxReceiveMessageSize(static_cast<int>(config.max_message_bytes));
-  builder.SetMaxSendMessageSize(static_cast<int>(config.max_message_bytes));
-  // A request carries ~1 MB (5k keypoints + descriptors): a per-stream window of that size
-  // avoids HTTP/2 flow-control round trips inside one request.
-  builder.AddChannelArgument(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, kStreamLookaheadBytes);
+  transport::ApplyServerSettings(&builder, config.max_message_bytes);
   builder.RegisterService(server->localization_service_.get());
   builder.RegisterService(server->admin_service_.get());
   server->grpc_server_ = builder.BuildAndStart();
@@ -120,6 +113,7 @@ Status LocalizationServer::ApplyConfig(const ServerConfig& config) {
       config.max_features_per_request != config_.max_features_per_request ||
       config.max_image_dimension != config_.max_image_dimension ||
       config.max_message_bytes != config_.max_message_bytes ||
+      config.retain_freed_memory_mb != config_.retain_freed_memory_mb ||
       config.localizer_preset != config_.localizer_preset) {
     spdlog::warn("config reload: listener, worker, limit and localizer changes take effect only "
                  "after a restart; applying the models");

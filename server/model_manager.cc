@@ -201,7 +201,7 @@ Status ModelManager::Apply(const std::vector<ModelSpec>& desired,
 
 StatusOr<ModelManager::Handle> ModelManager::Acquire(const std::string& name,
                                                      const std::string& version) const {
-  std::lock_guard lock(mutex_);
+  std::shared_lock lock(mutex_);
   auto it = entries_.find(name);
   if (it == entries_.end() || it->second.state == ModelState::kUnloading) {
     return NotFoundError("model '" + name + "' is not served (see ListModels)");
@@ -211,7 +211,8 @@ StatusOr<ModelManager::Handle> ModelManager::Acquire(const std::string& name,
     if (entry.state == ModelState::kLoading) {
       return UnavailableError("model '" + name + "' is still loading");
     }
-    return NotFoundError("model '" + name + "' failed to load: " + entry.error);
+    // Known to the server but unusable until an operator fixes and reloads it.
+    return FailedPreconditionError("model '" + name + "' failed to load: " + entry.error);
   }
   if (!version.empty() && version != entry.serving->spec.version) {
     return NotFoundError("model '" + name + "' has no version '" + version + "'; serving version '" +
@@ -242,21 +243,21 @@ ModelStatusInfo ModelManager::StatusOf(const Entry& entry) const {
 }
 
 std::vector<ModelStatusInfo> ModelManager::List() const {
-  std::lock_guard lock(mutex_);
+  std::shared_lock lock(mutex_);
   std::vector<ModelStatusInfo> out;
   for (const auto& [name, entry] : entries_) out.push_back(StatusOf(entry));
   return out;
 }
 
 StatusOr<ModelStatusInfo> ModelManager::Get(const std::string& name) const {
-  std::lock_guard lock(mutex_);
+  std::shared_lock lock(mutex_);
   auto it = entries_.find(name);
   if (it == entries_.end()) return NotFoundError("model '" + name + "' is not known to the server");
   return StatusOf(it->second);
 }
 
 size_t ModelManager::num_ready() const {
-  std::lock_guard lock(mutex_);
+  std::shared_lock lock(mutex_);
   size_t n = 0;
   for (const auto& [name, entry] : entries_) n += entry.state == ModelState::kReady ? 1 : 0;
   return n;

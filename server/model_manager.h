@@ -14,6 +14,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <shared_mutex>
 #include <string>
 #include <vector>
 
@@ -83,7 +84,8 @@ class ModelManager {
   void Notify(const std::string& name, bool serving);
 
   ModelLoader loader_;
-  mutable std::mutex mutex_;
+  // Shared by the request path (Acquire) and status reads; exclusive for changes.
+  mutable std::shared_mutex mutex_;
   std::map<std::string, Entry> entries_;
   ServingListener listener_;
 };

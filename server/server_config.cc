@@ -52,13 +52,14 @@ Status ParseNode(const YAML::Node& root, ServerConfig* config) {
   CPFLOC_RETURN_IF_ERROR(CheckKeys(root, "top level",
                                    {"listen", "metrics_listen", "workers", "queue_limit", "limits",
                                     "shutdown_grace_seconds", "drain_timeout_seconds",
-                                    "localizer", "models"}));
+                                    "retain_freed_memory_mb", "localizer", "models"}));
   CPFLOC_RETURN_IF_ERROR(Read(root, "listen", &config->listen_address));
   CPFLOC_RETURN_IF_ERROR(Read(root, "metrics_listen", &config->metrics_listen_address));
   CPFLOC_RETURN_IF_ERROR(Read(root, "workers", &config->workers));
   CPFLOC_RETURN_IF_ERROR(Read(root, "queue_limit", &config->queue_limit));
   CPFLOC_RETURN_IF_ERROR(Read(root, "shutdown_grace_seconds", &config->shutdown_grace_seconds));
   CPFLOC_RETURN_IF_ERROR(Read(root, "drain_timeout_seconds", &config->drain_timeout_seconds));
+  CPFLOC_RETURN_IF_ERROR(Read(root, "retain_freed_memory_mb", &config->retain_freed_memory_mb));
   if (const YAML::Node limits = root["limits"]) {
     CPFLOC_RETURN_IF_ERROR(CheckKeys(limits, "limits",
                                      {"max_features_per_request", "max_image_dimension",
@@ -103,6 +104,7 @@ Status ServerConfig::Validate() const {
   CPFLOC_RETURN_IF_ERROR(InRange("limits.max_message_bytes", max_message_bytes, 1024, 1 << 30));
   CPFLOC_RETURN_IF_ERROR(InRange("shutdown_grace_seconds", shutdown_grace_seconds, 0, 3600));
   CPFLOC_RETURN_IF_ERROR(InRange("drain_timeout_seconds", drain_timeout_seconds, 0, 3600));
+  CPFLOC_RETURN_IF_ERROR(InRange("retain_freed_memory_mb", retain_freed_memory_mb, 0, 1024));
   auto preset = LocalizerOptions::Preset(localizer_preset);
   if (!preset.ok()) return preset.status().WithContext("localizer.preset");
   std::set<std::string> names;

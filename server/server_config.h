@@ -27,6 +27,9 @@ struct ServerConfig {
   // Localizer options of every model: a preset of METHOD.md's table.
   std::string localizer_preset = "dubrovnik";
   bool verify_checksums = true;  // CRC-32C of every section at load
+  // Freed memory kept for reuse (util/allocator.h): request buffers of ~1 MB are then not
+  // page-faulted in on every call. 0 = the C library's defaults.
+  uint32_t retain_freed_memory_mb = 256;
   // Models: a repository folder (<root>/<name>/<version>/model.cpfm, latest version served)
   // and / or an explicit list. A name in both is an error.
   std::string model_repository;

@@ -11,6 +11,7 @@
 #include <pthread.h>
 
 #include "server/localization_server.h"
+#include "util/allocator.h"
 
 namespace {
 
@@ -43,7 +44,7 @@ int main(int argc, char** argv) {
   CLI::App app{"cpfloc-server: gRPC localization daemon hosting many compact models"};
   std::string config_path, listen, metrics_listen, port_file, preset, repository;
   std::vector<std::string> model_flags;
-  uint32_t workers = 0, queue_limit = 0, max_features = 0;
+  uint32_t workers = 0, queue_limit = 0, max_features = 0, retain_mb = 0;
   double grace_seconds = -1;
   bool no_verify = false;
   app.add_option("--config", config_path, "YAML configuration (see configs/server.yaml)");
@@ -57,6 +58,7 @@ int main(int argc, char** argv) {
   app.add_option("--port-file", port_file, "Write the bound gRPC (line 1) and metrics (line 2) addresses here");
   app.add_option("--preset", preset, "Localizer preset: dubrovnik, aachen, sf0, robotcar");
   app.add_option("--shutdown-grace", grace_seconds, "Seconds to drain requests on SIGTERM");
+  app.add_option("--retain-freed-memory-mb", retain_mb, "Freed memory kept for reuse (0: the C library's default)");
   app.add_flag("--no-verify-checksums", no_verify, "Skip the CRC-32C pass when opening models");
   CLI11_PARSE(app, argc, argv);
 
@@ -69,9 +71,11 @@ int main(int argc, char** argv) {
     if (!listen.empty()) config.listen_address = listen;
     if (!metrics_listen.empty()) config.metrics_listen_address = metrics_listen;
     if (!repository.empty()) config.model_repository = repository;
-    if (workers > 0) config.workers = workers;
+    // An explicit flag always counts, so that `--workers 0` is refused rather than ignored.
+    if (app.count("--workers") > 0) config.workers = workers;
     if (app.count("--queue-limit") > 0) config.queue_limit = queue_limit;
-    if (max_features > 0) config.max_features_per_request = max_features;
+    if (app.count("--max-features") > 0) config.max_features_per_request = max_features;
+    if (app.count("--retain-freed-memory-mb") > 0) config.retain_freed_memory_mb = retain_mb;
     if (!preset.empty()) config.localizer_preset = preset;
     if (grace_seconds >= 0) config.shutdown_grace_seconds = grace_seconds;
     if (no_verify) config.verify_checksums = false;
@@ -95,6 +99,10 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
 
+  if (const Status retained = cpfloc::RetainFreedMemory(size_t{config->retain_freed_memory_mb} << 20);
+      !retained.ok()) {
+    return Fail(retained.WithContext("retain_freed_memory_mb"));
+  }
   auto server = cpfloc::server::LocalizationServer::Start(*config);
   if (!server.ok()) return Fail(server.status());
   if (!port_file.empty()) {

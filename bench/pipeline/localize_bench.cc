@@ -16,6 +16,7 @@
 #include "eval/pose_error.h"
 #include "features/query_source.h"
 #include "pipeline/localizer.h"
+#include "util/allocator.h"
 #include "util/progress.h"
 
 namespace {
@@ -58,6 +59,8 @@ int main(int argc, char** argv) {
     return Usage();
   }
   cpfloc::Progress::SetQuiet(true);
+  // As cpfloc-server does (retain_freed_memory_mb), so that the two are compared alike.
+  (void)cpfloc::RetainFreedMemory(size_t{256} << 20);
   auto model = cpfloc::Model::Open(args["--model"], cpfloc::ModelOpenOptions{false});
   if (!model.ok()) { std::fprintf(stderr, "%s\n", model.status().ToString().c_str()); return 1; }
   auto queries = cpfloc::colmap::ReadQueryList(args["--queries"]);

@@ -1,3 +1,3 @@
-add_library(cpfloc_util STATIC status.cc progress.cc mapped_file.cc crc32c.cc descriptor.cc)
+add_library(cpfloc_util STATIC status.cc progress.cc mapped_file.cc crc32c.cc descriptor.cc allocator.cc)
 target_include_directories(cpfloc_util PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(cpfloc_util PUBLIC spdlog::spdlog Threads::Threads)

@@ -18,6 +18,9 @@
 
 #include "build/model_builder.h"
 #include "client/child_process.h"
+#include "client/localization_client.h"
+#include "colmap/query_list.h"
+#include "features/query_source.h"
 #include "colmap/pose_file.h"
 #include "eval/evaluation.h"
 #include "eval/pose_error.h"
@@ -194,6 +197,39 @@ TEST_F(ClientEndToEnd, LocalizesFromTheFeatureDatabase) {
   const PoseError error = ErrorAgainstReference(c, "0022.jpg", lines[0]["cam_from_world"]);
   EXPECT_LE(error.position_m, kMaxPositionErrorM);
   EXPECT_LE(error.rotation_deg, kMaxRotationErrorDeg);
+}
+
+// A prepared request is serialized once and sent with a per-call id appended to its bytes: the
+// server must read each call's own id, and the same pose as for a request built per call.
+TEST_F(ClientEndToEnd, PreparedRequestCarriesEachCallsRequestId) {
+  CPFLOC_CASTLE_SERVER(c);
+  auto list = colmap::ReadQueryList(c.queries);
+  ASSERT_TRUE(list.ok()) << list.status().ToString();
+  auto source = QuerySource::Open(c.features);
+  ASSERT_TRUE(source.ok()) << source.status().ToString();
+  auto query = (*source)->Load(list->front());
+  ASSERT_TRUE(query.ok()) << query.status().ToString();
+  client::ConnectionOptions connection;
+  connection.target = c.server.address();
+  auto remote = client::LocalizationClient::Create(connection);
+  ASSERT_TRUE(remote.ok()) << remote.status().ToString();
+  client::RequestSettings settings;
+  settings.model = "castle";
+  settings.ransac_seed = 7;
+  auto prepared = client::LocalizationClient::Prepare(query->view(), settings);
+  ASSERT_TRUE(prepared.ok()) << prepared.status().ToString();
+
+  auto fresh = (*remote)->Localize(query->view(), settings, "built-per-call");
+  ASSERT_TRUE(fresh.ok()) << fresh.status().ToString();
+  ASSERT_TRUE(fresh->success);
+  EXPECT_EQ(fresh->request_id, "built-per-call");
+  for (const std::string id : {"first", "a-much-longer-second-request-id", "", "x"}) {
+    auto result = (*remote)->Localize(*prepared, id);
+    ASSERT_TRUE(result.ok()) << id << ": " << result.status().ToString();
+    EXPECT_EQ(result->request_id, id);
+    EXPECT_EQ(result->num_inliers, fresh->num_inliers) << id;
+    EXPECT_LT((result->camera_center - fresh->camera_center).norm(), 1e-9) << id;
+  }
 }
 
 TEST_F(ClientEndToEnd, ReplayOfAllQueriesMeetsTheAccuracyBar) {

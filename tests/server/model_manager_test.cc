@@ -31,6 +31,10 @@ TEST(ModelManager, LoadAcquireAndErrors) {
   ASSERT_TRUE(info.ok());
   EXPECT_EQ(info->state, ModelState::kFailed);
   EXPECT_NE(info->error.find("nope.cpfm"), std::string::npos);
+  // Known but unusable: not NOT_FOUND (the name is right), FAILED_PRECONDITION with the cause.
+  const Status failed = manager.Acquire("missing").status();
+  EXPECT_EQ(failed.code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(failed.message().find("nope.cpfm"), std::string::npos) << failed.message();
 
   auto handle = manager.Acquire("castle");
   ASSERT_TRUE(handle.ok());

@@ -17,6 +17,7 @@ metrics_listen: 127.0.0.1:0
 workers: 3
 queue_limit: 5
 shutdown_grace_seconds: 2.5
+retain_freed_memory_mb: 0
 limits: {max_features_per_request: 900, max_image_dimension: 4000, max_message_bytes: 2000000}
 localizer: {preset: aachen, verify_checksums: false}
 models:
@@ -29,6 +30,7 @@ models:
   EXPECT_EQ(config->workers, 3u);
   EXPECT_EQ(config->queue_limit, 5u);
   EXPECT_DOUBLE_EQ(config->shutdown_grace_seconds, 2.5);
+  EXPECT_EQ(config->retain_freed_memory_mb, 0u);
   EXPECT_EQ(config->max_features_per_request, 900u);
   EXPECT_EQ(config->localizer_preset, "aachen");
   EXPECT_FALSE(config->verify_checksums);
@@ -44,6 +46,10 @@ TEST(ServerConfig, ErrorsNameTheKey) {
   auto range = ParseServerConfig("workers: 0\n", "c.yaml");
   ASSERT_FALSE(range.ok());
   EXPECT_NE(range.status().message().find("workers is 0"), std::string::npos);
+  auto retain = ParseServerConfig("retain_freed_memory_mb: 4096\n", "c.yaml");
+  ASSERT_FALSE(retain.ok());
+  EXPECT_NE(retain.status().message().find("retain_freed_memory_mb is 4096"), std::string::npos)
+      << retain.status().message();
   auto twice = ParseServerConfig("models: {list: [{name: a, path: x}, {name: a, path: y}]}\n", "c.yaml");
   ASSERT_FALSE(twice.ok());
   EXPECT_NE(twice.status().message().find("twice"), std::string::npos);

@@ -185,6 +185,15 @@ TEST(ServerProcess, BadFlagsExitWithAnError) {
   ChildServer child;
   EXPECT_FALSE(child.Start({"--listen", "127.0.0.1:0", "--model", "no-equals-sign"}, dir + "/ports.txt"));
   EXPECT_EQ(child.Wait(), 1);
+  // An explicit zero is refused, not taken for "flag absent".
+  for (const char* flag : {"--workers", "--max-features"}) {
+    ChildServer zero;
+    EXPECT_FALSE(zero.Start({"--listen", "127.0.0.1:0", flag, "0"}, dir + "/zero.txt")) << flag;
+    EXPECT_EQ(zero.Wait(), 1) << flag;
+  }
+  ChildServer retain;
+  EXPECT_FALSE(retain.Start({"--listen", "127.0.0.1:0", "--retain-freed-memory-mb", "5000"}, dir + "/r.txt"));
+  EXPECT_EQ(retain.Wait(), 1);
   std::filesystem::remove_all(dir);
 }
 

@@ -1,2 +1,3 @@
 cpfloc_add_test(util_tests SOURCES status_test.cc descriptor_test.cc crc32c_test.cc mapped_file_test.cc
+                        allocator_test.cc
                 LIBS cpfloc_util cpfloc_colmap)

@@ -1,0 +1,21 @@
+// HTTP/2 settings shared by cpfloc-server and cpfloc-client. A Localize request carries about
+// 1 MB (several thousand keypoints with 128-byte descriptors), far more than gRPC's defaults
+// are tuned for; both ends use the same settings so that a request needs no flow-control
+// round trip and few frames.
+#pragma once
+
+#include <grpcpp/server_builder.h>
+#include <grpcpp/support/channel_arguments.h>
+
+#include <cstddef>
+
+namespace cpfloc::transport {
+
+// Per-stream receive window: one whole request fits, so the sender never waits for a
+// WINDOW_UPDATE in the middle of one.
+inline constexpr int kStreamWindowBytes = 8 << 20;
+
+void ApplyServerSettings(grpc::ServerBuilder* builder, size_t max_message_bytes);
+void ApplyClientSettings(grpc::ChannelArguments* args, size_t max_receive_bytes);
+
+}  // namespace cpfloc::transport

@@ -1,0 +1,32 @@
+#include "util/allocator.h"
+
+#include <algorithm>
+#include <string>
+
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
+namespace cpfloc {
+
+Status RetainFreedMemory(size_t retain_bytes) {
+  if (retain_bytes == 0) return Status::Ok();
+  constexpr size_t kMaxRetain = size_t{1} << 30;  // mallopt takes an int
+  if (retain_bytes > kMaxRetain) {
+    return InvalidArgumentError("retained free memory is " + std::to_string(retain_bytes) +
+                                " bytes; the limit is " + std::to_string(kMaxRetain));
+  }
+#if defined(__GLIBC__)
+  // 32 MB is the largest mmap threshold glibc accepts on 64-bit systems.
+  const int mmap_threshold = static_cast<int>(std::min<size_t>(retain_bytes, size_t{32} << 20));
+  if (mallopt(M_MMAP_THRESHOLD, mmap_threshold) != 1 ||
+      mallopt(M_TRIM_THRESHOLD, static_cast<int>(retain_bytes)) != 1) {
+    return InternalError("mallopt refused the mmap / trim thresholds");
+  }
+  return Status::Ok();
+#else
+  return InternalError("RetainFreedMemory needs glibc's mallopt");
+#endif
+}
+
+}  // namespace cpfloc
