@@ -30,6 +30,10 @@ void AddConnectionOptions(CLI::App* cmd, ConnectionOptions& c) {
       ->capture_default_str();
   cmd->add_flag("--tls", c.tls, "Use TLS with the system's root certificates");
   cmd->add_option("--tls-ca", c.tls_ca_file, "PEM file of root certificates (implies --tls)");
+  cmd->add_option("--tls-cert", c.tls_cert_file, "PEM client certificate for mutual TLS (with --tls-key; implies --tls)");
+  cmd->add_option("--tls-key", c.tls_key_file, "PEM private key of --tls-cert");
+  cmd->add_option("--tls-server-name", c.tls_server_name,
+                  "Check the server's certificate against this name instead of the target's host (implies --tls)");
 }
 
 void AddRequestOptions(CLI::App* cmd, RequestSettings& r) {

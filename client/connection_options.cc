@@ -25,6 +25,10 @@ Status ConnectionOptions::Validate() const {
   CPFLOC_RETURN_IF_ERROR(CheckRange("--backoff", initial_backoff_seconds, 0.0, 60.0));
   CPFLOC_RETURN_IF_ERROR(CheckRange("--max-backoff", max_backoff_seconds, initial_backoff_seconds, 600.0));
   CPFLOC_RETURN_IF_ERROR(CheckRange("backoff multiplier", backoff_multiplier, 1.0, 10.0));
+  if (tls_cert_file.empty() != tls_key_file.empty()) {
+    return InvalidArgumentError(std::string(tls_cert_file.empty() ? "--tls-cert" : "--tls-key") +
+                                " is missing; a client certificate needs both --tls-cert and --tls-key");
+  }
   if (max_message_bytes < 1024) {
     return InvalidArgumentError("max message size is " + std::to_string(max_message_bytes) +
                                 " bytes; must be at least 1024");

@@ -19,7 +19,15 @@ struct ConnectionOptions {
   double backoff_multiplier = 2.0;
   bool tls = false;                      // TLS with the system roots (or tls_ca_file)
   std::string tls_ca_file;               // PEM roots; implies tls
+  std::string tls_cert_file;             // PEM client certificate (mutual TLS); implies tls
+  std::string tls_key_file;              // its private key
+  std::string tls_server_name;           // name the server's certificate is checked against
+                                         // (default: the target's host); implies tls
   uint32_t max_message_bytes = 64u << 20;  // largest response accepted
+
+  bool uses_tls() const {
+    return tls || !tls_ca_file.empty() || !tls_cert_file.empty() || !tls_server_name.empty();
+  }
 
   // InvalidArgument naming the flag, the value and the limit.
   Status Validate() const;

@@ -178,20 +178,21 @@ LocalizationClient::~LocalizationClient() = default;
 StatusOr<std::unique_ptr<LocalizationClient>> LocalizationClient::Create(const ConnectionOptions& options) {
   CPFLOC_RETURN_IF_ERROR(options.Validate());
   std::shared_ptr<grpc::ChannelCredentials> credentials;
-  if (options.tls || !options.tls_ca_file.empty()) {
-    grpc::SslCredentialsOptions ssl;
+  grpc::ChannelArguments args;
+  if (options.uses_tls()) {
+    grpc::SslCredentialsOptions ssl;  // empty roots: the system's
     if (!options.tls_ca_file.empty()) {
-      std::ifstream in(options.tls_ca_file);
-      if (!in) return NotFoundError("--tls-ca '" + options.tls_ca_file + "' cannot be read");
-      std::stringstream pem;
-      pem << in.rdbuf();
-      ssl.pem_root_certs = pem.str();
+      CPFLOC_ASSIGN_OR_RETURN(ssl.pem_root_certs, transport::ReadPemFile("--tls-ca", options.tls_ca_file));
+    }
+    if (!options.tls_cert_file.empty()) {
+      CPFLOC_ASSIGN_OR_RETURN(ssl.pem_cert_chain, transport::ReadPemFile("--tls-cert", options.tls_cert_file));
+      CPFLOC_ASSIGN_OR_RETURN(ssl.pem_private_key, transport::ReadPemFile("--tls-key", options.tls_key_file));
     }
     credentials = grpc::SslCredentials(ssl);
+    if (!options.tls_server_name.empty()) args.SetSslTargetNameOverride(options.tls_server_name);
   } else {
     credentials = grpc::InsecureChannelCredentials();
   }
-  grpc::ChannelArguments args;
   transport::ApplyClientSettings(&args, options.max_message_bytes);
   // Reconnect about as eagerly as our own retries, so a retry can find a server that came back.
   // (GRPC_ARG_MIN_RECONNECT_BACKOFF_MS is left alone: gRPC also uses it as the connect timeout.)

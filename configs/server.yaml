@@ -29,6 +29,13 @@ drain_timeout_seconds: 30
 # mapped and page-faulted in anew, which doubled the gRPC round trip on a VM (docs/SERVER.md).
 retain_freed_memory_mb: 256
 
+# TLS for the gRPC listener (PEM files). Absent: plaintext, for loopback and trusted networks
+# only. client_ca_file: mutual TLS, every client must present a certificate signed by it.
+# tls:                                   # example
+#   cert_file: /etc/cpfloc/tls/server.pem
+#   key_file: /etc/cpfloc/tls/server.key
+#   client_ca_file: /etc/cpfloc/tls/clients-ca.pem
+
 limits:
   # Keypoints per request (a phone image rarely needs more than 8k).
   max_features_per_request: 20000

@@ -15,4 +15,4 @@ protobuf_generate(TARGET cpfloc_proto LANGUAGE grpc
 target_compile_options(cpfloc_proto PRIVATE -w)
 # Include as "cpfloc/v1/localization.grpc.pb.h".
 target_include_directories(cpfloc_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(cpfloc_proto PUBLIC gRPC::grpc++ protobuf::libprotobuf)
+target_link_libraries(cpfloc_proto PUBLIC gRPC::grpc++ protobuf::libprotobuf cpfloc_util)

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Server benchmarks of docs/BENCHMARKS.md: throughput with 1 vs 2 workers (closed loop, 2
-# requests in flight), client round trip vs server compute vs in-process latency, and RSS with
-# 1 and 3 models loaded. Loopback only; every run stops by itself.
+# requests in flight), client round trip vs in-process latency, the same figures for the
+# transport floor (bench/server/transport_bench: a gRPC server that only stays busy for the
+# in-process median), and RSS with 1 and 3 models loaded. Loopback only; every run stops by
+# itself.
 # Usage: bash scripts/bench_server.sh [SECONDS]    (needs a built tree: scripts/build.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -49,8 +51,36 @@ echo "model_file_bytes $(stat -c %s "$model")" >> "$out/server.rss.txt"
 stop_server
 "$build/bench/pipeline/localize_bench" --model "$model" "${queries[@]}" --repeats 20 \
   > "$out/server.inprocess.txt"
-for f in "$out"/server.load.*.json; do
-  python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print(sys.argv[1], {k: r[k] for k in r if not isinstance(r[k], (dict, list))})" "$f"
-done
+# The in-process median of the default configuration (the second "total" line).
+inprocess_ms=$(awk '$1 == "total" && $2 ~ /^[0-9.]+$/ {t = $2} END {print t}' "$out/server.inprocess.txt")
+
+# The transport floor: an in-process gRPC server that only keeps a core busy for the same time.
+transport=("$build/bench/server/transport_bench" --queries "$castle/queries/queries_with_intrinsics.txt"
+           --features "$castle/queries/query_features.db" --work-ms "$inprocess_ms")
+calls=$((seconds * 100))
+{
+  "${transport[@]}" --calls "$calls"
+  "${transport[@]}" --calls "$calls" --concurrency 2 --workers 1
+  "${transport[@]}" --calls "$calls" --concurrency 2 --workers 2
+} > "$out/server.transport.txt"
+
+python3 - "$out" "$inprocess_ms" <<'PY'
+import json, re, sys
+out, inprocess = sys.argv[1], float(sys.argv[2])
+load = {n: json.load(open(f"{out}/server.load.{n}.json")) for n in ("sequential", "workers1", "workers2")}
+floor = [dict(re.findall(r"(\w+)=(\S+)", l)) | {
+    "p50": float(re.search(r"median ([\d.]+)", l).group(1)),
+    "rps": float(re.search(r"([\d.]+) calls/s", l).group(1))} for l in open(f"{out}/server.transport.txt")]
+for name, r in load.items():
+    lat = r["latency_ms"]
+    print(f"cpfloc-server {name:10s} {r['throughput_rps']:6.1f} req/s  p50 {lat['p50']:.2f}  p90 {lat['p90']:.2f}  p99 {lat['p99']:.2f} ms")
+for f in floor:
+    print(f"floor workers={f['workers']} concurrency={f['concurrency']}  {f['rps']:6.1f} calls/s  p50 {f['p50']:.2f} ms")
+seq = load["sequential"]["latency_ms"]["p50"]
+print(f"in-process median {inprocess:.2f} ms")
+print(f"round trip - in-process: {seq - inprocess:+.2f} ms = {100 * (seq - inprocess) / inprocess:.1f} %"
+      f"  (floor: {floor[0]['p50'] - inprocess:+.2f} ms = {100 * (floor[0]['p50'] - inprocess) / inprocess:.1f} %)")
+print(f"throughput 2 workers / 1 worker: {load['workers2']['throughput_rps'] / load['workers1']['throughput_rps']:.2f}x"
+      f"  (floor: {floor[2]['rps'] / floor[1]['rps']:.2f}x)")
+PY
 cat "$out/server.rss.txt"
-grep -E "total" "$out/server.inprocess.txt"

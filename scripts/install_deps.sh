@@ -2,7 +2,7 @@
 # Installs the Debian 12 packages cpfloc needs, if any is missing. Run as root.
 set -euo pipefail
 packages=(
-  build-essential cmake pkg-config sqlite3
+  build-essential cmake pkg-config sqlite3 openssl
   libeigen3-dev libopencv-dev libboost-dev libspdlog-dev libsqlite3-dev libcli11-dev
   nlohmann-json3-dev libyaml-cpp-dev libopengv-dev
   libprotobuf-dev protobuf-compiler libgrpc++-dev protobuf-compiler-grpc

@@ -17,6 +17,7 @@ add_library(cpfloc_server STATIC
   request_conversion.cc
   localization_service.cc
   model_admin_service.cc
+  tls_credentials.cc
   localization_server.cc)
 target_include_directories(cpfloc_server PUBLIC ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR})
 target_link_libraries(cpfloc_server PUBLIC cpfloc_proto cpfloc_pipeline cpfloc_geometry cpfloc_model

@@ -9,6 +9,7 @@
 #include "server/localization_service.h"
 #include "server/metrics_http_server.h"
 #include "server/model_admin_service.h"
+#include "server/tls_credentials.h"
 #include "server/worker_pool.h"
 
 namespace cpfloc::server {
@@ -55,13 +56,16 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   int bound_port = 0;
-  builder.AddListeningPort(config.listen_address, grpc::InsecureServerCredentials(), &bound_port);
+  CPFLOC_ASSIGN_OR_RETURN(std::shared_ptr<grpc::ServerCredentials> credentials,
+                          MakeServerCredentials(config.tls));
+  builder.AddListeningPort(config.listen_address, credentials, &bound_port);
   transport::ApplyServerSettings(&builder, config.max_message_bytes);
   builder.RegisterService(server->localization_service_.get());
   builder.RegisterService(server->admin_service_.get());
   server->grpc_server_ = builder.BuildAndStart();
   if (!server->grpc_server_ || bound_port == 0) {
-    return UnavailableError("cannot listen for gRPC on '" + config.listen_address + "'");
+    return UnavailableError("cannot listen for gRPC on '" + config.listen_address + "'" +
+                            (config.tls.enabled() ? " with TLS (check that tls.cert_file and tls.key_file match)" : ""));
   }
   const std::string host = grpc_host.find(':') != std::string::npos ? "[" + grpc_host + "]" : grpc_host;
   server->address_ = host + ":" + std::to_string(bound_port);
@@ -88,9 +92,10 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
     server->metrics_server_ = std::move(metrics).value();
     server->metrics_address_ = server->metrics_server_->address();
   }
-  spdlog::info("cpfloc-server listening on {} (gRPC){}{}; {} workers, queue limit {}, {} of {} "
+  spdlog::info("cpfloc-server listening on {} (gRPC{}){}{}; {} workers, queue limit {}, {} of {} "
                "models ready",
-               server->address_, server->metrics_address_.empty() ? "" : ", metrics on http://",
+               server->address_,
+               config.tls.client_ca_file.empty() ? (config.tls.enabled() ? ", TLS" : ", plaintext") : ", mutual TLS", server->metrics_address_.empty() ? "" : ", metrics on http://",
                server->metrics_address_.empty() ? "" : server->metrics_address_ + "/metrics",
                config.workers, config.queue_limit, server->models_->num_ready(), specs.size());
   return server;
@@ -114,6 +119,8 @@ Status LocalizationServer::ApplyConfig(const ServerConfig& config) {
       config.max_image_dimension != config_.max_image_dimension ||
       config.max_message_bytes != config_.max_message_bytes ||
       config.retain_freed_memory_mb != config_.retain_freed_memory_mb ||
+      config.tls.cert_file != config_.tls.cert_file || config.tls.key_file != config_.tls.key_file ||
+      config.tls.client_ca_file != config_.tls.client_ca_file ||
       config.localizer_preset != config_.localizer_preset) {
     spdlog::warn("config reload: listener, worker, limit and localizer changes take effect only "
                  "after a restart; applying the models");

@@ -52,7 +52,7 @@ Status ParseNode(const YAML::Node& root, ServerConfig* config) {
   CPFLOC_RETURN_IF_ERROR(CheckKeys(root, "top level",
                                    {"listen", "metrics_listen", "workers", "queue_limit", "limits",
                                     "shutdown_grace_seconds", "drain_timeout_seconds",
-                                    "retain_freed_memory_mb", "localizer", "models"}));
+                                    "retain_freed_memory_mb", "tls", "localizer", "models"}));
   CPFLOC_RETURN_IF_ERROR(Read(root, "listen", &config->listen_address));
   CPFLOC_RETURN_IF_ERROR(Read(root, "metrics_listen", &config->metrics_listen_address));
   CPFLOC_RETURN_IF_ERROR(Read(root, "workers", &config->workers));
@@ -60,6 +60,12 @@ Status ParseNode(const YAML::Node& root, ServerConfig* config) {
   CPFLOC_RETURN_IF_ERROR(Read(root, "shutdown_grace_seconds", &config->shutdown_grace_seconds));
   CPFLOC_RETURN_IF_ERROR(Read(root, "drain_timeout_seconds", &config->drain_timeout_seconds));
   CPFLOC_RETURN_IF_ERROR(Read(root, "retain_freed_memory_mb", &config->retain_freed_memory_mb));
+  if (const YAML::Node tls = root["tls"]) {
+    CPFLOC_RETURN_IF_ERROR(CheckKeys(tls, "tls", {"cert_file", "key_file", "client_ca_file"}));
+    CPFLOC_RETURN_IF_ERROR(Read(tls, "cert_file", &config->tls.cert_file));
+    CPFLOC_RETURN_IF_ERROR(Read(tls, "key_file", &config->tls.key_file));
+    CPFLOC_RETURN_IF_ERROR(Read(tls, "client_ca_file", &config->tls.client_ca_file));
+  }
   if (const YAML::Node limits = root["limits"]) {
     CPFLOC_RETURN_IF_ERROR(CheckKeys(limits, "limits",
                                      {"max_features_per_request", "max_image_dimension",
@@ -105,6 +111,13 @@ Status ServerConfig::Validate() const {
   CPFLOC_RETURN_IF_ERROR(InRange("shutdown_grace_seconds", shutdown_grace_seconds, 0, 3600));
   CPFLOC_RETURN_IF_ERROR(InRange("drain_timeout_seconds", drain_timeout_seconds, 0, 3600));
   CPFLOC_RETURN_IF_ERROR(InRange("retain_freed_memory_mb", retain_freed_memory_mb, 0, 1024));
+  if (tls.cert_file.empty() != tls.key_file.empty()) {
+    return InvalidArgumentError(std::string("tls.") + (tls.cert_file.empty() ? "cert_file" : "key_file") +
+                                " is missing; TLS needs both cert_file and key_file");
+  }
+  if (!tls.client_ca_file.empty() && !tls.enabled()) {
+    return InvalidArgumentError("tls.client_ca_file is set without tls.cert_file / tls.key_file");
+  }
   auto preset = LocalizerOptions::Preset(localizer_preset);
   if (!preset.ok()) return preset.status().WithContext("localizer.preset");
   std::set<std::string> names;

@@ -11,9 +11,18 @@
 
 namespace cpfloc::server {
 
+// TLS of the gRPC listener (PEM files). Neither file: plaintext. client_ca_file: mutual TLS.
+struct TlsSettings {
+  std::string cert_file;       // certificate chain
+  std::string key_file;        // its private key
+  std::string client_ca_file;  // roots that client certificates must chain to; empty = none asked
+  bool enabled() const { return !cert_file.empty() || !key_file.empty(); }
+};
+
 struct ServerConfig {
   std::string listen_address = "127.0.0.1:50051";  // gRPC; port 0 picks a free port
   std::string metrics_listen_address;              // Prometheus /metrics; empty = off
+  TlsSettings tls;                                 // of the gRPC listener
   uint32_t workers = 2;                            // pipeline threads
   uint32_t queue_limit = 64;                       // accepted requests waiting beyond the workers
   // Limits of a request (validation).

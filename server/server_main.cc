@@ -47,6 +47,7 @@ int main(int argc, char** argv) {
   uint32_t workers = 0, queue_limit = 0, max_features = 0, retain_mb = 0;
   double grace_seconds = -1;
   bool no_verify = false;
+  cpfloc::server::TlsSettings tls;
   app.add_option("--config", config_path, "YAML configuration (see configs/server.yaml)");
   app.add_option("--listen", listen, "gRPC address HOST:PORT (port 0: pick a free one)");
   app.add_option("--model", model_flags, "NAME=PATH of a model file to serve (repeatable)");
@@ -58,6 +59,9 @@ int main(int argc, char** argv) {
   app.add_option("--port-file", port_file, "Write the bound gRPC (line 1) and metrics (line 2) addresses here");
   app.add_option("--preset", preset, "Localizer preset: dubrovnik, aachen, sf0, robotcar");
   app.add_option("--shutdown-grace", grace_seconds, "Seconds to drain requests on SIGTERM");
+  app.add_option("--tls-cert", tls.cert_file, "PEM certificate chain: serve gRPC over TLS (with --tls-key)");
+  app.add_option("--tls-key", tls.key_file, "PEM private key of --tls-cert");
+  app.add_option("--tls-client-ca", tls.client_ca_file, "PEM roots: require client certificates signed by them (mutual TLS)");
   app.add_option("--retain-freed-memory-mb", retain_mb, "Freed memory kept for reuse (0: the C library's default)");
   app.add_flag("--no-verify-checksums", no_verify, "Skip the CRC-32C pass when opening models");
   CLI11_PARSE(app, argc, argv);
@@ -79,6 +83,9 @@ int main(int argc, char** argv) {
     if (!preset.empty()) config.localizer_preset = preset;
     if (grace_seconds >= 0) config.shutdown_grace_seconds = grace_seconds;
     if (no_verify) config.verify_checksums = false;
+    if (!tls.cert_file.empty()) config.tls.cert_file = tls.cert_file;
+    if (!tls.key_file.empty()) config.tls.key_file = tls.key_file;
+    if (!tls.client_ca_file.empty()) config.tls.client_ca_file = tls.client_ca_file;
     for (const std::string& flag : model_flags) {
       CPFLOC_ASSIGN_OR_RETURN(auto spec, cpfloc::server::ParseModelFlag(flag));
       config.models.push_back(spec);

@@ -1,27 +1,34 @@
 // The gRPC transport floor of a Localize call: castle-sized requests sent to an in-process
-// server whose Localize answers at once, over the same loopback TCP, with the channel
-// arguments cpfloc-server and cpfloc-client use. What the real server adds on top of this is
-// our own request path; what this costs is the price of sending the request at all.
+// server whose Localize does nothing but (optionally) keep a core busy for a fixed time, over the
+// same loopback TCP and with the HTTP/2 settings of cpfloc-server and cpfloc-client
+// (cpfloc/transport.h). What cpfloc-server adds on top of this figure is its own request path;
+// this figure is the price of moving the request at all on this machine.
 //
-// transport_bench --queries LIST --features DB [--calls N] [--client stub|bytes]
-//                 [--server parse|raw] [--target tcp|unix] [--retain-mb MB (0: glibc default)]
-//                 [--work-ms MS (busy work before answering; parse only)] [--pool 0|1 (on a
-//                 worker thread, as cpfloc-server)]
+// transport_bench --queries LIST --features DB [--calls N] [--concurrency N]
+//                 [--client stub|bytes|spin] [--server parse|raw] [--work-ms MS]
+//                 [--workers N] [--target tcp|unix] [--retain-mb MB]
+//   --client   stub: the generated stub (serializes every call); bytes: pre-serialized
+//              request, blocking wait (what cpfloc-client does); spin: pre-serialized, the
+//              client polls instead of sleeping (no wake-up of an idle client thread)
+//   --server   parse: a LocalizeRequest is parsed (as cpfloc-server does); raw: bytes only
+//   --work-ms  busy time per request before the answer, on a pool of --workers threads
+//              (0 = answer at once on gRPC's thread)
+//   --retain-mb  util/allocator.h (0: the C library's defaults)
 #include <grpcpp/generic/async_generic_service.h>
 #include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/grpcpp.h>
-
-#include <boost/asio/post.hpp>
-#include <boost/asio/thread_pool.hpp>
+#include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
+#include <boost/asio/post.hpp>
+#include <boost/asio/thread_pool.hpp>
 #include <chrono>
-#include <condition_variable>
 #include <cstdio>
 #include <map>
 #include <mutex>
 #include <string>
-#include <unistd.h>
+#include <thread>
 #include <vector>
 
 #include "client/request_conversion.h"
@@ -36,6 +43,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 namespace v1 = cpfloc::v1;
+constexpr const char* kMethod = "/cpfloc.v1.Localization/Localize";
 
 // Busy for `ms` milliseconds, as a localization keeps its core busy.
 void Spin(double ms) {
@@ -45,30 +53,28 @@ void Spin(double ms) {
   }
 }
 
-// Parses the request (as cpfloc-server's service does) and answers an empty response after
-// `work_ms` of busy work, on gRPC's thread or, as cpfloc-server does, on a worker thread.
 class ParsingService final : public v1::Localization::CallbackService {
  public:
-  ParsingService(double work_ms, bool on_pool) : work_ms_(work_ms), on_pool_(on_pool) {}
+  ParsingService(double work_ms, size_t workers) : work_ms_(work_ms), pool_(workers) {}
 
  private:
   grpc::ServerUnaryReactor* Localize(grpc::CallbackServerContext* context, const v1::LocalizeRequest*,
                                      v1::LocalizeResponse*) override {
     grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-    auto work = [this, reactor] {
-      Spin(work_ms_);
+    if (work_ms_ <= 0.0) {
       reactor->Finish(grpc::Status::OK);
-    };
-    if (on_pool_) boost::asio::post(pool_, work);
-    else work();
+    } else {
+      boost::asio::post(pool_, [this, reactor] {
+        Spin(work_ms_);
+        reactor->Finish(grpc::Status::OK);
+      });
+    }
     return reactor;
   }
   double work_ms_;
-  bool on_pool_;
-  boost::asio::thread_pool pool_{1};
+  boost::asio::thread_pool pool_;
 };
 
-// Takes the request's bytes without parsing them.
 class RawService final : public grpc::CallbackGenericService {
   grpc::ServerGenericBidiReactor* CreateReactor(grpc::GenericCallbackServerContext*) override {
     class Reactor final : public grpc::ServerGenericBidiReactor {
@@ -83,6 +89,7 @@ class RawService final : public grpc::CallbackGenericService {
         StartWriteAndFinish(&response_, grpc::WriteOptions(), grpc::Status::OK);
       }
       void OnDone() override { delete this; }
+
      private:
       grpc::ByteBuffer request_, response_;
     };
@@ -90,14 +97,41 @@ class RawService final : public grpc::CallbackGenericService {
   }
 };
 
-double Median(std::vector<double> v) {
+// One unary call of pre-serialized bytes on its own completion queue; `spin` polls it.
+grpc::Status CallBytes(grpc::GenericStub& stub, const grpc::ByteBuffer& request, bool spin) {
+  grpc::ClientContext context;
+  grpc::CompletionQueue queue;
+  grpc::ByteBuffer response;
+  grpc::Status status;
+  auto call = stub.PrepareUnaryCall(&context, kMethod, request, &queue);
+  call->StartCall();
+  call->Finish(&response, &status, call.get());
+  void* tag = nullptr;
+  bool ok = false;
+  if (spin) {
+    while (queue.AsyncNext(&tag, &ok, gpr_time_0(GPR_CLOCK_MONOTONIC)) !=
+           grpc::CompletionQueue::GOT_EVENT) {
+    }
+  } else {
+    queue.Next(&tag, &ok);
+  }
+  queue.Shutdown();
+  while (queue.Next(&tag, &ok)) {
+  }
+  return status;
+}
+
+double Percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
-  return v.empty() ? 0.0 : v[v.size() / 2];
+  return v[std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5))];
 }
 
 int Usage() {
-  std::fprintf(stderr, "usage: transport_bench --queries LIST --features DB [--calls N] "
-                       "[--client stub|bytes] [--server parse|raw] [--target tcp|unix] [--retain-mb MB] [--work-ms MS] [--pool 0|1]\n");
+  std::fprintf(stderr,
+               "usage: transport_bench --queries LIST --features DB [--calls N] [--concurrency N] "
+               "[--client stub|bytes|spin] [--server parse|raw] [--work-ms MS] [--workers N] "
+               "[--target tcp|unix] [--retain-mb MB]\n");
   return 2;
 }
 
@@ -105,10 +139,15 @@ int Usage() {
 
 int main(int argc, char** argv) {
   std::map<std::string, std::string> args{
-      {"--calls", "300"}, {"--client", "stub"}, {"--server", "parse"}, {"--target", "tcp"},
-      {"--retain-mb", "256"}, {"--work-ms", "0"}, {"--pool", "0"}};
+      {"--calls", "300"},  {"--concurrency", "1"}, {"--client", "bytes"}, {"--server", "parse"},
+      {"--work-ms", "0"},  {"--workers", "1"},     {"--target", "tcp"},   {"--retain-mb", "256"}};
   for (int i = 1; i + 1 < argc; i += 2) args[argv[i]] = argv[i + 1];
   if (argc % 2 == 0 || !args.count("--queries") || !args.count("--features")) return Usage();
+  const std::string client_mode = args["--client"], server_mode = args["--server"];
+  if ((client_mode != "stub" && client_mode != "bytes" && client_mode != "spin") ||
+      (server_mode != "parse" && server_mode != "raw")) {
+    return Usage();
+  }
   cpfloc::Progress::SetQuiet(true);
   if (auto s = cpfloc::RetainFreedMemory(std::stoul(args["--retain-mb"]) << 20); !s.ok()) {
     return std::fprintf(stderr, "%s\n", s.ToString().c_str()), 1;
@@ -130,13 +169,12 @@ int main(int argc, char** argv) {
     auto request = cpfloc::client::MakeLocalizeRequest(query->view(), settings, "");
     if (!request.ok()) return std::fprintf(stderr, "%s\n", request.status().ToString().c_str()), 1;
     bytes += request->ByteSizeLong();
-    std::string wire = request->SerializeAsString();
-    grpc::Slice slice(wire);
+    grpc::Slice slice(request->SerializeAsString());
     serialized.emplace_back(&slice, 1);
     requests.push_back(std::move(request).value());
   }
 
-  ParsingService parsing(std::stod(args["--work-ms"]), args["--pool"] == "1");
+  ParsingService parsing(std::stod(args["--work-ms"]), std::stoul(args["--workers"]));
   RawService raw;
   grpc::ServerBuilder builder;
   int port = 0;
@@ -147,7 +185,7 @@ int main(int argc, char** argv) {
     builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
   }
   cpfloc::transport::ApplyServerSettings(&builder, 64 << 20);
-  if (args["--server"] == "raw") builder.RegisterCallbackGenericService(&raw);
+  if (server_mode == "raw") builder.RegisterCallbackGenericService(&raw);
   else builder.RegisterService(&parsing);
   std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
   if (!server) return std::fprintf(stderr, "cannot start the server\n"), 1;
@@ -161,57 +199,48 @@ int main(int argc, char** argv) {
   grpc::GenericStub generic(channel);
 
   const int calls = std::stoi(args["--calls"]);
+  const int concurrency = std::max(1, std::stoi(args["--concurrency"]));
+  std::atomic<int> next{-20 * concurrency};  // 20 warm-up calls per client thread
+  std::atomic<bool> failed{false};
+  std::mutex mutex;
   std::vector<double> latencies;
-  for (int k = -20; k < calls; ++k) {  // 20 warm-up calls
-    const size_t q = static_cast<size_t>(k + 20) % requests.size();
-    grpc::ClientContext context;
-    const auto start = Clock::now();
-    grpc::Status status;
-    if (args["--client"] == "bytes") {
-      std::mutex mutex;
-      std::condition_variable done_cv;
-      bool done = false;
-      grpc::ByteBuffer response;
-      generic.UnaryCall(&context, "/cpfloc.v1.Localization/Localize", grpc::StubOptions(),
-                        &serialized[q], &response, [&](grpc::Status s) {
-                          std::lock_guard lock(mutex);
-                          status = s;
-                          done = true;
-                          done_cv.notify_one();
-                        });
-      std::unique_lock lock(mutex);
-      done_cv.wait(lock, [&] { return done; });
-    } else if (args["--client"] == "spin") {
-      // Polls its completion queue instead of sleeping in it: no idle wake-up on the answer.
-      grpc::CompletionQueue queue;
-      grpc::ByteBuffer response;
-      auto call = generic.PrepareUnaryCall(&context, "/cpfloc.v1.Localization/Localize", serialized[q], &queue);
-      call->StartCall();
-      call->Finish(&response, &status, call.get());
-      void* tag = nullptr;
-      bool ok = false;
-      while (queue.AsyncNext(&tag, &ok, gpr_time_0(GPR_CLOCK_MONOTONIC)) != grpc::CompletionQueue::GOT_EVENT) {
+  Clock::time_point first_measured{};
+  auto client = [&] {
+    for (int k = next++; k < calls && !failed; k = next++) {
+      const size_t q = static_cast<size_t>(k + 20 * concurrency) % requests.size();
+      const auto start = Clock::now();
+      grpc::Status status;
+      if (client_mode == "stub") {
+        grpc::ClientContext context;
+        v1::LocalizeResponse response;
+        status = stub->Localize(&context, requests[q], &response);
+      } else {
+        status = CallBytes(generic, serialized[q], client_mode == "spin");
       }
-      queue.Shutdown();
-      while (queue.Next(&tag, &ok)) {
+      const double ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+      if (!status.ok()) {
+        std::fprintf(stderr, "call failed: %s\n", status.error_message().c_str());
+        failed = true;
       }
-    } else {
-      v1::LocalizeResponse response;
-      status = stub->Localize(&context, requests[q], &response);
+      if (k < 0) continue;
+      std::lock_guard lock(mutex);
+      if (latencies.empty()) first_measured = start;
+      latencies.push_back(ms);
     }
-    const double ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-    if (!status.ok()) return std::fprintf(stderr, "call failed: %s\n", status.error_message().c_str()), 1;
-    if (k >= 0) latencies.push_back(ms);
-  }
+  };
+  std::vector<std::thread> threads;
+  for (int t = 0; t < concurrency; ++t) threads.emplace_back(client);
+  for (auto& t : threads) t.join();
+  const double seconds = std::chrono::duration<double>(Clock::now() - first_measured).count();
   server->Shutdown();
   if (args["--target"] == "unix") unlink(unix_path.c_str());
-  std::vector<double> sorted = latencies;
-  std::sort(sorted.begin(), sorted.end());
-  std::printf("transport_bench client=%s server=%s target=%s retain_mb=%s work_ms=%s pool=%s: %zu calls, "
-              "%.0f KB per request, round trip median %.3f ms, p90 %.3f ms\n",
-              args["--client"].c_str(), args["--server"].c_str(), args["--target"].c_str(),
-              args["--retain-mb"].c_str(), args["--work-ms"].c_str(), args["--pool"].c_str(),
-              latencies.size(), bytes / 1024.0 / requests.size(), Median(latencies),
-              sorted[sorted.size() * 9 / 10]);
+  if (failed || latencies.empty()) return 1;
+  std::printf("transport_bench client=%s server=%s work_ms=%s workers=%s concurrency=%d target=%s "
+              "retain_mb=%s: %zu calls, %.0f KB per request, round trip median %.3f ms, p90 %.3f ms, "
+              "%.1f calls/s\n",
+              client_mode.c_str(), server_mode.c_str(), args["--work-ms"].c_str(),
+              args["--workers"].c_str(), concurrency, args["--target"].c_str(),
+              args["--retain-mb"].c_str(), latencies.size(), bytes / 1024.0 / requests.size(),
+              Percentile(latencies, 0.5), Percentile(latencies, 0.9), latencies.size() / seconds);
   return 0;
 }

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <climits>
+#include <fstream>
+#include <sstream>
 
 namespace cpfloc::transport {
 namespace {
@@ -22,6 +24,17 @@ void ApplyClientSettings(grpc::ChannelArguments* args, size_t max_receive_bytes)
   args->SetMaxReceiveMessageSize(ClampToInt(max_receive_bytes));
   args->SetMaxSendMessageSize(-1);
   args->SetInt(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, kStreamWindowBytes);
+}
+
+StatusOr<std::string> ReadPemFile(const std::string& setting, const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return NotFoundError(setting + " '" + path + "' cannot be read");
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (text.str().find("-----BEGIN ") == std::string::npos) {
+    return InvalidArgumentError(setting + " '" + path + "' is not a PEM file (no -----BEGIN line)");
+  }
+  return text.str();
 }
 
 }  // namespace cpfloc::transport

@@ -8,6 +8,9 @@
 #include <grpcpp/support/channel_arguments.h>
 
 #include <cstddef>
+#include <string>
+
+#include "util/status.h"
 
 namespace cpfloc::transport {
 
@@ -17,5 +20,9 @@ inline constexpr int kStreamWindowBytes = 8 << 20;
 
 void ApplyServerSettings(grpc::ServerBuilder* builder, size_t max_message_bytes);
 void ApplyClientSettings(grpc::ChannelArguments* args, size_t max_receive_bytes);
+
+// The text of a PEM file (certificate, key or roots); `setting` names the flag or config key
+// in the error: NotFound when the file cannot be read, InvalidArgument when it is not PEM.
+StatusOr<std::string> ReadPemFile(const std::string& setting, const std::string& path);
 
 }  // namespace cpfloc::transport

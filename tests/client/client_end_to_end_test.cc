@@ -232,6 +232,84 @@ TEST_F(ClientEndToEnd, PreparedRequestCarriesEachCallsRequestId) {
   }
 }
 
+// A throw-away CA, a server certificate for 127.0.0.1 / localhost and a client certificate,
+// made with the openssl command; empty on success, else what failed.
+std::string MakeTestCertificates(const std::string& dir) {
+  const std::string openssl = "/usr/bin/openssl";  // Debian's package (scripts/install_deps.sh)
+  if (!std::filesystem::exists(openssl)) return openssl + " is missing: apt-get install openssl";
+  const std::string ec = "ec", curve = "ec_paramgen_curve:prime256v1";
+  std::ofstream(dir + "/san.ext") << "subjectAltName=IP:127.0.0.1,DNS:localhost\n";
+  const std::vector<std::vector<std::string>> steps = {
+      {openssl, "req", "-x509", "-newkey", ec, "-pkeyopt", curve, "-nodes", "-keyout", dir + "/ca.key",
+       "-out", dir + "/ca.pem", "-days", "2", "-subj", "/CN=cpfloc-test-ca"},
+      {openssl, "req", "-newkey", ec, "-pkeyopt", curve, "-nodes", "-keyout", dir + "/server.key", "-out",
+       dir + "/server.csr", "-subj", "/CN=localhost"},
+      {openssl, "x509", "-req", "-in", dir + "/server.csr", "-CA", dir + "/ca.pem", "-CAkey", dir + "/ca.key",
+       "-CAcreateserial", "-out", dir + "/server.pem", "-days", "2", "-extfile", dir + "/san.ext"},
+      {openssl, "req", "-newkey", ec, "-pkeyopt", curve, "-nodes", "-keyout", dir + "/client.key", "-out",
+       dir + "/client.csr", "-subj", "/CN=cpfloc-test-client"},
+      {openssl, "x509", "-req", "-in", dir + "/client.csr", "-CA", dir + "/ca.pem", "-CAkey", dir + "/ca.key",
+       "-CAcreateserial", "-out", dir + "/client.pem", "-days", "2"}};
+  for (const auto& step : steps) {
+    const ProcessResult made = RunProcess(step, kTimeoutSeconds);
+    if (made.exit_code != 0) return step[1] + " failed: " + made.err;
+  }
+  return "";
+}
+
+// TLS and mutual TLS between the real binaries: the right roots connect, plaintext and
+// missing client certificates are refused.
+TEST_F(ClientEndToEnd, TlsAndMutualTls) {
+  CPFLOC_CASTLE_SERVER(c);
+  const std::string dir = MakeTempDir("cpfloc-client-tls");
+  const std::string made = MakeTestCertificates(dir);
+  ASSERT_TRUE(made.empty()) << made;
+  const std::string model = "castle=" + c.dir + "/castle.cpfm";
+  for (const char* sub : {"/tls", "/mutual", "/half"}) std::filesystem::create_directories(dir + sub);
+
+  ServerProcess tls;
+  ASSERT_TRUE(tls.Start(CPFLOC_SERVER_BINARY,
+                        {"--model", model, "--tls-cert", dir + "/server.pem", "--tls-key", dir + "/server.key"},
+                        dir + "/tls"))
+      << tls.error();
+  const auto listed = Client({"models", "--server", tls.address(), "--tls-ca", dir + "/ca.pem"});
+  EXPECT_EQ(listed.exit_code, 0) << listed.err;
+  EXPECT_NE(listed.out.find("castle"), std::string::npos) << listed.out;
+  const auto localized = Client({"localize", "--server", tls.address(), "--tls-ca", dir + "/ca.pem", "--model",
+                                 "castle", "--features", c.features, "--queries", c.queries, "0002.jpg"});
+  EXPECT_EQ(localized.exit_code, 0) << localized.err;
+  EXPECT_NE(localized.out.find("0002.jpg: localized"), std::string::npos) << localized.out;
+  const auto plaintext = Client({"models", "--server", tls.address(), "--attempts", "1"});
+  EXPECT_NE(plaintext.exit_code, 0);
+  EXPECT_NE(plaintext.err.find("UNAVAILABLE"), std::string::npos) << plaintext.err;
+  const auto wrong_name = Client({"models", "--server", tls.address(), "--attempts", "1", "--tls-ca",
+                                  dir + "/ca.pem", "--tls-server-name", "somebody.else"});
+  EXPECT_NE(wrong_name.exit_code, 0) << "a certificate for another name was accepted";
+  EXPECT_EQ(tls.Stop(SIGTERM), 0) << tls.Log();
+
+  ServerProcess mutual;
+  ASSERT_TRUE(mutual.Start(CPFLOC_SERVER_BINARY,
+                           {"--model", model, "--tls-cert", dir + "/server.pem", "--tls-key",
+                            dir + "/server.key", "--tls-client-ca", dir + "/ca.pem"},
+                           dir + "/mutual"))
+      << mutual.error();
+  const auto anonymous = Client({"models", "--server", mutual.address(), "--attempts", "1", "--tls-ca",
+                                 dir + "/ca.pem"});
+  EXPECT_NE(anonymous.exit_code, 0) << "a client without a certificate was accepted";
+  const auto with_certificate = Client({"models", "--server", mutual.address(), "--tls-ca", dir + "/ca.pem",
+                                        "--tls-cert", dir + "/client.pem", "--tls-key", dir + "/client.key"});
+  EXPECT_EQ(with_certificate.exit_code, 0) << with_certificate.err;
+  EXPECT_NE(with_certificate.out.find("castle"), std::string::npos) << with_certificate.out;
+  EXPECT_EQ(mutual.Stop(SIGTERM), 0) << mutual.Log();
+
+  // Half a key pair is refused at start, naming the missing key.
+  ServerProcess half;
+  EXPECT_FALSE(half.Start(CPFLOC_SERVER_BINARY, {"--model", model, "--tls-cert", dir + "/server.pem"},
+                          dir + "/half"));
+  EXPECT_NE(half.Log().find("tls.key_file is missing"), std::string::npos) << half.Log();
+  std::filesystem::remove_all(dir);
+}
+
 TEST_F(ClientEndToEnd, ReplayOfAllQueriesMeetsTheAccuracyBar) {
   CPFLOC_CASTLE_SERVER(c);
   const std::string results = c.dir + "/replay_results.txt";

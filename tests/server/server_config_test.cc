@@ -5,6 +5,7 @@
 
 #include "server/model_repository.h"
 #include "server/server_config.h"
+#include "server/tls_credentials.h"
 #include "test_support/datasets.h"
 
 namespace cpfloc::server {
@@ -18,6 +19,7 @@ workers: 3
 queue_limit: 5
 shutdown_grace_seconds: 2.5
 retain_freed_memory_mb: 0
+tls: {cert_file: /etc/c.pem, key_file: /etc/k.pem, client_ca_file: /etc/ca.pem}
 limits: {max_features_per_request: 900, max_image_dimension: 4000, max_message_bytes: 2000000}
 localizer: {preset: aachen, verify_checksums: false}
 models:
@@ -31,6 +33,9 @@ models:
   EXPECT_EQ(config->queue_limit, 5u);
   EXPECT_DOUBLE_EQ(config->shutdown_grace_seconds, 2.5);
   EXPECT_EQ(config->retain_freed_memory_mb, 0u);
+  EXPECT_EQ(config->tls.cert_file, "/etc/c.pem");
+  EXPECT_EQ(config->tls.key_file, "/etc/k.pem");
+  EXPECT_EQ(config->tls.client_ca_file, "/etc/ca.pem");
   EXPECT_EQ(config->max_features_per_request, 900u);
   EXPECT_EQ(config->localizer_preset, "aachen");
   EXPECT_FALSE(config->verify_checksums);
@@ -50,6 +55,12 @@ TEST(ServerConfig, ErrorsNameTheKey) {
   ASSERT_FALSE(retain.ok());
   EXPECT_NE(retain.status().message().find("retain_freed_memory_mb is 4096"), std::string::npos)
       << retain.status().message();
+  auto half_tls = ParseServerConfig("tls: {key_file: k.pem}\n", "c.yaml");
+  ASSERT_FALSE(half_tls.ok());
+  EXPECT_NE(half_tls.status().message().find("tls.cert_file is missing"), std::string::npos);
+  auto ca_only = ParseServerConfig("tls: {client_ca_file: ca.pem}\n", "c.yaml");
+  ASSERT_FALSE(ca_only.ok());
+  EXPECT_NE(ca_only.status().message().find("tls.client_ca_file"), std::string::npos);
   auto twice = ParseServerConfig("models: {list: [{name: a, path: x}, {name: a, path: y}]}\n", "c.yaml");
   ASSERT_FALSE(twice.ok());
   EXPECT_NE(twice.status().message().find("twice"), std::string::npos);
@@ -92,6 +103,24 @@ TEST(ModelRepository, ServesTheLatestVersion) {
   EXPECT_EQ((*specs)[1].path, (fs::path(root) / "city/10/model.cpfm").string());
   EXPECT_EQ(ScanModelRepository(root + "/missing").status().code(), StatusCode::kNotFound);
   fs::remove_all(root);
+}
+
+TEST(TlsCredentials, UnreadableOrNonPemFilesAreRefusedNamingTheKey) {
+  TlsSettings tls;
+  EXPECT_TRUE(MakeServerCredentials(tls).ok());  // plaintext
+  tls.cert_file = "/nonexistent/server.pem";
+  tls.key_file = "/nonexistent/server.key";
+  const Status missing = MakeServerCredentials(tls).status();
+  EXPECT_EQ(missing.code(), StatusCode::kNotFound);
+  EXPECT_NE(missing.message().find("tls.cert_file '/nonexistent/server.pem'"), std::string::npos)
+      << missing.message();
+  const std::string dir = testing::MakeTempDir("cpfloc-tls-credentials");
+  std::ofstream(dir + "/not.pem") << "just text\n";
+  tls.cert_file = dir + "/not.pem";
+  const Status not_pem = MakeServerCredentials(tls).status();
+  EXPECT_EQ(not_pem.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(not_pem.message().find("not a PEM file"), std::string::npos) << not_pem.message();
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace
