@@ -112,6 +112,8 @@ int main(int argc, char** argv) {
   auto* max_opt = load_cmd->add_flag("--max", max_rate, "Closed loop (the default): each slot sends again as soon as answered");
   rate_opt->excludes(max_opt);
   load_cmd->add_option("--duration", load.duration_seconds, "Seconds of load")->capture_default_str();
+  load_cmd->add_flag("--stream", load.stream,
+                     "Each slot sends its requests on one LocalizeStream (in order, as a vehicle does) instead of unary calls");
   load_cmd->add_flag("--json", load.json, "Print the report as JSON");
   load_cmd->add_option("--report", load.report_path, "Also write the JSON report to this file");
 

@@ -23,6 +23,7 @@ std::string Fixed(double value, int digits) {
 nlohmann::json LoadReportToJson(const LoadReport& r) {
   nlohmann::json j;
   j["mode"] = r.mode;
+  j["rpc"] = r.rpc;
   j["concurrency"] = r.concurrency;
   if (r.mode == "open") j["target_rate"] = r.target_rate;
   j["duration_s"] = r.duration_seconds;
@@ -49,7 +50,7 @@ nlohmann::json LoadReportToJson(const LoadReport& r) {
 std::string FormatLoadReport(const LoadReport& r) {
   std::ostringstream out;
   out << "load: " << (r.mode == "open" ? "open loop at " + Fixed(r.target_rate, 1) + " req/s" : std::string("closed loop"))
-      << ", " << r.concurrency << " concurrent, " << Fixed(r.elapsed_seconds, 1) << " s (asked "
+      << (r.rpc == "stream" ? " on LocalizeStream" : "") << ", " << r.concurrency << " concurrent, " << Fixed(r.elapsed_seconds, 1) << " s (asked "
       << Fixed(r.duration_seconds, 1) << " s), " << r.models.size() << (r.models.size() == 1 ? " model" : " models")
       << "\n";
   out << "  requests    " << r.requests << ": " << r.ok << " answered (" << r.localized << " localized), " << r.errors

@@ -23,6 +23,7 @@ struct ModelLoad {
 
 struct LoadReport {
   std::string mode;             // "closed" (each slot sends when its last answer came) or "open"
+  std::string rpc = "unary";    // "unary" (Localize) or "stream" (one LocalizeStream per slot)
   uint32_t concurrency = 0;
   double target_rate = 0.0;     // requests/s in open-loop mode
   double duration_seconds = 0.0;  // asked

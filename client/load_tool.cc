@@ -122,17 +122,28 @@ int RunLoadTool(const LoadToolOptions& o) {
   const size_t num_queries = queries->size();
 
   auto worker = [&] {
+    // --stream: this slot's LocalizeStream, opened on first use and again after an error ended it.
+    std::unique_ptr<LocalizationStream> stream;
+    auto localize = [&](const PreparedRequest& request, const std::string& id) -> StatusOr<RemoteResult> {
+      if (!o.stream) return (*client)->Localize(request, id, &stop);
+      if (stream == nullptr) {
+        CPFLOC_ASSIGN_OR_RETURN(stream, (*client)->OpenStream(o.duration_seconds + o.connection.deadline_seconds));
+      }
+      auto result = stream->Localize(request, id);
+      if (!result.ok()) stream.reset();
+      return result;
+    };
     for (;;) {
       const uint64_t k = next++;
       // Open loop: request k belongs to the slot start + k / rate, whatever the answers do.
       const auto scheduled = open_loop ? start + Seconds(static_cast<double>(k) / o.rate) : Clock::now();
-      if (scheduled >= end || Clock::now() >= end) return;
+      if (scheduled >= end || Clock::now() >= end) break;
       if (open_loop) std::this_thread::sleep_until(scheduled);
       const auto sent = Clock::now();
       const bool late = open_loop && sent - scheduled > std::chrono::milliseconds(10);
       const size_t model = k % num_models;
       const size_t query = (k / num_models) % num_queries;
-      auto result = (*client)->Localize(requests[model][query], "load-" + std::to_string(k), &stop);
+      auto result = localize(requests[model][query], "load-" + std::to_string(k));
       // Open loop measures from the slot, so a slow server cannot hide its backlog (no
       // coordinated omission); closed loop from the send.
       const double latency_ms = std::chrono::duration<double, std::milli>(Clock::now() - scheduled).count();
@@ -143,6 +154,7 @@ int RunLoadTool(const LoadToolOptions& o) {
         recorder.RecordError(model, GrpcCodeName(code), 1, late);
       }
     }
+    if (stream != nullptr) (void)stream->Close();
   };
 
   std::vector<std::thread> workers;
@@ -162,6 +174,7 @@ int RunLoadTool(const LoadToolOptions& o) {
 
   LoadReport report = recorder.Report();
   report.mode = open_loop ? "open" : "closed";
+  report.rpc = o.stream ? "stream" : "unary";
   report.concurrency = o.concurrency;
   report.target_rate = o.rate;
   report.duration_seconds = o.duration_seconds;

@@ -23,6 +23,7 @@ struct LoadToolOptions {
   uint32_t concurrency = 2;         // requests in flight at most
   double rate = 0.0;                // open loop: requests/s; 0 = closed loop (--max)
   double duration_seconds = 10.0;
+  bool stream = false;              // each slot sends on one LocalizeStream (as a vehicle does)
   bool json = false;                // print the report as JSON
   std::string report_path;          // also write the JSON report here
   SiftExtractionOptions sift;

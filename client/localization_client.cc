@@ -97,6 +97,7 @@ struct WireRequest {
 namespace {
 
 constexpr const char* kLocalizeMethod = "/cpfloc.v1.Localization/Localize";
+constexpr const char* kLocalizeStreamMethod = "/cpfloc.v1.Localization/LocalizeStream";
 
 // The request's bytes followed by a serialized message holding only `request_id`: protobuf
 // merges concatenated messages (the last value of a field wins), so the server reads the
@@ -245,6 +246,104 @@ StatusOr<RemoteResult> LocalizationClient::Localize(const QueryView& query, cons
                                                     const std::string& request_id) const {
   CPFLOC_ASSIGN_OR_RETURN(const PreparedRequest prepared, Prepare(query, settings));
   return Localize(prepared, request_id);
+}
+
+// A LocalizeStream driven through its own completion queue: each step starts one operation and
+// waits for it, which keeps the class blocking and single-threaded.
+struct LocalizationStream::Impl {
+  ConnectionOptions options;
+  grpc::ClientContext context;
+  grpc::CompletionQueue queue;
+  std::unique_ptr<grpc::GenericClientAsyncReaderWriter> call;
+  bool ended = false;      // a read or write failed, or Close ran
+  Status final_status;     // after the end
+
+  // Waits for the operation tagged `tag`; false when it failed (the stream is over).
+  bool Await(void* tag) {
+    void* got = nullptr;
+    bool ok = false;
+    if (!queue.Next(&got, &ok) || got != tag) return false;
+    return ok;
+  }
+  // Collects the server's final status once the stream is over.
+  Status Finish(const std::string& what) {
+    if (!ended) {
+      ended = true;
+      grpc::Status status;
+      int tag = 0;
+      call->Finish(&status, &tag);
+      Await(&tag);
+      final_status = status.ok() ? Status::Ok() : FromGrpc(status, what, options, 1);
+      queue.Shutdown();
+      void* got = nullptr;
+      bool ok = false;
+      while (queue.Next(&got, &ok)) {
+      }
+    }
+    return final_status;
+  }
+};
+
+LocalizationStream::LocalizationStream(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+
+LocalizationStream::~LocalizationStream() {
+  if (impl_ != nullptr && !impl_->ended) (void)Close();
+}
+
+StatusOr<RemoteResult> LocalizationStream::Localize(const PreparedRequest& prepared,
+                                                    const std::string& request_id) {
+  if (prepared.wire_ == nullptr) return InvalidArgumentError("empty PreparedRequest");
+  const std::string what = "LocalizeStream frame with model '" + prepared.model() + "'";
+  if (impl_->ended) {
+    return impl_->final_status.ok() ? FailedPreconditionError("the stream is closed") : impl_->final_status;
+  }
+  const auto start = Clock::now();
+  int write_tag = 0, read_tag = 0;
+  impl_->call->Write(WithRequestId(*prepared.wire_, request_id), &write_tag);
+  grpc::ByteBuffer reply;
+  bool answered = impl_->Await(&write_tag);
+  if (answered) {
+    impl_->call->Read(&reply, &read_tag);
+    answered = impl_->Await(&read_tag);
+  }
+  if (!answered) {
+    const Status ended = impl_->Finish(what);
+    return ended.ok() ? UnavailableError(what + ": the server ended the stream") : ended;
+  }
+  v1::LocalizeResponse response;
+  if (!grpc::SerializationTraits<v1::LocalizeResponse>::Deserialize(&reply, &response).ok()) {
+    return InternalError(what + ": the server's LocalizeResponse does not parse");
+  }
+  RemoteResult result = FromLocalizeResponse(response);
+  result.latency_ms = MillisecondsSince(start);
+  result.attempts = 1;
+  return result;
+}
+
+Status LocalizationStream::Close() {
+  if (impl_->ended) return impl_->final_status;
+  int tag = 0;
+  impl_->call->WritesDone(&tag);
+  impl_->Await(&tag);
+  return impl_->Finish("LocalizeStream");
+}
+
+StatusOr<std::unique_ptr<LocalizationStream>> LocalizationClient::OpenStream(double stream_seconds) const {
+  if (!(stream_seconds > 0.0)) {
+    return InvalidArgumentError("stream deadline is " + std::to_string(stream_seconds) + " s; must be > 0");
+  }
+  auto impl = std::make_unique<LocalizationStream::Impl>();
+  impl->options = impl_->options;
+  impl->context.set_deadline(DeadlineFromNow(stream_seconds));
+  impl->call = impl_->generic_stub->PrepareCall(&impl->context, kLocalizeStreamMethod, &impl->queue);
+  int tag = 0;
+  impl->call->StartCall(&tag);
+  if (!impl->Await(&tag)) {
+    const Status ended = impl->Finish("LocalizeStream");
+    return ended.ok() ? UnavailableError("LocalizeStream on server '" + impl_->options.target + "' could not start")
+                      : ended;
+  }
+  return std::unique_ptr<LocalizationStream>(new LocalizationStream(std::move(impl)));
 }
 
 StatusOr<ModelInfo> LocalizationClient::GetModelStatus(const std::string& model) const {

@@ -29,8 +29,31 @@ class PreparedRequest {
 
  private:
   friend class LocalizationClient;
+  friend class LocalizationStream;
   std::shared_ptr<const WireRequest> wire_;
   std::string model_;
+};
+
+// One LocalizeStream call, as a vehicle uses it: frames are sent one after the other on the same
+// call and answered in order. Not thread-safe (one per sending thread). An error ends the
+// stream: the server finishes it with that frame's status; open a new one to go on.
+class LocalizationStream {
+ public:
+  ~LocalizationStream();  // closes the stream if it is still open
+  LocalizationStream(const LocalizationStream&) = delete;
+  LocalizationStream& operator=(const LocalizationStream&) = delete;
+
+  // Sends one frame and waits for its answer. The error, when the stream ended, carries the
+  // server's status for this frame; every later call fails at once.
+  StatusOr<RemoteResult> Localize(const PreparedRequest& request, const std::string& request_id);
+  // Half-closes and waits for the server's final status.
+  Status Close();
+
+ private:
+  friend class LocalizationClient;
+  struct Impl;
+  explicit LocalizationStream(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
 };
 
 class LocalizationClient {
@@ -51,6 +74,10 @@ class LocalizationClient {
                                   const std::atomic<bool>* stop = nullptr) const;
   StatusOr<RemoteResult> Localize(const QueryView& query, const RequestSettings& settings,
                                   const std::string& request_id) const;
+
+  // Opens a LocalizeStream whose deadline is `stream_seconds` from now (the whole stream).
+  // Connection failures surface on the first Localize.
+  StatusOr<std::unique_ptr<LocalizationStream>> OpenStream(double stream_seconds) const;
 
   // NOT_FOUND when the server does not host `model`.
   StatusOr<ModelInfo> GetModelStatus(const std::string& model) const;

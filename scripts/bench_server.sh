@@ -30,17 +30,22 @@ start_server() {  # port_file args...
 stop_server() { kill -TERM "$server_pid"; wait "$server_pid" || true; }
 rss_kib() { awk '/VmRSS/ {print $2}' "/proc/$1/status"; }
 
-for workers in 1 2; do
-  start_server "$out/server.port" --model castle="$model" --workers "$workers"
-  "$build/client/cpfloc-client" load --server "$address" --model castle "${queries[@]}" \
-    --concurrency 2 --max --duration "$seconds" --json > "$out/server.load.workers$workers.json"
+# Unary calls, then the same on LocalizeStream (one stream per client slot).
+for rpc in unary stream; do
+  flag=(); suffix=""
+  if [ "$rpc" = stream ]; then flag=(--stream); suffix=".stream"; fi
+  for workers in 1 2; do
+    start_server "$out/server.port" --model castle="$model" --workers "$workers"
+    "$build/client/cpfloc-client" load --server "$address" --model castle "${queries[@]}" "${flag[@]}" \
+      --concurrency 2 --max --duration "$seconds" --json > "$out/server.load.workers$workers$suffix.json"
+    stop_server
+  done
+  start_server "$out/server.port" --model castle="$model" --workers 1
+  "$build/client/cpfloc-client" load --server "$address" --model castle "${queries[@]}" "${flag[@]}" \
+    --concurrency 1 --max --duration "$seconds" --json > "$out/server.load.sequential$suffix.json"
+  if [ "$rpc" = unary ]; then echo "rss_one_model_kib $(rss_kib "$server_pid")" > "$out/server.rss.txt"; fi
   stop_server
 done
-start_server "$out/server.port" --model castle="$model" --workers 1
-"$build/client/cpfloc-client" load --server "$address" --model castle "${queries[@]}" \
-  --concurrency 1 --max --duration "$seconds" --json > "$out/server.load.sequential.json"
-echo "rss_one_model_kib $(rss_kib "$server_pid")" > "$out/server.rss.txt"
-stop_server
 cp "$model" "$out/castle_b.cpfm"; cp "$model" "$out/castle_c.cpfm"
 start_server "$out/server.port" --model castle="$model" --model b="$out/castle_b.cpfm" \
   --model c="$out/castle_c.cpfm" --workers 1
@@ -67,20 +72,25 @@ calls=$((seconds * 100))
 python3 - "$out" "$inprocess_ms" <<'PY'
 import json, re, sys
 out, inprocess = sys.argv[1], float(sys.argv[2])
-load = {n: json.load(open(f"{out}/server.load.{n}.json")) for n in ("sequential", "workers1", "workers2")}
+load = {n + s: json.load(open(f"{out}/server.load.{n}{s}.json"))
+        for s in ("", ".stream") for n in ("sequential", "workers1", "workers2")}
 floor = [dict(re.findall(r"(\w+)=(\S+)", l)) | {
     "p50": float(re.search(r"median ([\d.]+)", l).group(1)),
     "rps": float(re.search(r"([\d.]+) calls/s", l).group(1))} for l in open(f"{out}/server.transport.txt")]
 for name, r in load.items():
     lat = r["latency_ms"]
-    print(f"cpfloc-server {name:10s} {r['throughput_rps']:6.1f} req/s  p50 {lat['p50']:.2f}  p90 {lat['p90']:.2f}  p99 {lat['p99']:.2f} ms")
+    print(f"cpfloc-server {name:17s} {r['throughput_rps']:6.1f} req/s  p50 {lat['p50']:.2f}  p90 {lat['p90']:.2f}  p99 {lat['p99']:.2f} ms")
 for f in floor:
     print(f"floor workers={f['workers']} concurrency={f['concurrency']}  {f['rps']:6.1f} calls/s  p50 {f['p50']:.2f} ms")
-seq = load["sequential"]["latency_ms"]["p50"]
 print(f"in-process median {inprocess:.2f} ms")
-print(f"round trip - in-process: {seq - inprocess:+.2f} ms = {100 * (seq - inprocess) / inprocess:.1f} %"
-      f"  (floor: {floor[0]['p50'] - inprocess:+.2f} ms = {100 * (floor[0]['p50'] - inprocess) / inprocess:.1f} %)")
-print(f"throughput 2 workers / 1 worker: {load['workers2']['throughput_rps'] / load['workers1']['throughput_rps']:.2f}x"
-      f"  (floor: {floor[2]['rps'] / floor[1]['rps']:.2f}x)")
+for s in ("", ".stream"):
+    seq = load["sequential" + s]["latency_ms"]["p50"]
+    kind = "stream" if s else "unary "
+    print(f"{kind} round trip - in-process: {seq - inprocess:+.2f} ms = {100 * (seq - inprocess) / inprocess:.1f} %"
+          f"   throughput 2 workers / 1 worker: "
+          f"{load['workers2' + s]['throughput_rps'] / load['workers1' + s]['throughput_rps']:.2f}x")
+print(f"floor  round trip - in-process: {floor[0]['p50'] - inprocess:+.2f} ms = "
+      f"{100 * (floor[0]['p50'] - inprocess) / inprocess:.1f} %   throughput 2 workers / 1 worker: "
+      f"{floor[2]['rps'] / floor[1]['rps']:.2f}x")
 PY
 cat "$out/server.rss.txt"

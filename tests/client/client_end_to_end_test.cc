@@ -355,6 +355,75 @@ TEST_F(ClientEndToEnd, ClosedLoopLoadAtTwoConcurrentRequests) {
   EXPECT_LT(run.seconds, 2.5 + 10.0);
 }
 
+TEST_F(ClientEndToEnd, ClosedLoopLoadOnStreams) {
+  CPFLOC_CASTLE_SERVER(c);
+  const auto run = Client({"load", "--server", c.server.address(), "--model", "castle", "castle_b", "--queries",
+                           c.queries, "--features", c.features, "--concurrency", "2", "--stream", "--duration",
+                           "2", "--json"});
+  ASSERT_EQ(run.exit_code, 0) << run.err << run.out;
+  const auto report = nlohmann::json::parse(run.out, nullptr, false);
+  ASSERT_TRUE(report.is_object()) << run.out;
+  EXPECT_EQ(report["rpc"], "stream");
+  EXPECT_GT(report["ok"].get<uint64_t>(), 2u);
+  EXPECT_EQ(report["errors"].get<uint64_t>(), 0u) << report["errors_by_status"].dump();
+  EXPECT_EQ(report["ok"], report["requests"]);
+  EXPECT_EQ(report["localized"], report["ok"]);
+  EXPECT_GT(report["per_model"]["castle_b"]["ok"].get<uint64_t>(), 0u);
+}
+
+// A stream answers frames in order with their ids; a bad frame ends it with that frame's status,
+// later frames on it fail at once, and a new stream works again.
+TEST_F(ClientEndToEnd, StreamAnswersInOrderAndEndsOnAnError) {
+  CPFLOC_CASTLE_SERVER(c);
+  auto list = colmap::ReadQueryList(c.queries);
+  ASSERT_TRUE(list.ok()) << list.status().ToString();
+  auto source = QuerySource::Open(c.features);
+  ASSERT_TRUE(source.ok()) << source.status().ToString();
+  client::ConnectionOptions connection;
+  connection.target = c.server.address();
+  auto remote = client::LocalizationClient::Create(connection);
+  ASSERT_TRUE(remote.ok()) << remote.status().ToString();
+  std::vector<client::PreparedRequest> prepared;
+  client::RequestSettings settings;
+  settings.model = "castle";
+  for (const auto& entry : *list) {
+    auto query = (*source)->Load(entry);
+    ASSERT_TRUE(query.ok()) << query.status().ToString();
+    auto request = client::LocalizationClient::Prepare(query->view(), settings);
+    ASSERT_TRUE(request.ok()) << request.status().ToString();
+    prepared.push_back(std::move(request).value());
+  }
+  auto stream = (*remote)->OpenStream(60.0);
+  ASSERT_TRUE(stream.ok()) << stream.status().ToString();
+  for (size_t i = 0; i < prepared.size(); ++i) {
+    auto result = (*stream)->Localize(prepared[i], "frame-" + std::to_string(i));
+    ASSERT_TRUE(result.ok()) << result.status().ToString();
+    EXPECT_EQ(result->request_id, "frame-" + std::to_string(i));
+    EXPECT_TRUE(result->success) << (*list)[i].name;
+    EXPECT_LT(ErrorAgainstReference(c, (*list)[i].name, RemoteResultToJson(*result)["cam_from_world"]).position_m,
+              kMaxPositionErrorM);
+  }
+  client::RequestSettings unknown = settings;
+  unknown.model = "no-such-model";
+  auto query = (*source)->Load(list->front());
+  ASSERT_TRUE(query.ok());
+  auto bad = client::LocalizationClient::Prepare(query->view(), unknown);
+  ASSERT_TRUE(bad.ok());
+  auto refused = (*stream)->Localize(*bad, "bad");
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), StatusCode::kNotFound) << refused.status().ToString();
+  EXPECT_NE(refused.status().message().find("no-such-model"), std::string::npos) << refused.status().message();
+  auto after = (*stream)->Localize(prepared[0], "after");
+  EXPECT_FALSE(after.ok());
+  EXPECT_EQ(after.status().code(), StatusCode::kNotFound);
+  auto again = (*remote)->OpenStream(60.0);
+  ASSERT_TRUE(again.ok()) << again.status().ToString();
+  auto fresh = (*again)->Localize(prepared[0], "fresh");
+  ASSERT_TRUE(fresh.ok()) << fresh.status().ToString();
+  EXPECT_EQ(fresh->request_id, "fresh");
+  EXPECT_TRUE((*again)->Close().ok());
+}
+
 TEST_F(ClientEndToEnd, OpenLoopLoadSpreadsOverTwoModels) {
   CPFLOC_CASTLE_SERVER(c);
   constexpr double kRate = 8.0, kDuration = 2.0;
