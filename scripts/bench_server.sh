@@ -1,13 +1,16 @@
 #!/usr/bin/env bash
-# Server benchmarks of docs/BENCHMARKS.md: throughput with 1 vs 2 workers (closed loop, 2
-# requests in flight), client round trip vs in-process latency, the same figures for the
-# transport floor (bench/server/transport_bench: a gRPC server that only stays busy for the
-# in-process median), and RSS with 1 and 3 models loaded. Loopback only; every run stops by
-# itself.
-# Usage: bash scripts/bench_server.sh [SECONDS]    (needs a built tree: scripts/build.sh)
+# Server benchmarks of docs/BENCHMARKS.md, "Server": throughput with 1 vs 2 workers (closed
+# loop, 2 requests in flight), the sequential round trip vs the in-process latency, both for
+# unary Localize and for LocalizeStream, the same figures for the transport floor
+# (bench/server/transport_bench: a gRPC server that only stays busy for the in-process median),
+# and RSS with 1 and 3 models loaded. Each round runs everything once, interleaved; the summary
+# gives the median over rounds of every figure and of every ratio (this machine is shared).
+# Loopback only; every run stops by itself.
+# Usage: bash scripts/bench_server.sh [SECONDS_PER_RUN] [ROUNDS]   (needs scripts/build.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-seconds=${1:-10}
+seconds=${1:-8}
+rounds=${2:-3}
 build=${CPFLOC_BUILD_DIR:-build}
 data=${CPFLOC_DATASETS:-../shared/datasets}
 out=${CPFLOC_BENCH_DIR:-out/benchmarks}
@@ -17,6 +20,7 @@ model="$out/castle.cpfm"
 [ -f "$model" ] || "$build/src/tools/cpfloc" -q build --sparse "$castle/map" \
   --database "$castle/map/database.db" --out "$model" > /dev/null
 queries=(--queries "$castle/queries/queries_with_intrinsics.txt" --features "$castle/queries/query_features.db")
+transport=("$build/bench/server/transport_bench" "${queries[@]}")
 
 start_server() {  # port_file args...
   local port_file=$1; shift
@@ -29,68 +33,75 @@ start_server() {  # port_file args...
 }
 stop_server() { kill -TERM "$server_pid"; wait "$server_pid" || true; }
 rss_kib() { awk '/VmRSS/ {print $2}' "/proc/$1/status"; }
-
-# Unary calls, then the same on LocalizeStream (one stream per client slot).
-for rpc in unary stream; do
-  flag=(); suffix=""
-  if [ "$rpc" = stream ]; then flag=(--stream); suffix=".stream"; fi
-  for workers in 1 2; do
-    start_server "$out/server.port" --model castle="$model" --workers "$workers"
-    "$build/client/cpfloc-client" load --server "$address" --model castle "${queries[@]}" "${flag[@]}" \
-      --concurrency 2 --max --duration "$seconds" --json > "$out/server.load.workers$workers$suffix.json"
-    stop_server
-  done
-  start_server "$out/server.port" --model castle="$model" --workers 1
-  "$build/client/cpfloc-client" load --server "$address" --model castle "${queries[@]}" "${flag[@]}" \
-    --concurrency 1 --max --duration "$seconds" --json > "$out/server.load.sequential$suffix.json"
-  if [ "$rpc" = unary ]; then echo "rss_one_model_kib $(rss_kib "$server_pid")" > "$out/server.rss.txt"; fi
+load() {  # name workers concurrency [--stream]
+  local name=$1 workers=$2 concurrency=$3; shift 3
+  start_server "$out/server.port" --model castle="$model" --workers "$workers"
+  "$build/client/cpfloc-client" --quiet load --server "$address" --model castle "${queries[@]}" "$@" \
+    --concurrency "$concurrency" --max --duration "$seconds" --json > "$out/server.$name.r$round.json"
+  if [ "$name" = unary_sequential ]; then echo "$(rss_kib "$server_pid")" > "$out/server.rss_one.r$round.txt"; fi
   stop_server
+}
+
+for round in $(seq 1 "$rounds"); do
+  echo "bench_server: round $round / $rounds" >&2
+  "$build/bench/pipeline/localize_bench" --model "$model" "${queries[@]}" --repeats 20 \
+    > "$out/server.inprocess.r$round.txt"
+  # The in-process median of the default configuration (the last "total" figure).
+  inprocess_ms=$(awk '$1 == "total" && $2 ~ /^[0-9.]+$/ {t = $2} END {print t}' "$out/server.inprocess.r$round.txt")
+  echo "$inprocess_ms" > "$out/server.inprocess_ms.r$round.txt"
+  load unary_sequential 1 1
+  load unary_workers1 1 2
+  load unary_workers2 2 2
+  load stream_sequential 1 1 --stream
+  load stream_workers1 1 2 --stream
+  load stream_workers2 2 2 --stream
+  calls=$((seconds * 100))
+  {
+    "${transport[@]}" --work-ms "$inprocess_ms" --calls "$calls"
+    "${transport[@]}" --work-ms "$inprocess_ms" --calls "$calls" --concurrency 2 --workers 1
+    "${transport[@]}" --work-ms "$inprocess_ms" --calls "$calls" --concurrency 2 --workers 2
+  } > "$out/server.floor.r$round.txt"
 done
+
 cp "$model" "$out/castle_b.cpfm"; cp "$model" "$out/castle_c.cpfm"
 start_server "$out/server.port" --model castle="$model" --model b="$out/castle_b.cpfm" \
   --model c="$out/castle_c.cpfm" --workers 1
-"$build/client/cpfloc-client" load --server "$address" --model castle b c "${queries[@]}" \
+"$build/client/cpfloc-client" --quiet load --server "$address" --model castle b c "${queries[@]}" \
   --concurrency 1 --max --duration 3 --json > /dev/null
-echo "rss_three_models_kib $(rss_kib "$server_pid")" >> "$out/server.rss.txt"
-echo "model_file_bytes $(stat -c %s "$model")" >> "$out/server.rss.txt"
+rss_three=$(rss_kib "$server_pid")
 stop_server
-"$build/bench/pipeline/localize_bench" --model "$model" "${queries[@]}" --repeats 20 \
-  > "$out/server.inprocess.txt"
-# The in-process median of the default configuration (the second "total" line).
-inprocess_ms=$(awk '$1 == "total" && $2 ~ /^[0-9.]+$/ {t = $2} END {print t}' "$out/server.inprocess.txt")
 
-# The transport floor: an in-process gRPC server that only keeps a core busy for the same time.
-transport=("$build/bench/server/transport_bench" --queries "$castle/queries/queries_with_intrinsics.txt"
-           --features "$castle/queries/query_features.db" --work-ms "$inprocess_ms")
-calls=$((seconds * 100))
-{
-  "${transport[@]}" --calls "$calls"
-  "${transport[@]}" --calls "$calls" --concurrency 2 --workers 1
-  "${transport[@]}" --calls "$calls" --concurrency 2 --workers 2
-} > "$out/server.transport.txt"
-
-python3 - "$out" "$inprocess_ms" <<'PY'
-import json, re, sys
-out, inprocess = sys.argv[1], float(sys.argv[2])
-load = {n + s: json.load(open(f"{out}/server.load.{n}{s}.json"))
-        for s in ("", ".stream") for n in ("sequential", "workers1", "workers2")}
-floor = [dict(re.findall(r"(\w+)=(\S+)", l)) | {
-    "p50": float(re.search(r"median ([\d.]+)", l).group(1)),
-    "rps": float(re.search(r"([\d.]+) calls/s", l).group(1))} for l in open(f"{out}/server.transport.txt")]
-for name, r in load.items():
-    lat = r["latency_ms"]
-    print(f"cpfloc-server {name:17s} {r['throughput_rps']:6.1f} req/s  p50 {lat['p50']:.2f}  p90 {lat['p90']:.2f}  p99 {lat['p99']:.2f} ms")
-for f in floor:
-    print(f"floor workers={f['workers']} concurrency={f['concurrency']}  {f['rps']:6.1f} calls/s  p50 {f['p50']:.2f} ms")
-print(f"in-process median {inprocess:.2f} ms")
-for s in ("", ".stream"):
-    seq = load["sequential" + s]["latency_ms"]["p50"]
-    kind = "stream" if s else "unary "
-    print(f"{kind} round trip - in-process: {seq - inprocess:+.2f} ms = {100 * (seq - inprocess) / inprocess:.1f} %"
-          f"   throughput 2 workers / 1 worker: "
-          f"{load['workers2' + s]['throughput_rps'] / load['workers1' + s]['throughput_rps']:.2f}x")
-print(f"floor  round trip - in-process: {floor[0]['p50'] - inprocess:+.2f} ms = "
-      f"{100 * (floor[0]['p50'] - inprocess) / inprocess:.1f} %   throughput 2 workers / 1 worker: "
-      f"{floor[2]['rps'] / floor[1]['rps']:.2f}x")
+python3 - "$out" "$rounds" "$rss_three" "$(stat -c %s "$model")" <<'PY'
+import json, re, statistics, sys
+out, rounds, rss_three, model_bytes = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+med = statistics.median
+rows = {}  # figure -> values over rounds
+def add(key, value): rows.setdefault(key, []).append(value)
+for r in range(1, rounds + 1):
+    inprocess = float(open(f"{out}/server.inprocess_ms.r{r}.txt").read())
+    add("in-process median ms", inprocess)
+    for rpc in ("unary", "stream"):
+        runs = {n: json.load(open(f"{out}/server.{rpc}_{n}.r{r}.json")) for n in ("sequential", "workers1", "workers2")}
+        seq = runs["sequential"]["latency_ms"]["p50"]
+        add(f"{rpc}: sequential p50 ms", seq)
+        add(f"{rpc}: 1 worker req/s", runs["workers1"]["throughput_rps"])
+        add(f"{rpc}: 2 workers req/s", runs["workers2"]["throughput_rps"])
+        add(f"{rpc}: round trip - in-process ms", seq - inprocess)
+        add(f"{rpc}: round trip - in-process %", 100 * (seq - inprocess) / inprocess)
+        add(f"{rpc}: 2 workers / 1 worker", runs["workers2"]["throughput_rps"] / runs["workers1"]["throughput_rps"])
+        add(f"{rpc}: errors", sum(run["errors"] for run in runs.values()))
+    floor = [(float(re.search(r"median ([\d.]+)", l).group(1)), float(re.search(r"([\d.]+) calls/s", l).group(1)))
+             for l in open(f"{out}/server.floor.r{r}.txt")]
+    add("floor: sequential p50 ms", floor[0][0])
+    add("floor: 1 worker calls/s", floor[1][1])
+    add("floor: 2 workers calls/s", floor[2][1])
+    add("floor: round trip - in-process ms", floor[0][0] - inprocess)
+    add("floor: round trip - in-process %", 100 * (floor[0][0] - inprocess) / inprocess)
+    add("floor: 2 workers / 1 worker", floor[2][1] / floor[1][1])
+    add("RSS one model KiB (after load)", int(open(f"{out}/server.rss_one.r{r}.txt").read()))
+print(f"{'figure':40s} {'median':>9s}   rounds")
+for key, values in rows.items():
+    print(f"{key:40s} {med(values):9.2f}   " + " ".join(f"{v:.2f}" for v in values))
+print(f"{'RSS three models KiB (after load)':40s} {rss_three:9d}")
+print(f"{'model file bytes':40s} {model_bytes:9d}")
 PY
-cat "$out/server.rss.txt"
