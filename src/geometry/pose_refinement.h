@@ -19,7 +19,7 @@ struct PoseRefinementOptions {
   RobustLoss loss = RobustLoss::kCauchy;
   double loss_scale = 2.0;     // pixels: residuals beyond it are down-weighted
   bool refine_focal = false;   // also refine the focal length (log-parametrised, stays > 0)
-  double relative_cost_tolerance = 1e-10;  // stop when an accepted step improves less
+  double relative_cost_tolerance = 1e-6;  // stop when an accepted step improves less
 
   Status Validate() const;
 };

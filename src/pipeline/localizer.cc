@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <optional>
 
 #include "filtering/filter_cascade.h"
@@ -20,7 +21,8 @@ struct LocalizerScratch {
   std::vector<uint64_t> signatures;
   CascadeScratch cascade;
   CascadeResult cascade_result;
-  std::vector<Eigen::Vector2d> centred_keypoints;  // per query keypoint
+  std::vector<Eigen::Vector2d> centred_keypoints;  // per query keypoint (NaN where not needed)
+  std::vector<uint32_t> needed_keypoints;          // the query indices the pose stages read
   std::vector<Eigen::Vector2d> points2d;
   std::vector<Eigen::Vector3d> points3d;
   std::vector<uint32_t> match_indices;  // indices into cascade_result.matches
@@ -162,15 +164,26 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   result.cascade = cascade.diagnostics;
 
   // Centred (and, with intrinsics, undistorted) keypoints in pixels of the pose stages' focal.
+  // Only the keypoints of the QSR selection and of the visibility pool are read from here on:
+  // undistortion is iterative, and doing it for all keypoints cost ~1 ms of a castle query.
   const PoseStageOptions& po = options.pose;
   const double max_dimension = std::max(query.image_width, query.image_height);
   double focal = 0.0;
-  scratch.centred_keypoints.resize(n);
+  scratch.centred_keypoints.assign(n, Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN()));
+  scratch.needed_keypoints.clear();
+  for (const std::vector<uint32_t>* list : {&cascade.selection, &cascade.visibility_pool}) {
+    for (uint32_t m : *list) scratch.needed_keypoints.push_back(cascade.matches[m].query_index);
+  }
+  std::sort(scratch.needed_keypoints.begin(), scratch.needed_keypoints.end());
+  scratch.needed_keypoints.erase(std::unique(scratch.needed_keypoints.begin(), scratch.needed_keypoints.end()),
+                                 scratch.needed_keypoints.end());
+  const auto pixel_of = [&](uint32_t i) {
+    return Eigen::Vector2d(query.keypoints_xy[2 * i], query.keypoints_xy[2 * i + 1]);
+  };
   if (camera) {
     focal = camera->mean_focal();
-    for (size_t i = 0; i < n; ++i) {
-      const Eigen::Vector2d pixel(query.keypoints_xy[2 * i], query.keypoints_xy[2 * i + 1]);
-      scratch.centred_keypoints[i] = camera->ImageToNormalized(pixel) * focal;
+    for (uint32_t i : scratch.needed_keypoints) {
+      scratch.centred_keypoints[i] = camera->ImageToNormalized(pixel_of(i)) * focal;
     }
   } else {
     // Unknown focal: only pixel offsets from the principal point (no undistortion, which would
@@ -181,10 +194,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
         options.principal_point == UnknownFocalPrincipalPoint::kFromIntrinsics) {
       centre = request_camera->principal_point();
     }
-    for (size_t i = 0; i < n; ++i) {
-      scratch.centred_keypoints[i] =
-          Eigen::Vector2d(query.keypoints_xy[2 * i], query.keypoints_xy[2 * i + 1]) - centre;
-    }
+    for (uint32_t i : scratch.needed_keypoints) scratch.centred_keypoints[i] = pixel_of(i) - centre;
   }
   result.pose.focal_known = camera.has_value();
 
@@ -273,9 +283,8 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   if (undistort_with_estimate) {
     CPFLOC_ASSIGN_OR_RETURN(const CameraModel estimated, CameraWithFocal(query, focal));
     if (estimated.has_distortion()) {
-      for (size_t i = 0; i < n; ++i) {
-        const Eigen::Vector2d pixel(query.keypoints_xy[2 * i], query.keypoints_xy[2 * i + 1]);
-        scratch.centred_keypoints[i] = estimated.ImageToNormalized(pixel) * focal;
+      for (uint32_t i : scratch.needed_keypoints) {
+        scratch.centred_keypoints[i] = estimated.ImageToNormalized(pixel_of(i)) * focal;
       }
     }
   }
