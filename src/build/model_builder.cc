@@ -5,15 +5,16 @@
 #include <algorithm>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <unordered_map>
 
 #include "build/map_observations.h"
+#include "build/reused_vocabulary.h"
 #include "colmap/database.h"
 #include "colmap/reconstruction_io.h"
 #include "index/hamming_embedding.h"
 #include "index/quantizer.h"
 #include "index/vocabulary_training.h"
-#include "model/model.h"
 #include "model/model_writer.h"
 #include "util/descriptor.h"
 #include "util/progress.h"
@@ -62,6 +63,16 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
   BuildReport local_report;
   BuildReport& rep = report != nullptr ? *report : local_report;
   Timer total, step;
+
+  // --- The reused vocabulary first: reading a large map takes minutes, and a bad
+  // --vocabulary-from should fail before that, not after.
+  std::optional<ReusedVocabulary> reused_vocabulary;
+  if (!options.vocabulary_from.empty()) {
+    spdlog::info("reading the vocabulary of {}", options.vocabulary_from);
+    CPFLOC_ASSIGN_OR_RETURN(reused_vocabulary, LoadReusedVocabulary(options.vocabulary_from));
+    rep.seconds_vocabulary = step.ElapsedSeconds();
+    step.Restart();
+  }
 
   // --- Reading.
   spdlog::info("reading COLMAP model {}", options.sparse_dir);
@@ -122,18 +133,13 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
   step.Restart();
   std::vector<float> reused_projection;
   uint64_t projection_seed = options.projection_seed;
-  if (!options.vocabulary_from.empty()) {
-    CPFLOC_ASSIGN_OR_RETURN(const auto other,
-                            Model::Open(options.vocabulary_from, ModelOpenOptions{}));
-    CPFLOC_ASSIGN_OR_RETURN(ModelContent other_content, ReadModelContent(*other));
-    content.num_words = other_content.num_words;
-    content.coarse_centroids = std::move(other_content.coarse_centroids);
-    content.coarse_word_offsets = std::move(other_content.coarse_word_offsets);
-    content.word_centroids = std::move(other_content.word_centroids);
-    if (other_content.signature_bits == options.signature_bits) {
-      reused_projection = std::move(other_content.projection);
-      projection_seed = other_content.projection_seed;
+  if (reused_vocabulary.has_value()) {
+    reused_vocabulary->MoveVocabularyInto(content);
+    if (reused_vocabulary->signature_bits == options.signature_bits) {
+      reused_projection = std::move(reused_vocabulary->projection);
+      projection_seed = reused_vocabulary->projection_seed;
     }
+    reused_vocabulary.reset();
     rep.vocabulary_source = "reused from " + AbsolutePath(options.vocabulary_from);
   } else {
     VocabularyTrainingOptions vocabulary_options;
@@ -152,7 +158,7 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
                             " descriptors";
     vocabulary.MoveInto(content);
   }
-  rep.seconds_vocabulary = step.ElapsedSeconds();
+  rep.seconds_vocabulary += step.ElapsedSeconds();
 
   // --- Assignment of every observation to its word.
   step.Restart();

@@ -26,12 +26,14 @@ StatusOr<std::vector<QueryEntry>> ReadQueryList(const std::string& path) {
     if (fields.tokens().CountRemaining() > 0) {
       Camera camera;
       std::string_view model_name;
-      if (!fields.Token("MODEL", &model_name) || !fields.Integer("WIDTH", &camera.width) ||
-          !fields.Integer("HEIGHT", &camera.height)) {
-        return fields.status();
-      }
+      if (!fields.Token("MODEL", &model_name)) return fields.status();
+      // The model before the size: on a garbage line the second token is what is wrong, and
+      // "WIDTH 'x' is not an integer" would point at the wrong field.
       auto model = CameraModelFromName(std::string(model_name));
       if (!model.ok()) return fields.Error(model.status().message());
+      if (!fields.Integer("WIDTH", &camera.width) || !fields.Integer("HEIGHT", &camera.height)) {
+        return fields.status();
+      }
       if (camera.width == 0 || camera.height == 0) {
         return fields.Error("query '" + entry.name + "': image size " +
                             std::to_string(camera.width) + "x" + std::to_string(camera.height) +

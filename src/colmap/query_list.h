@@ -17,7 +17,8 @@ struct QueryEntry {
   std::optional<Camera> camera;  // camera_id is 0
 };
 
-// Errors name the file and line number.
+// Errors name the file and line number; an unknown MODEL is reported as such (with the accepted
+// models) before WIDTH / HEIGHT are read.
 StatusOr<std::vector<QueryEntry>> ReadQueryList(const std::string& path);
 Status WriteQueryList(const std::vector<QueryEntry>& queries, const std::string& path);
 

@@ -98,6 +98,13 @@ StatusOr<std::vector<ResultEntry>> ParseResults(const std::string& contents,
     }
     entries.push_back(std::move(entry));
   }
+  // Nothing to score is almost always a run that died before writing its results; "0 / 0
+  // localized" would pass for a result.
+  if (entries.empty()) {
+    return InvalidArgumentError("results file '" + path +
+                                "' has no results: no pose line (name qw qx qy qz tx ty tz) and "
+                                "no '# FAILED name: reason' line");
+  }
   return entries;
 }
 

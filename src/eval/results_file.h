@@ -22,7 +22,8 @@ struct ResultEntry {
 };
 
 // Errors name the file and the line: wrong number of fields, a non-number or non-finite value,
-// a quaternion that is not unit length (1e-3), a name given twice.
+// a quaternion that is not unit length (1e-3), a name given twice. A file without any pose or
+// FAILED line (empty, or only comments) is an error naming the file.
 StatusOr<std::vector<ResultEntry>> ReadResultsFile(const std::string& path);
 
 // Parses file contents; `path` only names the source in error messages.

@@ -1,15 +1,18 @@
 #include "model/model_writer.h"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
+#include <charconv>
 #include <cstring>
 #include <filesystem>
 #include <limits>
 #include <memory>
 #include <span>
+#include <string_view>
 #include <vector>
 
 #include "model/array_checks.h"
@@ -181,7 +184,47 @@ Status WriteSection(TempFile& file, SectionPlan& plan, Progress* progress) {
   return Status::Ok();
 }
 
+// The temporary file's name: `path.tmp-<pid>` (RemoveStaleModelTempFiles parses it back).
+std::string TempFilePrefix(const std::string& path) { return path + ".tmp-"; }
+
+// The pid of a `<prefix><digits>` name, or 0 when the suffix is not a pid.
+pid_t PidOfTempFileName(std::string_view name, std::string_view prefix) {
+  if (name.size() <= prefix.size() || name.substr(0, prefix.size()) != prefix) return 0;
+  const std::string_view digits = name.substr(prefix.size());
+  pid_t pid = 0;
+  const auto [end, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), pid);
+  if (ec != std::errc() || end != digits.data() + digits.size() || pid <= 0) return 0;
+  return pid;
+}
+
+bool ProcessIsGone(pid_t pid) { return ::kill(pid, 0) != 0 && errno == ESRCH; }
+
 }  // namespace
+
+// Why stale files are removed at the next write rather than by a SIGINT/SIGTERM handler around
+// the write: a handler cannot cover SIGKILL, a crash or a power loss, and a library installing
+// process-wide handlers would fight those of its caller (the server's graceful shutdown). The
+// next `cpfloc build` of the same model cleans up whatever the killed one left.
+std::vector<std::string> RemoveStaleModelTempFiles(const std::string& path) {
+  namespace fs = std::filesystem;
+  const fs::path target(path);
+  const fs::path directory = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  const std::string prefix = TempFilePrefix(target.filename().string());
+  std::vector<std::string> removed;
+  std::error_code ec;
+  for (fs::directory_iterator it(directory, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    const pid_t pid = PidOfTempFileName(name, prefix);
+    if (pid == 0 || pid == ::getpid() || !ProcessIsGone(pid)) continue;
+    std::error_code type_ec;
+    if (it->symlink_status(type_ec).type() != fs::file_type::regular) continue;
+    // A stale name built from `path` itself, so the caller sees the path it would write.
+    const std::string stale = TempFilePrefix(path) + name.substr(prefix.size());
+    std::error_code remove_ec;
+    if (fs::remove(it->path(), remove_ec)) removed.push_back(stale);
+  }
+  return removed;
+}
 
 Status WriteModel(const ModelContent& content, const std::string& path) {
   if (Status status = ValidateModelContent(content); !status.ok()) {
@@ -291,7 +334,8 @@ Status WriteModel(const ModelContent& content, const std::string& path) {
   const uint64_t file_size = position;
 
   const std::filesystem::path target(path);
-  const std::string temp_path = path + ".tmp-" + std::to_string(::getpid());
+  RemoveStaleModelTempFiles(path);
+  const std::string temp_path = TempFilePrefix(path) + std::to_string(::getpid());
   TempFile file(temp_path);
   CPFLOC_RETURN_IF_ERROR(file.Create());
   {

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "model/model_content.h"
 #include "util/status.h"
@@ -12,6 +13,15 @@ namespace cpfloc {
 // directory, fsyncs and renames it over `path`, so a reader never sees a partial model. On any
 // failure the temporary file is removed and `path` is left as it was. Point image ids are stored
 // as uint16 when the model has at most 65,535 images, point COLMAP ids as uint32 when they fit.
+// Before writing, removes the temporary files of earlier writers that died (RemoveStale...).
 Status WriteModel(const ModelContent& content, const std::string& path);
+
+// A writer killed mid-write (Ctrl-C, SIGTERM, SIGKILL, a crash, power loss) leaves
+// `path.tmp-<pid>` behind. Removes every such file of `path` whose pid names no running process
+// (kill(pid, 0) fails with ESRCH); files of running writers, of other models and names whose
+// suffix is not a pid are kept. Best effort: a file that cannot be removed is left. Returns the
+// removed paths. Assumes the directory is written from one host (pids of another host mean
+// nothing here).
+std::vector<std::string> RemoveStaleModelTempFiles(const std::string& path);
 
 }  // namespace cpfloc

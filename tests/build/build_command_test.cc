@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -238,6 +239,45 @@ TEST_F(BuildCommandTest, TrackNamingUnknownImage) {
     points << "999999 1.0 2.0 3.0 10 20 30 0.5 4242 0\n";
   }
   ExpectFailure(Args(written, out_), {"points3D.txt", "4242"});
+}
+
+TEST_F(BuildCommandTest, BrokenVocabularyFailsBeforeTheMapIsRead) {
+  // With the database missing as well, the message names the vocabulary model: it is opened
+  // and validated before the (expensive) map read.
+  WrittenScene written = WriteScene(MakeScene(), dir_ + "/map");
+  written.database_path = dir_ + "/no-such.db";
+  const std::string broken = dir_ + "/broken.cpf";
+  std::ofstream(broken, std::ios::binary) << std::string(200, 'x');
+  const CommandResult result =
+      RunCpfloc(Args(written, out_, "--vocabulary-from " + Quote(broken)));
+  EXPECT_EQ(result.exit_code, 1) << result.output;
+  EXPECT_NE(result.output.find("--vocabulary-from '" + broken + "'"), std::string::npos)
+      << result.output;
+  EXPECT_NE(result.output.find("not a cpfloc model file"), std::string::npos) << result.output;
+  EXPECT_EQ(result.output.find("no-such.db"), std::string::npos) << result.output;
+  EXPECT_TRUE(ListDirectory(out_dir_).empty());
+}
+
+// A build killed while writing (SIGINT, SIGTERM, SIGKILL) leaves `<out>.tmp-<pid>`; the next
+// build removes those of processes that no longer exist, and keeps those of running ones.
+TEST_F(BuildCommandTest, RemovesStaleTemporaryFilesOfDeadProcesses) {
+  const pid_t dead = fork();
+  ASSERT_GE(dead, 0);
+  if (dead == 0) _exit(0);
+  ASSERT_EQ(waitpid(dead, nullptr, 0), dead);
+  const std::string stale = "model.cpf.tmp-" + std::to_string(dead);
+  const std::string running = "model.cpf.tmp-" + std::to_string(getpid());
+  const std::string other_model = "other.cpf.tmp-" + std::to_string(dead);
+  for (const std::string& name : {stale, running, other_model}) {
+    std::ofstream(out_dir_ + "/" + name) << "partial";
+  }
+  const WrittenScene written = WriteScene(MakeScene(), dir_ + "/map");
+  const CommandResult result = RunCpfloc(Args(written, out_));
+  ASSERT_EQ(result.exit_code, 0) << result.output;
+  std::vector<std::string> expected = {"model.cpf", running, other_model};
+  std::sort(expected.begin(), expected.end());
+  EXPECT_EQ(ListDirectory(out_dir_), expected);
+  EXPECT_TRUE(Model::Open(out_).ok());
 }
 
 TEST_F(BuildCommandTest, InvalidOptions) {

@@ -5,6 +5,7 @@
 
 #include <bit>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "build/build_fixtures.h"
@@ -243,6 +244,36 @@ TEST_F(ModelBuilderTest, VocabularyFromMissingModelNamesTheFile) {
   EXPECT_NE(result.status().message().find("no-such-model.cpf"), std::string::npos)
       << result.status().ToString();
   EXPECT_FALSE(std::filesystem::exists(options.out_path));
+}
+
+TEST_F(ModelBuilderTest, BrokenVocabularyModelFailsBeforeTheMapIsRead) {
+  // The database is missing too: had the map been read first, the error would name it. The
+  // vocabulary model is checked first so that a bad --vocabulary-from fails at once, not after
+  // minutes of reading descriptors.
+  const WrittenScene written = WriteScene(MakeScene(), dir_ + "/map");
+  BuildOptions options = OptionsFor(written);
+  options.database_path = dir_ + "/no-such.db";
+  options.num_words = 0;
+  const std::string broken = dir_ + "/broken.cpf";
+  {
+    std::ofstream out(broken, std::ios::binary);
+    out << std::string(200, 'x');
+  }
+  std::filesystem::create_directory(dir_ + "/a-directory.cpf");
+  for (const std::string& vocabulary : {broken, dir_ + "/a-directory.cpf"}) {
+    options.vocabulary_from = vocabulary;
+    const auto result = BuildModelContent(options, nullptr);
+    ASSERT_FALSE(result.ok()) << vocabulary;
+    const std::string& message = result.status().message();
+    EXPECT_NE(message.find("--vocabulary-from"), std::string::npos) << message;
+    EXPECT_NE(message.find(vocabulary), std::string::npos) << message;
+    EXPECT_EQ(message.find("no-such.db"), std::string::npos) << message;
+  }
+  options.vocabulary_from = broken;
+  const auto result = BuildModelContent(options, nullptr);
+  ASSERT_FALSE(result.ok());
+  EXPECT_NE(result.status().message().find("not a cpfloc model file"), std::string::npos)
+      << result.status().message();
 }
 
 TEST_F(ModelBuilderTest, PlainSiftIsDetectedAndConverted) {

@@ -97,6 +97,21 @@ TEST_F(QueryListTest, BadLinesNameFileAndLine) {
   ExpectError("a.jpg\nb.jpg\na.jpg\n", 3, "duplicate query 'a.jpg' (first on line 1)");
 }
 
+TEST_F(QueryListTest, UnknownModelIsReportedAsSuchNotAsABadWidth) {
+  // A garbage line: its second token is read as the model, and that is what is wrong with it.
+  const std::string accepted =
+      "SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV, OPENCV_FISHEYE, FULL_OPENCV, FOV, "
+      "SIMPLE_RADIAL_FISHEYE, RADIAL_FISHEYE, THIN_PRISM_FISHEYE";
+  ExpectError("a.jpg\nthis is not a query line\n", 2, "unknown camera model 'is'");
+  ExpectError("a.jpg\nthis is not a query line\n", 2, accepted);
+  ExpectError("a.jpg garbage\n", 1, "unknown camera model 'garbage'");
+  ExpectError("a.jpg simple_radial 1600 1067 1 2 3 4\n", 1, "unknown camera model 'simple_radial'");
+  WriteText(File("q.txt"), "a.jpg\nthis is not a query line\n");
+  const auto read = ReadQueryList(File("q.txt"));
+  ASSERT_FALSE(read.ok());
+  EXPECT_EQ(read.status().message().find("WIDTH"), std::string::npos) << read.status().message();
+}
+
 TEST_F(QueryListTest, MissingFileIsNotFound) {
   auto read = ReadQueryList(File("none.txt"));
   ASSERT_FALSE(read.ok());

@@ -72,5 +72,15 @@ TEST_F(EvalCliTest, BadInputNamesTheLine) {
   EXPECT_NE(out.find("not in the query list"), std::string::npos) << out;
 }
 
+TEST_F(EvalCliTest, EmptyResultsFileFails) {
+  int code = -1;
+  for (const std::string results : {"", "# only comments\n\n"}) {
+    const std::string out = Eval(results, "", &code);
+    EXPECT_EQ(code, 1) << out;
+    EXPECT_NE(out.find("res.txt' has no results"), std::string::npos) << out;
+    EXPECT_EQ(out.find("0 / 0"), std::string::npos) << out;
+  }
+}
+
 }  // namespace
 }  // namespace cpfloc

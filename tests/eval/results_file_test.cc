@@ -47,6 +47,20 @@ TEST(ResultsFileTest, MalformedLinesNameTheLine) {
   ExpectErrorAt("# FAILED : x\n", "res.txt:1", "without a query name");
 }
 
+TEST(ResultsFileTest, NoEntriesIsAnErrorNamingTheFile) {
+  // An empty file (or only comments) is almost always a run that never wrote its results;
+  // scoring it as "0 / 0 localized" would hide that.
+  for (const std::string contents : {"", "\n\n", "# results\n# written by cpfloc\n"}) {
+    const auto entries = ParseResults(contents, "res.txt");
+    ASSERT_FALSE(entries.ok()) << "contents: '" << contents << "'";
+    EXPECT_EQ(entries.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_NE(entries.status().message().find("'res.txt'"), std::string::npos)
+        << entries.status().message();
+    EXPECT_NE(entries.status().message().find("has no results"), std::string::npos)
+        << entries.status().message();
+  }
+}
+
 TEST(ResultsFileTest, MissingFileIsNotFound) {
   const auto entries = ReadResultsFile("/nonexistent/results.txt");
   ASSERT_FALSE(entries.ok());

@@ -1,8 +1,12 @@
 // The writer refuses inconsistent content with a message naming the array, the index and the
 // limit, and never leaves a file (or a temporary file) behind.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <limits>
 
@@ -123,6 +127,44 @@ TEST_F(ModelWriterTest, OverwritesAtomicallyAndLeavesNoTemporaryFile) {
   auto model = Model::Open(path);
   ASSERT_TRUE(model.ok());
   EXPECT_EQ((*model)->num_points(), 90u);
+}
+
+// A pid that no longer names a process: a child that has exited and been reaped.
+pid_t DeadPid() {
+  const pid_t pid = fork();
+  if (pid == 0) _exit(0);
+  waitpid(pid, nullptr, 0);
+  return pid;
+}
+
+TEST_F(ModelWriterTest, RemovesStaleTemporaryFilesOfDeadProcesses) {
+  const std::string path = dir_ + "/model.cpfloc";
+  const pid_t dead = DeadPid();
+  ASSERT_GT(dead, 0);
+  const std::string stale = "model.cpfloc.tmp-" + std::to_string(dead);
+  // Kept: a live writer (pid 1 always exists), another model's file, names that are no pid.
+  const std::vector<std::string> kept = {"model.cpfloc.tmp-1", "other.cpfloc.tmp-" + std::to_string(dead),
+                                         "model.cpfloc.tmp-12x", "model.cpfloc.tmp-"};
+  for (const std::string& name : kept) std::ofstream(dir_ + "/" + name) << "x";
+  std::ofstream(dir_ + "/" + stale) << "partial model";
+
+  const std::vector<std::string> removed = RemoveStaleModelTempFiles(path);
+  EXPECT_EQ(removed, std::vector<std::string>{dir_ + "/" + stale});
+  ASSERT_TRUE(WriteModel(testing::MakeFixtureContent(), path).ok());
+  std::vector<std::string> expected = kept;
+  expected.push_back("model.cpfloc");
+  std::sort(expected.begin(), expected.end());
+  std::vector<std::string> listed = ListDirectory(dir_);
+  std::sort(listed.begin(), listed.end());
+  EXPECT_EQ(listed, expected);
+}
+
+TEST_F(ModelWriterTest, WriteModelRemovesStaleTemporaryFiles) {
+  const std::string path = dir_ + "/model.cpfloc";
+  const std::string stale = "model.cpfloc.tmp-" + std::to_string(DeadPid());
+  std::ofstream(dir_ + "/" + stale) << "partial model";
+  ASSERT_TRUE(WriteModel(testing::MakeFixtureContent(), path).ok());
+  EXPECT_EQ(ListDirectory(dir_), std::vector<std::string>{"model.cpfloc"});
 }
 
 TEST_F(ModelWriterTest, UnwritableDirectoryIsAnErrorNamingThePath) {
