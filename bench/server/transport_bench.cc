@@ -6,7 +6,7 @@
 //
 // transport_bench --queries LIST --features DB [--calls N] [--concurrency N]
 //                 [--client stub|bytes|spin] [--server parse|raw] [--work-ms MS]
-//                 [--workers N] [--target tcp|unix] [--retain-mb MB]
+//                 [--workers N] [--target tcp|unix] [--retain-mb MB] [--serve FILE]
 //   --client   stub: the generated stub (serializes every call); bytes: pre-serialized
 //              request, blocking wait (what cpfloc-client does); spin: pre-serialized, the
 //              client polls instead of sleeping (no wake-up of an idle client thread)
@@ -14,9 +14,13 @@
 //   --work-ms  busy time per request before the answer, on a pool of --workers threads
 //              (0 = answer at once on gRPC's thread)
 //   --retain-mb  util/allocator.h (0: the C library's defaults)
+//   --serve FILE  no client: serve (Localize, LocalizeStream, GetModelStatus) until SIGTERM,
+//              the address written to FILE, for a client in another process (cpfloc-client load)
 #include <grpcpp/generic/async_generic_service.h>
 #include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/grpcpp.h>
+#include <pthread.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -57,18 +61,58 @@ class ParsingService final : public v1::Localization::CallbackService {
  public:
   ParsingService(double work_ms, size_t workers) : work_ms_(work_ms), pool_(workers) {}
 
+  // Runs `work` (then `done`) as the real server does: on the pool after the busy time.
+  template <typename Done>
+  void AfterWork(Done done) {
+    if (work_ms_ <= 0.0) return done();
+    boost::asio::post(pool_, [this, done] {
+      Spin(work_ms_);
+      done();
+    });
+  }
+
  private:
+  // Every frame answered after the busy time, in order (as cpfloc-server's stream).
+  class StreamReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest, v1::LocalizeResponse> {
+   public:
+    explicit StreamReactor(ParsingService* service) : service_(service) { StartRead(&request_); }
+    void OnReadDone(bool ok) override {
+      if (!ok) return Finish(grpc::Status::OK);
+      response_.set_request_id(request_.request_id());
+      service_->AfterWork([this] { StartWrite(&response_); });
+    }
+    void OnWriteDone(bool ok) override {
+      if (!ok) return Finish(grpc::Status::OK);
+      StartRead(&request_);
+    }
+    void OnDone() override { delete this; }
+
+   private:
+    ParsingService* service_;
+    v1::LocalizeRequest request_;
+    v1::LocalizeResponse response_;
+  };
+
+  grpc::ServerBidiReactor<v1::LocalizeRequest, v1::LocalizeResponse>* LocalizeStream(
+      grpc::CallbackServerContext*) override {
+    return new StreamReactor(this);
+  }
+
+  // Any model "exists", so that cpfloc-client load can be pointed at this server.
+  grpc::ServerUnaryReactor* GetModelStatus(grpc::CallbackServerContext* context,
+                                           const v1::GetModelStatusRequest* request,
+                                           v1::ModelStatus* response) override {
+    response->set_name(request->model());
+    response->set_state(v1::MODEL_STATE_READY);
+    grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+    reactor->Finish(grpc::Status::OK);
+    return reactor;
+  }
+
   grpc::ServerUnaryReactor* Localize(grpc::CallbackServerContext* context, const v1::LocalizeRequest*,
                                      v1::LocalizeResponse*) override {
     grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-    if (work_ms_ <= 0.0) {
-      reactor->Finish(grpc::Status::OK);
-    } else {
-      boost::asio::post(pool_, [this, reactor] {
-        Spin(work_ms_);
-        reactor->Finish(grpc::Status::OK);
-      });
-    }
+    AfterWork([reactor] { reactor->Finish(grpc::Status::OK); });
     return reactor;
   }
   double work_ms_;
@@ -131,7 +175,7 @@ int Usage() {
   std::fprintf(stderr,
                "usage: transport_bench --queries LIST --features DB [--calls N] [--concurrency N] "
                "[--client stub|bytes|spin] [--server parse|raw] [--work-ms MS] [--workers N] "
-               "[--target tcp|unix] [--retain-mb MB]\n");
+               "[--target tcp|unix] [--retain-mb MB] [--serve FILE]\n");
   return 2;
 }
 
@@ -191,6 +235,27 @@ int main(int argc, char** argv) {
   if (!server) return std::fprintf(stderr, "cannot start the server\n"), 1;
   const std::string target =
       args["--target"] == "unix" ? "unix:" + unix_path : "127.0.0.1:" + std::to_string(port);
+
+  if (args.count("--serve")) {
+    // Serve until SIGTERM / SIGINT, the address in the --serve file: another process (e.g.
+    // cpfloc-client load) is the client, as it is for cpfloc-server.
+    sigset_t signals;
+    sigemptyset(&signals);
+    sigaddset(&signals, SIGTERM);
+    sigaddset(&signals, SIGINT);
+    pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+    const std::string temp = args["--serve"] + ".tmp";
+    std::FILE* file = std::fopen(temp.c_str(), "w");
+    if (file == nullptr || std::fprintf(file, "%s\n", target.c_str()) < 0 || std::fclose(file) != 0 ||
+        std::rename(temp.c_str(), args["--serve"].c_str()) != 0) {
+      return std::fprintf(stderr, "cannot write --serve '%s'\n", args["--serve"].c_str()), 1;
+    }
+    int signal = 0;
+    sigwait(&signals, &signal);
+    server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(5));
+    if (args["--target"] == "unix") unlink(unix_path.c_str());
+    return 0;
+  }
 
   grpc::ChannelArguments channel_args;
   cpfloc::transport::ApplyClientSettings(&channel_args, 64 << 20);
