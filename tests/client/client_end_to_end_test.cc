@@ -199,32 +199,49 @@ TEST_F(ClientEndToEnd, LocalizesFromTheFeatureDatabase) {
   EXPECT_LE(error.rotation_deg, kMaxRotationErrorDeg);
 }
 
-// A prepared request is serialized once and sent with a per-call id appended to its bytes: the
-// server must read each call's own id, and the same pose as for a request built per call.
-TEST_F(ClientEndToEnd, PreparedRequestCarriesEachCallsRequestId) {
-  CPFLOC_CASTLE_SERVER(c);
+// The castle queries and a LocalizationClient of the suite's server, for tests that call the
+// client library directly rather than the binary.
+struct DirectClient {
+  std::vector<colmap::QueryEntry> list;
+  std::unique_ptr<QuerySource> source;
+  std::unique_ptr<client::LocalizationClient> remote;
+};
+
+void OpenDirectClient(const Castle& c, DirectClient* out) {
   auto list = colmap::ReadQueryList(c.queries);
   ASSERT_TRUE(list.ok()) << list.status().ToString();
+  out->list = std::move(list).value();
   auto source = QuerySource::Open(c.features);
   ASSERT_TRUE(source.ok()) << source.status().ToString();
-  auto query = (*source)->Load(list->front());
-  ASSERT_TRUE(query.ok()) << query.status().ToString();
+  out->source = std::move(source).value();
   client::ConnectionOptions connection;
   connection.target = c.server.address();
   auto remote = client::LocalizationClient::Create(connection);
   ASSERT_TRUE(remote.ok()) << remote.status().ToString();
+  out->remote = std::move(remote).value();
+}
+
+// A prepared request is serialized once and sent with a per-call id appended to its bytes: the
+// server must read each call's own id, and the same pose as for a request built per call.
+TEST_F(ClientEndToEnd, PreparedRequestCarriesEachCallsRequestId) {
+  CPFLOC_CASTLE_SERVER(c);
+  DirectClient direct;
+  ASSERT_NO_FATAL_FAILURE(OpenDirectClient(c, &direct));
+  auto query = direct.source->Load(direct.list.front());
+  ASSERT_TRUE(query.ok()) << query.status().ToString();
+  auto& remote = direct.remote;
   client::RequestSettings settings;
   settings.model = "castle";
   settings.ransac_seed = 7;
   auto prepared = client::LocalizationClient::Prepare(query->view(), settings);
   ASSERT_TRUE(prepared.ok()) << prepared.status().ToString();
 
-  auto fresh = (*remote)->Localize(query->view(), settings, "built-per-call");
+  auto fresh = remote->Localize(query->view(), settings, "built-per-call");
   ASSERT_TRUE(fresh.ok()) << fresh.status().ToString();
   ASSERT_TRUE(fresh->success);
   EXPECT_EQ(fresh->request_id, "built-per-call");
   for (const std::string id : {"first", "a-much-longer-second-request-id", "", "x"}) {
-    auto result = (*remote)->Localize(*prepared, id);
+    auto result = remote->Localize(*prepared, id);
     ASSERT_TRUE(result.ok()) << id << ": " << result.status().ToString();
     EXPECT_EQ(result->request_id, id);
     EXPECT_EQ(result->num_inliers, fresh->num_inliers) << id;
@@ -375,25 +392,22 @@ TEST_F(ClientEndToEnd, ClosedLoopLoadOnStreams) {
 // later frames on it fail at once, and a new stream works again.
 TEST_F(ClientEndToEnd, StreamAnswersInOrderAndEndsOnAnError) {
   CPFLOC_CASTLE_SERVER(c);
-  auto list = colmap::ReadQueryList(c.queries);
-  ASSERT_TRUE(list.ok()) << list.status().ToString();
-  auto source = QuerySource::Open(c.features);
-  ASSERT_TRUE(source.ok()) << source.status().ToString();
-  client::ConnectionOptions connection;
-  connection.target = c.server.address();
-  auto remote = client::LocalizationClient::Create(connection);
-  ASSERT_TRUE(remote.ok()) << remote.status().ToString();
+  DirectClient direct;
+  ASSERT_NO_FATAL_FAILURE(OpenDirectClient(c, &direct));
+  auto& remote = direct.remote;
+  const std::vector<colmap::QueryEntry>* list = &direct.list;
+  auto& source = direct.source;
   std::vector<client::PreparedRequest> prepared;
   client::RequestSettings settings;
   settings.model = "castle";
   for (const auto& entry : *list) {
-    auto query = (*source)->Load(entry);
+    auto query = source->Load(entry);
     ASSERT_TRUE(query.ok()) << query.status().ToString();
     auto request = client::LocalizationClient::Prepare(query->view(), settings);
     ASSERT_TRUE(request.ok()) << request.status().ToString();
     prepared.push_back(std::move(request).value());
   }
-  auto stream = (*remote)->OpenStream(60.0);
+  auto stream = remote->OpenStream(60.0);
   ASSERT_TRUE(stream.ok()) << stream.status().ToString();
   for (size_t i = 0; i < prepared.size(); ++i) {
     auto result = (*stream)->Localize(prepared[i], "frame-" + std::to_string(i));
@@ -405,7 +419,7 @@ TEST_F(ClientEndToEnd, StreamAnswersInOrderAndEndsOnAnError) {
   }
   client::RequestSettings unknown = settings;
   unknown.model = "no-such-model";
-  auto query = (*source)->Load(list->front());
+  auto query = source->Load(list->front());
   ASSERT_TRUE(query.ok());
   auto bad = client::LocalizationClient::Prepare(query->view(), unknown);
   ASSERT_TRUE(bad.ok());
@@ -416,7 +430,7 @@ TEST_F(ClientEndToEnd, StreamAnswersInOrderAndEndsOnAnError) {
   auto after = (*stream)->Localize(prepared[0], "after");
   EXPECT_FALSE(after.ok());
   EXPECT_EQ(after.status().code(), StatusCode::kNotFound);
-  auto again = (*remote)->OpenStream(60.0);
+  auto again = remote->OpenStream(60.0);
   ASSERT_TRUE(again.ok()) << again.status().ToString();
   auto fresh = (*again)->Localize(prepared[0], "fresh");
   ASSERT_TRUE(fresh.ok()) << fresh.status().ToString();
