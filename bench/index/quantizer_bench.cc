@@ -192,7 +192,8 @@ void BM_Signatures5000(benchmark::State& state) {
   view.words_per_signature = bits / 64;
   view.projection = bits == 64 ? f.projection64 : f.projection128;
   view.thresholds = bits == 64 ? f.thresholds64 : f.thresholds128;
-  auto embedder = HammingEmbedder::Create(view, state.range(1) != 0);
+  // range(1): 0 portable, 1 float AVX2, 2 int16 AVX-512 VNNI first pass (+ float fallback).
+  auto embedder = HammingEmbedder::Create(view, state.range(1) != 0, state.range(1) == 2);
   const size_t n = f.queries.size() / 128;
   std::vector<uint32_t> words(n);
   for (size_t i = 0; i < n; ++i) words[i] = static_cast<uint32_t>((i * 7919) % f.vocabulary.num_words);
@@ -202,9 +203,11 @@ void BM_Signatures5000(benchmark::State& state) {
     benchmark::DoNotOptimize(signatures.data());
   }
   state.SetItemsProcessed(state.iterations() * n);
-  state.SetLabel(embedder->uses_simd() ? "avx2" : "portable");
+  state.SetLabel(embedder->uses_int16() ? "int16-vnni" : embedder->uses_simd() ? "avx2" : "portable");
 }
-BENCHMARK(BM_Signatures5000)->Args({64, 1})->Args({128, 1})->Args({64, 0})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Signatures5000)
+    ->Args({64, 1})->Args({64, 2})->Args({128, 1})->Args({128, 2})->Args({64, 0})
+    ->Unit(benchmark::kMillisecond);
 
 // Recall of each probe count: the fraction of query descriptors whose word is the exhaustive
 // search's word (the tests check the exhaustive search against double-precision brute force).

@@ -6,6 +6,7 @@ add_library(cpfloc_index STATIC
   hamming_embedding.cc
   int8_centroids.cc
   int8_kernels.cc
+  int16_projection.cc
   kmeans.cc
   quantizer.cc
   vocabulary_training.cc)

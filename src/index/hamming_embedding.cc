@@ -199,7 +199,7 @@ void ComputeSignature(const HammingEmbeddingView& embedding, uint32_t word,
 }
 
 StatusOr<HammingEmbedder> HammingEmbedder::Create(const HammingEmbeddingView& embedding,
-                                                  bool allow_simd) {
+                                                  bool allow_simd, bool allow_int16) {
   const uint32_t bits = embedding.signature_bits;
   CPFLOC_RETURN_IF_ERROR(ValidateSignatureBits(bits));
   if (embedding.words_per_signature != bits / 64) {
@@ -224,6 +224,9 @@ StatusOr<HammingEmbedder> HammingEmbedder::Create(const HammingEmbeddingView& em
   embedder.kernels_ = &index_internal::SelectKernels(allow_simd);
   const uint32_t all_rows[2] = {0, bits};
   embedder.projection_ = index_internal::CentroidPanels(embedding.projection, all_rows);
+  if (allow_simd && allow_int16) {
+    embedder.int16_ = index_internal::Int16Projection::Create(embedding.projection, bits);
+  }
   return embedder;
 }
 
@@ -246,24 +249,55 @@ Status HammingEmbedder::ComputeSignatures(std::span<const uint32_t> words,
                                   std::to_string(num_words_));
     }
   }
+  if (!int16_) {
+    std::vector<size_t> all(count);
+    for (size_t i = 0; i < count; ++i) all[i] = i;
+    FloatSignatures(words, descriptors.data(), all, signatures_out.data());
+    return Status::Ok();
+  }
+  // int16 first pass; the few descriptors with an undecided bit go through the float kernel.
+  thread_local std::vector<size_t> undecided;
+  undecided.clear();
+  constexpr int kTile = index_internal::kInt16TileQueries;
+  for (size_t i = 0; i < count; i += kTile) {
+    const int n = static_cast<int>(std::min<size_t>(kTile, count - i));
+    const uint8_t* rows[kTile];
+    const float* thresholds[kTile];
+    for (int q = 0; q < n; ++q) {
+      rows[q] = descriptors.data() + (i + q) * kDim;
+      thresholds[q] = thresholds_.data() + static_cast<size_t>(words[i + q]) * bits_;
+    }
+    const uint32_t ambiguous =
+        int16_->SignTile(rows, n, thresholds, signatures_out.data() + i * words_per_signature);
+    for (int q = 0; q < n; ++q) {
+      if (ambiguous & (1u << q)) undecided.push_back(i + q);
+    }
+  }
+  FloatSignatures(words, descriptors.data(), undecided, signatures_out.data());
+  return Status::Ok();
+}
+
+void HammingEmbedder::FloatSignatures(std::span<const uint32_t> words, const uint8_t* descriptors,
+                                      std::span<const size_t> indices,
+                                      uint64_t* signatures_out) const {
+  const uint32_t words_per_signature = bits_ / 64;
   float rows[kMaxTileQueries][kDim];
   float projected[kMaxTileQueries][128];
   const float* pointers[kMaxTileQueries] = {rows[0], rows[1], rows[2], rows[3]};
   const int num_panels = static_cast<int>(projection_.group_num_panels(0));
-  for (size_t i = 0; i < count; i += kMaxTileQueries) {
-    const int n = static_cast<int>(std::min<size_t>(kMaxTileQueries, count - i));
+  for (size_t start = 0; start < indices.size(); start += kMaxTileQueries) {
+    const int n = static_cast<int>(std::min<size_t>(kMaxTileQueries, indices.size() - start));
     for (int q = 0; q < n; ++q) {
-      index_internal::DescriptorToFloat(descriptors.data() + (i + q) * kDim, rows[q]);
+      index_internal::DescriptorToFloat(descriptors + indices[start + q] * kDim, rows[q]);
     }
     kernels_->score_tile(pointers, n, projection_.group_panels(0), num_panels, nullptr, 1.0f,
                          projected[0], 128);
     for (int q = 0; q < n; ++q) {
-      kernels_->pack_greater(projected[q],
-                             thresholds_.data() + static_cast<size_t>(words[i + q]) * bits_, bits_,
-                             signatures_out.data() + (i + q) * words_per_signature);
+      const size_t i = indices[start + q];
+      kernels_->pack_greater(projected[q], thresholds_.data() + static_cast<size_t>(words[i]) * bits_,
+                             bits_, signatures_out + i * words_per_signature);
     }
   }
-  return Status::Ok();
 }
 
 }  // namespace cpfloc

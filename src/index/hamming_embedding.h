@@ -5,10 +5,12 @@
 #include <bit>
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
 #include "index/centroid_panels.h"
+#include "index/int16_projection.h"
 #include "model/views.h"
 #include "util/status.h"
 
@@ -52,16 +54,20 @@ inline uint32_t HammingDistance(const uint64_t* a, const uint64_t* b, uint32_t w
 }
 
 // Batch signatures for a query's descriptors: the projection is kept transposed for the AVX2
-// kernel. Holds the view's thresholds span: the model must outlive the embedder.
+// kernel, and rounded to int16 for an AVX-512 VNNI first pass where the CPU has it (bits too
+// close to their threshold are recomputed in float, so every path gives the same signatures).
+// Holds the view's thresholds span: the model must outlive the embedder.
 class HammingEmbedder {
  public:
+  // allow_int16 = false keeps the float kernel only (tests compare the two).
   static StatusOr<HammingEmbedder> Create(const HammingEmbeddingView& embedding,
-                                          bool allow_simd = true);
+                                          bool allow_simd = true, bool allow_int16 = true);
 
   uint32_t signature_bits() const { return bits_; }
   uint32_t words_per_signature() const { return bits_ / 64; }
   uint32_t num_words() const { return num_words_; }
   bool uses_simd() const { return kernels_->simd; }
+  bool uses_int16() const { return int16_.has_value(); }
 
   // signatures_out[i * words_per_signature() ...] = signature of descriptor i in word words[i].
   // Fails on short spans or a word >= num_words() (naming the index).
@@ -75,6 +81,11 @@ class HammingEmbedder {
   std::span<const float> thresholds_;
   const index_internal::Kernels* kernels_ = nullptr;
   index_internal::CentroidPanels projection_;  // one group: the B rows of P
+  std::optional<index_internal::Int16Projection> int16_;
+
+  // Float signatures of the descriptors `indices` (in tiles of up to 4).
+  void FloatSignatures(std::span<const uint32_t> words, const uint8_t* descriptors,
+                       std::span<const size_t> indices, uint64_t* signatures_out) const;
 };
 
 }  // namespace cpfloc

@@ -8,6 +8,8 @@
 #include <vector>
 
 #include "index/deterministic_random.h"
+#include "index/test_data.h"
+#include "test_support/datasets.h"
 
 namespace cpfloc {
 namespace {
@@ -198,6 +200,66 @@ TEST(HammingEmbeddingTest, SignatureMatchesDoublePrecisionAndBatch) {
         EXPECT_LE(differing, 2u);
       }
     }
+  }
+}
+
+// The int16 (AVX-512 VNNI) first pass must give the float kernel's signatures bit for bit: on
+// random descriptors, on the castle's real RootSIFT query descriptors, and on thresholds placed
+// exactly on the descriptors' own projections (every bit undecided, all through the fallback).
+void ExpectInt16MatchesFloat(uint32_t bits, const std::vector<uint8_t>& items, const std::vector<uint8_t>& queries,
+                             uint32_t num_words, bool thresholds_on_queries) {
+  auto projection = MakeRandomOrthogonalProjection(bits, 11);
+  ASSERT_TRUE(projection.ok());
+  const size_t num_items = items.size() / 128, n = queries.size() / 128;
+  std::vector<uint32_t> item_words(num_items), query_words(n);
+  for (size_t i = 0; i < num_items; ++i) item_words[i] = static_cast<uint32_t>(i % num_words);
+  for (size_t i = 0; i < n; ++i) query_words[i] = static_cast<uint32_t>((i * 7) % num_words);
+  std::vector<float> thresholds;
+  if (thresholds_on_queries) {
+    // One word per query, its thresholds the query's own projection (reference arithmetic).
+    thresholds.resize(n * bits);
+    for (size_t i = 0; i < n; ++i) {
+      query_words[i] = static_cast<uint32_t>(i);
+      ProjectDescriptor(*projection, bits, queries.data() + i * 128, thresholds.data() + i * bits);
+    }
+  } else {
+    auto medians = ComputeMedianThresholds(*projection, bits, num_words, item_words, items, num_items);
+    ASSERT_TRUE(medians.ok()) << medians.status().ToString();
+    thresholds = std::move(medians).value();
+  }
+  const HammingEmbeddingView view = MakeView(bits, *projection, thresholds);
+  auto float_path = HammingEmbedder::Create(view, /*allow_simd=*/true, /*allow_int16=*/false);
+  auto int16_path = HammingEmbedder::Create(view, /*allow_simd=*/true, /*allow_int16=*/true);
+  ASSERT_TRUE(float_path.ok() && int16_path.ok());
+  if (!int16_path->uses_int16()) GTEST_SKIP() << "this CPU has no AVX-512 VNNI: the int16 pass is not used";
+  std::vector<uint64_t> expected(n * bits / 64), actual(n * bits / 64);
+  ASSERT_TRUE(float_path->ComputeSignatures(query_words, queries, n, expected).ok());
+  ASSERT_TRUE(int16_path->ComputeSignatures(query_words, queries, n, actual).ok());
+  size_t differing = 0;
+  for (size_t i = 0; i < expected.size(); ++i) differing += expected[i] != actual[i];
+  EXPECT_EQ(differing, 0u) << "of " << expected.size() << " signature words, B = " << bits;
+}
+
+TEST(HammingEmbeddingTest, Int16PassGivesTheFloatSignaturesOnRandomDescriptors) {
+  std::mt19937 rng(3);
+  for (uint32_t bits : {64u, 128u}) {
+    ExpectInt16MatchesFloat(bits, RandomDescriptors(3000, rng), RandomDescriptors(2003, rng), 40, false);
+    ExpectInt16MatchesFloat(bits, {}, RandomDescriptors(301, rng), 1, true);
+  }
+}
+
+TEST(HammingEmbeddingTest, Int16PassGivesTheFloatSignaturesOnCastleDescriptors) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  std::string error;
+  const std::vector<uint8_t> map = testing::ReadAllDescriptors(dataset + "/map/database.db", &error);
+  ASSERT_FALSE(map.empty()) << error;
+  const std::vector<uint8_t> queries =
+      testing::ReadAllDescriptors(dataset + "/queries/query_features.db", &error);
+  ASSERT_FALSE(queries.empty()) << error;
+  const std::vector<uint8_t> some_queries(queries.begin(), queries.begin() + std::min<size_t>(queries.size(), 128 * 1000));
+  for (uint32_t bits : {64u, 128u}) {
+    ExpectInt16MatchesFloat(bits, map, queries, 500, false);
+    ExpectInt16MatchesFloat(bits, {}, some_queries, 1, true);
   }
 }
 
