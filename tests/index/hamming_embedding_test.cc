@@ -251,11 +251,10 @@ TEST(HammingEmbeddingTest, Int16PassGivesTheFloatSignaturesOnRandomDescriptors) 
 TEST(HammingEmbeddingTest, Int16PassGivesTheFloatSignaturesOnCastleDescriptors) {
   CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
   std::string error;
-  const std::vector<uint8_t> map = testing::ReadAllDescriptors(dataset + "/map/database.db", &error);
-  ASSERT_FALSE(map.empty()) << error;
-  const std::vector<uint8_t> queries =
-      testing::ReadAllDescriptors(dataset + "/queries/query_features.db", &error);
-  ASSERT_FALSE(queries.empty()) << error;
+  testing::CastleDescriptors castle;
+  ASSERT_TRUE(testing::ReadCastleDescriptors(dataset, &castle, &error)) << error;
+  const std::vector<uint8_t>& map = castle.map;
+  const std::vector<uint8_t>& queries = castle.queries;
   const std::vector<uint8_t> some_queries(queries.begin(), queries.begin() + std::min<size_t>(queries.size(), 128 * 1000));
   for (uint32_t bits : {64u, 128u}) {
     ExpectInt16MatchesFloat(bits, map, queries, 500, false);

@@ -216,11 +216,10 @@ TEST(QuantizerTest, CastleInt8MatchesFloatReference) {
   CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
   Progress::SetQuiet(true);
   std::string error;
-  const std::vector<uint8_t> map = testing::ReadAllDescriptors(dataset + "/map/database.db", &error);
-  ASSERT_FALSE(map.empty()) << error;
-  const std::vector<uint8_t> queries =
-      testing::ReadAllDescriptors(dataset + "/queries/query_features.db", &error);
-  ASSERT_FALSE(queries.empty()) << error;
+  testing::CastleDescriptors castle;
+  ASSERT_TRUE(testing::ReadCastleDescriptors(dataset, &castle, &error)) << error;
+  const std::vector<uint8_t>& map = castle.map;
+  const std::vector<uint8_t>& queries = castle.queries;
   VocabularyTrainingOptions training;
   training.num_words = 2000;
   training.max_training_descriptors = 30000;
@@ -260,11 +259,10 @@ TEST(QuantizerTest, CastleRecallAgainstBruteForce) {
   CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
   Progress::SetQuiet(true);
   std::string error;
-  const std::vector<uint8_t> map = testing::ReadAllDescriptors(dataset + "/map/database.db", &error);
-  ASSERT_FALSE(map.empty()) << error;
-  const std::vector<uint8_t> queries_all =
-      testing::ReadAllDescriptors(dataset + "/queries/query_features.db", &error);
-  ASSERT_FALSE(queries_all.empty()) << error;
+  testing::CastleDescriptors castle;
+  ASSERT_TRUE(testing::ReadCastleDescriptors(dataset, &castle, &error)) << error;
+  const std::vector<uint8_t>& map = castle.map;
+  const std::vector<uint8_t>& queries_all = castle.queries;
 
   VocabularyTrainingOptions training;
   training.num_words = 1000;

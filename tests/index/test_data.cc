@@ -73,4 +73,11 @@ std::vector<uint8_t> ReadAllDescriptors(const std::string& database_path, std::s
   return out;
 }
 
+bool ReadCastleDescriptors(const std::string& dataset, CastleDescriptors* out, std::string* error) {
+  out->map = ReadAllDescriptors(dataset + "/map/database.db", error);
+  if (out->map.empty()) return false;
+  out->queries = ReadAllDescriptors(dataset + "/queries/query_features.db", error);
+  return !out->queries.empty();
+}
+
 }  // namespace cpfloc::testing

@@ -26,4 +26,12 @@ double DistanceTolerance(const uint8_t* descriptor, const float* centroid);
 // (with `error` set).
 std::vector<uint8_t> ReadAllDescriptors(const std::string& database_path, std::string* error);
 
+// The castle dataset's map and query descriptors (DATASET/map/database.db and
+// DATASET/queries/query_features.db); false (with `error` set) when either cannot be read.
+struct CastleDescriptors {
+  std::vector<uint8_t> map;
+  std::vector<uint8_t> queries;
+};
+bool ReadCastleDescriptors(const std::string& dataset, CastleDescriptors* out, std::string* error);
+
 }  // namespace cpfloc::testing
