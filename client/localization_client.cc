@@ -4,7 +4,6 @@
 #include <grpcpp/grpcpp.h>
 
 #include <chrono>
-#include <fstream>
 #include <random>
 #include <sstream>
 #include <thread>
@@ -113,6 +112,21 @@ grpc::ByteBuffer WithRequestId(const WireRequest& wire, const std::string& reque
   return grpc::ByteBuffer(slices, 2);
 }
 
+// Ends a completion queue whose operations are all done: gRPC requires it drained before it is
+// destroyed.
+void ShutdownAndDrain(grpc::CompletionQueue& queue) {
+  queue.Shutdown();
+  void* tag = nullptr;
+  bool ok = false;
+  while (queue.Next(&tag, &ok)) {
+  }
+}
+
+// False when the server's bytes are not a LocalizeResponse.
+bool ParseLocalizeResponse(grpc::ByteBuffer& reply, v1::LocalizeResponse* response) {
+  return grpc::SerializationTraits<v1::LocalizeResponse>::Deserialize(&reply, response).ok();
+}
+
 }  // namespace
 
 struct LocalizationClient::Impl {
@@ -134,11 +148,8 @@ struct LocalizationClient::Impl {
     void* tag = nullptr;
     bool ok = false;
     queue.Next(&tag, &ok);
-    queue.Shutdown();
-    while (queue.Next(&tag, &ok)) {
-    }
-    if (status.ok() &&
-        !grpc::SerializationTraits<v1::LocalizeResponse>::Deserialize(&reply, response).ok()) {
+    ShutdownAndDrain(queue);
+    if (status.ok() && !ParseLocalizeResponse(reply, response)) {
       return grpc::Status(grpc::StatusCode::INTERNAL, "the server's LocalizeResponse does not parse");
     }
     return status;
@@ -274,11 +285,7 @@ struct LocalizationStream::Impl {
       call->Finish(&status, &tag);
       Await(&tag);
       final_status = status.ok() ? Status::Ok() : FromGrpc(status, what, options, 1);
-      queue.Shutdown();
-      void* got = nullptr;
-      bool ok = false;
-      while (queue.Next(&got, &ok)) {
-      }
+      ShutdownAndDrain(queue);
     }
     return final_status;
   }
@@ -311,7 +318,7 @@ StatusOr<RemoteResult> LocalizationStream::Localize(const PreparedRequest& prepa
     return ended.ok() ? UnavailableError(what + ": the server ended the stream") : ended;
   }
   v1::LocalizeResponse response;
-  if (!grpc::SerializationTraits<v1::LocalizeResponse>::Deserialize(&reply, &response).ok()) {
+  if (!ParseLocalizeResponse(reply, &response)) {
     return InternalError(what + ": the server's LocalizeResponse does not parse");
   }
   RemoteResult result = FromLocalizeResponse(response);

@@ -26,7 +26,7 @@ drain_timeout_seconds: 30
 
 # Freed memory (MB) the server keeps for reuse instead of returning it to the kernel at once.
 # Requests are ~1 MB each; with the C library's default (0 here) every request's buffers are
-# mapped and page-faulted in anew, which doubled the gRPC round trip on a VM (docs/SERVER.md).
+# mapped and page-faulted in anew: +2.2 ms per castle request on a VM (docs/SERVER.md).
 retain_freed_memory_mb: 256
 
 # TLS for the gRPC listener (PEM files). Absent: plaintext, for loopback and trusted networks

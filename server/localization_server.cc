@@ -92,10 +92,10 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
     server->metrics_server_ = std::move(metrics).value();
     server->metrics_address_ = server->metrics_server_->address();
   }
-  spdlog::info("cpfloc-server listening on {} (gRPC{}){}{}; {} workers, queue limit {}, {} of {} "
+  spdlog::info("cpfloc-server listening on {} (gRPC, {}){}{}; {} workers, queue limit {}, {} of {} "
                "models ready",
-               server->address_,
-               config.tls.client_ca_file.empty() ? (config.tls.enabled() ? ", TLS" : ", plaintext") : ", mutual TLS", server->metrics_address_.empty() ? "" : ", metrics on http://",
+               server->address_, config.tls.mode(),
+               server->metrics_address_.empty() ? "" : ", metrics on http://",
                server->metrics_address_.empty() ? "" : server->metrics_address_ + "/metrics",
                config.workers, config.queue_limit, server->models_->num_ready(), specs.size());
   return server;
@@ -119,8 +119,7 @@ Status LocalizationServer::ApplyConfig(const ServerConfig& config) {
       config.max_image_dimension != config_.max_image_dimension ||
       config.max_message_bytes != config_.max_message_bytes ||
       config.retain_freed_memory_mb != config_.retain_freed_memory_mb ||
-      config.tls.cert_file != config_.tls.cert_file || config.tls.key_file != config_.tls.key_file ||
-      config.tls.client_ca_file != config_.tls.client_ca_file ||
+      config.tls != config_.tls ||
       config.localizer_preset != config_.localizer_preset) {
     spdlog::warn("config reload: listener, worker, limit and localizer changes take effect only "
                  "after a restart; applying the models");

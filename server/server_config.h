@@ -17,6 +17,9 @@ struct TlsSettings {
   std::string key_file;        // its private key
   std::string client_ca_file;  // roots that client certificates must chain to; empty = none asked
   bool enabled() const { return !cert_file.empty() || !key_file.empty(); }
+  // "plaintext", "TLS" or "mutual TLS" (for logs).
+  const char* mode() const { return !enabled() ? "plaintext" : client_ca_file.empty() ? "TLS" : "mutual TLS"; }
+  bool operator==(const TlsSettings&) const = default;
 };
 
 struct ServerConfig {

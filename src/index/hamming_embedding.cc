@@ -250,9 +250,7 @@ Status HammingEmbedder::ComputeSignatures(std::span<const uint32_t> words,
     }
   }
   if (!int16_) {
-    std::vector<size_t> all(count);
-    for (size_t i = 0; i < count; ++i) all[i] = i;
-    FloatSignatures(words, descriptors.data(), all, signatures_out.data());
+    FloatSignatures(words, descriptors.data(), count, nullptr, signatures_out.data());
     return Status::Ok();
   }
   // int16 first pass; the few descriptors with an undecided bit go through the float kernel.
@@ -273,27 +271,28 @@ Status HammingEmbedder::ComputeSignatures(std::span<const uint32_t> words,
       if (ambiguous & (1u << q)) undecided.push_back(i + q);
     }
   }
-  FloatSignatures(words, descriptors.data(), undecided, signatures_out.data());
+  FloatSignatures(words, descriptors.data(), undecided.size(), undecided.data(), signatures_out.data());
   return Status::Ok();
 }
 
 void HammingEmbedder::FloatSignatures(std::span<const uint32_t> words, const uint8_t* descriptors,
-                                      std::span<const size_t> indices,
+                                      size_t count, const size_t* indices,
                                       uint64_t* signatures_out) const {
+  const auto index_at = [&](size_t k) { return indices != nullptr ? indices[k] : k; };
   const uint32_t words_per_signature = bits_ / 64;
   float rows[kMaxTileQueries][kDim];
   float projected[kMaxTileQueries][128];
   const float* pointers[kMaxTileQueries] = {rows[0], rows[1], rows[2], rows[3]};
   const int num_panels = static_cast<int>(projection_.group_num_panels(0));
-  for (size_t start = 0; start < indices.size(); start += kMaxTileQueries) {
-    const int n = static_cast<int>(std::min<size_t>(kMaxTileQueries, indices.size() - start));
+  for (size_t start = 0; start < count; start += kMaxTileQueries) {
+    const int n = static_cast<int>(std::min<size_t>(kMaxTileQueries, count - start));
     for (int q = 0; q < n; ++q) {
-      index_internal::DescriptorToFloat(descriptors + indices[start + q] * kDim, rows[q]);
+      index_internal::DescriptorToFloat(descriptors + index_at(start + q) * kDim, rows[q]);
     }
     kernels_->score_tile(pointers, n, projection_.group_panels(0), num_panels, nullptr, 1.0f,
                          projected[0], 128);
     for (int q = 0; q < n; ++q) {
-      const size_t i = indices[start + q];
+      const size_t i = index_at(start + q);
       kernels_->pack_greater(projected[q], thresholds_.data() + static_cast<size_t>(words[i]) * bits_,
                              bits_, signatures_out + i * words_per_signature);
     }

@@ -83,9 +83,10 @@ class HammingEmbedder {
   index_internal::CentroidPanels projection_;  // one group: the B rows of P
   std::optional<index_internal::Int16Projection> int16_;
 
-  // Float signatures of the descriptors `indices` (in tiles of up to 4).
-  void FloatSignatures(std::span<const uint32_t> words, const uint8_t* descriptors,
-                       std::span<const size_t> indices, uint64_t* signatures_out) const;
+  // Float signatures (in tiles of up to 4) of the descriptors indices[0..count), or of
+  // descriptors 0..count when `indices` is null.
+  void FloatSignatures(std::span<const uint32_t> words, const uint8_t* descriptors, size_t count,
+                       const size_t* indices, uint64_t* signatures_out) const;
 };
 
 }  // namespace cpfloc

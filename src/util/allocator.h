@@ -2,7 +2,8 @@
 //
 // glibc serves blocks above 128 KB with their own mmap and trims the heap top above 128 KB, so
 // a ~1 MB request buffer is mapped, page-faulted in and unmapped again on every call. On this
-// machine (a VM) that alone doubled a Localize round trip (docs/BENCHMARKS.md, "transport").
+// machine (a VM) that added ~2.2 ms to each castle Localize round trip and cost 31 % of the
+// 2-worker throughput (docs/BENCHMARKS.md, "Server").
 #pragma once
 
 #include <cstddef>
