@@ -1,4 +1,5 @@
-# cpfloc-client: the command-line client of cpfloc-server (localize, replay, load, models).
+# cpfloc-client: the command-line client of cpfloc-server (localize, replay, load, models, and
+# the admin verbs load / unload / reload --admin).
 # Generated gRPC code comes from cpfloc_proto (proto/); only request_conversion.cc and
 # localization_client.cc include it, and CLI11 only client_main.cc.
 find_package(gRPC CONFIG REQUIRED)
@@ -15,7 +16,8 @@ add_library(cpfloc_client STATIC
   query_inputs.cc
   localize_tool.cc
   replay_tool.cc
-  load_tool.cc)
+  load_tool.cc
+  model_admin_tool.cc)
 target_include_directories(cpfloc_client PUBLIC ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR})
 target_link_libraries(cpfloc_client
   PUBLIC cpfloc_proto cpfloc_features cpfloc_colmap cpfloc_util Eigen3::Eigen nlohmann_json::nlohmann_json

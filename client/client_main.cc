@@ -9,6 +9,7 @@
 #include "client/load_tool.h"
 #include "client/localization_client.h"
 #include "client/localize_tool.h"
+#include "client/model_admin_tool.h"
 #include "client/replay_tool.h"
 #include "util/allocator.h"
 #include "util/progress.h"
@@ -17,10 +18,18 @@ namespace {
 
 using namespace cpfloc::client;
 
-void AddConnectionOptions(CLI::App* cmd, ConnectionOptions& c) {
-  cmd->add_option("--server", c.target,
-                  "Server address: HOST:PORT or any gRPC target (dns:///host:port, ipv4:1.2.3.4:5, unix:/path)")
-      ->required();
+// kOptional where --admin ADDR may replace --server (checked after parsing); kNone for the
+// verbs that only speak to the admin listener.
+enum class ServerFlag { kRequired, kOptional, kNone };
+
+void AddConnectionOptions(CLI::App* cmd, ConnectionOptions& c, ServerFlag server_flag = ServerFlag::kRequired) {
+  if (server_flag != ServerFlag::kNone) {
+    auto* server = cmd->add_option("--server", c.target,
+                                   "Server address: HOST:PORT or any gRPC target (dns:///host:port, ipv4:1.2.3.4:5, unix:/path)");
+    if (server_flag == ServerFlag::kRequired) server->required();
+  }
+  cmd->add_option("--token-file", c.token_file,
+                  "File whose first line is the bearer token (servers with --auth-tokens)");
   cmd->add_option("--deadline", c.deadline_seconds, "Deadline of each attempt, seconds")->capture_default_str();
   cmd->add_option("--attempts", c.max_attempts, "Attempts per request (retries UNAVAILABLE and RESOURCE_EXHAUSTED)")
       ->capture_default_str();
@@ -97,15 +106,26 @@ int main(int argc, char** argv) {
                        "Ask for the inlier indices (kept in --diagnostics, for eval's match overlay)");
   replay_cmd->add_flag("--no-intrinsics", replay.ignore_intrinsics, "Send no intrinsics (focal estimated)");
 
+  // `load` is two verbs: the load test (--server ...), and with --admin ADDR NAME PATH the
+  // admin verb that loads a model into the server.
   LoadToolOptions load;
-  auto* load_cmd = app.add_subcommand("load", "Load-test: closed loop (--max) or open loop (--rate) for --duration");
-  AddConnectionOptions(load_cmd, load.connection);
-  load_cmd->add_option("--model", load.models, "Model name(s); requests alternate between them")->required();
+  ModelAdminToolOptions admin_load;
+  admin_load.verb = ModelAdminToolOptions::Verb::kLoad;
+  std::vector<std::string> admin_load_args;
+  auto* load_cmd = app.add_subcommand(
+      "load", "Load-test (closed loop --max or open loop --rate, for --duration); with --admin ADDR NAME PATH: "
+              "load a model into the server");
+  AddConnectionOptions(load_cmd, load.connection, ServerFlag::kOptional);
+  auto* load_admin_opt = load_cmd->add_option("--admin", admin_load.connection.target,
+                                              "The server's admin address: load model NAME from file PATH");
+  load_cmd->add_option("NAME_PATH", admin_load_args, "With --admin: the model NAME and its file PATH")
+      ->expected(0, 2);
+  load_cmd->add_option("--version", admin_load.version, "With --admin: the version label (default 1)");
+  load_cmd->add_option("--model", load.models, "Model name(s); requests alternate between them");
   AddRequestOptions(load_cmd, load.request);
   AddSiftOptions(load_cmd, load.sift);
-  load_cmd->add_option("--queries", load.queries_path, "hloc query list (cycled)")->required();
-  load_cmd->add_option("--features", load.features_path, "COLMAP-schema feature database or folder of images")
-      ->required();
+  load_cmd->add_option("--queries", load.queries_path, "hloc query list (cycled)");
+  load_cmd->add_option("--features", load.features_path, "COLMAP-schema feature database or folder of images");
   load_cmd->add_option("--concurrency", load.concurrency, "Requests in flight at most")->capture_default_str();
   bool max_rate = false;
   auto* rate_opt = load_cmd->add_option("--rate", load.rate, "Open loop: requests per second");
@@ -117,11 +137,33 @@ int main(int argc, char** argv) {
   load_cmd->add_flag("--json", load.json, "Print the report as JSON");
   load_cmd->add_option("--report", load.report_path, "Also write the JSON report to this file");
 
-  ConnectionOptions models_connection;
-  bool models_json = false;
-  auto* models_cmd = app.add_subcommand("models", "List the models the server hosts");
-  AddConnectionOptions(models_cmd, models_connection);
-  models_cmd->add_flag("--json", models_json, "Print as JSON");
+  ModelAdminToolOptions models;
+  auto* models_cmd = app.add_subcommand("models", "List the models the server hosts (with their paths through --admin)");
+  AddConnectionOptions(models_cmd, models.connection, ServerFlag::kOptional);
+  std::string models_admin;
+  auto* models_admin_opt = models_cmd->add_option("--admin", models_admin, "List through the admin address instead");
+  models_cmd->get_option("--server")->excludes(models_admin_opt);
+  models_cmd->add_flag("--json", models.json, "Print as JSON");
+
+  ModelAdminToolOptions unload;
+  unload.verb = ModelAdminToolOptions::Verb::kUnload;
+  auto* unload_cmd = app.add_subcommand("unload", "Stop serving a model (--admin ADDR NAME)");
+  AddConnectionOptions(unload_cmd, unload.connection, ServerFlag::kNone);
+  unload_cmd->add_option("--admin", unload.connection.target, "The server's admin address")->required();
+  unload_cmd->add_option("NAME", unload.name, "The model")->required();
+  unload_cmd->add_option("--drain-timeout", unload.drain_timeout_seconds,
+                         "Seconds to wait for requests in flight (0: the server's default)");
+  unload_cmd->add_flag("--json", unload.json, "Print as JSON");
+
+  ModelAdminToolOptions reload;
+  reload.verb = ModelAdminToolOptions::Verb::kReload;
+  auto* reload_cmd = app.add_subcommand("reload", "Open a new version of a model and switch to it (--admin ADDR NAME)");
+  AddConnectionOptions(reload_cmd, reload.connection, ServerFlag::kNone);
+  reload_cmd->add_option("--admin", reload.connection.target, "The server's admin address")->required();
+  reload_cmd->add_option("NAME", reload.name, "The model")->required();
+  reload_cmd->add_option("--path", reload.path, "The new file (default: the same file again)");
+  reload_cmd->add_option("--version", reload.version, "The new version label (default: keep it)");
+  reload_cmd->add_flag("--json", reload.json, "Print as JSON");
 
   CLI11_PARSE(app, argc, argv);
   // stdout carries results (and JSON); progress and logs go to stderr.
@@ -132,7 +174,29 @@ int main(int argc, char** argv) {
 
   if (localize_cmd->parsed()) return RunLocalizeTool(localize);
   if (replay_cmd->parsed()) return RunReplayTool(replay);
+  if (load_cmd->parsed() && load_admin_opt->count() > 0) {
+    if (admin_load_args.size() != 2 || !load.models.empty() || !load.queries_path.empty() ||
+        !load.features_path.empty() || !load.connection.target.empty()) {
+      std::fprintf(stderr, "cpfloc-client load --admin ADDR NAME PATH [--version V]: give the model NAME and "
+                           "its file PATH, and none of the load test's --server / --model / --queries / --features\n");
+      return 1;
+    }
+    const std::string admin_target = admin_load.connection.target;
+    admin_load.connection = load.connection;
+    admin_load.connection.target = admin_target;
+    admin_load.connection.admin = true;
+    admin_load.name = admin_load_args[0];
+    admin_load.path = admin_load_args[1];
+    admin_load.json = load.json;
+    return RunModelAdminTool(admin_load);
+  }
   if (load_cmd->parsed()) {
+    if (!admin_load_args.empty() || load.models.empty() || load.queries_path.empty() ||
+        load.features_path.empty()) {
+      std::fprintf(stderr, "cpfloc-client load: a load test needs --server, --model, --queries and --features "
+                           "(or --admin ADDR NAME PATH to load a model into the server)\n");
+      return 1;
+    }
     // Neither flag: closed loop, as with --max.
     if (load_cmd->count("--rate") > 0 && load.rate <= 0.0) {
       std::fprintf(stderr, "cpfloc-client load: --rate is %g; give R > 0 requests/s, or --max\n", load.rate);
@@ -141,28 +205,19 @@ int main(int argc, char** argv) {
     return RunLoadTool(load);
   }
   if (models_cmd->parsed()) {
-    auto client = LocalizationClient::Create(models_connection);
-    if (!client.ok()) {
-      std::fprintf(stderr, "cpfloc-client models: %s\n", client.status().ToString().c_str());
-      return 1;
+    if (!models_admin.empty()) {
+      models.connection.target = models_admin;
+      models.connection.admin = true;
     }
-    auto models = (*client)->ListModels();
-    if (!models.ok()) {
-      std::fprintf(stderr, "cpfloc-client models: %s\n", models.status().ToString().c_str());
-      return 1;
-    }
-    if (models_json) {
-      nlohmann::json j = nlohmann::json::array();
-      for (const auto& m : *models) j.push_back(ModelInfoToJson(m));
-      std::printf("%s\n", j.dump(2).c_str());
-    } else {
-      for (const auto& m : *models) {
-        std::printf("%s  version %s  %s  %u points  %u images  %.1f MB  %s%s%s\n", m.name.c_str(), m.version.c_str(),
-                    m.state.c_str(), m.num_points, m.num_images, static_cast<double>(m.file_bytes) / 1e6,
-                    m.path.c_str(), m.error.empty() ? "" : "  error: ", m.error.c_str());
-      }
-    }
-    return 0;
+    return RunModelAdminTool(models);
+  }
+  if (unload_cmd->parsed()) {
+    unload.connection.admin = true;
+    return RunModelAdminTool(unload);
+  }
+  if (reload_cmd->parsed()) {
+    reload.connection.admin = true;
+    return RunModelAdminTool(reload);
   }
   return 1;
 }

@@ -17,7 +17,10 @@ Status CheckRange(const char* flag, double value, double low, double high) {
 }  // namespace
 
 Status ConnectionOptions::Validate() const {
-  if (target.empty()) return InvalidArgumentError("--server is empty; give HOST:PORT or a gRPC target");
+  if (target.empty()) {
+    return InvalidArgumentError(admin ? "--admin is empty; give the server's admin address (unix:/PATH or HOST:PORT)"
+                                      : "--server is empty; give HOST:PORT or a gRPC target");
+  }
   CPFLOC_RETURN_IF_ERROR(CheckRange("--deadline", deadline_seconds, 0.001, 86400.0));
   if (max_attempts < 1 || max_attempts > 100) {
     return InvalidArgumentError("--attempts is " + std::to_string(max_attempts) + "; must be in [1, 100]");

@@ -24,6 +24,11 @@ struct ConnectionOptions {
   std::string tls_server_name;           // name the server's certificate is checked against
                                          // (default: the target's host); implies tls
   uint32_t max_message_bytes = 64u << 20;  // largest response accepted
+  // A file holding the bearer token (its first line): sent as `authorization: Bearer TOKEN`
+  // with every call, for a server with auth.tokens_file.
+  std::string token_file;
+  // The target is the server's admin listener (--admin): ModelAdmin calls, model list with paths.
+  bool admin = false;
 
   bool uses_tls() const {
     return tls || !tls_ca_file.empty() || !tls_cert_file.empty() || !tls_server_name.empty();

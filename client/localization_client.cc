@@ -3,7 +3,9 @@
 #include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/grpcpp.h>
 
+#include <algorithm>
 #include <chrono>
+#include <fstream>
 #include <random>
 #include <sstream>
 #include <thread>
@@ -127,13 +129,44 @@ bool ParseLocalizeResponse(grpc::ByteBuffer& reply, v1::LocalizeResponse* respon
   return grpc::SerializationTraits<v1::LocalizeResponse>::Deserialize(&reply, response).ok();
 }
 
+// The bearer token of --token-file: its first line, without surrounding blanks.
+StatusOr<std::string> ReadTokenFile(const std::string& path) {
+  std::ifstream in(path);
+  std::string token;
+  if (!in || !std::getline(in, token)) return NotFoundError("--token-file '" + path + "' cannot be read");
+  while (!token.empty() && (token.back() == '\r' || token.back() == ' ' || token.back() == '\t')) token.pop_back();
+  while (!token.empty() && (token.front() == ' ' || token.front() == '\t')) token.erase(token.begin());
+  const bool printable = std::all_of(token.begin(), token.end(), [](char c) { return c > 0x20 && c < 0x7f; });
+  if (token.empty() || !printable) {
+    return InvalidArgumentError("--token-file '" + path +
+                                "': the first line must be the token (visible ASCII, no spaces)");
+  }
+  return token;
+}
+
 }  // namespace
 
 struct LocalizationClient::Impl {
   ConnectionOptions options;
+  std::string token;  // empty: no authorization metadata
   std::shared_ptr<grpc::Channel> channel;
   std::unique_ptr<v1::Localization::Stub> stub;
+  std::unique_ptr<v1::ModelAdmin::Stub> admin_stub;
   std::unique_ptr<grpc::GenericStub> generic_stub;  // Localize with pre-serialized requests
+
+  // The credentials of every call.
+  void AddCredentials(grpc::ClientContext* context) const {
+    if (!token.empty()) context->AddMetadata("authorization", "Bearer " + token);
+  }
+
+  // Runs `call(context)` once, with the deadline and the credentials (ModelAdmin calls).
+  template <typename Call>
+  grpc::Status Once(Call&& call) const {
+    grpc::ClientContext context;
+    context.set_deadline(DeadlineFromNow(options.deadline_seconds));
+    AddCredentials(&context);
+    return call(&context);
+  }
 
   // A blocking unary Localize of already serialized bytes (what the typed stub does after
   // serializing).
@@ -163,6 +196,7 @@ struct LocalizationClient::Impl {
     for (uint32_t attempt = 1;; ++attempt) {
       grpc::ClientContext context;
       context.set_deadline(DeadlineFromNow(options.deadline_seconds));
+      AddCredentials(&context);
       const auto start = Clock::now();
       status = call(&context);
       if (latency_ms != nullptr) *latency_ms = MillisecondsSince(start);
@@ -214,11 +248,15 @@ StatusOr<std::unique_ptr<LocalizationClient>> LocalizationClient::Create(const C
               std::max(backoff_ms, static_cast<int>(options.max_backoff_seconds * 1000.0)));
   auto impl = std::make_unique<Impl>();
   impl->options = options;
+  if (!options.token_file.empty()) {
+    CPFLOC_ASSIGN_OR_RETURN(impl->token, ReadTokenFile(options.token_file));
+  }
   impl->channel = grpc::CreateCustomChannel(options.target, credentials, args);
   if (impl->channel == nullptr) {
     return InvalidArgumentError("--server '" + options.target + "' is not a usable gRPC target");
   }
   impl->stub = v1::Localization::NewStub(impl->channel);
+  impl->admin_stub = v1::ModelAdmin::NewStub(impl->channel);
   impl->generic_stub = std::make_unique<grpc::GenericStub>(impl->channel);
   return std::unique_ptr<LocalizationClient>(new LocalizationClient(std::move(impl)));
 }
@@ -342,6 +380,7 @@ StatusOr<std::unique_ptr<LocalizationStream>> LocalizationClient::OpenStream(dou
   auto impl = std::make_unique<LocalizationStream::Impl>();
   impl->options = impl_->options;
   impl->context.set_deadline(DeadlineFromNow(stream_seconds));
+  impl_->AddCredentials(&impl->context);
   impl->call = impl_->generic_stub->PrepareCall(&impl->context, kLocalizeStreamMethod, &impl->queue);
   int tag = 0;
   impl->call->StartCall(&tag);
@@ -370,12 +409,52 @@ StatusOr<std::vector<ModelInfo>> LocalizationClient::ListModels() const {
   v1::ListModelsResponse response;
   uint32_t attempts = 0;
   const grpc::Status status = impl_->WithRetries(
-      [&](grpc::ClientContext* context) { return impl_->stub->ListModels(context, request, &response); },
+      [&](grpc::ClientContext* context) {
+        return impl_->options.admin ? impl_->admin_stub->ListModels(context, request, &response)
+                                    : impl_->stub->ListModels(context, request, &response);
+      },
       &attempts, nullptr, nullptr);
   if (!status.ok()) return FromGrpc(status, "ListModels", impl_->options, attempts);
   std::vector<ModelInfo> models;
   for (const auto& m : response.models()) models.push_back(FromModelStatus(m));
   return models;
+}
+
+StatusOr<ModelInfo> LocalizationClient::LoadModel(const std::string& name, const std::string& path,
+                                                  const std::string& version) const {
+  v1::LoadModelRequest request;
+  request.set_name(name);
+  request.set_path(path);
+  request.set_version(version);
+  v1::ModelStatus response;
+  const grpc::Status status = impl_->Once(
+      [&](grpc::ClientContext* context) { return impl_->admin_stub->LoadModel(context, request, &response); });
+  if (!status.ok()) return FromGrpc(status, "LoadModel of model '" + name + "'", impl_->options, 1);
+  return FromModelStatus(response);
+}
+
+StatusOr<bool> LocalizationClient::UnloadModel(const std::string& name, uint32_t drain_timeout_ms) const {
+  v1::UnloadModelRequest request;
+  request.set_name(name);
+  request.set_drain_timeout_ms(drain_timeout_ms);
+  v1::UnloadModelResponse response;
+  const grpc::Status status = impl_->Once(
+      [&](grpc::ClientContext* context) { return impl_->admin_stub->UnloadModel(context, request, &response); });
+  if (!status.ok()) return FromGrpc(status, "UnloadModel of model '" + name + "'", impl_->options, 1);
+  return response.drained();
+}
+
+StatusOr<ModelInfo> LocalizationClient::ReloadModel(const std::string& name, const std::string& path,
+                                                    const std::string& version) const {
+  v1::ReloadModelRequest request;
+  request.set_name(name);
+  request.set_path(path);
+  request.set_version(version);
+  v1::ModelStatus response;
+  const grpc::Status status = impl_->Once(
+      [&](grpc::ClientContext* context) { return impl_->admin_stub->ReloadModel(context, request, &response); });
+  if (!status.ok()) return FromGrpc(status, "ReloadModel of model '" + name + "'", impl_->options, 1);
+  return FromModelStatus(response);
 }
 
 const ConnectionOptions& LocalizationClient::options() const { return impl_->options; }

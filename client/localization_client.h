@@ -81,7 +81,15 @@ class LocalizationClient {
 
   // NOT_FOUND when the server does not host `model`.
   StatusOr<ModelInfo> GetModelStatus(const std::string& model) const;
+  // Through the admin listener (options().admin): ModelAdmin.ListModels, paths included.
   StatusOr<std::vector<ModelInfo>> ListModels() const;
+
+  // ModelAdmin calls; the target must be the server's admin listener (UNIMPLEMENTED elsewhere).
+  // Not retried: a load or unload is not repeated behind the caller's back.
+  StatusOr<ModelInfo> LoadModel(const std::string& name, const std::string& path, const std::string& version) const;
+  // Whether every request in flight finished before the model was released.
+  StatusOr<bool> UnloadModel(const std::string& name, uint32_t drain_timeout_ms) const;
+  StatusOr<ModelInfo> ReloadModel(const std::string& name, const std::string& path, const std::string& version) const;
 
   const ConnectionOptions& options() const;
 

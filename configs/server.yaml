@@ -36,7 +36,36 @@ retain_freed_memory_mb: 256
 #   key_file: /etc/cpfloc/tls/server.key
 #   client_ca_file: /etc/cpfloc/tls/clients-ca.pem
 
+# The admin plane (docs/SECURITY.md): ModelAdmin (load / unload / reload) is served only here;
+# absent, it is not served at all (UNIMPLEMENTED on the public port). A Unix socket is created
+# with mode 0600; a TCP address has its own TLS (admin.tls) and, off loopback, needs credentials.
+# admin:                                 # example
+#   listen: unix:/run/cpfloc/admin.sock
+#   allowed_roots: [/var/lib/cpfloc/models]   # LoadModel paths; default: models.repository
+#   tls: {cert_file: ..., key_file: ..., client_ca_file: ...}
+
+# Authentication (docs/SECURITY.md). tokens_file: NAME ROLE sha256:HEX lines (roles localize,
+# admin, metrics); every Localization / ModelAdmin call then needs `authorization: Bearer TOKEN`.
+# tls_subjects: with mutual TLS, a client certificate subject stands for a role. Re-read on SIGHUP.
+# auth:                                  # example
+#   tokens_file: /etc/cpfloc/tokens
+#   tls_subjects:
+#     - {subject: "CN=fleet-gateway,O=Example Corp", role: localize}
+#   max_in_flight_per_client: 8          # default 0: no per-client limit
+
+# Scrapes of /metrics need a token (role metrics or admin) of this file. Default: open.
+# metrics:                               # example
+#   token_file: /etc/cpfloc/metrics-tokens
+
+# gRPC server reflection (grpcurl list / describe); open without a token.
+reflection: true
+
 limits:
+  # Models hosted at once; bytes of model files mapped at once (a reload counts both versions);
+  # failed config models listed (failed ModelAdmin loads are never listed).
+  max_models: 64
+  max_mapped_bytes: 34359738368          # 32 GiB
+  max_failed_models: 16
   # Keypoints per request (a phone image rarely needs more than 8k).
   max_features_per_request: 20000
   # Image width and height, pixels.

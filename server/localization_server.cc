@@ -4,6 +4,8 @@
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 #include <spdlog/spdlog.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include "cpfloc/transport.h"
 #include "server/localization_service.h"
@@ -13,11 +15,77 @@
 #include "server/worker_pool.h"
 
 namespace cpfloc::server {
+namespace {
+
+// Takes grpc.reflection out of one builder (reflection: false). Linking gRPC's reflection
+// library registers its plugin for every builder at static initialization; this option removes
+// it again, so the listener does not serve reflection at all.
+class WithoutReflection final : public grpc::ServerBuilderOption {
+ public:
+  void UpdateArguments(grpc::ChannelArguments*) override {}
+  void UpdatePlugins(std::vector<std::unique_ptr<grpc::ServerBuilderPlugin>>* plugins) override {
+    std::erase_if(*plugins, [](const std::unique_ptr<grpc::ServerBuilderPlugin>& plugin) {
+      return dynamic_cast<const grpc::reflection::ProtoServerReflectionPlugin*>(plugin.get()) != nullptr;
+    });
+  }
+};
+
+struct Listening {
+  std::unique_ptr<grpc::Server> server;
+  std::string address;  // bound: "127.0.0.1:43121", "[::1]:5000" or "unix:/run/cpfloc/admin.sock"
+};
+
+// Builds and starts one gRPC server on `address` (a `setting`) with `services`. A Unix socket
+// is created with mode 0600 (umask 077 while it is bound, then chmod), so that only this user
+// can connect.
+StatusOr<Listening> Listen(const std::string& setting, const std::string& address,
+                           const TlsSettings& tls, const std::string& tls_setting,
+                           const ServerConfig& config, const std::vector<grpc::Service*>& services) {
+  const std::string socket_path = UnixSocketPath(address);
+  std::string host;
+  int requested_port = 0;
+  if (socket_path.empty()) CPFLOC_RETURN_IF_ERROR(SplitHostPort(address, setting, &host, &requested_port));
+  CPFLOC_ASSIGN_OR_RETURN(std::shared_ptr<grpc::ServerCredentials> credentials,
+                          MakeServerCredentials(tls, tls_setting));
+  grpc::ServerBuilder builder;
+  int bound_port = 0;
+  builder.AddListeningPort(address, credentials, &bound_port);
+  transport::ApplyServerSettings(&builder, config.max_message_bytes);
+  if (!config.reflection) builder.SetOption(std::make_unique<WithoutReflection>());
+  for (grpc::Service* service : services) builder.RegisterService(service);
+  Listening listening;
+  if (socket_path.empty()) {
+    listening.server = builder.BuildAndStart();
+  } else {
+    const mode_t previous = ::umask(077);
+    listening.server = builder.BuildAndStart();
+    ::umask(previous);
+  }
+  if (!listening.server || bound_port == 0) {
+    return UnavailableError("cannot listen for gRPC on " + setting + " '" + address + "'" +
+                            (tls.enabled() ? " with TLS (check that " + tls_setting + ".cert_file and " +
+                                                 tls_setting + ".key_file match)"
+                                           : std::string()));
+  }
+  if (!socket_path.empty()) {
+    struct stat st {};
+    if (::chmod(socket_path.c_str(), 0600) != 0 || ::lstat(socket_path.c_str(), &st) != 0 ||
+        !S_ISSOCK(st.st_mode) || (st.st_mode & 0077) != 0) {
+      listening.server->Shutdown(std::chrono::system_clock::now());
+      return FailedPreconditionError(setting + " '" + address + "': cannot make the socket mode 0600");
+    }
+    listening.address = "unix:" + socket_path;
+  } else {
+    const std::string bracketed = host.find(':') != std::string::npos ? "[" + host + "]" : host;
+    listening.address = bracketed + ":" + std::to_string(bound_port);
+  }
+  return listening;
+}
+
+}  // namespace
+
 StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const ServerConfig& config) {
   CPFLOC_RETURN_IF_ERROR(config.Validate());
-  std::string grpc_host;
-  int requested_port = 0;
-  CPFLOC_RETURN_IF_ERROR(SplitHostPort(config.listen_address, "listen", &grpc_host, &requested_port));
   CPFLOC_ASSIGN_OR_RETURN(std::vector<ModelSpec> specs, ResolveModels(config));
   CPFLOC_ASSIGN_OR_RETURN(LocalizerOptions localizer_options,
                           LocalizerOptions::Preset(config.localizer_preset));
@@ -26,12 +94,17 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
 
   std::unique_ptr<LocalizationServer> server(new LocalizationServer());
   server->config_ = config;
+  CPFLOC_ASSIGN_OR_RETURN(server->access_, AccessControl::Create(config));
   ModelLoaderOptions loader_options;
   loader_options.open.verify_checksums = config.verify_checksums;
   loader_options.localizer = localizer_options;
-  server->models_ = std::make_unique<ModelManager>(ModelLoader(loader_options));
+  CPFLOC_ASSIGN_OR_RETURN(loader_options.admin_roots, ModelRoots::Resolve(config.AdminRoots()));
+  loader_options.budget = MappedBytesBudget::Create(config.max_mapped_bytes);
+  server->models_ = std::make_unique<ModelManager>(
+      ModelLoader(loader_options), ModelLimits{config.max_models, config.max_failed_models});
   server->workers_ = std::make_unique<WorkerPool>(config.workers, config.queue_limit);
   server->admin_ = std::make_unique<WorkerPool>(1, 16);
+  server->in_flight_ = ClientInFlightLimiter::Create(config.auth.max_in_flight_per_client);
 
   const auto drain_timeout = std::chrono::milliseconds(
       static_cast<int64_t>(config.drain_timeout_seconds * 1000.0));
@@ -46,45 +119,56 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
   state.workers = server->workers_.get();
   state.admin = server->admin_.get();
   state.metrics = &server->metrics_;
+  state.access = server->access_.get();
+  state.in_flight = server->in_flight_.get();
   state.limits.max_features = config.max_features_per_request;
   state.limits.max_image_dimension = config.max_image_dimension;
   state.drain_timeout = drain_timeout;
   server->localization_service_ = std::make_unique<LocalizationService>(state);
-  server->admin_service_ = std::make_unique<ModelAdminService>(state);
 
   grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
-  grpc::ServerBuilder builder;
-  int bound_port = 0;
-  CPFLOC_ASSIGN_OR_RETURN(std::shared_ptr<grpc::ServerCredentials> credentials,
-                          MakeServerCredentials(config.tls));
-  builder.AddListeningPort(config.listen_address, credentials, &bound_port);
-  transport::ApplyServerSettings(&builder, config.max_message_bytes);
-  builder.RegisterService(server->localization_service_.get());
-  builder.RegisterService(server->admin_service_.get());
-  server->grpc_server_ = builder.BuildAndStart();
-  if (!server->grpc_server_ || bound_port == 0) {
-    return UnavailableError("cannot listen for gRPC on '" + config.listen_address + "'" +
-                            (config.tls.enabled() ? " with TLS (check that tls.cert_file and tls.key_file match)" : ""));
-  }
-  const std::string host = grpc_host.find(':') != std::string::npos ? "[" + grpc_host + "]" : grpc_host;
-  server->address_ = host + ":" + std::to_string(bound_port);
-
-  grpc::HealthCheckServiceInterface* health = server->grpc_server_->GetHealthCheckService();
-  if (health != nullptr) {
-    health->SetServingStatus(true);  // overall ("")
-    for (const ModelStatusInfo& info : server->models_->List()) {
-      health->SetServingStatus(info.spec.name, info.state == ModelState::kReady);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();  // (idempotent) for every builder
+  CPFLOC_ASSIGN_OR_RETURN(Listening public_listener,
+                          Listen("listen", config.listen_address, config.tls, "tls", config,
+                                 {server->localization_service_.get()}));
+  server->grpc_server_ = std::move(public_listener.server);
+  server->address_ = public_listener.address;
+  if (!config.admin.listen.empty()) {
+    // ModelAdmin is served here only: on the public listener it does not exist (UNIMPLEMENTED).
+    server->admin_service_ = std::make_unique<ModelAdminService>(state);
+    auto admin_listener = Listen("admin.listen", config.admin.listen, config.admin.tls, "admin.tls",
+                                 config, {server->admin_service_.get()});
+    if (!admin_listener.ok()) {
+      server->Shutdown(std::chrono::milliseconds(0));
+      return admin_listener.status();
     }
-    server->models_->SetServingListener([health](const std::string& name, bool serving) {
-      health->SetServingStatus(name, serving);
-    });
+    server->admin_grpc_server_ = std::move(admin_listener->server);
+    server->admin_address_ = admin_listener->address;
+    server->admin_socket_path_ = UnixSocketPath(server->admin_address_);
   }
+
+  std::vector<grpc::HealthCheckServiceInterface*> health;
+  for (grpc::Server* grpc_server : {server->grpc_server_.get(), server->admin_grpc_server_.get()}) {
+    if (grpc_server != nullptr && grpc_server->GetHealthCheckService() != nullptr) {
+      health.push_back(grpc_server->GetHealthCheckService());
+    }
+  }
+  for (grpc::HealthCheckServiceInterface* service : health) {
+    service->SetServingStatus(true);  // overall ("")
+    for (const ModelStatusInfo& info : server->models_->List()) {
+      service->SetServingStatus(info.spec.name, info.state == ModelState::kReady);
+    }
+  }
+  server->models_->SetServingListener([health](const std::string& name, bool serving) {
+    for (grpc::HealthCheckServiceInterface* service : health) service->SetServingStatus(name, serving);
+  });
 
   if (!config.metrics_listen_address.empty()) {
     LocalizationServer* raw = server.get();
-    auto metrics = MetricsHttpServer::Start(config.metrics_listen_address,
-                                            [raw] { return raw->RenderMetrics(); });
+    const AccessControl* access = server->access_.get();
+    auto metrics = MetricsHttpServer::Start(
+        config.metrics_listen_address, [raw] { return raw->RenderMetrics(); },
+        [access](std::string_view authorization) { return access->AuthorizeScrape(authorization); });
     if (!metrics.ok()) {
       server->Shutdown(std::chrono::milliseconds(0));
       return metrics.status();
@@ -92,12 +176,23 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
     server->metrics_server_ = std::move(metrics).value();
     server->metrics_address_ = server->metrics_server_->address();
   }
-  spdlog::info("cpfloc-server listening on {} (gRPC, {}){}{}; {} workers, queue limit {}, {} of {} "
-               "models ready",
+  if (server->access_->enabled() && !config.tls.enabled() && !IsLoopbackAddress(config.listen_address)) {
+    spdlog::warn("listen {} is plaintext: bearer tokens cross the network in clear text; set tls",
+                 config.listen_address);
+  }
+  if (!config.metrics_listen_address.empty() && config.metrics_token_file.empty() &&
+      !IsLoopbackAddress(config.metrics_listen_address)) {
+    spdlog::warn("metrics_listen {} answers anyone who reaches it; set metrics.token_file",
+                 config.metrics_listen_address);
+  }
+  spdlog::info("cpfloc-server listening on {} (gRPC, {}){}{}{}{}; {} workers, queue limit {}, "
+               "{} of {} models ready; auth {}",
                server->address_, config.tls.mode(),
+               server->admin_address_.empty() ? "" : ", admin on ", server->admin_address_,
                server->metrics_address_.empty() ? "" : ", metrics on http://",
                server->metrics_address_.empty() ? "" : server->metrics_address_ + "/metrics",
-               config.workers, config.queue_limit, server->models_->num_ready(), specs.size());
+               config.workers, config.queue_limit, server->models_->num_ready(), specs.size(),
+               server->access_->enabled() ? "on" : "off");
   return server;
 }
 
@@ -120,17 +215,25 @@ Status LocalizationServer::ApplyConfig(const ServerConfig& config) {
       config.max_message_bytes != config_.max_message_bytes ||
       config.retain_freed_memory_mb != config_.retain_freed_memory_mb ||
       config.tls != config_.tls ||
-      config.localizer_preset != config_.localizer_preset) {
+      config.localizer_preset != config_.localizer_preset || config.admin != config_.admin ||
+      config.reflection != config_.reflection || config.max_models != config_.max_models ||
+      config.max_mapped_bytes != config_.max_mapped_bytes ||
+      config.max_failed_models != config_.max_failed_models ||
+      config.auth.max_in_flight_per_client != config_.auth.max_in_flight_per_client) {
     spdlog::warn("config reload: listener, worker, limit and localizer changes take effect only "
-                 "after a restart; applying the models");
+                 "after a restart; applying the tokens and the models");
   }
+  // Tokens first: a bad tokens file keeps the previous ones in force (and is reported).
+  const Status tokens = access_->Reload(config);
+  if (!tokens.ok()) spdlog::error("config reload: keeping the previous tokens: {}", tokens.ToString());
+  else spdlog::info("config reload: tokens re-read");
   CPFLOC_ASSIGN_OR_RETURN(std::vector<ModelSpec> specs, ResolveModels(config));
   const auto drain_timeout = std::chrono::milliseconds(
       static_cast<int64_t>(config.drain_timeout_seconds * 1000.0));
   const Status applied = models_->Apply(specs, drain_timeout);
   spdlog::info("config reload: {} model(s) ready{}", models_->num_ready(),
                applied.ok() ? "" : "; first error: " + applied.ToString());
-  return applied;
+  return tokens.ok() ? applied : tokens;
 }
 
 void LocalizationServer::Shutdown(std::chrono::milliseconds grace) {
@@ -138,12 +241,15 @@ void LocalizationServer::Shutdown(std::chrono::milliseconds grace) {
   if (shut_down_) return;
   shut_down_ = true;
   spdlog::info("shutting down: draining requests in flight for up to {} ms", grace.count());
-  if (grpc_server_) {
-    if (auto* health = grpc_server_->GetHealthCheckService()) health->Shutdown();
+  const auto deadline = std::chrono::system_clock::now() + grace;
+  for (grpc::Server* grpc_server : {grpc_server_.get(), admin_grpc_server_.get()}) {
+    if (grpc_server == nullptr) continue;
+    if (auto* health = grpc_server->GetHealthCheckService()) health->Shutdown();
     // Stops accepting; calls in flight finish (their workers call Finish) or are cancelled at
     // the deadline.
-    grpc_server_->Shutdown(std::chrono::system_clock::now() + grace);
+    grpc_server->Shutdown(deadline);
   }
+  if (!admin_socket_path_.empty()) ::unlink(admin_socket_path_.c_str());
   if (workers_) workers_->Join();
   if (admin_) admin_->Join();
   if (metrics_server_) metrics_server_->Stop();

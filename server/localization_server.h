@@ -1,6 +1,7 @@
-// The daemon: loads the configured models, then serves cpfloc.v1.Localization and
-// cpfloc.v1.ModelAdmin, grpc.health.v1.Health (overall "" and one service name per model) and
-// server reflection on one gRPC port, and Prometheus /metrics on another.
+// The daemon: loads the configured models, then serves cpfloc.v1.Localization,
+// grpc.health.v1.Health (overall "" and one service name per model) and server reflection on
+// the public gRPC listener, cpfloc.v1.ModelAdmin only on the admin listener (admin.listen: a
+// 0600 Unix socket or its own TCP port and TLS), and Prometheus /metrics on a third.
 //
 //   auto server = LocalizationServer::Start(config);   // binds, loads, serves
 //   ... (*server)->ApplyConfig(new_config);            // SIGHUP
@@ -23,6 +24,8 @@ class Server;
 
 namespace cpfloc::server {
 
+class AccessControl;
+class ClientInFlightLimiter;
 class LocalizationService;
 class ModelAdminService;
 class MetricsHttpServer;
@@ -35,16 +38,18 @@ class LocalizationServer {
   static StatusOr<std::unique_ptr<LocalizationServer>> Start(const ServerConfig& config);
   ~LocalizationServer();  // Shutdown(0) if still running
 
-  // Bound addresses ("127.0.0.1:43121"); metrics_address() is empty without a metrics listener.
+  // Bound addresses ("127.0.0.1:43121", "unix:/run/cpfloc/admin.sock"); metrics_address() and
+  // admin_address() are empty without those listeners.
   const std::string& address() const { return address_; }
   const std::string& metrics_address() const { return metrics_address_; }
+  const std::string& admin_address() const { return admin_address_; }
 
   ModelManager& models() { return *models_; }
   const ServerMetrics& metrics() const { return metrics_; }
   std::string RenderMetrics() const;
 
-  // SIGHUP: applies the config's models (load / reload / unload). Listener, worker and limit
-  // changes need a restart and are only logged.
+  // SIGHUP: re-reads the tokens files and applies the config's models (load / reload /
+  // unload). Listener, worker and limit changes need a restart and are only logged.
   Status ApplyConfig(const ServerConfig& config);
 
   // Stops accepting calls, lets the calls in flight finish within `grace` (then cancels them),
@@ -59,12 +64,17 @@ class LocalizationServer {
   std::unique_ptr<WorkerPool> workers_;
   std::unique_ptr<WorkerPool> admin_;
   ServerMetrics metrics_;
+  std::shared_ptr<AccessControl> access_;
+  std::shared_ptr<ClientInFlightLimiter> in_flight_;
   std::unique_ptr<LocalizationService> localization_service_;
   std::unique_ptr<ModelAdminService> admin_service_;
   std::unique_ptr<grpc::Server> grpc_server_;
+  std::unique_ptr<grpc::Server> admin_grpc_server_;
   std::unique_ptr<MetricsHttpServer> metrics_server_;
   std::string address_;
   std::string metrics_address_;
+  std::string admin_address_;
+  std::string admin_socket_path_;  // removed at shutdown
   std::mutex shutdown_mutex_;
   bool shut_down_ = false;
 };

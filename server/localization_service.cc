@@ -6,6 +6,7 @@
 
 #include "server/grpc_status.h"
 #include "util/timer.h"
+#include "util/untrusted_text.h"
 
 namespace cpfloc::server {
 namespace {
@@ -34,6 +35,13 @@ class LocalizeStreamReactor final
  public:
   LocalizeStreamReactor(LocalizationService* service, grpc::CallbackServerContext* context)
       : service_(service), context_(context) {
+    // The credentials are the call's: checked once, for every frame of the stream.
+    auto caller = service_->Authorize(*context, "Localization.LocalizeStream");
+    if (!caller.ok()) {
+      Finish(ToGrpcStatus(caller.status()));
+      return;
+    }
+    caller_ = std::move(caller).value();
     StartRead(&request_);
   }
 
@@ -44,9 +52,18 @@ class LocalizeStreamReactor final
     }
     accepted_ = Clock::now();
     response_.Clear();
+    auto ticket = service_->state().in_flight->Admit(caller_.client_key, caller_.name);
+    if (!ticket.ok()) {
+      const grpc::Status refused = ToGrpcStatus(ticket.status());
+      service_->RecordRefused(request_, refused);
+      Finish(refused);
+      return;
+    }
+    ticket_ = std::move(ticket).value();
     model_ = service_->AcquireModel(request_);
     if (!service_->state().workers->TrySubmit([this] { Run(); })) {
       model_.reset();
+      ticket_.reset();
       const grpc::Status refused(grpc::StatusCode::RESOURCE_EXHAUSTED,
                                  "the server's work queue is full; retry later");
       service_->RecordRefused(request_, refused);
@@ -69,6 +86,7 @@ class LocalizeStreamReactor final
     const grpc::Status status =
         service_->Process(context_, request_, std::move(*model_), &response_, accepted_);
     model_.reset();
+    ticket_.reset();  // before the answer: the client may send its next frame at once
     if (!status.ok()) {
       Finish(status);
       return;
@@ -81,12 +99,21 @@ class LocalizeStreamReactor final
   v1::LocalizeRequest request_;
   v1::LocalizeResponse response_;
   std::optional<StatusOr<ModelManager::Handle>> model_;  // from accept until computed
+  ClientInFlightLimiter::Ticket ticket_;                 // likewise
+  Caller caller_;
   Clock::time_point accepted_;
+};
+
+// A request from its acceptance until it is computed: the model version and the client's
+// in-flight slot it holds.
+struct AcceptedRequest {
+  StatusOr<ModelManager::Handle> model;
+  ClientInFlightLimiter::Ticket ticket;
 };
 
 }  // namespace
 
-void FillModelStatus(const ModelStatusInfo& info, v1::ModelStatus* out) {
+void FillModelStatus(const ModelStatusInfo& info, bool with_path, v1::ModelStatus* out) {
   out->set_name(info.spec.name);
   out->set_version(info.spec.version);
   switch (info.state) {
@@ -95,7 +122,7 @@ void FillModelStatus(const ModelStatusInfo& info, v1::ModelStatus* out) {
     case ModelState::kUnloading: out->set_state(v1::MODEL_STATE_UNLOADING); break;
     case ModelState::kFailed: out->set_state(v1::MODEL_STATE_FAILED); break;
   }
-  out->set_path(info.spec.path);
+  if (with_path) out->set_path(info.spec.path);
   out->set_file_bytes(info.file_bytes);
   out->set_num_points(info.num_points);
   out->set_num_images(info.num_images);
@@ -112,11 +139,24 @@ grpc::ServerUnaryReactor* LocalizationService::Localize(grpc::CallbackServerCont
                                                         v1::LocalizeResponse* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   const Clock::time_point accepted = Clock::now();
-  auto model = std::make_shared<StatusOr<ModelManager::Handle>>(AcquireModel(*request));
+  auto caller = Authorize(*context, "Localization.Localize");
+  auto ticket = caller.ok() ? state_.in_flight->Admit(caller->client_key, caller->name)
+                            : StatusOr<ClientInFlightLimiter::Ticket>(caller.status());
+  if (!ticket.ok()) {
+    const grpc::Status refused = ToGrpcStatus(ticket.status());
+    RecordRefused(*request, refused);
+    reactor->Finish(refused);
+    return reactor;
+  }
+  auto held = std::make_shared<AcceptedRequest>(
+      AcceptedRequest{AcquireModel(*request), std::move(ticket).value()});
   const bool submitted = state_.workers->TrySubmit([=, this] {
-    reactor->Finish(Process(context, *request, std::move(*model), response, accepted));
+    const grpc::Status status = Process(context, *request, std::move(held->model), response, accepted);
+    held->ticket.reset();  // before the answer: the client may send its next request at once
+    reactor->Finish(status);
   });
   if (!submitted) {
+    held->ticket.reset();
     const grpc::Status refused(grpc::StatusCode::RESOURCE_EXHAUSTED,
                                "the server's work queue is full (" +
                                    std::to_string(state_.workers->threads()) + " workers + " +
@@ -133,9 +173,19 @@ LocalizationService::LocalizeStream(grpc::CallbackServerContext* context) {
   return new LocalizeStreamReactor(this, context);
 }
 
+StatusOr<Caller> LocalizationService::Authorize(const grpc::CallbackServerContext& context,
+                                                std::string_view call) const {
+  return state_.access->Authorize(context, Listener::kPublic, Role::kLocalize, call);
+}
+
 StatusOr<ModelManager::Handle> LocalizationService::AcquireModel(
     const v1::LocalizeRequest& request) const {
   if (request.model().empty()) return InvalidArgumentError("model is empty; name a served model");
+  CPFLOC_RETURN_IF_ERROR(CheckModelName("model", request.model()));
+  if (!request.model_version().empty()) {
+    CPFLOC_RETURN_IF_ERROR(CheckVersionLabel("model_version", request.model_version()));
+  }
+  CPFLOC_RETURN_IF_ERROR(CheckRequestId(request.request_id()));
   return state_.models->Acquire(request.model(), request.model_version());
 }
 
@@ -144,9 +194,10 @@ void LocalizationService::RecordRefused(const v1::LocalizeRequest& request,
   const auto known = state_.models->Acquire(request.model());
   const std::string label = known.ok() ? request.model() : kUnknownModelLabel;
   state_.metrics->RecordRequest(label, CodeName(status.error_code()), 0.0);
-  spdlog::warn("request id={} model={} features={} status={} queue_depth={}", request.request_id(),
-               request.model(), NumKeypoints(request), CodeName(status.error_code()),
-               state_.workers->queue_depth());
+  spdlog::warn("request id={} model={} features={} status={} queue_depth={} error={}",
+               EchoUntrusted(request.request_id()), EchoUntrusted(request.model()),
+               NumKeypoints(request), CodeName(status.error_code()), state_.workers->queue_depth(),
+               status.error_message());
 }
 
 grpc::Status LocalizationService::Process(grpc::CallbackServerContext* context,
@@ -213,18 +264,25 @@ grpc::Status LocalizationService::Process(grpc::CallbackServerContext* context,
   spdlog::log(level,
               "request id={} model={} version={} features={} success={} inliers={} "
               "latency_ms={:.2f} queue_ms={:.2f} compute_ms={:.2f} status={}{}{}",
-              request.request_id(), request.model(), version, NumKeypoints(request), localized,
+              EchoUntrusted(request.request_id()), EchoUntrusted(request.model()), version,
+              NumKeypoints(request), localized,
               inliers, total_ms, queue_ms, compute_ms, CodeName(status.error_code()),
               status.ok() ? "" : " error=", status.error_message());
   return status;
 }
 
+void FillModelList(const ModelManager& models, bool with_paths, v1::ListModelsResponse* out) {
+  for (const ModelStatusInfo& info : models.List()) FillModelStatus(info, with_paths, out->add_models());
+}
+
 grpc::ServerUnaryReactor* LocalizationService::ListModels(grpc::CallbackServerContext* context,
                                                           const v1::ListModelsRequest*,
                                                           v1::ListModelsResponse* response) {
-  for (const ModelStatusInfo& info : state_.models->List()) FillModelStatus(info, response->add_models());
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  reactor->Finish(grpc::Status::OK);
+  auto caller = Authorize(*context, "Localization.ListModels");
+  // Host paths only to admins.
+  if (caller.ok()) FillModelList(*state_.models, caller->is_admin(), response);
+  reactor->Finish(ToGrpcStatus(caller.status()));
   return reactor;
 }
 
@@ -232,9 +290,14 @@ grpc::ServerUnaryReactor* LocalizationService::GetModelStatus(
     grpc::CallbackServerContext* context, const v1::GetModelStatusRequest* request,
     v1::ModelStatus* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  auto info = state_.models->Get(request->model());
-  if (info.ok()) FillModelStatus(*info, response);
-  reactor->Finish(ToGrpcStatus(info.status()));
+  const Status status = [&]() -> Status {
+    CPFLOC_ASSIGN_OR_RETURN(const Caller caller, Authorize(*context, "Localization.GetModelStatus"));
+    CPFLOC_RETURN_IF_ERROR(CheckModelName("model", request->model()));
+    CPFLOC_ASSIGN_OR_RETURN(const ModelStatusInfo info, state_.models->Get(request->model()));
+    FillModelStatus(info, caller.is_admin(), response);
+    return Status::Ok();
+  }();
+  reactor->Finish(ToGrpcStatus(status));
   return reactor;
 }
 

@@ -9,6 +9,7 @@
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/streambuf.hpp>
 #include <boost/asio/write.hpp>
+#include <cctype>
 #include <charconv>
 #include <thread>
 
@@ -41,9 +42,10 @@ namespace {
 // One scrape: read the request head, answer, close.
 class Connection : public std::enable_shared_from_this<Connection> {
  public:
-  Connection(tcp::socket socket, const MetricsHttpServer::Renderer& render)
+  Connection(tcp::socket socket, const MetricsHttpServer::Renderer& render,
+             const MetricsHttpServer::Authorizer& authorize)
       : socket_(std::move(socket)), timer_(socket_.get_executor()), render_(render),
-        request_(8192) {}
+        authorize_(authorize), request_(8192) {}
 
   void Start() {
     auto self = shared_from_this();
@@ -67,14 +69,33 @@ class Connection : public std::enable_shared_from_this<Connection> {
  private:
   void Respond() {
     std::istream stream(&request_);
-    std::string method, target;
+    std::string method, target, line, authorization;
     stream >> method >> target;
-    std::string body, status = "200 OK", type = "text/plain; version=0.0.4; charset=utf-8";
+    std::getline(stream, line);  // the rest of the request line
+    while (std::getline(stream, line) && line != "\r" && !line.empty()) {
+      const size_t colon = line.find(':');
+      if (colon == std::string::npos) continue;
+      std::string name = line.substr(0, colon);
+      for (char& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+      if (name == "authorization") {
+        authorization = line.substr(colon + 1);
+        if (!authorization.empty() && authorization.back() == '\r') authorization.pop_back();
+      }
+    }
+    std::string body, status = "200 OK", type = "text/plain; version=0.0.4; charset=utf-8", extra;
+    const bool metrics = target == "/metrics" || target.rfind("/metrics?", 0) == 0;
+    const int allowed = metrics && authorize_ ? authorize_(authorization) : 200;
     if (method != "GET") {
       status = "405 Method Not Allowed";
       body = "only GET\n";
       type = "text/plain";
-    } else if (target == "/metrics" || target.rfind("/metrics?", 0) == 0) {
+    } else if (metrics && allowed != 200) {
+      status = allowed == 403 ? "403 Forbidden" : "401 Unauthorized";
+      body = allowed == 403 ? "this token may not read the metrics\n"
+                            : "send 'Authorization: Bearer TOKEN' (metrics.token_file)\n";
+      type = "text/plain";
+      if (allowed != 403) extra = "WWW-Authenticate: Bearer realm=\"cpfloc-metrics\"\r\n";
+    } else if (metrics) {
       body = render_();
     } else if (target == "/healthz") {
       body = "ok\n";
@@ -85,8 +106,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
       type = "text/plain";
     }
     response_ = "HTTP/1.0 " + status + "\r\nContent-Type: " + type +
-                "\r\nContent-Length: " + std::to_string(body.size()) +
-                "\r\nConnection: close\r\n\r\n" + body;
+                "\r\nContent-Length: " + std::to_string(body.size()) + "\r\n" + extra +
+                "Connection: close\r\n\r\n" + body;
     auto self = shared_from_this();
     asio::async_write(socket_, asio::buffer(response_),
                       [self](const boost::system::error_code&, size_t) {
@@ -100,6 +121,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   tcp::socket socket_;
   asio::steady_timer timer_;
   const MetricsHttpServer::Renderer& render_;
+  const MetricsHttpServer::Authorizer& authorize_;
   asio::streambuf request_;
   std::string response_;
 };
@@ -110,6 +132,7 @@ struct MetricsHttpServer::Impl {
   asio::io_context io;
   tcp::acceptor acceptor{io};
   Renderer render;
+  Authorizer authorize;
   std::thread thread;
 
   void Accept() {
@@ -117,7 +140,7 @@ struct MetricsHttpServer::Impl {
       if (error) {
         if (error == asio::error::operation_aborted) return;
       } else {
-        std::make_shared<Connection>(std::move(socket), render)->Start();
+        std::make_shared<Connection>(std::move(socket), render, authorize)->Start();
       }
       Accept();
     });
@@ -125,7 +148,8 @@ struct MetricsHttpServer::Impl {
 };
 
 StatusOr<std::unique_ptr<MetricsHttpServer>> MetricsHttpServer::Start(const std::string& address,
-                                                                       Renderer render) {
+                                                                       Renderer render,
+                                                                       Authorizer authorize) {
   std::string host;
   int port = 0;
   CPFLOC_RETURN_IF_ERROR(SplitHostPort(address, "metrics_listen", &host, &port));
@@ -133,6 +157,7 @@ StatusOr<std::unique_ptr<MetricsHttpServer>> MetricsHttpServer::Start(const std:
   server->impl_ = std::make_unique<Impl>();
   Impl& impl = *server->impl_;
   impl.render = std::move(render);
+  impl.authorize = std::move(authorize);
   boost::system::error_code error;
   const auto ip = asio::ip::make_address(host == "localhost" ? "127.0.0.1" : host, error);
   if (error) {

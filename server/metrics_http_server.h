@@ -1,11 +1,12 @@
 // A tiny HTTP/1.0 server on Boost.Asio for Prometheus scrapes: GET /metrics answers the text
-// that `render` returns, anything else 404. One connection at a time per request, closed after
+// that `render` returns (when `authorize` lets the request's bearer token in), anything else 404. One connection at a time per request, closed after
 // the response; requests larger than 8 KiB or slower than 5 s are dropped. Asio stays in the .cc.
 #pragma once
 
 #include <functional>
 #include <memory>
 #include <string>
+#include <string_view>
 
 #include "util/status.h"
 
@@ -14,10 +15,15 @@ namespace cpfloc::server {
 class MetricsHttpServer {
  public:
   using Renderer = std::function<std::string()>;
+  // The HTTP status for a /metrics request with this Authorization header value ("" when
+  // absent): 200 serves it, 401 / 403 refuse it.
+  using Authorizer = std::function<int(std::string_view authorization)>;
 
-  // `address` is "host:port"; port 0 picks a free port (see address()).
+  // `address` is "host:port"; port 0 picks a free port (see address()). Without `authorize`
+  // every scrape is served; /healthz is always open.
   static StatusOr<std::unique_ptr<MetricsHttpServer>> Start(const std::string& address,
-                                                            Renderer render);
+                                                            Renderer render,
+                                                            Authorizer authorize = nullptr);
   ~MetricsHttpServer();  // Stop()s
 
   // The bound "host:port".

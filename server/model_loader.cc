@@ -4,7 +4,9 @@
 #include <filesystem>
 #include <system_error>
 
+#include "util/mapped_file.h"
 #include "util/timer.h"
+#include "util/untrusted_text.h"
 
 namespace cpfloc::server {
 
@@ -17,15 +19,30 @@ int64_t FileModificationTimeNs(const std::string& path) {
 
 StatusOr<std::shared_ptr<const LoadedModel>> ModelLoader::Load(const ModelSpec& spec) const {
   const std::string context = "model '" + spec.name + "' version '" + spec.version + "'";
-  std::error_code error;
-  if (!std::filesystem::is_regular_file(spec.path, error)) {
-    return NotFoundError(context + ": file '" + spec.path + "' does not exist or is not a file");
-  }
+  // Messages name the file without its folders: they reach clients, the host's layout must not.
+  const std::string file_name = EchoUntrusted(std::filesystem::path(spec.path).filename().string());
   Timer timer;
+  // One open; every check below and the mapping use this descriptor.
+  auto opened = spec.origin == ModelOrigin::kAdmin
+                    ? options_.admin_roots.OpenInside(spec.path, file_name)
+                    : ReadOnlyFile::Open(spec.path, file_name);
+  if (!opened.ok()) return opened.status().WithContext(context);
+  ReadOnlyFile file = std::move(opened).value();
+  if (!file.is_regular()) {
+    return FailedPreconditionError(context + ": '" + file_name + "' is " + file.kind() +
+                                   ", not a regular file");
+  }
   auto loaded = std::make_shared<LoadedModel>();
   loaded->spec = spec;
-  loaded->file_mtime_ns = FileModificationTimeNs(spec.path);
-  auto model = Model::Open(spec.path, options_.open);
+  loaded->file_mtime_ns = file.modification_time_ns();
+  if (options_.budget) {
+    auto reserved = options_.budget->Reserve(file.size(), "'" + file_name + "'");
+    if (!reserved.ok()) return reserved.status().WithContext(context);
+    loaded->mapped_bytes = std::move(reserved).value();
+  }
+  auto mapped = MappedFile::Map(std::move(file));
+  if (!mapped.ok()) return mapped.status().WithContext(context);
+  auto model = Model::Open(std::move(mapped).value(), options_.open);
   if (!model.ok()) return model.status().WithContext(context);
   loaded->model = std::move(model).value();
 

@@ -1,5 +1,7 @@
-// Knows how to open one model version: memory-map and validate the file, then build the
-// Localizer that serves it. Knows nothing about versions, states or swaps (model_manager.h).
+// Knows how to open one model version: open the file once (inside the allowed roots when the
+// path came from a ModelAdmin call), check through that descriptor that it is a regular file
+// that fits the mapped-bytes budget, memory-map and validate it, then build the Localizer that
+// serves it. Knows nothing about versions, states or swaps (model_manager.h).
 #pragma once
 
 #include <cstdint>
@@ -8,6 +10,8 @@
 #include "model/model.h"
 #include "pipeline/localizer.h"
 #include "pipeline/localizer_options.h"
+#include "server/mapped_bytes_budget.h"
+#include "server/model_roots.h"
 #include "server/model_spec.h"
 #include "util/status.h"
 
@@ -17,6 +21,8 @@ namespace cpfloc::server {
 // request using this version has finished.
 struct LoadedModel {
   ModelSpec spec;
+  // Its share of limits.max_mapped_bytes, given back after the mapping (declared before it).
+  std::unique_ptr<MappedBytesBudget::Reservation> mapped_bytes;
   std::shared_ptr<const Model> model;
   std::unique_ptr<const Localizer> localizer;
   double load_ms = 0;          // open + validation + localizer setup
@@ -28,14 +34,20 @@ struct ModelLoaderOptions {
   ModelOpenOptions open;
   // Base options of every localizer; the model-dependent ones (signature bits) come from the file.
   LocalizerOptions localizer;
+  // Where ModelAdmin paths may point (ModelOrigin::kAdmin specs); none by default.
+  ModelRoots admin_roots;
+  // Null: no limit.
+  std::shared_ptr<MappedBytesBudget> budget;
 };
 
 class ModelLoader {
  public:
   explicit ModelLoader(ModelLoaderOptions options) : options_(std::move(options)) {}
 
-  // Errors name the model and the file (NotFound for a missing file, DataLoss / InvalidArgument
-  // for a damaged one).
+  // Errors name the model and the file by its name only, never by its host path (they reach
+  // clients): NotFound for a missing file, PermissionDenied for a ModelAdmin path outside the
+  // roots, FailedPrecondition for a directory / FIFO / device, ResourceExhausted past the
+  // mapped-bytes budget, DataLoss / InvalidArgument for a damaged file.
   StatusOr<std::shared_ptr<const LoadedModel>> Load(const ModelSpec& spec) const;
 
   const ModelLoaderOptions& options() const { return options_; }

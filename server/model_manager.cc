@@ -31,11 +31,29 @@ void ModelManager::Notify(const std::string& name, bool serving) {
   if (listener) listener(name, serving);
 }
 
-Status ModelManager::Load(const ModelSpec& spec) {
-  if (!IsValidModelName(spec.name)) {
-    return InvalidArgumentError("model name '" + spec.name +
-                                "' must be 1-128 characters of [A-Za-z0-9_.-]");
+void ModelManager::KeepOrForgetFailure(const ModelSpec& spec, const std::string& error) {
+  size_t failed = 0;
+  for (const auto& [name, entry] : entries_) {
+    failed += name != spec.name && entry.state == ModelState::kFailed ? 1 : 0;
   }
+  if (spec.origin == ModelOrigin::kConfig && failed < limits_.max_failed_models) {
+    Entry& entry = entries_[spec.name];
+    entry = Entry{};
+    entry.spec = spec;
+    entry.state = ModelState::kFailed;
+    entry.error = error;
+    return;
+  }
+  if (spec.origin == ModelOrigin::kConfig) {
+    spdlog::warn("model {}: not listed as failed: {} failed models are listed already "
+                 "(limits.max_failed_models)", spec.name, failed);
+  }
+  entries_.erase(spec.name);
+}
+
+Status ModelManager::Load(const ModelSpec& spec) {
+  CPFLOC_RETURN_IF_ERROR(CheckModelName("model name", spec.name));
+  CPFLOC_RETURN_IF_ERROR(CheckVersionLabel("version", spec.version));
   {
     std::lock_guard lock(mutex_);
     auto it = entries_.find(spec.name);
@@ -43,6 +61,17 @@ Status ModelManager::Load(const ModelSpec& spec) {
       return Status(StatusCode::kAlreadyExists,
                     "model '" + spec.name + "' is already " + ModelStateName(it->second.state) +
                         "; use ReloadModel to replace it");
+    }
+    size_t hosted = 0;
+    for (const auto& [name, entry] : entries_) hosted += entry.state != ModelState::kFailed ? 1 : 0;
+    if (hosted >= limits_.max_models) {
+      const Status refused = ResourceExhaustedError(
+          "model '" + spec.name + "': " + std::to_string(hosted) +
+          " models are hosted; the limit (limits.max_models) is " +
+          std::to_string(limits_.max_models) + "; unload one first");
+      spdlog::error("{}", refused.message());
+      KeepOrForgetFailure(spec, refused.ToString());
+      return refused;
     }
     Entry& entry = entries_[spec.name];
     entry = Entry{};
@@ -57,9 +86,8 @@ Status ModelManager::Load(const ModelSpec& spec) {
     if (it == entries_.end()) return CancelledError("model '" + spec.name + "' was unloaded while loading");
     Entry& entry = it->second;
     if (!loaded.ok()) {
-      entry.state = ModelState::kFailed;
-      entry.error = loaded.status().ToString();
-      spdlog::error("model {}: load failed: {}", spec.name, entry.error);
+      spdlog::error("model {}: load failed: {}", spec.name, loaded.status().ToString());
+      KeepOrForgetFailure(spec, loaded.status().ToString());
       return loaded.status();
     }
     entry.serving = *loaded;
@@ -74,7 +102,8 @@ Status ModelManager::Load(const ModelSpec& spec) {
 }
 
 Status ModelManager::Reload(const std::string& name, const std::string& path,
-                            const std::string& version) {
+                            const std::string& version, ModelOrigin path_origin) {
+  if (!version.empty()) CPFLOC_RETURN_IF_ERROR(CheckVersionLabel("version", version));
   ModelSpec spec;
   {
     std::lock_guard lock(mutex_);
@@ -89,7 +118,10 @@ Status ModelManager::Reload(const std::string& name, const std::string& path,
     entry.reloading = true;
     spec = entry.spec;
   }
-  if (!path.empty()) spec.path = path;
+  if (!path.empty()) {
+    spec.path = path;
+    spec.origin = path_origin;
+  }
   if (!version.empty()) spec.version = version;
   spdlog::info("model {}: reloading version {} from {}", name, spec.version, spec.path);
   // The new version is opened completely before the swap; the old one keeps serving meanwhile.

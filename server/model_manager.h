@@ -39,21 +39,32 @@ struct ModelStatusInfo {
   uint64_t requests_in_flight = 0;  // handles held by requests on the serving version
 };
 
+// How many models a server hosts. Failed loads are listed (state FAILED, with their error) only
+// for names the config gives, and only so many: a ModelAdmin call that fails leaves nothing.
+struct ModelLimits {
+  uint32_t max_models = 64;        // names loading, ready or unloading
+  uint32_t max_failed_models = 16;  // FAILED entries kept for config names
+};
+
 class ModelManager {
  public:
   using Handle = std::shared_ptr<const LoadedModel>;
   // Called (outside the lock) whenever a model starts or stops being servable.
   using ServingListener = std::function<void(const std::string& name, bool serving)>;
 
-  explicit ModelManager(ModelLoader loader) : loader_(std::move(loader)) {}
+  explicit ModelManager(ModelLoader loader, ModelLimits limits = {})
+      : loader_(std::move(loader)), limits_(limits) {}
 
   void SetServingListener(ServingListener listener);
 
-  // Opens and starts serving `spec`. AlreadyExists when the name is being served or loaded.
+  // Opens and starts serving `spec`. InvalidArgument for a bad name or version label,
+  // AlreadyExists when the name is being served or loaded, ResourceExhausted past max_models.
   Status Load(const ModelSpec& spec);
-  // Replaces a served model by a new version (path / version empty: keep the current one). The
-  // old version serves until the new one is open; a failed open leaves the old one serving.
-  Status Reload(const std::string& name, const std::string& path, const std::string& version);
+  // Replaces a served model by a new version (path / version empty: keep the current one; a
+  // new path is of `path_origin`). The old version serves until the new one is open; a failed
+  // open leaves the old one serving.
+  Status Reload(const std::string& name, const std::string& path, const std::string& version,
+                ModelOrigin path_origin = ModelOrigin::kConfig);
   // Stops serving `name` and waits up to `drain_timeout` for requests in flight. Returns whether
   // they all finished; NotFound for an unknown name.
   StatusOr<bool> Unload(const std::string& name, std::chrono::milliseconds drain_timeout);
@@ -82,8 +93,12 @@ class ModelManager {
 
   ModelStatusInfo StatusOf(const Entry& entry) const;
   void Notify(const std::string& name, bool serving);
+  // Under the lock: records a failed load of `spec` as a FAILED entry when the rules allow it
+  // (a config name, fewer than max_failed_models kept), else removes the entry.
+  void KeepOrForgetFailure(const ModelSpec& spec, const std::string& error);
 
   ModelLoader loader_;
+  ModelLimits limits_;
   // Shared by the request path (Acquire) and status reads; exclusive for changes.
   mutable std::shared_mutex mutex_;
   std::map<std::string, Entry> entries_;

@@ -42,6 +42,10 @@ StatusOr<std::vector<ModelSpec>> ScanModelRepository(const std::string& root) {
     for (const auto& version_dir : fs::directory_iterator(model_dir.path(), error)) {
       if (!version_dir.is_directory(ignored)) continue;
       const std::string version = version_dir.path().filename().string();
+      if (!IsValidVersionLabel(version)) {
+        spdlog::warn("model repository: skipping {}/{}: not a valid version label", name, version);
+        continue;
+      }
       if (!fs::is_regular_file(version_dir.path() / kRepositoryModelFileName, ignored)) {
         spdlog::warn("model repository: skipping {}/{}: no {}", name, version,
                      kRepositoryModelFileName);

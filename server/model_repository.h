@@ -14,8 +14,8 @@ namespace cpfloc::server {
 inline constexpr const char* kRepositoryModelFileName = "model.cpfm";
 
 // One spec per model folder that has at least one version with a model file, sorted by name.
-// Folders whose name is not a valid model name, and versions without model.cpfm, are skipped
-// (with a warning). NotFound when `root` is not a directory.
+// Folders whose name is not a valid model name or version label, and versions without
+// model.cpfm, are skipped (with a warning). NotFound when `root` is not a directory.
 StatusOr<std::vector<ModelSpec>> ScanModelRepository(const std::string& root);
 
 // Whether version label `a` is older than `b` (numeric when both are numbers).

@@ -22,16 +22,53 @@ struct TlsSettings {
   bool operator==(const TlsSettings&) const = default;
 };
 
+// The admin plane: ModelAdmin is served only here (docs/SECURITY.md).
+struct AdminSettings {
+  // HOST:PORT, or unix:/ABSOLUTE/PATH (a socket of mode 0600); empty = ModelAdmin not served.
+  std::string listen;
+  TlsSettings tls;  // of the admin listener (TCP); independent of the public one
+  // Folders LoadModel / ReloadModel paths must resolve inside; empty = the model repository
+  // (none without one).
+  std::vector<std::string> allowed_roots;
+  bool operator==(const AdminSettings&) const = default;
+};
+
+// A client certificate subject (as gRPC prints it, RFC 2253: "CN=fleet,O=Example") and the
+// role it gets under mutual TLS.
+struct TlsSubjectRole {
+  std::string subject;
+  std::string role;  // localize, admin or metrics
+  bool operator==(const TlsSubjectRole&) const = default;
+};
+
+struct AuthSettings {
+  std::string tokens_file;  // NAME ROLE sha256:HEX lines (access_tokens.h); empty = no tokens
+  std::vector<TlsSubjectRole> tls_subjects;
+  // Localization requests one client (token / subject / peer address) may have accepted at
+  // once; 0 = no per-client limit.
+  uint32_t max_in_flight_per_client = 0;
+  bool operator==(const AuthSettings&) const = default;
+};
+
 struct ServerConfig {
   std::string listen_address = "127.0.0.1:50051";  // gRPC; port 0 picks a free port
   std::string metrics_listen_address;              // Prometheus /metrics; empty = off
+  std::string metrics_token_file;                  // scrapes need one of its tokens; empty = open
   TlsSettings tls;                                 // of the gRPC listener
+  AdminSettings admin;
+  AuthSettings auth;
+  bool reflection = true;                          // serve grpc.reflection on the listeners
   uint32_t workers = 2;                            // pipeline threads
   uint32_t queue_limit = 64;                       // accepted requests waiting beyond the workers
   // Limits of a request (validation).
   uint32_t max_features_per_request = 20000;
   uint32_t max_image_dimension = 20000;
   uint32_t max_message_bytes = 16 * 1024 * 1024;
+  // Hosted models: how many names, how many bytes mapped at once (a reload counts both
+  // versions), how many failed config names are listed.
+  uint32_t max_models = 64;
+  uint64_t max_mapped_bytes = uint64_t{32} << 30;
+  uint32_t max_failed_models = 16;
   // Stop: requests in flight get this long to finish after SIGTERM / SIGINT.
   double shutdown_grace_seconds = 10;
   // Unload / reload: how long an unload waits for requests holding the old version.
@@ -51,7 +88,14 @@ struct ServerConfig {
 
   // InvalidArgument naming the key and its limit.
   Status Validate() const;
+  // admin.allowed_roots, or the model repository when none are given.
+  std::vector<std::string> AdminRoots() const;
 };
+
+// "unix:/run/cpfloc/admin.sock" -> "/run/cpfloc/admin.sock"; empty for other addresses.
+std::string UnixSocketPath(const std::string& address);
+// HOST:PORT with a loopback host (127.x.x.x, ::1, localhost).
+bool IsLoopbackAddress(const std::string& address);
 
 // Parses YAML text; `origin` names the source in error messages.
 StatusOr<ServerConfig> ParseServerConfig(const std::string& yaml_text, const std::string& origin);

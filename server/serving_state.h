@@ -1,9 +1,12 @@
-// What the gRPC services share: the models, the worker pools, the metrics and the limits.
+// What the gRPC services share: the models, the worker pools, the metrics, access control and
+// the limits.
 // Owned by LocalizationServer, which outlives the services.
 #pragma once
 
 #include <chrono>
 
+#include "server/access_control.h"
+#include "server/client_in_flight_limiter.h"
 #include "server/model_manager.h"
 #include "server/request_conversion.h"
 #include "server/server_metrics.h"
@@ -16,6 +19,8 @@ struct ServingState {
   WorkerPool* workers = nullptr;  // the pipeline
   WorkerPool* admin = nullptr;    // slow admin calls (open a model, wait for a drain)
   ServerMetrics* metrics = nullptr;
+  const AccessControl* access = nullptr;    // who may call what
+  ClientInFlightLimiter* in_flight = nullptr;  // per-client cap of localization requests
   RequestLimits limits;
   std::chrono::milliseconds drain_timeout{30000};
 };

@@ -14,6 +14,8 @@ namespace cpfloc::server {
 
 // NotFound naming the key and the path of a file that cannot be read; InvalidArgument for a
 // file that is not PEM (a certificate and key that do not match fail when the server starts).
-StatusOr<std::shared_ptr<grpc::ServerCredentials>> MakeServerCredentials(const TlsSettings& tls);
+// `setting` prefixes the keys in errors ("tls", "admin.tls").
+StatusOr<std::shared_ptr<grpc::ServerCredentials>> MakeServerCredentials(
+    const TlsSettings& tls, const std::string& setting = "tls");
 
 }  // namespace cpfloc::server

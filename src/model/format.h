@@ -6,7 +6,8 @@
 //
 //   offset 0   FileHeader (64 bytes)
 //   offset 64  section table: section_count x SectionEntry (48 bytes each)
-//   then       the sections, each starting at a multiple of 64 bytes (zero padding between)
+//   then       the sections, each starting at a multiple of 64 bytes (zero padding between);
+//              nothing else: the file ends where the last section ends
 //
 // FileHeader (64 bytes):
 //   0  char[8]  magic "CPFLOCMD"
@@ -17,7 +18,7 @@
 //   24 uint64   file_size: the exact size of the file in bytes (detects truncation)
 //   32 uint64   section_table_offset (64)
 //   40 uint32   section_table_crc: CRC-32C of the section_count x 48 table bytes
-//   44 uint32   flags (0)
+//   44 uint32   flags (0; no bit is defined in version 1, any set bit is refused)
 //   48 byte[12] reserved (0)
 //   60 uint32   header_crc: CRC-32C of header bytes [0, 60)
 //
@@ -72,6 +73,8 @@ inline constexpr uint32_t kHeaderSize = 64;
 inline constexpr uint32_t kSectionEntrySize = 48;
 inline constexpr uint64_t kSectionAlignment = 64;
 inline constexpr uint32_t kDescriptorDim = 128;
+// FileHeader::flags bits this version knows: none. A file with any other bit set is refused.
+inline constexpr uint32_t kKnownHeaderFlags = 0;
 
 enum class ElementType : uint32_t {
   kUint8 = 1,

@@ -18,6 +18,13 @@ namespace {
 
 std::string Str(uint64_t value) { return std::to_string(value); }
 
+std::string Hex(uint32_t value) {
+  static constexpr char kDigits[] = "0123456789abcdef";
+  std::string hex = "0x";
+  for (int i = 7; i >= 0; --i) hex.push_back(kDigits[(value >> (4 * i)) & 0xf]);
+  return hex;
+}
+
 struct LocatedSection {
   const fmt::SectionSpec* spec = nullptr;
   fmt::SectionEntry entry{};
@@ -84,6 +91,11 @@ class ModelLoader {
                      " / section_entry_size " + Str(header_.section_entry_size) +
                      " / section_table_offset " + Str(header_.section_table_offset) +
                      " for format version 1 (expected 64 / 48 / 64)");
+    }
+    if ((header_.flags & ~fmt::kKnownHeaderFlags) != 0) {
+      return Corrupt("header: flags are " + Hex(header_.flags) + "; format version 1 defines " +
+                     (fmt::kKnownHeaderFlags == 0 ? std::string("none (must be 0)")
+                                                  : "only " + Hex(fmt::kKnownHeaderFlags)));
     }
     if (header_.section_count > 4096) {
       return Corrupt("header: section_count " + Str(header_.section_count) +
@@ -192,6 +204,24 @@ class ModelLoader {
         return Corrupt(fmt::SectionLabel(*by_offset[i]->spec) + " overlaps " +
                        fmt::SectionLabel(*by_offset[i + 1]->spec));
       }
+    }
+    // The sections account for the whole file: between them only the alignment padding, and
+    // the file ends where the last one does. A header claiming a file far larger than its
+    // content (a sparse tail of gigabytes) is refused instead of mapped and served.
+    uint64_t data_end = fmt::AlignUp(table_end);
+    for (const LocatedSection* located : by_offset) {
+      if (located->entry.offset > fmt::AlignUp(data_end)) {
+        return Corrupt("bytes [" + Str(data_end) + ", " + Str(located->entry.offset) +
+                       ") before " + fmt::SectionLabel(*located->spec) +
+                       " belong to no section (only padding to a multiple of " +
+                       Str(fmt::kSectionAlignment) + " may lie between sections)");
+      }
+      data_end = located->entry.offset + located->entry.byte_size;
+    }
+    if (data_end != size()) {
+      return Corrupt("file has " + Str(size()) + " bytes but its sections end at byte " +
+                     Str(data_end) + "; bytes [" + Str(data_end) + ", " + Str(size()) +
+                     ") belong to no section");
     }
     for (const fmt::SectionEntry& entry : entries) {
       const fmt::SectionSpec* spec = fmt::FindSpecByTag(entry.tag);
@@ -403,6 +433,11 @@ class ModelLoader {
 StatusOr<std::shared_ptr<const Model>> Model::Open(const std::string& path,
                                                    const ModelOpenOptions& options) {
   CPFLOC_ASSIGN_OR_RETURN(std::unique_ptr<MappedFile> file, MappedFile::Open(path));
+  return Open(std::move(file), options);
+}
+
+StatusOr<std::shared_ptr<const Model>> Model::Open(std::unique_ptr<MappedFile> file,
+                                                   const ModelOpenOptions& options) {
   ModelLoader loader(std::move(file), options);
   return loader.Load();
 }

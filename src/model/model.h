@@ -46,6 +46,10 @@ class Model {
  public:
   static StatusOr<std::shared_ptr<const Model>> Open(const std::string& path,
                                                      const ModelOpenOptions& options = {});
+  // The same validation on a file already mapped (opened once by descriptor, e.g. by a server
+  // that checked where the file lives): messages name file->path().
+  static StatusOr<std::shared_ptr<const Model>> Open(std::unique_ptr<MappedFile> file,
+                                                     const ModelOpenOptions& options = {});
 
   Model(const Model&) = delete;
   Model& operator=(const Model&) = delete;

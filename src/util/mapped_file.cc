@@ -1,9 +1,6 @@
 #include "util/mapped_file.h"
 
-#include <fcntl.h>
 #include <sys/mman.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
 #include <cerrno>
 #include <cstring>
@@ -11,30 +8,23 @@
 namespace cpfloc {
 
 StatusOr<std::unique_ptr<MappedFile>> MappedFile::Open(const std::string& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) {
-    const int err = errno;
-    return Status(err == ENOENT ? StatusCode::kNotFound : StatusCode::kFailedPrecondition,
-                  "cannot open '" + path + "': " + std::strerror(err));
+  CPFLOC_ASSIGN_OR_RETURN(ReadOnlyFile file, ReadOnlyFile::Open(path, path));
+  return Map(std::move(file));
+}
+
+StatusOr<std::unique_ptr<MappedFile>> MappedFile::Map(ReadOnlyFile file) {
+  if (!file.is_regular()) {
+    return FailedPreconditionError("'" + file.name() + "' is " + file.kind() + ", not a regular file");
   }
-  struct stat st {};
-  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
-    ::close(fd);
-    return FailedPreconditionError("'" + path + "' is not a regular file");
-  }
-  const size_t size = static_cast<size_t>(st.st_size);
-  if (size == 0) {
-    ::close(fd);
-    return DataLossError("'" + path + "' is empty");
-  }
-  void* addr = ::mmap(nullptr, size, PROT_READ, MAP_SHARED, fd, 0);
-  const int err = errno;
-  ::close(fd);  // the mapping keeps the file alive
+  const size_t size = static_cast<size_t>(file.size());
+  if (size == 0) return DataLossError("'" + file.name() + "' is empty");
+  void* addr = ::mmap(nullptr, size, PROT_READ, MAP_SHARED, file.fd(), 0);
   if (addr == MAP_FAILED) {
-    return FailedPreconditionError("cannot map '" + path + "': " + std::strerror(err));
+    const int err = errno;
+    return FailedPreconditionError("cannot map '" + file.name() + "': " + std::strerror(err));
   }
   return std::unique_ptr<MappedFile>(
-      new MappedFile(path, static_cast<const std::byte*>(addr), size));
+      new MappedFile(file.name(), static_cast<const std::byte*>(addr), size));
 }
 
 MappedFile::~MappedFile() {

@@ -7,13 +7,19 @@
 #include <span>
 #include <string>
 
+#include "util/read_only_file.h"
 #include "util/status.h"
 
 namespace cpfloc {
 
 class MappedFile {
  public:
+  // Opens `path` (never blocking on a FIFO or a device) and maps it; messages name the path.
   static StatusOr<std::unique_ptr<MappedFile>> Open(const std::string& path);
+  // Maps the file behind an open descriptor, after checking through that descriptor that it is
+  // a non-empty regular file; path() is the file's name(). The descriptor is closed (the
+  // mapping keeps the file alive).
+  static StatusOr<std::unique_ptr<MappedFile>> Map(ReadOnlyFile file);
   ~MappedFile();
   MappedFile(const MappedFile&) = delete;
   MappedFile& operator=(const MappedFile&) = delete;
@@ -21,6 +27,7 @@ class MappedFile {
   std::span<const std::byte> bytes() const { return {data_, size_}; }
   const std::byte* data() const { return data_; }
   size_t size() const { return size_; }
+  // The path, or the label the file was opened under.
   const std::string& path() const { return path_; }
 
  private:

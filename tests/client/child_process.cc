@@ -117,7 +117,12 @@ bool ServerProcess::Start(const std::string& binary, const std::vector<std::stri
   }
   for (int i = 0; i < 2000; ++i) {
     std::ifstream in(port_file);
-    if (in && std::getline(in, address_) && !address_.empty()) return true;
+    if (in && std::getline(in, address_) && !address_.empty()) {
+      // The file is written whole and renamed: the other lines are there too.
+      std::getline(in, metrics_address_);
+      std::getline(in, admin_address_);
+      return true;
+    }
     int exit_code = 0;
     if (Reap(&exit_code)) {
       error_ = "cpfloc-server exited with " + std::to_string(exit_code) + ": " + Log();

@@ -34,13 +34,17 @@ class ServerProcess {
   int Stop(int signal);
 
   const std::string& address() const { return address_; }
+  // Lines 2 and 3 of the port file; empty when that listener is off.
+  const std::string& metrics_address() const { return metrics_address_; }
+  const std::string& admin_address() const { return admin_address_; }
+  pid_t pid() const { return pid_; }
   const std::string& error() const { return error_; }
   std::string Log() const;
 
  private:
   bool Reap(int* exit_code);
   pid_t pid_ = -1;
-  std::string address_;
+  std::string address_, metrics_address_, admin_address_;
   std::string log_path_;
   std::string error_;
 };

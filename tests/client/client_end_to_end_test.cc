@@ -266,7 +266,12 @@ std::string MakeTestCertificates(const std::string& dir) {
       {openssl, "req", "-newkey", ec, "-pkeyopt", curve, "-nodes", "-keyout", dir + "/client.key", "-out",
        dir + "/client.csr", "-subj", "/CN=cpfloc-test-client"},
       {openssl, "x509", "-req", "-in", dir + "/client.csr", "-CA", dir + "/ca.pem", "-CAkey", dir + "/ca.key",
-       "-CAcreateserial", "-out", dir + "/client.pem", "-days", "2"}};
+       "-CAcreateserial", "-out", dir + "/client.pem", "-days", "2"},
+      // A second client signed by the same CA, with another subject.
+      {openssl, "req", "-newkey", ec, "-pkeyopt", curve, "-nodes", "-keyout", dir + "/other.key", "-out",
+       dir + "/other.csr", "-subj", "/CN=cpfloc-other-client"},
+      {openssl, "x509", "-req", "-in", dir + "/other.csr", "-CA", dir + "/ca.pem", "-CAkey", dir + "/ca.key",
+       "-CAcreateserial", "-out", dir + "/other.pem", "-days", "2"}};
   for (const auto& step : steps) {
     const ProcessResult made = RunProcess(step, kTimeoutSeconds);
     if (made.exit_code != 0) return step[1] + " failed: " + made.err;
@@ -324,6 +329,51 @@ TEST_F(ClientEndToEnd, TlsAndMutualTls) {
   EXPECT_FALSE(half.Start(CPFLOC_SERVER_BINARY, {"--model", model, "--tls-cert", dir + "/server.pem"},
                           dir + "/half"));
   EXPECT_NE(half.Log().find("tls.key_file is missing"), std::string::npos) << half.Log();
+  std::filesystem::remove_all(dir);
+}
+
+// Mutual TLS with auth: a certificate subject listed in auth.tls_subjects gets its role without
+// a token; another subject signed by the same CA needs a token (cpfloc-client --token-file).
+TEST_F(ClientEndToEnd, CertificateSubjectsMapToRoles) {
+  CPFLOC_CASTLE_SERVER(c);
+  const std::string dir = MakeTempDir("cpfloc-client-subjects");
+  const std::string made = MakeTestCertificates(dir);
+  ASSERT_TRUE(made.empty()) << made;
+  // printf %s ops-secret | sha256sum
+  std::ofstream(dir + "/tokens") << "ops admin sha256:32323cfa9ec9d62750daad0836a4cf3d7b60d23723b7852a529667deed01669f\n";
+  std::ofstream(dir + "/ops.token") << "ops-secret\n";
+  std::ofstream(dir + "/server.yaml")
+      << "tls: {cert_file: " << dir << "/server.pem, key_file: " << dir << "/server.key, client_ca_file: " << dir
+      << "/ca.pem}\nauth:\n  tokens_file: " << dir << "/tokens\n  tls_subjects:\n"
+      << "    - {subject: \"CN=cpfloc-test-client\", role: localize}\n"
+      << "models: {list: [{name: castle, path: " << c.dir << "/castle.cpfm}]}\n";
+  std::filesystem::create_directories(dir + "/server");
+  ServerProcess server;
+  ASSERT_TRUE(server.Start(CPFLOC_SERVER_BINARY, {"--config", dir + "/server.yaml"}, dir + "/server")) << server.error();
+  const std::vector<std::string> tls = {"--tls-ca", dir + "/ca.pem", "--attempts", "1"};
+  auto with = [&](std::vector<std::string> args, const std::string& who) {
+    args.insert(args.end(), tls.begin(), tls.end());
+    args.insert(args.end(), {"--tls-cert", dir + "/" + who + ".pem", "--tls-key", dir + "/" + who + ".key"});
+    return Client(args);
+  };
+  const auto mapped = with({"localize", "--server", server.address(), "--model", "castle", "--features", c.features,
+                            "--queries", c.queries, "0002.jpg"},
+                           "client");
+  EXPECT_EQ(mapped.exit_code, 0) << mapped.err;
+  EXPECT_NE(mapped.out.find("0002.jpg: localized"), std::string::npos) << mapped.out;
+  const auto unmapped = with({"models", "--server", server.address()}, "other");
+  EXPECT_EQ(unmapped.exit_code, 1);
+  EXPECT_NE(unmapped.err.find("UNAUTHENTICATED"), std::string::npos) << unmapped.err;
+  EXPECT_NE(unmapped.err.find("'CN=cpfloc-other-client' is not in auth.tls_subjects"), std::string::npos)
+      << unmapped.err;
+  const auto token = with({"models", "--server", server.address(), "--token-file", dir + "/ops.token"}, "other");
+  EXPECT_EQ(token.exit_code, 0) << token.err;
+  // The admin token sees the host paths even on the public listener.
+  EXPECT_NE(token.out.find(c.dir + "/castle.cpfm"), std::string::npos) << token.out;
+  const auto no_path = with({"models", "--server", server.address()}, "client");
+  EXPECT_EQ(no_path.exit_code, 0) << no_path.err;
+  EXPECT_EQ(no_path.out.find(c.dir), std::string::npos) << no_path.out;
+  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
   std::filesystem::remove_all(dir);
 }
 

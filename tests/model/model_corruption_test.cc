@@ -152,6 +152,60 @@ TEST_F(ModelCorruptionTest, TrailingBytesAreRefused) {
   EXPECT_NE(opened.status().message().find("trailing"), std::string::npos);
 }
 
+// A header whose file_size (and file) claim far more than the sections hold: a 10 GiB file
+// that is a small model plus a sparse tail of zeros would otherwise be mapped and served.
+TEST_F(ModelCorruptionTest, AHeaderClaimingMoreThanTheSectionsHoldIsRefused) {
+  const std::string path = dir_ + "/liar.cpfloc";
+  std::vector<char> bytes = good_;
+  const uint64_t claimed = uint64_t{10} << 30;
+  std::memcpy(bytes.data() + offsetof(fmt::FileHeader, file_size), &claimed, sizeof(claimed));
+  Reseal(bytes);
+  WriteFileBytes(path, bytes);
+  std::filesystem::resize_file(path, claimed);  // sparse: no 10 GiB written
+  auto opened = Model::Open(path, {.verify_checksums = true});
+  ASSERT_FALSE(opened.ok());
+  EXPECT_EQ(opened.status().code(), StatusCode::kDataLoss);
+  EXPECT_NE(opened.status().message().find("bytes [" + std::to_string(good_.size()) + ", " +
+                                           std::to_string(claimed) + ") belong to no section"),
+            std::string::npos)
+      << opened.status().message();
+  std::filesystem::remove(path);
+
+  // The same lie inside: a gap of unclaimed bytes between two sections.
+  std::vector<char> gap = good_;
+  size_t last = 0;
+  for (uint32_t i = 0; i < sections_.size(); ++i) {
+    const fmt::SectionEntry* entry = TableEntry(gap, i);
+    if (entry->byte_size > 0 && entry->offset > TableEntry(gap, last)->offset) last = i;
+  }
+  const uint64_t old_offset = TableEntry(gap, last)->offset, moved = old_offset + 4096;
+  const uint64_t last_bytes = TableEntry(gap, last)->byte_size;
+  gap.resize(gap.size() + 4096, 0);  // (entry pointers into `gap` are stale from here on)
+  std::memmove(gap.data() + moved, gap.data() + old_offset, last_bytes);
+  std::memset(gap.data() + old_offset, 0, std::min<uint64_t>(4096, last_bytes));
+  TableEntry(gap, last)->offset = moved;
+  const uint64_t size = gap.size();
+  std::memcpy(gap.data() + offsetof(fmt::FileHeader, file_size), &size, sizeof(size));
+  Reseal(gap);
+  auto gapped = OpenBytes(gap, true);
+  ASSERT_FALSE(gapped.ok());
+  EXPECT_NE(gapped.status().message().find("belong to no section (only padding"), std::string::npos)
+      << gapped.status().message();
+}
+
+TEST_F(ModelCorruptionTest, UnknownHeaderFlagsAreRefused) {
+  std::vector<char> bytes = good_;
+  const uint32_t flags = 0x4;
+  std::memcpy(bytes.data() + offsetof(fmt::FileHeader, flags), &flags, sizeof(flags));
+  Reseal(bytes);
+  auto opened = OpenBytes(bytes, true);
+  ASSERT_FALSE(opened.ok());
+  EXPECT_EQ(opened.status().code(), StatusCode::kDataLoss);
+  EXPECT_NE(opened.status().message().find("flags are 0x00000004; format version 1 defines none"),
+            std::string::npos)
+      << opened.status().message();
+}
+
 TEST_F(ModelCorruptionTest, WrongMagicIsRefused) {
   std::vector<char> bytes = good_;
   bytes[3] = 'X';

@@ -1,11 +1,14 @@
 cpfloc_add_test(server_tests
   SOURCES castle_models.cc grpc_test_client.cc server_config_test.cc model_manager_test.cc
-          server_test.cc server_process_test.cc
+          server_test.cc server_process_test.cc access_control_test.cc model_roots_test.cc
+          security_test.cc ${PROJECT_SOURCE_DIR}/tests/client/child_process.cc
   LIBS cpfloc_server cpfloc_build cpfloc_features)
-# The SIGTERM test runs the real binary as a child process.
-add_dependencies(server_tests cpfloc-server)
+# The SIGTERM and security tests run the real binaries as child processes.
+add_dependencies(server_tests cpfloc-server cpfloc-client)
 target_compile_definitions(server_tests PRIVATE
-  CPFLOC_SERVER_BINARY="$<TARGET_FILE:cpfloc-server>")
+  CPFLOC_SERVER_BINARY="$<TARGET_FILE:cpfloc-server>"
+  CPFLOC_CLIENT_BINARY="$<TARGET_FILE:cpfloc-client>"
+  CPFLOC_SOURCE_TREE="${PROJECT_SOURCE_DIR}")
 
 # A client in another language: Python stubs generated from our .proto at test time. Debian's
 # python3-grpcio / python3-grpc-tools live in /usr/bin/python3's path, which may differ from the

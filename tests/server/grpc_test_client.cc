@@ -162,7 +162,7 @@ grpc::Status ListServicesByReflection(grpc::Channel* channel, std::vector<std::s
   return status;
 }
 
-std::string HttpGet(const std::string& address, const std::string& path) {
+std::string HttpGet(const std::string& address, const std::string& path, const std::string& headers) {
   const size_t colon = address.rfind(':');
   if (colon == std::string::npos) return "";
   sockaddr_in addr{};
@@ -175,7 +175,7 @@ std::string HttpGet(const std::string& address, const std::string& path) {
   setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof(timeout));
   std::string out;
   if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0) {
-    const std::string request = "GET " + path + " HTTP/1.0\r\nHost: test\r\n\r\n";
+    const std::string request = "GET " + path + " HTTP/1.0\r\nHost: test\r\n" + headers + "\r\n";
     if (send(fd, request.data(), request.size(), 0) == static_cast<ssize_t>(request.size())) {
       char buffer[4096];
       for (ssize_t n; (n = recv(fd, buffer, sizeof(buffer), 0)) > 0;) out.append(buffer, n);

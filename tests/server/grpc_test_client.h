@@ -31,7 +31,8 @@ grpc::Status HealthCheck(grpc::Channel* channel, const std::string& service, int
 grpc::Status ListServicesByReflection(grpc::Channel* channel, std::vector<std::string>* services);
 
 // Plain HTTP/1.0 GET; the whole response (head and body); "" when the connection fails.
-std::string HttpGet(const std::string& address, const std::string& path);
+// `headers`: extra header lines, each ending in "\r\n".
+std::string HttpGet(const std::string& address, const std::string& path, const std::string& headers = "");
 // The value of the sample line starting with `series` (e.g. `cpfloc_requests_total{model="a",
 // status="OK"}`), or -1 when absent.
 double MetricValue(const std::string& metrics_text, const std::string& series);

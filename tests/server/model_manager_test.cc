@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <filesystem>
 #include <thread>
 
 #include "server/castle_models.h"
@@ -111,6 +112,53 @@ TEST(ModelManager, ApplyLoadsReloadsAndUnloads) {
   EXPECT_EQ(manager.Acquire("b").status().code(), StatusCode::kNotFound);
   const std::vector<std::pair<std::string, bool>> expected = {{"a", true}, {"b", true}, {"b", false}};
   EXPECT_EQ(events, expected);
+}
+
+TEST(ModelManager, LimitsOnModelsBytesAndFailedEntries) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  const auto& castle = testing::GetCastleModels(dataset);
+  ASSERT_TRUE(castle.error.empty()) << castle.error;
+  const uint64_t castle_bytes = std::filesystem::file_size(castle.castle_path);
+  ModelLoaderOptions options;
+  options.open.verify_checksums = false;
+  options.budget = MappedBytesBudget::Create(castle_bytes * 5 / 2);  // two castles, not three
+  auto roots = ModelRoots::Resolve({castle.directory});
+  ASSERT_TRUE(roots.ok());
+  options.admin_roots = *roots;
+  ModelManager manager(ModelLoader(options), ModelLimits{.max_models = 2, .max_failed_models = 1});
+  ASSERT_TRUE(manager.Load({"a", "1", castle.castle_path}).ok());
+  ASSERT_TRUE(manager.Load({"b", "1", castle.castle_path, ModelOrigin::kAdmin}).ok());
+  EXPECT_EQ(options.budget->used(), 2 * castle_bytes);
+
+  const Status third = manager.Load({"c", "1", castle.castle_path, ModelOrigin::kAdmin});
+  EXPECT_EQ(third.code(), StatusCode::kResourceExhausted);
+  EXPECT_NE(third.message().find("2 models are hosted; the limit (limits.max_models) is 2"), std::string::npos)
+      << third.message();
+  EXPECT_FALSE(manager.Get("c").ok()) << "a refused ModelAdmin load leaves no entry";
+
+  // A reload needs both versions mapped: 3 castles do not fit; the old version keeps serving.
+  const Status reload = manager.Reload("b", "", "");
+  EXPECT_EQ(reload.code(), StatusCode::kResourceExhausted);
+  EXPECT_NE(reload.message().find("limits.max_mapped_bytes"), std::string::npos) << reload.message();
+  EXPECT_TRUE(manager.Acquire("b").ok());
+  ASSERT_TRUE(manager.Unload("a", std::chrono::seconds(5)).ok());
+  EXPECT_EQ(options.budget->used(), castle_bytes);
+  EXPECT_TRUE(manager.Reload("b", "", "2").ok());
+  EXPECT_EQ(options.budget->used(), castle_bytes);  // the old version released its share
+
+  // Failed loads: a ModelAdmin one is forgotten, config ones are listed up to max_failed_models.
+  EXPECT_FALSE(manager.Load({"x", "1", castle.directory + "/nope.cpfm", ModelOrigin::kAdmin}).ok());
+  EXPECT_FALSE(manager.Get("x").ok());
+  EXPECT_FALSE(manager.Load({"y", "1", castle.directory + "/nope.cpfm"}).ok());
+  EXPECT_EQ(manager.Get("y")->state, ModelState::kFailed);
+  EXPECT_FALSE(manager.Load({"z", "1", castle.directory + "/nope.cpfm"}).ok());
+  EXPECT_FALSE(manager.Get("z").ok()) << "only max_failed_models failed entries are kept";
+  EXPECT_EQ(manager.List().size(), 2u);  // b and y
+
+  // A ModelAdmin path outside the roots, and bad labels.
+  EXPECT_EQ(manager.Load({"w", "1", "/etc/hostname", ModelOrigin::kAdmin}).code(), StatusCode::kPermissionDenied);
+  EXPECT_EQ(manager.Load({"w", std::string(200, '1'), castle.castle_path}).code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(manager.Reload("b", "", "bad\nversion").code(), StatusCode::kInvalidArgument);
 }
 
 }  // namespace

@@ -1,10 +1,13 @@
 #!/usr/bin/env python3
 """A client in another language: Python stubs generated from proto/cpfloc/v1/localization.proto
 at test time (python3 -m grpc_tools.protoc), a real cpfloc-server child process, and one castle
-query localized over gRPC and checked against the dataset's reference pose.
+query localized over gRPC and checked against the dataset's reference pose; then a server with
+bearer tokens and its admin plane on a Unix socket (read_token / bearer() are the token support
+the Python client package will adopt).
 
 Exit codes: 0 pass, 1 fail, 77 skipped (dataset missing and CI is not true)."""
 import argparse
+import hashlib
 import math
 import shutil
 import os
@@ -15,6 +18,8 @@ import subprocess
 import sys
 import tempfile
 import time
+
+import grpc
 
 SKIP = 77
 
@@ -58,6 +63,120 @@ def read_table(path):
     return out
 
 
+def read_token(path):
+    """The bearer token of a token file (its first line), as cpfloc-client --token-file reads it."""
+    with open(path) as f:
+        token = f.readline().strip()
+    if not token or any(c.isspace() for c in token):
+        fail("token file %s: the first line must be the token" % path)
+    return token
+
+
+def bearer(token):
+    """gRPC call metadata for a server with --auth-tokens: pass as metadata=bearer(token)."""
+    return (("authorization", "Bearer " + token),)
+
+
+def token_line(name, role, token):
+    """A tokens-file line: the server stores only the token's SHA-256."""
+    return "%s %s sha256:%s\n" % (name, role, hashlib.sha256(token.encode()).hexdigest())
+
+
+def start_server(binary, args, port_file):
+    """cpfloc-server with --port-file; returns (process, [grpc, metrics, admin] addresses)."""
+    server = subprocess.Popen([binary] + args + ["--port-file", port_file])
+    for _ in range(2000):
+        if os.path.exists(port_file) or server.poll() is not None:
+            break
+        time.sleep(0.01)
+    if not os.path.exists(port_file):
+        fail("the server did not start (exit code %s)" % server.poll())
+    with open(port_file) as f:
+        lines = [line.rstrip("\n") for line in f]
+    return server, (lines + ["", "", ""])[:3]
+
+
+def stop_server(server):
+    if server.poll() is None:
+        server.send_signal(signal.SIGTERM)
+        try:
+            code = server.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            fail("the server did not stop on SIGTERM")
+        if code != 0:
+            fail("the server exited with %d after SIGTERM" % code)
+
+
+def expect_code(call, code, what):
+    try:
+        call()
+    except grpc.RpcError as error:
+        if error.code() != code:
+            fail("%s gave %s (%s), expected %s" % (what, error.code(), error.details(), code))
+        return error.details()
+    fail("%s was accepted, expected %s" % (what, code))
+
+
+def security_checks(args, work, model, pb, pb_grpc, request):
+    """Tokens on the public port, the admin plane on a 0600 Unix socket, paths confined."""
+    tokens = os.path.join(work, "tokens")
+    with open(tokens, "w") as f:
+        f.write(token_line("python-fleet", "localize", "py-fleet-secret"))
+        f.write(token_line("python-ops", "admin", "py-ops-secret"))
+    os.chmod(tokens, 0o600)
+    token_file = os.path.join(work, "fleet.token")
+    with open(token_file, "w") as f:
+        f.write("py-fleet-secret\n")
+    socket_path = os.path.join(work, "admin.sock")
+    server, (address, _, admin_address) = start_server(
+        args.server, ["--listen", "127.0.0.1:0", "--model", "castle=" + model, "--auth-tokens", tokens,
+                      "--admin-listen", "unix:" + socket_path, "--admin-allowed-root", work],
+        os.path.join(work, "secure-ports.txt"))
+    try:
+        if admin_address != "unix:" + socket_path:
+            fail("port file line 3 is %r" % admin_address)
+        if os.stat(socket_path).st_mode & 0o777 != 0o600:
+            fail("admin socket mode %o" % (os.stat(socket_path).st_mode & 0o777))
+        options = [("grpc.max_send_message_length", 64 << 20)]
+        with grpc.insecure_channel(address, options=options) as channel, \
+                grpc.insecure_channel(admin_address) as admin_channel:
+            stub = pb_grpc.LocalizationStub(channel)
+            admin = pb_grpc.ModelAdminStub(admin_channel)
+            expect_code(lambda: stub.Localize(request, timeout=20), grpc.StatusCode.UNAUTHENTICATED, "no token")
+            expect_code(lambda: stub.Localize(request, timeout=20, metadata=bearer("nope")),
+                        grpc.StatusCode.UNAUTHENTICATED, "a wrong token")
+            response = stub.Localize(request, timeout=20, metadata=bearer(read_token(token_file)))
+            if not response.success:
+                fail("not localized with a token: " + response.failure_reason)
+            listed = stub.ListModels(pb.ListModelsRequest(), timeout=5, metadata=bearer("py-fleet-secret"))
+            if [m.path for m in listed.models] != [""]:
+                fail("a localize token sees paths: %s" % [m.path for m in listed.models])
+            expect_code(lambda: pb_grpc.ModelAdminStub(channel).UnloadModel(
+                pb.UnloadModelRequest(name="castle"), timeout=5, metadata=bearer("py-ops-secret")),
+                grpc.StatusCode.UNIMPLEMENTED, "ModelAdmin on the public port")
+            expect_code(lambda: admin.ListModels(pb.ListModelsRequest(), timeout=5, metadata=bearer("py-fleet-secret")),
+                        grpc.StatusCode.PERMISSION_DENIED, "a localize token on the admin socket")
+            admin_list = admin.ListModels(pb.ListModelsRequest(), timeout=5, metadata=bearer("py-ops-secret"))
+            if [m.path for m in admin_list.models] != [model]:
+                fail("admin ListModels paths: %s" % [m.path for m in admin_list.models])
+            denied = expect_code(lambda: admin.LoadModel(pb.LoadModelRequest(name="x", path="/etc/hostname"),
+                                                         timeout=5, metadata=bearer("py-ops-secret")),
+                                 grpc.StatusCode.PERMISSION_DENIED, "a path outside the roots")
+            missing = expect_code(lambda: admin.LoadModel(pb.LoadModelRequest(name="x", path="/etc/no-such-cpfloc"),
+                                                          timeout=5, metadata=bearer("py-ops-secret")),
+                                  grpc.StatusCode.PERMISSION_DENIED, "a missing path outside the roots")
+            if denied.replace("/etc/hostname", "") != missing.replace("/etc/no-such-cpfloc", ""):
+                fail("outside paths are told apart: %r vs %r" % (denied, missing))
+            loaded = admin.LoadModel(pb.LoadModelRequest(name="copy", path=model, version="3"), timeout=30,
+                                     metadata=bearer("py-ops-secret"))
+            if loaded.state != pb.MODEL_STATE_READY or loaded.version != "3":
+                fail("LoadModel over the socket: %s" % loaded)
+        print("python client: tokens, roles and the admin socket behave")
+    finally:
+        stop_server(server)
+
+
 def centre_from_pose(qw, qx, qy, qz, tx, ty, tz):
     """-R^T t for cam_from_world (q, t)."""
     r = [[1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)],
@@ -89,7 +208,6 @@ def main():
                     "--python_out=" + work, "--grpc_python_out=" + work,
                     os.path.join(args.proto_dir, "cpfloc", "v1", "localization.proto")], check=True)
     sys.path.insert(0, work)
-    import grpc
     from cpfloc.v1 import localization_pb2 as pb
     from cpfloc.v1 import localization_pb2_grpc as pb_grpc
 
@@ -97,18 +215,9 @@ def main():
     subprocess.run([args.cpfloc, "build", "--sparse", os.path.join(dataset, "map"),
                     "--database", os.path.join(dataset, "map", "database.db"), "--out", model],
                    check=True, stdout=subprocess.DEVNULL)
-    port_file = os.path.join(work, "ports.txt")
-    server = subprocess.Popen([args.server, "--listen", "127.0.0.1:0", "--model", "castle=" + model,
-                               "--port-file", port_file])
+    server, (address, _, _) = start_server(args.server, ["--listen", "127.0.0.1:0", "--model", "castle=" + model],
+                                           os.path.join(work, "ports.txt"))
     try:
-        for _ in range(2000):
-            if os.path.exists(port_file) or server.poll() is not None:
-                break
-            time.sleep(0.01)
-        if not os.path.exists(port_file):
-            fail("the server did not start (exit code %s)" % server.poll())
-        with open(port_file) as f:
-            address = f.readline().strip()
 
         name = "0002.jpg"
         intrinsics = read_table(os.path.join(dataset, "queries", "queries_with_intrinsics.txt"))[name]
@@ -148,16 +257,10 @@ def main():
             fail("ListModels: %s" % [m.name for m in models.models])
         print("python client: %s localized with %d inliers, centre error %.3f m, server %.1f ms"
               % (name, response.num_inliers, error_m, response.timings.total_ms))
+        stop_server(server)
+        security_checks(args, work, model, pb, pb_grpc, request)
     finally:
-        if server.poll() is None:
-            server.send_signal(signal.SIGTERM)
-            try:
-                code = server.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                server.kill()
-                fail("the server did not stop on SIGTERM")
-            if code != 0:
-                fail("the server exited with %d after SIGTERM" % code)
+        stop_server(server)
         shutil.rmtree(work, ignore_errors=True)
     print("PASS")
 

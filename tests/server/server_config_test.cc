@@ -69,6 +69,96 @@ TEST(ServerConfig, ErrorsNameTheKey) {
   EXPECT_FALSE(ParseServerConfig("workers: [1, 2]\n", "c.yaml").ok());
 }
 
+TEST(ServerConfig, ParsesTheSecurityKeys) {
+  auto config = ParseServerConfig(R"(
+listen: 0.0.0.0:6000
+reflection: false
+tls: {cert_file: /etc/c.pem, key_file: /etc/k.pem, client_ca_file: /etc/ca.pem}
+admin:
+  listen: unix:/run/cpfloc/admin.sock
+  allowed_roots: [/srv/models, /srv/extra]
+  tls: {cert_file: /etc/a.pem, key_file: /etc/a.key}
+auth:
+  tokens_file: /etc/cpfloc/tokens
+  tls_subjects:
+    - {subject: "CN=fleet,O=Example", role: localize}
+  max_in_flight_per_client: 4
+metrics: {token_file: /etc/cpfloc/metrics-tokens}
+limits: {max_models: 9, max_mapped_bytes: 1073741824, max_failed_models: 3}
+)", "test.yaml");
+  ASSERT_TRUE(config.ok()) << config.status().ToString();
+  EXPECT_FALSE(config->reflection);
+  EXPECT_EQ(config->admin.listen, "unix:/run/cpfloc/admin.sock");
+  EXPECT_EQ(UnixSocketPath(config->admin.listen), "/run/cpfloc/admin.sock");
+  EXPECT_EQ(config->admin.allowed_roots, (std::vector<std::string>{"/srv/models", "/srv/extra"}));
+  EXPECT_EQ(config->AdminRoots(), config->admin.allowed_roots);
+  EXPECT_EQ(config->admin.tls.cert_file, "/etc/a.pem");
+  EXPECT_EQ(config->auth.tokens_file, "/etc/cpfloc/tokens");
+  ASSERT_EQ(config->auth.tls_subjects.size(), 1u);
+  EXPECT_EQ(config->auth.tls_subjects[0].subject, "CN=fleet,O=Example");
+  EXPECT_EQ(config->auth.tls_subjects[0].role, "localize");
+  EXPECT_EQ(config->auth.max_in_flight_per_client, 4u);
+  EXPECT_EQ(config->metrics_token_file, "/etc/cpfloc/metrics-tokens");
+  EXPECT_EQ(config->max_models, 9u);
+  EXPECT_EQ(config->max_mapped_bytes, uint64_t{1} << 30);
+  EXPECT_EQ(config->max_failed_models, 3u);
+  // Without allowed_roots, ModelAdmin paths may point into the repository only.
+  ServerConfig defaults;
+  EXPECT_TRUE(defaults.AdminRoots().empty());
+  defaults.model_repository = "/srv/repo";
+  EXPECT_EQ(defaults.AdminRoots(), std::vector<std::string>{"/srv/repo"});
+}
+
+TEST(ServerConfig, AnAdminListenerNobodyCanReachByAccident) {
+  struct Case {
+    const char* yaml;
+    const char* expected;
+  };
+  const std::vector<Case> cases = {
+      {"admin: {listen: 'unix:relative.sock'}\n", "unix:/ABSOLUTE/PATH"},
+      {"admin: {listen: 'unix-abstract:cpfloc'}\n", "an abstract socket has no permissions"},
+      {"admin: {listen: '0.0.0.0:7000'}\n", "reachable from other hosts, without credentials"},
+      {"listen: 127.0.0.1:7000\nadmin: {listen: '127.0.0.1:7000'}\n", "the same address as listen"},
+      {"admin: {listen: 'nonsense'}\n", "admin.listen is 'nonsense'; expected HOST:PORT"},
+      {"admin: {allowed_roots: [relative/dir]}\n", "admin.allowed_roots: 'relative/dir' is not an absolute path"},
+      {"admin: {tls: {cert_file: a.pem}}\n", "admin.tls.key_file is missing"},
+      {"auth: {tls_subjects: [{subject: 'CN=x', role: localize}]}\n", "auth.tls_subjects needs mutual TLS"},
+      {"tls: {cert_file: c, key_file: k, client_ca_file: ca}\nauth: {tls_subjects: [{subject: 'CN=x', role: god}]}\n",
+       "role of 'CN=x' is 'god'"},
+      {"auth: {max_in_flight_per_client: -1}\n", "max_in_flight_per_client"},
+      {"limits: {max_models: 0}\n", "limits.max_models is 0"},
+      {"limits: {max_mapped_bytes: 10}\n", "limits.max_mapped_bytes is 10"},
+      {"models: {list: [{name: a, path: /m, version: 'x y'}]}\n", "version 'x y'"},
+      {"auth: {tokenz: x}\n", "unknown key 'tokenz'"},
+  };
+  for (const Case& c : cases) {
+    auto config = ParseServerConfig(c.yaml, "c.yaml");
+    ASSERT_FALSE(config.ok()) << c.yaml;
+    EXPECT_NE(config.status().message().find(c.expected), std::string::npos)
+        << c.yaml << " -> " << config.status().message();
+  }
+  // Reachable from other hosts is fine with credentials, and loopback / Unix sockets are.
+  EXPECT_TRUE(ParseServerConfig("admin: {listen: '0.0.0.0:7000'}\nauth: {tokens_file: /t}\n", "c.yaml").ok());
+  EXPECT_TRUE(ParseServerConfig("admin: {listen: '127.0.0.1:0'}\n", "c.yaml").ok());
+  EXPECT_TRUE(ParseServerConfig("admin: {listen: 'unix:///run/a.sock'}\n", "c.yaml").ok());
+}
+
+// The shipped examples parse and validate (the files they name need not exist to parse).
+TEST(ServerConfig, TheExampleConfigsAreValid) {
+  for (const char* name : {"server.yaml", "server-hardened.yaml"}) {
+    const std::string path = std::string(CPFLOC_SOURCE_TREE) + "/configs/" + name;
+    auto config = LoadServerConfig(path);
+    ASSERT_TRUE(config.ok()) << config.status().ToString();
+    if (std::string(name) == "server-hardened.yaml") {
+      EXPECT_EQ(config->admin.listen, "unix:/run/cpfloc/admin.sock");
+      EXPECT_FALSE(config->auth.tokens_file.empty());
+      EXPECT_TRUE(config->tls.enabled());
+      EXPECT_FALSE(config->reflection);
+      EXPECT_FALSE(config->metrics_token_file.empty());
+    }
+  }
+}
+
 TEST(ServerConfig, ModelFlags) {
   auto spec = ParseModelFlag("castle=/data/castle.cpfm");
   ASSERT_TRUE(spec.ok());
@@ -91,6 +181,8 @@ TEST(ModelRepository, ServesTheLatestVersion) {
   touch("city/9");
   fs::create_directories(fs::path(root) / "city/11");  // no model file: skipped
   touch("campus/2024-01-05");
+  touch("campus/bad version\x1b[31m");  // not a version label: skipped (and escaped in the log)
+  touch("bad\nname/1");                 // not a model name: skipped
   touch("campus/2024-03-01");
   fs::create_directories(fs::path(root) / "empty/1");
   auto specs = ScanModelRepository(root);

@@ -21,9 +21,13 @@ namespace {
 using testing::GetCastleModels;
 
 ServerConfig BaseConfig(const testing::CastleModels& castle) {
+  static int servers = 0;
   ServerConfig config;
   config.listen_address = "127.0.0.1:0";
   config.metrics_listen_address = "127.0.0.1:0";
+  // ModelAdmin on its own 0600 socket; its paths may point into the castle models' folder.
+  config.admin.listen = "unix:" + castle.directory + "/admin-" + std::to_string(servers++) + ".sock";
+  config.admin.allowed_roots = {castle.directory};
   config.workers = 2;
   config.queue_limit = 32;
   config.max_features_per_request = 10000;
@@ -64,7 +68,7 @@ class ServerTest : public ::testing::Test {
     server_ = std::move(server).value();
     channel_ = testing::Connect(server_->address());
     stub_ = v1::Localization::NewStub(channel_);
-    admin_ = v1::ModelAdmin::NewStub(channel_);
+    admin_ = v1::ModelAdmin::NewStub(testing::Connect(server_->admin_address()));
   }
   void TearDown() override {
     if (server_) server_->Shutdown(std::chrono::seconds(5));
@@ -302,9 +306,37 @@ TEST_F(ServerTest, HealthPerModelAndReflection) {
   std::vector<std::string> services;
   const grpc::Status reflected = testing::ListServicesByReflection(channel_.get(), &services);
   ASSERT_TRUE(reflected.ok()) << reflected.error_message();
-  for (const char* expected : {"cpfloc.v1.Localization", "cpfloc.v1.ModelAdmin", "grpc.health.v1.Health"}) {
+  for (const char* expected : {"cpfloc.v1.Localization", "grpc.health.v1.Health"}) {
     EXPECT_NE(std::find(services.begin(), services.end(), expected), services.end()) << expected;
   }
+  // The admin plane is not on the public listener at all.
+  EXPECT_EQ(std::find(services.begin(), services.end(), "cpfloc.v1.ModelAdmin"), services.end());
+  auto admin_channel = testing::Connect(server_->admin_address());
+  std::vector<std::string> admin_services;
+  ASSERT_TRUE(testing::ListServicesByReflection(admin_channel.get(), &admin_services).ok());
+  EXPECT_NE(std::find(admin_services.begin(), admin_services.end(), "cpfloc.v1.ModelAdmin"), admin_services.end());
+  ASSERT_TRUE(testing::HealthCheck(admin_channel.get(), "castle", &serving).ok());
+  EXPECT_EQ(serving, 1);
+}
+
+TEST_F(ServerTest, ModelAdminIsUnimplementedOnThePublicListener) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  auto public_admin = v1::ModelAdmin::NewStub(channel_);
+  grpc::ClientContext context;
+  v1::UnloadModelRequest unload;
+  unload.set_name("castle");
+  v1::UnloadModelResponse response;
+  EXPECT_EQ(public_admin->UnloadModel(&context, unload, &response).error_code(), grpc::StatusCode::UNIMPLEMENTED);
+  EXPECT_TRUE(server_->models().Acquire("castle").ok());
+  // Paths: the public list shows none, the admin list shows them.
+  grpc::ClientContext list_context, admin_context;
+  v1::ListModelsResponse listed, admin_listed;
+  ASSERT_TRUE(stub_->ListModels(&list_context, v1::ListModelsRequest(), &listed).ok());
+  ASSERT_TRUE(admin_->ListModels(&admin_context, v1::ListModelsRequest(), &admin_listed).ok());
+  ASSERT_EQ(listed.models_size(), 2);
+  ASSERT_EQ(admin_listed.models_size(), 2);
+  EXPECT_EQ(listed.models(0).path(), "");
+  EXPECT_EQ(admin_listed.models(0).path(), castle_->castle_path);
 }
 
 TEST_F(ServerTest, MetricsCountTheRequests) {
