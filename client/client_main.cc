@@ -62,6 +62,19 @@ void AddSiftOptions(CLI::App* cmd, cpfloc::SiftExtractionOptions& s) {
       ->capture_default_str();
 }
 
+// A verb that speaks only to the admin listener: --admin ADDR NAME, the connection flags, --json.
+CLI::App* AddAdminVerb(CLI::App* app, const char* name, const char* description, ModelAdminToolOptions::Verb verb,
+                       ModelAdminToolOptions& options) {
+  options.verb = verb;
+  options.connection.admin = true;
+  auto* cmd = app->add_subcommand(name, description);
+  AddConnectionOptions(cmd, options.connection, ServerFlag::kNone);
+  cmd->add_option("--admin", options.connection.target, "The server's admin address")->required();
+  cmd->add_option("NAME", options.name, "The model")->required();
+  cmd->add_flag("--json", options.json, "Print as JSON");
+  return cmd;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -146,24 +159,16 @@ int main(int argc, char** argv) {
   models_cmd->add_flag("--json", models.json, "Print as JSON");
 
   ModelAdminToolOptions unload;
-  unload.verb = ModelAdminToolOptions::Verb::kUnload;
-  auto* unload_cmd = app.add_subcommand("unload", "Stop serving a model (--admin ADDR NAME)");
-  AddConnectionOptions(unload_cmd, unload.connection, ServerFlag::kNone);
-  unload_cmd->add_option("--admin", unload.connection.target, "The server's admin address")->required();
-  unload_cmd->add_option("NAME", unload.name, "The model")->required();
+  auto* unload_cmd = AddAdminVerb(&app, "unload", "Stop serving a model (--admin ADDR NAME)",
+                                  ModelAdminToolOptions::Verb::kUnload, unload);
   unload_cmd->add_option("--drain-timeout", unload.drain_timeout_seconds,
                          "Seconds to wait for requests in flight (0: the server's default)");
-  unload_cmd->add_flag("--json", unload.json, "Print as JSON");
 
   ModelAdminToolOptions reload;
-  reload.verb = ModelAdminToolOptions::Verb::kReload;
-  auto* reload_cmd = app.add_subcommand("reload", "Open a new version of a model and switch to it (--admin ADDR NAME)");
-  AddConnectionOptions(reload_cmd, reload.connection, ServerFlag::kNone);
-  reload_cmd->add_option("--admin", reload.connection.target, "The server's admin address")->required();
-  reload_cmd->add_option("NAME", reload.name, "The model")->required();
+  auto* reload_cmd = AddAdminVerb(&app, "reload", "Open a new version of a model and switch to it (--admin ADDR NAME)",
+                                  ModelAdminToolOptions::Verb::kReload, reload);
   reload_cmd->add_option("--path", reload.path, "The new file (default: the same file again)");
   reload_cmd->add_option("--version", reload.version, "The new version label (default: keep it)");
-  reload_cmd->add_flag("--json", reload.json, "Print as JSON");
 
   CLI11_PARSE(app, argc, argv);
   // stdout carries results (and JSON); progress and logs go to stderr.
@@ -211,13 +216,7 @@ int main(int argc, char** argv) {
     }
     return RunModelAdminTool(models);
   }
-  if (unload_cmd->parsed()) {
-    unload.connection.admin = true;
-    return RunModelAdminTool(unload);
-  }
-  if (reload_cmd->parsed()) {
-    reload.connection.admin = true;
-    return RunModelAdminTool(reload);
-  }
+  if (unload_cmd->parsed()) return RunModelAdminTool(unload);
+  if (reload_cmd->parsed()) return RunModelAdminTool(reload);
   return 1;
 }

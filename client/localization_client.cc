@@ -168,6 +168,18 @@ struct LocalizationClient::Impl {
     return call(&context);
   }
 
+  // A ModelAdmin call answering a ModelStatus (LoadModel, ReloadModel), once.
+  template <typename Request>
+  StatusOr<ModelInfo> ModelStatusCall(const std::string& call, const Request& request,
+                                      grpc::Status (v1::ModelAdmin::Stub::*method)(grpc::ClientContext*, const Request&,
+                                                                                   v1::ModelStatus*)) const {
+    v1::ModelStatus response;
+    const grpc::Status status =
+        Once([&](grpc::ClientContext* context) { return (admin_stub.get()->*method)(context, request, &response); });
+    if (!status.ok()) return FromGrpc(status, call + " of model '" + request.name() + "'", options, 1);
+    return FromModelStatus(response);
+  }
+
   // A blocking unary Localize of already serialized bytes (what the typed stub does after
   // serializing).
   grpc::Status LocalizeBytes(grpc::ClientContext* context, const grpc::ByteBuffer& request,
@@ -426,11 +438,7 @@ StatusOr<ModelInfo> LocalizationClient::LoadModel(const std::string& name, const
   request.set_name(name);
   request.set_path(path);
   request.set_version(version);
-  v1::ModelStatus response;
-  const grpc::Status status = impl_->Once(
-      [&](grpc::ClientContext* context) { return impl_->admin_stub->LoadModel(context, request, &response); });
-  if (!status.ok()) return FromGrpc(status, "LoadModel of model '" + name + "'", impl_->options, 1);
-  return FromModelStatus(response);
+  return impl_->ModelStatusCall("LoadModel", request, &v1::ModelAdmin::Stub::LoadModel);
 }
 
 StatusOr<bool> LocalizationClient::UnloadModel(const std::string& name, uint32_t drain_timeout_ms) const {
@@ -450,11 +458,7 @@ StatusOr<ModelInfo> LocalizationClient::ReloadModel(const std::string& name, con
   request.set_name(name);
   request.set_path(path);
   request.set_version(version);
-  v1::ModelStatus response;
-  const grpc::Status status = impl_->Once(
-      [&](grpc::ClientContext* context) { return impl_->admin_stub->ReloadModel(context, request, &response); });
-  if (!status.ok()) return FromGrpc(status, "ReloadModel of model '" + name + "'", impl_->options, 1);
-  return FromModelStatus(response);
+  return impl_->ModelStatusCall("ReloadModel", request, &v1::ModelAdmin::Stub::ReloadModel);
 }
 
 const ConnectionOptions& LocalizationClient::options() const { return impl_->options; }

@@ -45,10 +45,10 @@ grpc::ServerUnaryReactor* ModelAdminService::LoadModel(grpc::CallbackServerConte
     CPFLOC_RETURN_IF_ERROR(CheckModelName("name", request->name()));
     if (!request->version().empty()) CPFLOC_RETURN_IF_ERROR(CheckVersionLabel("version", request->version()));
     if (request->path().empty()) return InvalidArgumentError("path is empty; name a model file");
-    spdlog::info("admin: {} loads model {} version {} from {}", who, request->name(),
-                 request->version(), EchoUntrusted(request->path(), 1024));
     const ModelSpec spec{request->name(), request->version().empty() ? "1" : request->version(),
                          request->path(), ModelOrigin::kAdmin};
+    spdlog::info("admin: {} loads model {} version {} from {}", who, spec.name, spec.version,
+                 EchoUntrusted(spec.path, 1024));
     CPFLOC_RETURN_IF_ERROR(state_.models->Load(spec));
     return FillStatusOf(*state_.models, spec.name, response);
   });

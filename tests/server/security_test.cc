@@ -114,6 +114,16 @@ TEST(ServerSecurity, ModelAdminOnlyOnItsOwnSocket) {
   plain_admin.reset();
   EXPECT_EQ(plain.Stop(SIGTERM), 0) << plain.Log();
 
+  // A file that is not a socket where the socket should be is left alone: the start fails.
+  std::ofstream(dir + "/not-a-socket") << "keep";
+  ServerProcess refused;
+  EXPECT_FALSE(refused.Start(CPFLOC_SERVER_BINARY, {"--admin-listen", "unix:" + dir + "/not-a-socket"},
+                             Subdir(dir, "refused")));
+  EXPECT_NE(refused.Log().find("cannot listen for gRPC on admin.listen"), std::string::npos) << refused.Log();
+  std::string kept;
+  std::getline(std::ifstream(dir + "/not-a-socket"), kept);
+  EXPECT_EQ(kept, "keep");
+
   // With it: a 0600 socket, the third line of the port file, still UNIMPLEMENTED publicly.
   const std::string socket = dir + "/admin.sock";
   ServerProcess server;
