@@ -3,3 +3,6 @@ find_package(Boost 1.74 REQUIRED)
 add_executable(transport_bench transport_bench.cc)
 target_link_libraries(transport_bench PRIVATE cpfloc_server cpfloc_client cpfloc_features cpfloc_colmap
                       Boost::headers)
+# auth_bench: the per-call cost of token lookup, the per-client slot and message escaping.
+add_executable(auth_bench auth_bench.cc)
+target_link_libraries(auth_bench PRIVATE cpfloc_server benchmark::benchmark)
