@@ -334,6 +334,7 @@ TEST_F(ClientEndToEnd, TlsAndMutualTls) {
 
 // Mutual TLS with auth: a certificate subject listed in auth.tls_subjects gets its role without
 // a token; another subject signed by the same CA needs a token (cpfloc-client --token-file).
+// The admin listener has TLS settings of its own.
 TEST_F(ClientEndToEnd, CertificateSubjectsMapToRoles) {
   CPFLOC_CASTLE_SERVER(c);
   const std::string dir = MakeTempDir("cpfloc-client-subjects");
@@ -346,6 +347,9 @@ TEST_F(ClientEndToEnd, CertificateSubjectsMapToRoles) {
       << "tls: {cert_file: " << dir << "/server.pem, key_file: " << dir << "/server.key, client_ca_file: " << dir
       << "/ca.pem}\nauth:\n  tokens_file: " << dir << "/tokens\n  tls_subjects:\n"
       << "    - {subject: \"CN=cpfloc-test-client\", role: localize}\n"
+      // The admin plane on its own TCP port with its own TLS (no client certificates there).
+      << "admin: {listen: '127.0.0.1:0', tls: {cert_file: " << dir << "/server.pem, key_file: " << dir
+      << "/server.key}}\n"
       << "models: {list: [{name: castle, path: " << c.dir << "/castle.cpfm}]}\n";
   std::filesystem::create_directories(dir + "/server");
   ServerProcess server;
@@ -373,6 +377,19 @@ TEST_F(ClientEndToEnd, CertificateSubjectsMapToRoles) {
   const auto no_path = with({"models", "--server", server.address()}, "client");
   EXPECT_EQ(no_path.exit_code, 0) << no_path.err;
   EXPECT_EQ(no_path.out.find(c.dir), std::string::npos) << no_path.out;
+
+  // The admin listener: TLS of its own, and the admin role (a token: no certificate is asked there).
+  ASSERT_FALSE(server.admin_address().empty());
+  const auto admin = Client({"models", "--admin", server.admin_address(), "--tls-ca", dir + "/ca.pem",
+                             "--token-file", dir + "/ops.token"});
+  EXPECT_EQ(admin.exit_code, 0) << admin.err;
+  EXPECT_NE(admin.out.find(c.dir + "/castle.cpfm"), std::string::npos) << admin.out;
+  const auto plaintext = Client({"models", "--admin", server.admin_address(), "--attempts", "1", "--token-file",
+                                 dir + "/ops.token"});
+  EXPECT_NE(plaintext.exit_code, 0) << "plaintext reached the TLS admin listener";
+  const auto no_token = Client({"unload", "--admin", server.admin_address(), "--tls-ca", dir + "/ca.pem", "castle"});
+  EXPECT_EQ(no_token.exit_code, 1);
+  EXPECT_NE(no_token.err.find("UNAUTHENTICATED"), std::string::npos) << no_token.err;
   EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
   std::filesystem::remove_all(dir);
 }
