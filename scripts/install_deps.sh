@@ -5,7 +5,7 @@ packages=(
   build-essential cmake pkg-config sqlite3 openssl
   libeigen3-dev libopencv-dev libboost-dev libspdlog-dev libsqlite3-dev libcli11-dev
   nlohmann-json3-dev libyaml-cpp-dev libopengv-dev
-  libprotobuf-dev protobuf-compiler libgrpc++-dev protobuf-compiler-grpc
+  libprotobuf-dev protobuf-compiler libgrpc++-dev protobuf-compiler-grpc libssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-grpcio python3-grpc-tools python3-protobuf
 )
