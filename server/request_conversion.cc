@@ -5,6 +5,7 @@
 #include <string>
 
 #include "geometry/camera_model.h"
+#include "util/untrusted_text.h"
 
 namespace cpfloc::server {
 namespace {
@@ -33,7 +34,7 @@ Status ApplyOverrides(const v1::OptionOverrides& o, LocalizerOptions* options) {
     else if (o.focal_mode().value() == "known") options->focal_mode = FocalMode::kKnown;
     else if (o.focal_mode().value() == "unknown") options->focal_mode = FocalMode::kUnknown;
     else {
-      return InvalidArgumentError("overrides.focal_mode is '" + o.focal_mode().value() +
+      return InvalidArgumentError("overrides.focal_mode is '" + EchoUntrusted(o.focal_mode().value()) +
                                   "'; must be auto, known or unknown");
     }
   }
@@ -141,7 +142,7 @@ Status ConvertRequest(const v1::LocalizeRequest& request, const LocalizerOptions
     const v1::Intrinsics& in = request.intrinsics();
     const int id = CameraModel::ModelIdFromName(in.model());
     if (id < 0) {
-      return InvalidArgumentError("intrinsics.model is '" + in.model() +
+      return InvalidArgumentError("intrinsics.model is '" + EchoUntrusted(in.model()) +
                                   "'; must be SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL or "
                                   "OPENCV");
     }

@@ -476,6 +476,20 @@ TEST(ServerSecurity, ModelLimitsAndClientStrings) {
   request.set_model_version(megabyte);
   EXPECT_EQ(localize().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   request.set_model_version("");
+  // Strings checked later, against lists of names, are echoed cut and escaped too.
+  request.mutable_intrinsics()->set_model(megabyte + "\n");
+  status = localize();
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("intrinsics.model is '" + std::string(128, 'v') + " ... (1048577 bytes)'"),
+            std::string::npos)
+      << status.error_message().substr(0, 400);
+  EXPECT_LT(status.error_message().size(), 400u);
+  request.mutable_intrinsics()->set_model("SIMPLE_RADIAL");
+  request.mutable_overrides()->mutable_focal_mode()->set_value("\x1b[2Jguess");
+  status = localize();
+  EXPECT_NE(status.error_message().find("overrides.focal_mode is '\\x1b[2Jguess'"), std::string::npos)
+      << status.error_message();
+  request.clear_overrides();
   ASSERT_TRUE(localize().ok());
   EXPECT_EQ(response.request_id(), "ok-id");
   admin.reset();
