@@ -11,15 +11,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${1:-8}
 rounds=${2:-3}
-build=${CPFLOC_BUILD_DIR:-build}
-data=${CPFLOC_DATASETS:-../shared/datasets}
-out=${CPFLOC_BENCH_DIR:-out/benchmarks}
-mkdir -p "$out"
-castle="$data/strecha_castle_p30"
-model="$out/castle.cpfm"
-[ -f "$model" ] || "$build/src/tools/cpfloc" -q build --sparse "$castle/map" \
-  --database "$castle/map/database.db" --out "$model" > /dev/null
-queries=(--queries "$castle/queries/queries_with_intrinsics.txt" --features "$castle/queries/query_features.db")
+source scripts/castle_bench_env.sh
 transport=("$build/bench/server/transport_bench" "${queries[@]}")
 
 start_server() {  # port_file args...
