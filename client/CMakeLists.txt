@@ -18,7 +18,7 @@ add_library(cpfloc_client STATIC
   load_tool.cc)
 target_include_directories(cpfloc_client PUBLIC ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR})
 target_link_libraries(cpfloc_client
-  PUBLIC cpfloc_proto cpfloc_features cpfloc_colmap cpfloc_util Eigen3::Eigen nlohmann_json::nlohmann_json
+  PUBLIC cpfloc_proto cpfloc_features cpfloc_colmap cpfloc_geometry cpfloc_util Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE gRPC::grpc++ spdlog::spdlog Threads::Threads)
 
 add_executable(cpfloc-client client_main.cc)

@@ -36,6 +36,8 @@ nlohmann::json LoadReportToJson(const LoadReport& r) {
   j["errors_by_status"] = nlohmann::json::object();
   for (const auto& [name, count] : r.errors_by_status) j["errors_by_status"][name] = count;
   j["retries"] = r.retries;
+  j["connection_failures"] = r.connection_failures;
+  j["connection_backoff_seconds"] = r.connection_backoff_seconds;
   if (r.mode == "open") j["late_starts"] = r.late_starts;
   j["throughput_rps"] = r.throughput_rps;
   j["latency_ms"] = LatencyToJson(r.latency);
@@ -61,6 +63,10 @@ std::string FormatLoadReport(const LoadReport& r) {
   out << "  latency ms  p50 " << Fixed(r.latency.p50_ms, 1) << "  p90 " << Fixed(r.latency.p90_ms, 1) << "  p99 "
       << Fixed(r.latency.p99_ms, 1) << "  max " << Fixed(r.latency.max_ms, 1) << "  (mean "
       << Fixed(r.latency.mean_ms, 1) << ", min " << Fixed(r.latency.min_ms, 1) << ")\n";
+  if (r.connection_failures > 0) {
+    out << "  connection failures " << r.connection_failures << " (server unreachable; the slots backed off "
+        << Fixed(r.connection_backoff_seconds, 1) << " s in all)\n";
+  }
   if (!r.errors_by_status.empty()) {
     out << "  errors     ";
     for (const auto& [name, count] : r.errors_by_status) out << " " << name << " " << count;
@@ -100,6 +106,17 @@ void LoadRecorder::RecordError(size_t model_index, const std::string& status_nam
   if (late) ++late_starts_;
 }
 
+void LoadRecorder::RecordConnectionFailure(size_t model_index, bool late) {
+  RecordError(model_index, "UNAVAILABLE", 1, late);
+  std::lock_guard lock(mutex_);
+  ++connection_failures_;
+}
+
+void LoadRecorder::RecordBackoff(double backoff_seconds) {
+  std::lock_guard lock(mutex_);
+  connection_backoff_seconds_ += backoff_seconds;
+}
+
 LoadRecorder::Live LoadRecorder::Snapshot() const {
   std::vector<double> latencies;
   Live live;
@@ -132,6 +149,8 @@ LoadReport LoadRecorder::Report() const {
   report.errors_by_status = errors_by_status_;
   report.retries = retries_;
   report.late_starts = late_starts_;
+  report.connection_failures = connection_failures_;
+  report.connection_backoff_seconds = connection_backoff_seconds_;
   report.latency = Summarize(latencies_ms_);
   return report;
 }

@@ -34,6 +34,10 @@ struct LoadReport {
   uint64_t localized = 0;
   uint64_t errors = 0;
   uint64_t retries = 0;         // extra attempts spent on UNAVAILABLE / RESOURCE_EXHAUSTED
+  // Calls that could not reach the server (UNAVAILABLE after the retries; also in `errors`).
+  // After each, its slot backs off (retry policy) before sending again.
+  uint64_t connection_failures = 0;
+  double connection_backoff_seconds = 0.0;  // all slots' back-off waits, added up
   uint64_t late_starts = 0;     // open loop: sent > 10 ms after their slot (all workers busy)
   std::map<std::string, uint64_t> errors_by_status;  // gRPC code name -> count
   double throughput_rps = 0.0;  // answered requests per elapsed second
@@ -51,6 +55,9 @@ class LoadRecorder {
 
   void RecordAnswer(size_t model_index, bool localized, double latency_ms, uint32_t attempts, bool late);
   void RecordError(size_t model_index, const std::string& status_name, uint32_t attempts, bool late);
+  // An UNAVAILABLE error (counted as one), then the slot's back-off of `backoff_seconds`.
+  void RecordConnectionFailure(size_t model_index, bool late);
+  void RecordBackoff(double backoff_seconds);
 
   struct Live {
     uint64_t requests = 0, ok = 0, errors = 0;
@@ -73,6 +80,8 @@ class LoadRecorder {
   std::map<std::string, uint64_t> errors_by_status_;
   uint64_t retries_ = 0;
   uint64_t late_starts_ = 0;
+  uint64_t connection_failures_ = 0;
+  double connection_backoff_seconds_ = 0.0;
 };
 
 }  // namespace cpfloc::client

@@ -7,10 +7,12 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <random>
 #include <set>
 #include <thread>
 
 #include "client/localization_client.h"
+#include "client/retry_policy.h"
 #include "colmap/query_list.h"
 #include "features/query_source.h"
 #include "util/progress.h"
@@ -124,6 +126,20 @@ int RunLoadTool(const LoadToolOptions& o) {
   auto worker = [&] {
     // --stream: this slot's LocalizeStream, opened on first use and again after an error ended it.
     std::unique_ptr<LocalizationStream> stream;
+    // Unreachable server: this slot waits (the retry policy's back-off, growing with the failures
+    // in a row) before its next request, instead of failing as fast as the channel refuses.
+    uint32_t failures_in_a_row = 0;
+    std::mt19937_64 jitter{std::random_device{}()};
+    auto back_off = [&] {
+      const double wanted = BackoffSeconds(o.connection, failures_in_a_row,
+                                           std::uniform_real_distribution<double>(0.0, 1.0)(jitter));
+      const auto until = std::min(end, Clock::now() + Seconds(wanted));
+      const auto started = Clock::now();
+      while (!stop && Clock::now() < until) {
+        std::this_thread::sleep_until(std::min(until, Clock::now() + std::chrono::milliseconds(20)));
+      }
+      recorder.RecordBackoff(SecondsBetween(started, Clock::now()));
+    };
     auto localize = [&](const PreparedRequest& request, const std::string& id) -> StatusOr<RemoteResult> {
       if (!o.stream) return (*client)->Localize(request, id, &stop);
       if (stream == nullptr) {
@@ -148,8 +164,14 @@ int RunLoadTool(const LoadToolOptions& o) {
       // coordinated omission); closed loop from the send.
       const double latency_ms = std::chrono::duration<double, std::milli>(Clock::now() - scheduled).count();
       if (result.ok()) {
+        failures_in_a_row = 0;
         recorder.RecordAnswer(model, result->success, latency_ms, result->attempts, late);
+      } else if (result.status().code() == StatusCode::kUnavailable) {
+        ++failures_in_a_row;
+        recorder.RecordConnectionFailure(model, late);
+        back_off();
       } else {
+        failures_in_a_row = 0;
         const int code = static_cast<int>(result.status().code());
         recorder.RecordError(model, GrpcCodeName(code), 1, late);
       }

@@ -3,7 +3,7 @@
 #include <bit>
 #include <cstring>
 
-#include "colmap/reconstruction_io.h"
+#include "geometry/camera_model.h"
 #include "util/descriptor.h"
 
 namespace cpfloc::client {
@@ -68,13 +68,13 @@ StatusOr<v1::LocalizeRequest> MakeLocalizeRequest(const QueryView& query, const 
   request.set_image_height(query.image_height);
   if (query.intrinsics != nullptr) {
     const int id = query.intrinsics->colmap_model_id;
-    if (id < 0 || id > static_cast<int>(colmap::CameraModelId::kOpenCV)) {
+    const std::string model_name = CameraModel::ModelName(id);  // the models the API takes
+    if (model_name.empty()) {
       return InvalidArgumentError("intrinsics camera model id " + std::to_string(id) +
-                                  " is not one the API takes (SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, "
-                                  "RADIAL, OPENCV)");
+                                  " is not one the API takes (" + CameraModel::SupportedModelNames() + ")");
     }
     auto* intrinsics = request.mutable_intrinsics();
-    intrinsics->set_model(colmap::CameraModelName(static_cast<colmap::CameraModelId>(id)));
+    intrinsics->set_model(model_name);
     for (double p : query.intrinsics->params) intrinsics->add_params(p);
   }
   if constexpr (std::endian::native == std::endian::little) {

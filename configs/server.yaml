@@ -21,6 +21,11 @@ queue_limit: 64
 # SIGTERM / SIGINT: seconds the requests in flight get to finish before they are cancelled.
 shutdown_grace_seconds: 10
 
+# A gRPC listener whose accept queue stays non-empty this long has stopped accepting (gRPC's own
+# TLS listener dies after one EMFILE): readiness fails (/healthz 503, health NOT_SERVING) and the
+# process exits with code 3 so that its supervisor restarts it.
+listener_stall_seconds: 10
+
 # Unload / reload: seconds an unload waits for the requests still using the old version.
 drain_timeout_seconds: 30
 
@@ -43,6 +48,10 @@ limits:
   max_image_dimension: 20000
   # Largest gRPC message, bytes (a feature costs 136 bytes: 8 of keypoint, 128 of descriptor).
   max_message_bytes: 16777216
+  # Open gRPC connections (plaintext port); one more is closed at once and its client retries.
+  # 0: automatic, the open-file limit (raised to the hard limit at start) minus a quarter
+  # (at least 64) kept for model files, metrics and gRPC itself.
+  max_connections: 0
 
 localizer:
   # Option preset of the paper's table (docs/METHOD.md): dubrovnik (default), robotcar, aachen, sf0.

@@ -14,6 +14,10 @@ add_library(cpfloc_server STATIC
   worker_pool.cc
   server_metrics.cc
   metrics_http_server.cc
+  descriptor_limit.cc
+  connection_listener.cc
+  listener_watchdog.cc
+  model_file_watcher.cc
   request_conversion.cc
   localization_service.cc
   model_admin_service.cc

@@ -5,8 +5,17 @@
 #include <grpcpp/health_check_service_interface.h>
 #include <spdlog/spdlog.h>
 
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <thread>
+
 #include "cpfloc/transport.h"
+#include "server/connection_listener.h"
+#include "server/descriptor_limit.h"
+#include "server/listener_watchdog.h"
 #include "server/localization_service.h"
+#include "server/model_file_watcher.h"
 #include "server/metrics_http_server.h"
 #include "server/model_admin_service.h"
 #include "server/tls_credentials.h"
@@ -41,6 +50,9 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
     (void)loaded;
   }
 
+  server->file_watcher_ = std::make_unique<ModelFileWatcher>(server->models_.get(), drain_timeout);
+  server->watcher_for_poke_ = server->file_watcher_.get();
+
   ServingState state;
   state.models = server->models_.get();
   state.workers = server->workers_.get();
@@ -56,19 +68,45 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   int bound_port = 0;
-  CPFLOC_ASSIGN_OR_RETURN(std::shared_ptr<grpc::ServerCredentials> credentials,
-                          MakeServerCredentials(config.tls));
-  builder.AddListeningPort(config.listen_address, credentials, &bound_port);
+  if (config.tls.enabled()) {
+    CPFLOC_ASSIGN_OR_RETURN(std::shared_ptr<grpc::ServerCredentials> credentials,
+                            MakeServerCredentials(config.tls));
+    builder.AddListeningPort(config.listen_address, credentials, &bound_port);
+  } else {
+    // Plaintext connections come through our own accept loop (connection cap, EMFILE back-off).
+    rlimit files{};
+    const size_t file_limit = getrlimit(RLIMIT_NOFILE, &files) == 0 && files.rlim_cur != RLIM_INFINITY
+                                  ? static_cast<size_t>(files.rlim_cur) : size_t{1} << 20;
+    const size_t max_connections =
+        config.max_connections > 0 ? config.max_connections : AutomaticMaxConnections(file_limit);
+    CPFLOC_ASSIGN_OR_RETURN(server->listener_, ConnectionListener::Bind(config.listen_address, max_connections));
+  }
   transport::ApplyServerSettings(&builder, config.max_message_bytes);
   builder.RegisterService(server->localization_service_.get());
   builder.RegisterService(server->admin_service_.get());
   server->grpc_server_ = builder.BuildAndStart();
-  if (!server->grpc_server_ || bound_port == 0) {
+  if (!server->grpc_server_ || (config.tls.enabled() && bound_port == 0)) {
     return UnavailableError("cannot listen for gRPC on '" + config.listen_address + "'" +
                             (config.tls.enabled() ? " with TLS (check that tls.cert_file and tls.key_file match)" : ""));
   }
-  const std::string host = grpc_host.find(':') != std::string::npos ? "[" + grpc_host + "]" : grpc_host;
-  server->address_ = host + ":" + std::to_string(bound_port);
+  LocalizationServer* self = server.get();
+  int listening_fd = -1;
+  if (server->listener_) {
+    server->listener_->Start(server->grpc_server_.get());
+    server->address_ = server->listener_->address();
+    listening_fd = server->listener_->listening_fd();
+  } else {
+    const std::string host = grpc_host.find(':') != std::string::npos ? "[" + grpc_host + "]" : grpc_host;
+    server->address_ = host + ":" + std::to_string(bound_port);
+    listening_fd = FindListeningSocket(bound_port);
+    if (listening_fd < 0) spdlog::warn("cannot find the gRPC listening socket: its watchdog is off");
+  }
+  server->watchdog_ = std::make_unique<ListenerWatchdog>(
+      listening_fd,
+      std::chrono::milliseconds(static_cast<int64_t>(config.listener_stall_seconds * 1000.0)), [self] {
+        self->listener_stalled_ = true;
+        if (auto* health = self->grpc_server_->GetHealthCheckService()) health->SetServingStatus(false);
+      });
 
   grpc::HealthCheckServiceInterface* health = server->grpc_server_->GetHealthCheckService();
   if (health != nullptr) {
@@ -76,20 +114,22 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
     for (const ModelStatusInfo& info : server->models_->List()) {
       health->SetServingStatus(info.spec.name, info.state == ModelState::kReady);
     }
-    server->models_->SetServingListener([health](const std::string& name, bool serving) {
+    server->models_->SetServingListener([health, self](const std::string& name, bool serving) {
       health->SetServingStatus(name, serving);
+      if (ModelFileWatcher* watcher = self->watcher_for_poke_.load(); serving && watcher != nullptr) watcher->Poke();
     });
   }
 
   if (!config.metrics_listen_address.empty()) {
-    LocalizationServer* raw = server.get();
-    auto metrics = MetricsHttpServer::Start(config.metrics_listen_address,
-                                            [raw] { return raw->RenderMetrics(); });
+    auto metrics = MetricsHttpServer::Start(
+        config.metrics_listen_address, [self] { return self->RenderMetrics(); },
+        [self] { return !self->listener_stalled(); });
     if (!metrics.ok()) {
       server->Shutdown(std::chrono::milliseconds(0));
       return metrics.status();
     }
     server->metrics_server_ = std::move(metrics).value();
+    server->metrics_for_render_ = server->metrics_server_.get();
     server->metrics_address_ = server->metrics_server_->address();
   }
   spdlog::info("cpfloc-server listening on {} (gRPC, {}){}{}; {} workers, queue limit {}, {} of {} "
@@ -106,6 +146,14 @@ std::string LocalizationServer::RenderMetrics() const {
   gauges.queue_depth = workers_->queue_depth();
   gauges.running = workers_->running();
   gauges.workers = workers_->threads();
+  if (listener_) {
+    gauges.connections_refused = listener_->refused_connections();
+    gauges.grpc_accept_errors = listener_->accept_errors();
+  }
+  if (const MetricsHttpServer* metrics = metrics_for_render_.load()) {
+    gauges.metrics_accept_errors = metrics->accept_errors();
+  }
+  gauges.listener_stalled = listener_stalled();
   gauges.models = models_->List();
   return metrics_.Render(gauges);
 }
@@ -138,11 +186,31 @@ void LocalizationServer::Shutdown(std::chrono::milliseconds grace) {
   if (shut_down_) return;
   shut_down_ = true;
   spdlog::info("shutting down: draining requests in flight for up to {} ms", grace.count());
+  watchdog_.reset();
+  watcher_for_poke_ = nullptr;
+  file_watcher_.reset();
   if (grpc_server_) {
     if (auto* health = grpc_server_->GetHealthCheckService()) health->Shutdown();
-    // Stops accepting; calls in flight finish (their workers call Finish) or are cancelled at
-    // the deadline.
-    grpc_server_->Shutdown(std::chrono::system_clock::now() + grace);
+    // New calls get UNAVAILABLE from here on, idle streams end; wait only for the calls
+    // computing, then stop at once (idle connections and open health watches do not hold it).
+    const auto deadline = std::chrono::steady_clock::now() + grace;
+    if (localization_service_) {
+      localization_service_->BeginDrain();
+      while (localization_service_->active_calls() > 0 && std::chrono::steady_clock::now() < deadline) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      }
+      if (localization_service_->active_calls() > 0) {
+        spdlog::warn("shutting down: {} call(s) still in flight after the grace period are cancelled",
+                     localization_service_->active_calls());
+      }
+    }
+    if (listener_) listener_->Stop();
+    // Calls still arriving (a request's bytes in transit as SIGTERM landed) get a moment to
+    // reach the handler, which answers UNAVAILABLE; cancelling them at once answered CANCELLED.
+    // gRPC returns as soon as they are done.
+    const auto remaining = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    grpc_server_->Shutdown(std::chrono::system_clock::now() +
+                           std::clamp(remaining, std::chrono::milliseconds(0), std::chrono::milliseconds(1000)));
   }
   if (workers_) workers_->Join();
   if (admin_) admin_->Join();

@@ -1,12 +1,14 @@
 // The daemon: loads the configured models, then serves cpfloc.v1.Localization and
 // cpfloc.v1.ModelAdmin, grpc.health.v1.Health (overall "" and one service name per model) and
-// server reflection on one gRPC port, and Prometheus /metrics on another.
+// server reflection on one gRPC port, and Prometheus /metrics on another. The plaintext port's
+// connections are accepted by ConnectionListener; a watchdog checks that the port keeps accepting.
 //
 //   auto server = LocalizationServer::Start(config);   // binds, loads, serves
 //   ... (*server)->ApplyConfig(new_config);            // SIGHUP
 //   (*server)->Shutdown(grace);                        // SIGTERM: drain, stop
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <memory>
 #include <mutex>
@@ -27,6 +29,9 @@ class LocalizationService;
 class ModelAdminService;
 class MetricsHttpServer;
 class WorkerPool;
+class ConnectionListener;
+class ListenerWatchdog;
+class ModelFileWatcher;
 
 class LocalizationServer {
  public:
@@ -47,9 +52,14 @@ class LocalizationServer {
   // changes need a restart and are only logged.
   Status ApplyConfig(const ServerConfig& config);
 
-  // Stops accepting calls, lets the calls in flight finish within `grace` (then cancels them),
-  // stops the workers and the metrics listener. Idempotent.
+  // Drains: new calls get UNAVAILABLE, idle streams end, the calls in flight finish within
+  // `grace` (then are cancelled); returns as soon as they are done. Then stops gRPC, the
+  // workers and the metrics listener. Idempotent.
   void Shutdown(std::chrono::milliseconds grace);
+
+  // True once the watchdog found the gRPC listener no longer accepting (readiness then fails;
+  // cpfloc-server exits with code 3).
+  bool listener_stalled() const { return listener_stalled_.load(); }
 
  private:
   LocalizationServer() = default;
@@ -62,7 +72,13 @@ class LocalizationServer {
   std::unique_ptr<LocalizationService> localization_service_;
   std::unique_ptr<ModelAdminService> admin_service_;
   std::unique_ptr<grpc::Server> grpc_server_;
+  std::unique_ptr<ConnectionListener> listener_;  // plaintext; TLS uses gRPC's own listener
+  std::unique_ptr<ListenerWatchdog> watchdog_;
+  std::unique_ptr<ModelFileWatcher> file_watcher_;
+  std::atomic<ModelFileWatcher*> watcher_for_poke_{nullptr};  // read by the serving listener
+  std::atomic<bool> listener_stalled_{false};
   std::unique_ptr<MetricsHttpServer> metrics_server_;
+  std::atomic<const MetricsHttpServer*> metrics_for_render_{nullptr};  // read by scrapes
   std::string address_;
   std::string metrics_address_;
   std::mutex shutdown_mutex_;

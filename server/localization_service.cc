@@ -28,18 +28,59 @@ size_t NumKeypoints(const v1::LocalizeRequest& request) {
 // Results of unknown models share one label so that arbitrary names cannot blow up the metrics.
 constexpr const char* kUnknownModelLabel = "_unknown";
 
-// Frames of one stream are answered one after the other, which keeps them in order.
-class LocalizeStreamReactor final
-    : public grpc::ServerBidiReactor<v1::LocalizeRequest, v1::LocalizeResponse> {
+// Bytes -> LocalizeRequest; false when they are not one. The buffer is a reference-counted view
+// of the call's bytes, so the copy costs no bytes.
+bool ParseLocalizeRequest(const grpc::ByteBuffer& bytes, v1::LocalizeRequest* request) {
+  grpc::ByteBuffer view(bytes);
+  return grpc::SerializationTraits<v1::LocalizeRequest>::Deserialize(&view, request).ok();
+}
+
+grpc::Status SerializeLocalizeResponse(const v1::LocalizeResponse& response, grpc::ByteBuffer* out) {
+  bool own_buffer = false;
+  return grpc::SerializationTraits<v1::LocalizeResponse>::Serialize(response, out, &own_buffer);
+}
+
+grpc::Status UnparseableStatus(const std::string& what, size_t bytes) {
+  return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                      "cannot parse cpfloc.v1.LocalizeRequest from " + what + " (" +
+                          std::to_string(bytes) + " bytes)");
+}
+
+}  // namespace
+
+// Frames of one stream are answered one after the other, which keeps them in order. The
+// reactor can be finished from two sides: its own callbacks and the drain (another thread), so
+// Finish goes through FinishOnce under `mutex_`.
+class LocalizeStreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer> {
  public:
   LocalizeStreamReactor(LocalizationService* service, grpc::CallbackServerContext* context)
       : service_(service), context_(context) {
-    StartRead(&request_);
+    service_->AddStream(this);
+    StartReading();
   }
 
   void OnReadDone(bool ok) override {
     if (!ok) {  // the client closed its side (or the call ended)
-      Finish(grpc::Status::OK);
+      FinishOnce(grpc::Status::OK);
+      return;
+    }
+    {
+      std::lock_guard lock(mutex_);
+      reading_ = false;
+      if (finished_) return;
+    }
+    ++frame_;
+    request_.Clear();
+    if (!ParseLocalizeRequest(request_bytes_, &request_)) {
+      const grpc::Status status = UnparseableStatus("frame " + std::to_string(frame_) + " of the stream",
+                                                    request_bytes_.Length());
+      service_->RecordRejected(status, "stream frame " + std::to_string(frame_));
+      FinishOnce(status);
+      return;
+    }
+    request_bytes_.Clear();
+    if (service_->draining()) {
+      FinishOnce(ShuttingDownStatus());
       return;
     }
     accepted_ = Clock::now();
@@ -50,38 +91,94 @@ class LocalizeStreamReactor final
       const grpc::Status refused(grpc::StatusCode::RESOURCE_EXHAUSTED,
                                  "the server's work queue is full; retry later");
       service_->RecordRefused(request_, refused);
-      Finish(refused);
+      FinishOnce(refused);
     }
   }
 
   void OnWriteDone(bool ok) override {
     if (!ok) {
-      Finish(grpc::Status(grpc::StatusCode::CANCELLED, "the stream was closed"));
+      FinishOnce(grpc::Status(grpc::StatusCode::CANCELLED, "the stream was closed"));
       return;
     }
-    StartRead(&request_);
+    StartReading();  // a draining server ends the stream here, after the frame it computed
   }
 
-  void OnDone() override { delete this; }
+  void OnDone() override {
+    service_->RemoveStream(this);
+    delete this;
+  }
+
+  // The drain: ends the stream now if it is waiting for the client's next frame. A stream
+  // computing a frame ends after answering it (OnWriteDone).
+  void FinishIfIdle() {
+    std::lock_guard lock(mutex_);
+    if (reading_ && !finished_) {
+      finished_ = true;
+      Finish(ShuttingDownStatus());
+    }
+  }
 
  private:
+  void StartReading() {
+    {
+      std::lock_guard lock(mutex_);
+      if (finished_) return;
+      // Checked under the lock: a drain that began after this check finds the stream reading.
+      if (service_->draining()) {
+        finished_ = true;
+        Finish(ShuttingDownStatus());
+        return;
+      }
+      reading_ = true;
+    }
+    StartRead(&request_bytes_);
+  }
+
+  void FinishOnce(const grpc::Status& status) {
+    std::lock_guard lock(mutex_);
+    if (finished_) return;
+    finished_ = true;
+    Finish(status);
+  }
+
   void Run() {
     const grpc::Status status =
         service_->Process(context_, request_, std::move(*model_), &response_, accepted_);
     model_.reset();
     if (!status.ok()) {
-      Finish(status);
+      FinishOnce(status);
       return;
     }
-    StartWrite(&response_);
+    response_bytes_.Clear();  // the previous frame's answer (gRPC serializes into an empty buffer only)
+    const grpc::Status serialized = SerializeLocalizeResponse(response_, &response_bytes_);
+    if (!serialized.ok()) {
+      FinishOnce(serialized);
+      return;
+    }
+    StartWrite(&response_bytes_);
   }
 
   LocalizationService* service_;
   grpc::CallbackServerContext* context_;
+  grpc::ByteBuffer request_bytes_;
+  grpc::ByteBuffer response_bytes_;
   v1::LocalizeRequest request_;
   v1::LocalizeResponse response_;
   std::optional<StatusOr<ModelManager::Handle>> model_;  // from accept until computed
   Clock::time_point accepted_;
+  size_t frame_ = 0;  // 1 = the first frame
+  std::mutex mutex_;
+  bool reading_ = false;   // a read is pending: the stream is idle
+  bool finished_ = false;  // Finish was called
+};
+
+namespace {
+
+// What a unary call keeps between the handler and the worker.
+struct UnaryCall {
+  v1::LocalizeRequest request;
+  v1::LocalizeResponse response;
+  StatusOr<ModelManager::Handle> model = UnavailableError("not acquired");
 };
 
 }  // namespace
@@ -107,14 +204,35 @@ void FillModelStatus(const ModelStatusInfo& info, v1::ModelStatus* out) {
   out->set_requests_in_flight(info.requests_in_flight);
 }
 
+grpc::Status ShuttingDownStatus() {
+  return grpc::Status(grpc::StatusCode::UNAVAILABLE,
+                      "the server is shutting down; retry (another replica or after the restart)");
+}
+
 grpc::ServerUnaryReactor* LocalizationService::Localize(grpc::CallbackServerContext* context,
-                                                        const v1::LocalizeRequest* request,
-                                                        v1::LocalizeResponse* response) {
+                                                        const grpc::ByteBuffer* request_bytes,
+                                                        grpc::ByteBuffer* response_bytes) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   const Clock::time_point accepted = Clock::now();
-  auto model = std::make_shared<StatusOr<ModelManager::Handle>>(AcquireModel(*request));
+  if (draining()) {
+    RecordRejected(ShuttingDownStatus(), "Localize");
+    reactor->Finish(ShuttingDownStatus());
+    return reactor;
+  }
+  auto call = std::make_shared<UnaryCall>();
+  if (!ParseLocalizeRequest(*request_bytes, &call->request)) {
+    const grpc::Status status = UnparseableStatus("the Localize request", request_bytes->Length());
+    RecordRejected(status, "Localize");
+    reactor->Finish(status);
+    return reactor;
+  }
+  call->model = AcquireModel(call->request);
+  CallStarted();
   const bool submitted = state_.workers->TrySubmit([=, this] {
-    reactor->Finish(Process(context, *request, std::move(*model), response, accepted));
+    grpc::Status status = Process(context, call->request, std::move(call->model), &call->response, accepted);
+    if (status.ok()) status = SerializeLocalizeResponse(call->response, response_bytes);
+    reactor->Finish(status);
+    CallEnded();
   });
   if (!submitted) {
     const grpc::Status refused(grpc::StatusCode::RESOURCE_EXHAUSTED,
@@ -122,15 +240,40 @@ grpc::ServerUnaryReactor* LocalizationService::Localize(grpc::CallbackServerCont
                                    std::to_string(state_.workers->threads()) + " workers + " +
                                    std::to_string(state_.workers->queue_limit()) +
                                    " queued); retry later");
-    RecordRefused(*request, refused);
+    RecordRefused(call->request, refused);
     reactor->Finish(refused);
+    CallEnded();
   }
   return reactor;
 }
 
-grpc::ServerBidiReactor<v1::LocalizeRequest, v1::LocalizeResponse>*
-LocalizationService::LocalizeStream(grpc::CallbackServerContext* context) {
+grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* LocalizationService::LocalizeStream(
+    grpc::CallbackServerContext* context) {
   return new LocalizeStreamReactor(this, context);
+}
+
+void LocalizationService::AddStream(LocalizeStreamReactor* stream) {
+  std::lock_guard lock(streams_mutex_);
+  streams_.insert(stream);
+  CallStarted();
+}
+
+void LocalizationService::RemoveStream(LocalizeStreamReactor* stream) {
+  std::lock_guard lock(streams_mutex_);
+  streams_.erase(stream);
+  CallEnded();
+}
+
+void LocalizationService::BeginDrain() {
+  draining_.store(true, std::memory_order_release);
+  // Under the lock a stream cannot reach OnDone (and be deleted) while it is being finished.
+  std::lock_guard lock(streams_mutex_);
+  for (LocalizeStreamReactor* stream : streams_) stream->FinishIfIdle();
+}
+
+void LocalizationService::RecordRejected(const grpc::Status& status, const std::string& what) {
+  state_.metrics->RecordRequest(kUnknownModelLabel, CodeName(status.error_code()), 0.0);
+  spdlog::warn("{} refused: status={} error={}", what, CodeName(status.error_code()), status.error_message());
 }
 
 StatusOr<ModelManager::Handle> LocalizationService::AcquireModel(

@@ -2,23 +2,40 @@
 // pipeline runs on the worker pool, which finishes the call. A full pool answers
 // RESOURCE_EXHAUSTED at once; a request whose deadline has passed or whose call was cancelled
 // by the time a worker picks it up is not computed.
+//
+// Localize and LocalizeStream take their messages as bytes and parse them here, so that bytes
+// that are not a LocalizeRequest get INVALID_ARGUMENT naming the message (and, in a stream, the
+// frame number) instead of gRPC's bare UNIMPLEMENTED or a stream silently ended with OK.
+//
+// Draining (SIGTERM): after BeginDrain() new calls and frames get UNAVAILABLE (clients retry
+// elsewhere or later), idle streams are ended with UNAVAILABLE at once, and the calls computing
+// finish normally; active_calls() reaching 0 tells the server it can stop.
 #pragma once
 
+#include <atomic>
 #include <chrono>
+#include <mutex>
+#include <set>
 
 #include "cpfloc/v1/localization.grpc.pb.h"
 #include "server/serving_state.h"
 
 namespace cpfloc::server {
 
-class LocalizationService final : public v1::Localization::CallbackService {
+class LocalizeStreamReactor;
+
+using LocalizationServiceBase = v1::Localization::WithRawCallbackMethod_Localize<
+    v1::Localization::WithRawCallbackMethod_LocalizeStream<v1::Localization::WithCallbackMethod_ListModels<
+        v1::Localization::WithCallbackMethod_GetModelStatus<v1::Localization::Service>>>>;
+
+class LocalizationService final : public LocalizationServiceBase {
  public:
   explicit LocalizationService(ServingState state) : state_(state) {}
 
   grpc::ServerUnaryReactor* Localize(grpc::CallbackServerContext* context,
-                                     const v1::LocalizeRequest* request,
-                                     v1::LocalizeResponse* response) override;
-  grpc::ServerBidiReactor<v1::LocalizeRequest, v1::LocalizeResponse>* LocalizeStream(
+                                     const grpc::ByteBuffer* request,
+                                     grpc::ByteBuffer* response) override;
+  grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* LocalizeStream(
       grpc::CallbackServerContext* context) override;
   grpc::ServerUnaryReactor* ListModels(grpc::CallbackServerContext* context,
                                        const v1::ListModelsRequest* request,
@@ -41,9 +58,30 @@ class LocalizationService final : public v1::Localization::CallbackService {
 
   const ServingState& state() const { return state_; }
 
+  // SIGTERM: refuse new work with UNAVAILABLE and end the idle streams. Idempotent.
+  void BeginDrain();
+  bool draining() const { return draining_.load(std::memory_order_acquire); }
+  // Unary calls accepted and not yet finished, plus open streams.
+  size_t active_calls() const { return active_calls_.load(std::memory_order_acquire); }
+
+  // Stream bookkeeping (LocalizeStreamReactor).
+  void AddStream(LocalizeStreamReactor* stream);
+  void RemoveStream(LocalizeStreamReactor* stream);
+  void CallStarted() { active_calls_.fetch_add(1, std::memory_order_acq_rel); }
+  void CallEnded() { active_calls_.fetch_sub(1, std::memory_order_acq_rel); }
+  // A call or frame refused before it was parsed (unparseable bytes, draining): metrics and log.
+  void RecordRejected(const grpc::Status& status, const std::string& what);
+
  private:
   ServingState state_;
+  std::atomic<bool> draining_{false};
+  std::atomic<size_t> active_calls_{0};
+  std::mutex streams_mutex_;
+  std::set<LocalizeStreamReactor*> streams_;
 };
+
+// The status of calls that reach a server that is shutting down.
+grpc::Status ShuttingDownStatus();
 
 // ModelStatusInfo -> the API's ModelStatus.
 void FillModelStatus(const ModelStatusInfo& info, v1::ModelStatus* out);

@@ -9,6 +9,8 @@
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/streambuf.hpp>
 #include <boost/asio/write.hpp>
+#include <algorithm>
+#include <atomic>
 #include <charconv>
 #include <thread>
 
@@ -41,9 +43,13 @@ namespace {
 // One scrape: read the request head, answer, close.
 class Connection : public std::enable_shared_from_this<Connection> {
  public:
-  Connection(tcp::socket socket, const MetricsHttpServer::Renderer& render)
-      : socket_(std::move(socket)), timer_(socket_.get_executor()), render_(render),
-        request_(8192) {}
+  Connection(tcp::socket socket, const MetricsHttpServer::Renderer& render,
+             const MetricsHttpServer::ReadyCheck& ready, std::atomic<size_t>& open)
+      : socket_(std::move(socket)), timer_(socket_.get_executor()), render_(render), ready_(ready),
+        open_(open), request_(8192) {
+    ++open_;
+  }
+  ~Connection() { --open_; }
 
   void Start() {
     auto self = shared_from_this();
@@ -77,7 +83,9 @@ class Connection : public std::enable_shared_from_this<Connection> {
     } else if (target == "/metrics" || target.rfind("/metrics?", 0) == 0) {
       body = render_();
     } else if (target == "/healthz") {
-      body = "ok\n";
+      const bool ready = !ready_ || ready_();
+      if (!ready) status = "503 Service Unavailable";
+      body = ready ? "ok\n" : "not ready: the gRPC listener stopped accepting\n";
       type = "text/plain";
     } else {
       status = "404 Not Found";
@@ -100,6 +108,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
   tcp::socket socket_;
   asio::steady_timer timer_;
   const MetricsHttpServer::Renderer& render_;
+  const MetricsHttpServer::ReadyCheck& ready_;
+  std::atomic<size_t>& open_;
   asio::streambuf request_;
   std::string response_;
 };
@@ -107,25 +117,50 @@ class Connection : public std::enable_shared_from_this<Connection> {
 }  // namespace
 
 struct MetricsHttpServer::Impl {
+  // Declared before `io`: the connections that `io` still holds at destruction refer to them.
+  Renderer render;
+  ReadyCheck ready;
+  std::atomic<size_t> open{0};
+  std::atomic<uint64_t> accept_errors{0};
+  int backoff_ms = 0;
   asio::io_context io;
   tcp::acceptor acceptor{io};
-  Renderer render;
+  asio::steady_timer retry{io};
   std::thread thread;
 
   void Accept() {
+    if (open.load() >= kMaxConnections) {  // full: look again shortly, leave the rest queued
+      RetryAfter(10);
+      return;
+    }
     acceptor.async_accept([this](const boost::system::error_code& error, tcp::socket socket) {
+      if (error == asio::error::operation_aborted) return;
       if (error) {
-        if (error == asio::error::operation_aborted) return;
-      } else {
-        std::make_shared<Connection>(std::move(socket), render)->Start();
+        // EMFILE and the like: wait for descriptors to come back instead of spinning.
+        ++accept_errors;
+        backoff_ms = std::clamp(backoff_ms * 2, 10, 1000);
+        if (accept_errors.load() == 1 || backoff_ms == 1000) {
+          spdlog::warn("metrics listener: accept failed ({}); retrying in {} ms", error.message(), backoff_ms);
+        }
+        RetryAfter(backoff_ms);
+        return;
       }
+      backoff_ms = 0;
+      std::make_shared<Connection>(std::move(socket), render, ready, open)->Start();
       Accept();
+    });
+  }
+
+  void RetryAfter(int ms) {
+    retry.expires_after(std::chrono::milliseconds(ms));
+    retry.async_wait([this](const boost::system::error_code& error) {
+      if (!error) Accept();
     });
   }
 };
 
 StatusOr<std::unique_ptr<MetricsHttpServer>> MetricsHttpServer::Start(const std::string& address,
-                                                                       Renderer render) {
+                                                                       Renderer render, ReadyCheck ready) {
   std::string host;
   int port = 0;
   CPFLOC_RETURN_IF_ERROR(SplitHostPort(address, "metrics_listen", &host, &port));
@@ -133,6 +168,7 @@ StatusOr<std::unique_ptr<MetricsHttpServer>> MetricsHttpServer::Start(const std:
   server->impl_ = std::make_unique<Impl>();
   Impl& impl = *server->impl_;
   impl.render = std::move(render);
+  impl.ready = std::move(ready);
   boost::system::error_code error;
   const auto ip = asio::ip::make_address(host == "localhost" ? "127.0.0.1" : host, error);
   if (error) {
@@ -160,10 +196,13 @@ void MetricsHttpServer::Stop() {
   asio::post(impl_->io, [impl = impl_.get()] {
     boost::system::error_code ignored;
     impl->acceptor.close(ignored);
+    impl->retry.cancel();
   });
   impl_->io.stop();
   impl_->thread.join();
 }
+
+uint64_t MetricsHttpServer::accept_errors() const { return impl_ ? impl_->accept_errors.load() : 0; }
 
 MetricsHttpServer::~MetricsHttpServer() { Stop(); }
 

@@ -1,6 +1,9 @@
 // A tiny HTTP/1.0 server on Boost.Asio for Prometheus scrapes: GET /metrics answers the text
 // that `render` returns, anything else 404. One connection at a time per request, closed after
-// the response; requests larger than 8 KiB or slower than 5 s are dropped. Asio stays in the .cc.
+// the response; requests larger than 8 KiB or slower than 5 s are dropped. GET /healthz answers
+// 200 "ok" while `ready` says so, else 503. Accept errors (EMFILE at the descriptor limit) are
+// retried after a back-off of 10 ms doubling to 1 s, never in a busy loop; at most
+// kMaxConnections scrapes are served at once. Asio stays in the .cc.
 #pragma once
 
 #include <functional>
@@ -14,10 +17,15 @@ namespace cpfloc::server {
 class MetricsHttpServer {
  public:
   using Renderer = std::function<std::string()>;
+  using ReadyCheck = std::function<bool()>;
+  static constexpr size_t kMaxConnections = 32;
 
-  // `address` is "host:port"; port 0 picks a free port (see address()).
+  // `address` is "host:port"; port 0 picks a free port (see address()). Without `ready`,
+  // /healthz is always 200.
   static StatusOr<std::unique_ptr<MetricsHttpServer>> Start(const std::string& address,
-                                                            Renderer render);
+                                                            Renderer render, ReadyCheck ready = nullptr);
+  // Accept errors since start (each one waited out with a back-off).
+  uint64_t accept_errors() const;
   ~MetricsHttpServer();  // Stop()s
 
   // The bound "host:port".

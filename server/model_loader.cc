@@ -1,5 +1,7 @@
 #include "server/model_loader.h"
 
+#include <sys/stat.h>
+
 #include <chrono>
 #include <filesystem>
 #include <system_error>
@@ -15,6 +17,12 @@ int64_t FileModificationTimeNs(const std::string& path) {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(time.time_since_epoch()).count();
 }
 
+FileIdentity IdentifyFile(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return {};
+  return {static_cast<uint64_t>(st.st_dev), static_cast<uint64_t>(st.st_ino)};
+}
+
 StatusOr<std::shared_ptr<const LoadedModel>> ModelLoader::Load(const ModelSpec& spec) const {
   const std::string context = "model '" + spec.name + "' version '" + spec.version + "'";
   std::error_code error;
@@ -25,6 +33,7 @@ StatusOr<std::shared_ptr<const LoadedModel>> ModelLoader::Load(const ModelSpec& 
   auto loaded = std::make_shared<LoadedModel>();
   loaded->spec = spec;
   loaded->file_mtime_ns = FileModificationTimeNs(spec.path);
+  loaded->file_identity = IdentifyFile(spec.path);
   auto model = Model::Open(spec.path, options_.open);
   if (!model.ok()) return model.status().WithContext(context);
   loaded->model = std::move(model).value();

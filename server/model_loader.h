@@ -13,6 +13,12 @@
 
 namespace cpfloc::server {
 
+struct FileIdentity {
+  uint64_t device = 0;
+  uint64_t inode = 0;
+  bool operator==(const FileIdentity&) const = default;
+};
+
 // One opened version. Requests hold it through a shared_ptr: the mapping lives until the last
 // request using this version has finished.
 struct LoadedModel {
@@ -22,6 +28,7 @@ struct LoadedModel {
   double load_ms = 0;          // open + validation + localizer setup
   int64_t loaded_unix_ms = 0;  // when it was opened
   int64_t file_mtime_ns = 0;   // the file's modification time at open (SIGHUP reloads changed files)
+  FileIdentity file_identity;  // the inode opened (ModelFileWatcher watches it while it is at the path)
 };
 
 struct ModelLoaderOptions {
@@ -43,6 +50,9 @@ class ModelLoader {
  private:
   ModelLoaderOptions options_;
 };
+
+// Which file a path names now: device and inode (zeros when it cannot be read).
+FileIdentity IdentifyFile(const std::string& path);
 
 // The file's modification time in nanoseconds, 0 when it cannot be read.
 int64_t FileModificationTimeNs(const std::string& path);

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <string_view>
 #include <system_error>
 
 namespace cpfloc::server {
@@ -11,17 +12,38 @@ namespace fs = std::filesystem;
 namespace {
 
 bool IsNumber(const std::string& s) {
-  return !s.empty() && s.size() < 19 &&
-         std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
+  return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
+
+// The digits without leading zeros ("007" -> "7", "0" -> "0").
+std::string_view Canonical(const std::string& digits) {
+  const size_t first = digits.find_first_not_of('0');
+  return first == std::string::npos ? std::string_view(digits).substr(digits.size() - 1)
+                                    : std::string_view(digits).substr(first);
+}
+
+// -1, 0, 1 as the numbers the digit strings spell compare (any length).
+int CompareNumbers(const std::string& a, const std::string& b) {
+  const std::string_view x = Canonical(a), y = Canonical(b);
+  if (x.size() != y.size()) return x.size() < y.size() ? -1 : 1;
+  const int c = x.compare(y);
+  return c < 0 ? -1 : c > 0 ? 1 : 0;
 }
 
 }  // namespace
 
 bool VersionLess(const std::string& a, const std::string& b) {
   const bool na = IsNumber(a), nb = IsNumber(b);
-  if (na && nb) return std::stoll(a) < std::stoll(b);
   if (na != nb) return na;  // numbered versions sort before named ones
-  return a < b;
+  if (na) {
+    const int c = CompareNumbers(a, b);
+    if (c != 0) return c < 0;
+  }
+  return a < b;  // names, and the tie of equal numbers spelled differently ("01" < "1")
+}
+
+bool VersionsAmbiguous(const std::string& a, const std::string& b) {
+  return a != b && IsNumber(a) && IsNumber(b) && CompareNumbers(a, b) == 0;
 }
 
 StatusOr<std::vector<ModelSpec>> ScanModelRepository(const std::string& root) {
@@ -38,7 +60,7 @@ StatusOr<std::vector<ModelSpec>> ScanModelRepository(const std::string& root) {
       spdlog::warn("model repository: skipping '{}': not a valid model name", name);
       continue;
     }
-    std::string best_version;
+    std::vector<std::string> versions;
     for (const auto& version_dir : fs::directory_iterator(model_dir.path(), error)) {
       if (!version_dir.is_directory(ignored)) continue;
       const std::string version = version_dir.path().filename().string();
@@ -47,7 +69,21 @@ StatusOr<std::vector<ModelSpec>> ScanModelRepository(const std::string& root) {
                      kRepositoryModelFileName);
         continue;
       }
-      if (best_version.empty() || VersionLess(best_version, version)) best_version = version;
+      versions.push_back(version);
+    }
+    // Sorted, the choice does not depend on the directory order; a number spelled twice
+    // ("1" and "01") is ambiguous and neither folder is served.
+    std::sort(versions.begin(), versions.end(), VersionLess);
+    std::string best_version;
+    for (size_t i = versions.size(); i-- > 0;) {
+      const bool ambiguous = (i + 1 < versions.size() && VersionsAmbiguous(versions[i], versions[i + 1])) ||
+                             (i > 0 && VersionsAmbiguous(versions[i - 1], versions[i]));
+      if (!ambiguous) {
+        best_version = versions[i];
+        break;
+      }
+      spdlog::warn("model repository: skipping {}/{}: another folder spells the same version number "
+                   "(remove one of them)", name, versions[i]);
     }
     if (best_version.empty()) continue;
     specs.push_back({name, best_version,

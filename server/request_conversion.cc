@@ -141,9 +141,8 @@ Status ConvertRequest(const v1::LocalizeRequest& request, const LocalizerOptions
     const v1::Intrinsics& in = request.intrinsics();
     const int id = CameraModel::ModelIdFromName(in.model());
     if (id < 0) {
-      return InvalidArgumentError("intrinsics.model is '" + in.model() +
-                                  "'; must be SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL or "
-                                  "OPENCV");
+      return InvalidArgumentError("intrinsics.model is '" + in.model() + "'; must be one of " +
+                                  CameraModel::SupportedModelNames());
     }
     out->intrinsics.colmap_model_id = id;
     out->intrinsics.params.assign(in.params().begin(), in.params().end());

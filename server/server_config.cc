@@ -52,13 +52,14 @@ Status ParseNode(const YAML::Node& root, ServerConfig* config) {
   CPFLOC_RETURN_IF_ERROR(CheckKeys(root, "top level",
                                    {"listen", "metrics_listen", "workers", "queue_limit", "limits",
                                     "shutdown_grace_seconds", "drain_timeout_seconds",
-                                    "retain_freed_memory_mb", "tls", "localizer", "models"}));
+                                    "listener_stall_seconds", "retain_freed_memory_mb", "tls", "localizer", "models"}));
   CPFLOC_RETURN_IF_ERROR(Read(root, "listen", &config->listen_address));
   CPFLOC_RETURN_IF_ERROR(Read(root, "metrics_listen", &config->metrics_listen_address));
   CPFLOC_RETURN_IF_ERROR(Read(root, "workers", &config->workers));
   CPFLOC_RETURN_IF_ERROR(Read(root, "queue_limit", &config->queue_limit));
   CPFLOC_RETURN_IF_ERROR(Read(root, "shutdown_grace_seconds", &config->shutdown_grace_seconds));
   CPFLOC_RETURN_IF_ERROR(Read(root, "drain_timeout_seconds", &config->drain_timeout_seconds));
+  CPFLOC_RETURN_IF_ERROR(Read(root, "listener_stall_seconds", &config->listener_stall_seconds));
   CPFLOC_RETURN_IF_ERROR(Read(root, "retain_freed_memory_mb", &config->retain_freed_memory_mb));
   if (const YAML::Node tls = root["tls"]) {
     CPFLOC_RETURN_IF_ERROR(CheckKeys(tls, "tls", {"cert_file", "key_file", "client_ca_file"}));
@@ -69,10 +70,11 @@ Status ParseNode(const YAML::Node& root, ServerConfig* config) {
   if (const YAML::Node limits = root["limits"]) {
     CPFLOC_RETURN_IF_ERROR(CheckKeys(limits, "limits",
                                      {"max_features_per_request", "max_image_dimension",
-                                      "max_message_bytes"}));
+                                      "max_message_bytes", "max_connections"}));
     CPFLOC_RETURN_IF_ERROR(Read(limits, "max_features_per_request", &config->max_features_per_request));
     CPFLOC_RETURN_IF_ERROR(Read(limits, "max_image_dimension", &config->max_image_dimension));
     CPFLOC_RETURN_IF_ERROR(Read(limits, "max_message_bytes", &config->max_message_bytes));
+    CPFLOC_RETURN_IF_ERROR(Read(limits, "max_connections", &config->max_connections));
   }
   if (const YAML::Node localizer = root["localizer"]) {
     CPFLOC_RETURN_IF_ERROR(CheckKeys(localizer, "localizer", {"preset", "verify_checksums"}));
@@ -110,6 +112,8 @@ Status ServerConfig::Validate() const {
   CPFLOC_RETURN_IF_ERROR(InRange("limits.max_message_bytes", max_message_bytes, 1024, 1 << 30));
   CPFLOC_RETURN_IF_ERROR(InRange("shutdown_grace_seconds", shutdown_grace_seconds, 0, 3600));
   CPFLOC_RETURN_IF_ERROR(InRange("drain_timeout_seconds", drain_timeout_seconds, 0, 3600));
+  CPFLOC_RETURN_IF_ERROR(InRange("listener_stall_seconds", listener_stall_seconds, 0.5, 600));
+  CPFLOC_RETURN_IF_ERROR(InRange("limits.max_connections", max_connections, 0, 1000000));
   CPFLOC_RETURN_IF_ERROR(InRange("retain_freed_memory_mb", retain_freed_memory_mb, 0, 1024));
   if (tls.cert_file.empty() != tls.key_file.empty()) {
     return InvalidArgumentError(std::string("tls.") + (tls.cert_file.empty() ? "cert_file" : "key_file") +

@@ -32,6 +32,12 @@ struct ServerConfig {
   uint32_t max_features_per_request = 20000;
   uint32_t max_image_dimension = 20000;
   uint32_t max_message_bytes = 16 * 1024 * 1024;
+  // Open gRPC connections (plaintext port); one more is closed at once. 0 = automatic: the
+  // open-file limit (raised to its hard limit at start) minus a reserve (descriptor_limit.h).
+  uint32_t max_connections = 0;
+  // A listener whose accept queue stays non-empty this long has stopped accepting: readiness
+  // fails and the process exits with code 3 for its supervisor to restart it.
+  double listener_stall_seconds = 10;
   // Stop: requests in flight get this long to finish after SIGTERM / SIGINT.
   double shutdown_grace_seconds = 10;
   // Unload / reload: how long an unload waits for requests holding the old version.

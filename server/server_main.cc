@@ -10,6 +10,7 @@
 #include <fstream>
 #include <pthread.h>
 
+#include "server/descriptor_limit.h"
 #include "server/localization_server.h"
 #include "util/allocator.h"
 
@@ -105,6 +106,10 @@ int main(int argc, char** argv) {
   sigaddset(&signals, SIGHUP);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
+  // One descriptor per connection: take all the process may have (the listener caps the
+  // connections below it).
+  const size_t file_limit = cpfloc::server::RaiseOpenFileLimit();
+  spdlog::debug("open-file limit {}", file_limit);
 
   if (const Status retained = cpfloc::RetainFreedMemory(size_t{config->retain_freed_memory_mb} << 20);
       !retained.ok()) {
@@ -120,9 +125,21 @@ int main(int argc, char** argv) {
     }
   }
 
+  // Exit code 3: the gRPC listener stopped accepting; the supervisor should restart the process.
+  constexpr int kListenerStalledExitCode = 3;
+  int exit_code = 0;
   for (;;) {
-    int signal = 0;
-    if (sigwait(&signals, &signal) != 0) continue;
+    const timespec poll_interval{0, 250'000'000};
+    const int signal = sigtimedwait(&signals, nullptr, &poll_interval);
+    if (signal < 0) {
+      if ((*server)->listener_stalled()) {
+        spdlog::error("the gRPC listener no longer accepts connections: stopping (exit code {}) so that "
+                      "the supervisor restarts the server", kListenerStalledExitCode);
+        exit_code = kListenerStalledExitCode;
+        break;
+      }
+      continue;
+    }
     if (signal == SIGHUP) {
       spdlog::info("SIGHUP: re-reading the configuration");
       auto reloaded = make_config();
@@ -140,5 +157,5 @@ int main(int argc, char** argv) {
   const auto grace = std::chrono::milliseconds(
       static_cast<int64_t>(config->shutdown_grace_seconds * 1000.0));
   (*server)->Shutdown(grace);
-  return 0;
+  return exit_code;
 }

@@ -95,7 +95,17 @@ std::string ServerMetrics::Render(const ServerGauges& gauges) const {
          "# TYPE cpfloc_requests_running gauge\n"
       << "cpfloc_requests_running " << gauges.running << "\n"
       << "# HELP cpfloc_workers Worker threads.\n# TYPE cpfloc_workers gauge\n"
-      << "cpfloc_workers " << gauges.workers << "\n";
+      << "cpfloc_workers " << gauges.workers << "\n"
+      << "# HELP cpfloc_connections_refused_total gRPC connections closed at once past max_connections.\n"
+         "# TYPE cpfloc_connections_refused_total counter\n"
+      << "cpfloc_connections_refused_total " << gauges.connections_refused << "\n"
+      << "# HELP cpfloc_accept_errors_total Accept errors (e.g. EMFILE) waited out, per listener.\n"
+         "# TYPE cpfloc_accept_errors_total counter\n"
+      << "cpfloc_accept_errors_total{listener=\"grpc\"} " << gauges.grpc_accept_errors << "\n"
+      << "cpfloc_accept_errors_total{listener=\"metrics\"} " << gauges.metrics_accept_errors << "\n"
+      << "# HELP cpfloc_listener_stalled 1 once the gRPC listener stopped accepting (the process exits).\n"
+         "# TYPE cpfloc_listener_stalled gauge\n"
+      << "cpfloc_listener_stalled " << (gauges.listener_stalled ? 1 : 0) << "\n";
   out << "# HELP cpfloc_model_info Hosted models (1 per model, labelled with version and state).\n"
          "# TYPE cpfloc_model_info gauge\n";
   for (const auto& m : gauges.models) {

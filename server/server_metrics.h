@@ -19,6 +19,12 @@ struct ServerGauges {
   size_t queue_depth = 0;
   size_t running = 0;
   size_t workers = 0;
+  // Listeners (issue 13): connections closed at once past max_connections, and accept errors
+  // (EMFILE ...) that the gRPC and metrics accept loops waited out.
+  uint64_t connections_refused = 0;
+  uint64_t grpc_accept_errors = 0;
+  uint64_t metrics_accept_errors = 0;
+  bool listener_stalled = false;
   std::vector<ModelStatusInfo> models;
 };
 

@@ -117,14 +117,25 @@ StatusOr<LocalizationResult> FullDescriptorLocalizer::Localize(const QueryView& 
     centre = intrinsics->principal_point();
   }
   if (camera) focal = camera->mean_focal();
+  size_t kept = 0;  // matches whose keypoint undistorts (the others are dropped)
   for (size_t k = 0; k < match_query.size(); ++k) {
     const uint32_t i = match_query[k];
     const Eigen::Vector2d pixel(query.keypoints_xy[2 * i], query.keypoints_xy[2 * i + 1]);
-    points2d.push_back(camera ? Eigen::Vector2d(camera->ImageToNormalized(pixel) * focal)
-                              : Eigen::Vector2d(pixel - centre));
+    std::optional<Eigen::Vector2d> centred = Eigen::Vector2d(pixel - centre);
+    if (camera) {
+      centred = camera->ImageToNormalized(pixel);
+      if (!centred) continue;
+      *centred *= focal;
+    }
+    points2d.push_back(*centred);
     const float* p = m.point_offsets_xyz.data() + 3ull * match_point[k];
     points3d.emplace_back(p[0], p[1], p[2]);
+    match_query[kept] = match_query[k];
+    match_point[kept] = match_point[k];
+    ++kept;
   }
+  match_query.resize(kept);
+  match_point.resize(kept);
   result.pose.focal_known = camera.has_value();
   auto fail = [&](std::string reason) {
     result.success = false;

@@ -12,18 +12,19 @@ Status BuildOptions::Validate() const {
     return InvalidArgumentError("--bits (signature_bits) is " + std::to_string(signature_bits) +
                                 "; supported values are 64 and 128");
   }
-  if (num_words != 0 && num_words < 2) {
-    return InvalidArgumentError("num_words is " + std::to_string(num_words) +
-                                "; use 0 (automatic) or at least 2");
+  if (num_words != 0 && (num_words < 2 || num_words > kMaxNumWords)) {
+    return InvalidArgumentError("--words (num_words) is " + std::to_string(num_words) +
+                                "; use 0 (automatic) or a value in [2, " + std::to_string(kMaxNumWords) + "]");
   }
   if (!vocabulary_from.empty() && num_words != 0) {
     return InvalidArgumentError("--words (num_words " + std::to_string(num_words) +
                                 ") cannot be combined with --vocabulary-from: the reused "
                                 "vocabulary fixes the word count");
   }
-  if (min_words < 2 || max_words < min_words) {
+  if (min_words < 2 || max_words < min_words || max_words > kMaxNumWords) {
     return InvalidArgumentError("min_words / max_words are " + std::to_string(min_words) + " / " +
-                                std::to_string(max_words) + "; need 2 <= min_words <= max_words");
+                                std::to_string(max_words) + "; need 2 <= min_words <= max_words <= " +
+                                std::to_string(kMaxNumWords));
   }
   if (descriptors_per_word == 0) return InvalidArgumentError("descriptors_per_word must be >= 1");
   if (build_coarse_probes < 1) {

@@ -11,6 +11,10 @@ namespace cpfloc {
 
 enum class DescriptorInput { kAuto, kRootSift, kSift };
 
+// The largest vocabulary --words accepts: ten times the paper's largest K (10,000, Dubrovnik).
+// Larger values only made k-means run for minutes and stop short of the count asked.
+inline constexpr uint32_t kMaxNumWords = 100000;
+
 struct BuildOptions {
   std::string sparse_dir;     // COLMAP sparse model folder (text or binary)
   std::string database_path;  // COLMAP SQLite database with the map images' features
@@ -22,7 +26,7 @@ struct BuildOptions {
   // Vocabulary (METHOD.md "vocabulary"): K words, 0 = automatic: the paper's 10,000 for large
   // maps, fewer for small ones so that each word keeps about `descriptors_per_word` training
   // descriptors (see ChooseNumWords).
-  uint32_t num_words = 0;
+  uint32_t num_words = 0;  // at most kMaxNumWords
   uint32_t descriptors_per_word = 50;
   uint32_t max_words = 10000;  // K of the paper (Dubrovnik)
   uint32_t min_words = 256;

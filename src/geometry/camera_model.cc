@@ -13,15 +13,16 @@ struct ModelInfo {
   const char* name;
   int num_params;
   const char* param_names;  // comma separated, for messages
+  const char* kinds;        // per parameter: f focal, c principal point, k radial, p tangential
 };
 
 constexpr ModelInfo kModels[] = {
-    {0, "SIMPLE_PINHOLE", 3, "f,cx,cy"},
-    {1, "PINHOLE", 4, "fx,fy,cx,cy"},
-    {2, "SIMPLE_RADIAL", 4, "f,cx,cy,k"},
-    {3, "RADIAL", 5, "f,cx,cy,k1,k2"},
-    {4, "OPENCV", 8, "fx,fy,cx,cy,k1,k2,p1,p2"},
-    {6, "FULL_OPENCV", 12, "fx,fy,cx,cy,k1,k2,p1,p2,k3,k4,k5,k6"},
+    {0, "SIMPLE_PINHOLE", 3, "f,cx,cy", "fcc"},
+    {1, "PINHOLE", 4, "fx,fy,cx,cy", "ffcc"},
+    {2, "SIMPLE_RADIAL", 4, "f,cx,cy,k", "fcck"},
+    {3, "RADIAL", 5, "f,cx,cy,k1,k2", "fcckk"},
+    {4, "OPENCV", 8, "fx,fy,cx,cy,k1,k2,p1,p2", "ffcckkpp"},
+    {6, "FULL_OPENCV", 12, "fx,fy,cx,cy,k1,k2,p1,p2,k3,k4,k5,k6", "ffcckkppkkkk"},
 };
 
 const ModelInfo* FindModel(int id) {
@@ -47,6 +48,12 @@ bool IsSingleFocal(CameraModelId id) {
 
 }  // namespace
 
+std::string CameraModel::SupportedModelNames() {
+  std::string names;
+  for (const ModelInfo& info : kModels) names += (names.empty() ? "" : ", ") + std::string(info.name);
+  return names;
+}
+
 std::string CameraModel::ModelName(int colmap_model_id) {
   const ModelInfo* info = FindModel(colmap_model_id);
   return info ? info->name : "";
@@ -68,9 +75,8 @@ StatusOr<CameraModel> CameraModel::Create(const std::string& model_name, int wid
                                           const std::vector<double>& params) {
   const int id = ModelIdFromName(model_name);
   if (id < 0) {
-    return InvalidArgumentError("camera model name '" + model_name +
-                                "' is not one of SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, "
-                                "OPENCV, FULL_OPENCV");
+    return InvalidArgumentError("camera model name '" + model_name + "' is not one of " +
+                                SupportedModelNames());
   }
   return Create(id, width, height, params);
 }
@@ -97,6 +103,14 @@ StatusOr<CameraModel> CameraModel::Create(int colmap_model_id, int width, int he
       return InvalidArgumentError("camera " + std::string(info->name) + ": param " +
                                   ParamName(*info, i) + " = " + std::to_string(params[i]) +
                                   " is not finite");
+    }
+    const char kind = info->kinds[i];
+    const double limit = kind == 'k' ? kMaxRadialCoefficient : kind == 'p' ? kMaxTangentialCoefficient : 0.0;
+    if (limit > 0.0 && std::abs(params[i]) > limit) {
+      std::ostringstream message;
+      message << "camera " << info->name << ": distortion " << ParamName(*info, i) << " = " << params[i]
+              << " is outside [-" << limit << ", " << limit << "]";
+      return InvalidArgumentError(message.str());
     }
   }
   CameraModel camera;
@@ -175,18 +189,14 @@ Eigen::Vector2d CameraModel::NormalizedToImage(const Eigen::Vector2d& normalized
   return {focal_x() * distorted.x() + pp.x(), focal_y() * distorted.y() + pp.y()};
 }
 
-Eigen::Vector2d CameraModel::ImageToNormalized(const Eigen::Vector2d& pixel) const {
+std::optional<Eigen::Vector2d> CameraModel::ImageToNormalized(const Eigen::Vector2d& pixel) const {
   const Eigen::Vector2d pp = principal_point();
   const Eigen::Vector2d distorted((pixel.x() - pp.x()) / focal_x(),
                                   (pixel.y() - pp.y()) / focal_y());
   if (!has_distortion()) return distorted;
   // Newton on Distort(u) = distorted with a central-difference Jacobian, starting at the
   // distorted point (distortion is a small perturbation of identity in realistic cameras).
-  Eigen::Vector2d u = distorted;
-  constexpr int kMaxIterations = 100;
-  for (int iteration = 0; iteration < kMaxIterations; ++iteration) {
-    const Eigen::Vector2d residual = Distort(u) - distorted;
-    if (residual.squaredNorm() < 1e-28) break;
+  const auto jacobian_at = [this](const Eigen::Vector2d& u) {
     const double h = 1e-7 * std::max(1.0, u.norm());
     Eigen::Matrix2d jacobian;
     for (int c = 0; c < 2; ++c) {
@@ -194,12 +204,32 @@ Eigen::Vector2d CameraModel::ImageToNormalized(const Eigen::Vector2d& pixel) con
       step[c] = h;
       jacobian.col(c) = (Distort(u + step) - Distort(u - step)) / (2.0 * h);
     }
+    return jacobian;
+  };
+  Eigen::Vector2d u = distorted;
+  constexpr int kMaxIterations = 100;
+  for (int iteration = 0; iteration < kMaxIterations; ++iteration) {
+    const Eigen::Vector2d residual = Distort(u) - distorted;
+    if (residual.squaredNorm() < 1e-28) break;
+    const Eigen::Matrix2d jacobian = jacobian_at(u);
     const double det = jacobian.determinant();
     if (!std::isfinite(det) || std::abs(det) < 1e-12) break;
     const Eigen::Vector2d delta = jacobian.inverse() * residual;
     u -= delta;
-    if (!u.allFinite()) return distorted;
+    if (!u.allFinite()) return std::nullopt;
     if (delta.squaredNorm() < 1e-30 * std::max(1.0, u.squaredNorm())) break;
+  }
+  // Converged (1e-10 in normalized units is ~1e-7 px), and on the side of the distortion that
+  // a lens has: orientation kept and not turned around (Jacobian with positive determinant and
+  // trace, the point on the same side of the centre). A pixel beyond the fold of a
+  // non-monotonic distortion only has such mirrored preimages, and no meaningful position.
+  const Eigen::Vector2d residual = Distort(u) - distorted;
+  if (!u.allFinite() || !(residual.squaredNorm() <= 1e-20 * std::max(1.0, distorted.squaredNorm()))) {
+    return std::nullopt;
+  }
+  const Eigen::Matrix2d jacobian = jacobian_at(u);
+  if (!(jacobian.determinant() > 0.0) || !(jacobian.trace() > 0.0) || u.dot(distorted) < 0.0) {
+    return std::nullopt;
   }
   return u;
 }

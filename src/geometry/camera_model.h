@@ -5,6 +5,7 @@
 // Normalized coordinates are undistorted points on the plane z = 1 of the camera frame.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -24,15 +25,24 @@ enum class CameraModelId : int {
   kFullOpenCv = 6,     // fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6
 };
 
+// Distortion coefficients accepted (normalized image coordinates). Real lenses in these models
+// stay well inside (|k1| < 1 for wide-angle lenses); the bounds only refuse values that make the
+// camera meaningless (issue 13: SIMPLE_RADIAL k = 1e10 put the camera 90 km away).
+inline constexpr double kMaxRadialCoefficient = 10.0;      // k, k1..k6
+inline constexpr double kMaxTangentialCoefficient = 1.0;   // p1, p2
+
 class CameraModel {
  public:
   // Validates the parameter count and values (finite, focal > 0, principal point inside
-  // [0, width] x [0, height], width/height > 0); messages name the field and the limit.
+  // [0, width] x [0, height], width/height > 0, |radial| <= kMaxRadialCoefficient,
+  // |tangential| <= kMaxTangentialCoefficient); messages name the field and the limit.
   static StatusOr<CameraModel> Create(int colmap_model_id, int width, int height,
                                       const std::vector<double>& params);
   static StatusOr<CameraModel> Create(const std::string& model_name, int width, int height,
                                       const std::vector<double>& params);
 
+  // "SIMPLE_PINHOLE, PINHOLE, ..., FULL_OPENCV": every model Create accepts (for messages).
+  static std::string SupportedModelNames();
   // "SIMPLE_PINHOLE", ... or "" for an unknown id; the parameter count, or -1.
   static std::string ModelName(int colmap_model_id);
   static int ModelIdFromName(const std::string& model_name);
@@ -49,9 +59,10 @@ class CameraModel {
   Eigen::Vector2d principal_point() const;
   bool has_distortion() const;
 
-  // Pixel -> undistorted normalized coordinates. Undistortion is a Newton iteration, which
-  // converges for realistic (monotonic within the image) distortion.
-  Eigen::Vector2d ImageToNormalized(const Eigen::Vector2d& pixel) const;
+  // Pixel -> undistorted normalized coordinates. Undistortion is a Newton iteration; nullopt when
+  // it does not converge to a point where the distortion is locally invertible (a pixel beyond
+  // the fold of a strongly non-monotonic distortion): the caller drops that keypoint.
+  std::optional<Eigen::Vector2d> ImageToNormalized(const Eigen::Vector2d& pixel) const;
   // Undistorted normalized coordinates -> pixel (applies the distortion).
   Eigen::Vector2d NormalizedToImage(const Eigen::Vector2d& normalized) const;
 

@@ -182,8 +182,11 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   };
   if (camera) {
     focal = camera->mean_focal();
+    // A keypoint whose undistortion fails stays NaN: the pose stages skip it.
     for (uint32_t i : scratch.needed_keypoints) {
-      scratch.centred_keypoints[i] = camera->ImageToNormalized(pixel_of(i)) * focal;
+      if (const auto normalized = camera->ImageToNormalized(pixel_of(i))) {
+        scratch.centred_keypoints[i] = *normalized * focal;
+      }
     }
   } else {
     // Unknown focal: only pixel offsets from the principal point (no undistortion, which would
@@ -203,7 +206,10 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     scratch.points2d.clear();
     scratch.points3d.clear();
     for (uint32_t m : match_indices) {
-      scratch.points2d.push_back(scratch.centred_keypoints[cascade.matches[m].query_index]);
+      const Eigen::Vector2d& keypoint = scratch.centred_keypoints[cascade.matches[m].query_index];
+      if (!keypoint.allFinite()) continue;  // undistortion failed: rejected (only in the selection;
+                                            // the geometry filter already dropped them)
+      scratch.points2d.push_back(keypoint);
       scratch.points3d.push_back(LocalPoint(points, cascade.matches[m].point_id));
     }
   };
@@ -284,7 +290,10 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     CPFLOC_ASSIGN_OR_RETURN(const CameraModel estimated, CameraWithFocal(query, focal));
     if (estimated.has_distortion()) {
       for (uint32_t i : scratch.needed_keypoints) {
-        scratch.centred_keypoints[i] = estimated.ImageToNormalized(pixel_of(i)) * focal;
+        const auto normalized = estimated.ImageToNormalized(pixel_of(i));
+        scratch.centred_keypoints[i] =
+            normalized ? Eigen::Vector2d(*normalized * focal)
+                       : Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
       }
     }
   }

@@ -1,8 +1,10 @@
 // The cpfloc command-line tool. CLI11 is heavy to compile, so it lives in this one translation
 // unit; each subcommand only fills an options struct and calls a Run* function of its library.
 #include <CLI/CLI.hpp>
+#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <csignal>
 #include <cstdio>
 #include <iostream>
 
@@ -22,7 +24,8 @@ void AddBuildCommand(CLI::App& app, cpfloc::BuildOptions& o, bool& json) {
   cmd->add_option("--out", o.out_path, "Model file to write (atomically)")->required();
   cmd->add_option("--words", o.num_words,
                   "Vocabulary size K (0: automatic, about one word per "
-                  "--descriptors-per-word descriptors, at most 10000)");
+                  "--descriptors-per-word descriptors, at most 10000; explicit: 2 to " +
+                      std::to_string(cpfloc::kMaxNumWords) + ")");
   cmd->add_option("--descriptors-per-word", o.descriptors_per_word, "Automatic K: descriptors per word");
   cmd->add_option("--vocabulary-from", o.vocabulary_from, "Reuse the vocabulary of this model file");
   cmd->add_option("--bits", o.signature_bits, "Hamming signature bits B (64 or 128)");
@@ -204,6 +207,11 @@ int main(int argc, char** argv) {
   AddImportCommand(app, import_options);
 
   CLI11_PARSE(app, argc, argv);
+  // Past a file-size limit (RLIMIT_FSIZE) a write fails with EFBIG and the command reports it
+  // (removing its temporary file) instead of being killed by SIGXFSZ.
+  std::signal(SIGXFSZ, SIG_IGN);
+  // Logs go to stderr: stdout holds only the command's output (with --json, only the JSON).
+  spdlog::set_default_logger(spdlog::stderr_color_mt("cpfloc"));
   spdlog::set_level(verbose ? spdlog::level::debug : quiet ? spdlog::level::warn : spdlog::level::info);
   if (quiet) cpfloc::Progress::SetQuiet(true);
 

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <filesystem>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -108,7 +109,8 @@ bool ServerProcess::Start(const std::string& binary, const std::vector<std::stri
                           const std::string& listen) {
   const std::string port_file = dir + "/ports.txt";
   log_path_ = dir + "/server.log";
-  std::vector<std::string> argv{binary, "--listen", listen, "--port-file", port_file};
+  std::vector<std::string> argv = launcher_;
+  argv.insert(argv.end(), {binary, "--listen", listen, "--port-file", port_file});
   argv.insert(argv.end(), args.begin(), args.end());
   pid_ = Spawn(argv, log_path_, log_path_ + ".err");
   if (pid_ < 0) {
@@ -117,7 +119,10 @@ bool ServerProcess::Start(const std::string& binary, const std::vector<std::stri
   }
   for (int i = 0; i < 2000; ++i) {
     std::ifstream in(port_file);
-    if (in && std::getline(in, address_) && !address_.empty()) return true;
+    if (in && std::getline(in, address_) && !address_.empty()) {
+      std::getline(in, metrics_address_);
+      return true;
+    }
     int exit_code = 0;
     if (Reap(&exit_code)) {
       error_ = "cpfloc-server exited with " + std::to_string(exit_code) + ": " + Log();
@@ -140,6 +145,42 @@ int ServerProcess::Stop(int signal) {
   kill(pid_, SIGKILL);
   waitpid(pid_, nullptr, 0);
   pid_ = -1;
+  return -1;
+}
+
+// A throw-away CA, a server certificate for 127.0.0.1 / localhost and a client certificate,
+// made with the openssl command; empty on success, else what failed.
+std::string MakeTestCertificates(const std::string& dir) {
+  const std::string openssl = "/usr/bin/openssl";  // Debian's package (scripts/install_deps.sh)
+  if (!std::filesystem::exists(openssl)) return openssl + " is missing: apt-get install openssl";
+  const std::string ec = "ec", curve = "ec_paramgen_curve:prime256v1";
+  std::ofstream(dir + "/san.ext") << "subjectAltName=IP:127.0.0.1,DNS:localhost\n";
+  const std::vector<std::vector<std::string>> steps = {
+      {openssl, "req", "-x509", "-newkey", ec, "-pkeyopt", curve, "-nodes", "-keyout", dir + "/ca.key",
+       "-out", dir + "/ca.pem", "-days", "2", "-subj", "/CN=cpfloc-test-ca"},
+      {openssl, "req", "-newkey", ec, "-pkeyopt", curve, "-nodes", "-keyout", dir + "/server.key", "-out",
+       dir + "/server.csr", "-subj", "/CN=localhost"},
+      {openssl, "x509", "-req", "-in", dir + "/server.csr", "-CA", dir + "/ca.pem", "-CAkey", dir + "/ca.key",
+       "-CAcreateserial", "-out", dir + "/server.pem", "-days", "2", "-extfile", dir + "/san.ext"},
+      {openssl, "req", "-newkey", ec, "-pkeyopt", curve, "-nodes", "-keyout", dir + "/client.key", "-out",
+       dir + "/client.csr", "-subj", "/CN=cpfloc-test-client"},
+      {openssl, "x509", "-req", "-in", dir + "/client.csr", "-CA", dir + "/ca.pem", "-CAkey", dir + "/ca.key",
+       "-CAcreateserial", "-out", dir + "/client.pem", "-days", "2"}};
+  for (const auto& step : steps) {
+    const ProcessResult made = RunProcess(step, 60.0);
+    if (made.exit_code != 0) return step[1] + " failed: " + made.err;
+  }
+  return "";
+}
+
+int ServerProcess::WaitForExit(double seconds) {
+  int exit_code = -1;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                              std::chrono::duration<double>(seconds));
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (Reap(&exit_code)) return exit_code;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
   return -1;
 }
 

@@ -19,6 +19,11 @@ struct ProcessResult {
 // args[0] is the binary. Killed (SIGKILL) after timeout_seconds.
 ProcessResult RunProcess(const std::vector<std::string>& args, double timeout_seconds);
 
+// A throw-away CA (DIR/ca.pem), a server certificate for 127.0.0.1 / localhost
+// (DIR/server.pem, server.key) and a client certificate (DIR/client.pem, client.key), made with
+// the openssl command; empty on success, else what failed.
+std::string MakeTestCertificates(const std::string& dir);
+
 class ServerProcess {
  public:
   ServerProcess() = default;
@@ -32,8 +37,15 @@ class ServerProcess {
              const std::string& listen = "127.0.0.1:0");
   // Sends `signal` and waits up to 20 s: the exit code, or -1 when it had to be killed.
   int Stop(int signal);
+  // Waits up to `seconds` for the server to exit by itself: its exit code, or -1 (still running).
+  int WaitForExit(double seconds);
+
+  // Words run before the binary (e.g. {"/usr/bin/prlimit", "--nofile=128:128", "--"}).
+  void set_launcher(std::vector<std::string> launcher) { launcher_ = std::move(launcher); }
+  pid_t pid() const { return pid_; }
 
   const std::string& address() const { return address_; }
+  const std::string& metrics_address() const { return metrics_address_; }
   const std::string& error() const { return error_; }
   std::string Log() const;
 
@@ -41,6 +53,8 @@ class ServerProcess {
   bool Reap(int* exit_code);
   pid_t pid_ = -1;
   std::string address_;
+  std::string metrics_address_;
+  std::vector<std::string> launcher_;
   std::string log_path_;
   std::string error_;
 };

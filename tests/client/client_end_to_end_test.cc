@@ -249,31 +249,6 @@ TEST_F(ClientEndToEnd, PreparedRequestCarriesEachCallsRequestId) {
   }
 }
 
-// A throw-away CA, a server certificate for 127.0.0.1 / localhost and a client certificate,
-// made with the openssl command; empty on success, else what failed.
-std::string MakeTestCertificates(const std::string& dir) {
-  const std::string openssl = "/usr/bin/openssl";  // Debian's package (scripts/install_deps.sh)
-  if (!std::filesystem::exists(openssl)) return openssl + " is missing: apt-get install openssl";
-  const std::string ec = "ec", curve = "ec_paramgen_curve:prime256v1";
-  std::ofstream(dir + "/san.ext") << "subjectAltName=IP:127.0.0.1,DNS:localhost\n";
-  const std::vector<std::vector<std::string>> steps = {
-      {openssl, "req", "-x509", "-newkey", ec, "-pkeyopt", curve, "-nodes", "-keyout", dir + "/ca.key",
-       "-out", dir + "/ca.pem", "-days", "2", "-subj", "/CN=cpfloc-test-ca"},
-      {openssl, "req", "-newkey", ec, "-pkeyopt", curve, "-nodes", "-keyout", dir + "/server.key", "-out",
-       dir + "/server.csr", "-subj", "/CN=localhost"},
-      {openssl, "x509", "-req", "-in", dir + "/server.csr", "-CA", dir + "/ca.pem", "-CAkey", dir + "/ca.key",
-       "-CAcreateserial", "-out", dir + "/server.pem", "-days", "2", "-extfile", dir + "/san.ext"},
-      {openssl, "req", "-newkey", ec, "-pkeyopt", curve, "-nodes", "-keyout", dir + "/client.key", "-out",
-       dir + "/client.csr", "-subj", "/CN=cpfloc-test-client"},
-      {openssl, "x509", "-req", "-in", dir + "/client.csr", "-CA", dir + "/ca.pem", "-CAkey", dir + "/ca.key",
-       "-CAcreateserial", "-out", dir + "/client.pem", "-days", "2"}};
-  for (const auto& step : steps) {
-    const ProcessResult made = RunProcess(step, kTimeoutSeconds);
-    if (made.exit_code != 0) return step[1] + " failed: " + made.err;
-  }
-  return "";
-}
-
 // TLS and mutual TLS between the real binaries: the right roots connect, plaintext and
 // missing client certificates are refused.
 TEST_F(ClientEndToEnd, TlsAndMutualTls) {
@@ -568,6 +543,36 @@ TEST_F(ClientEndToEnd, LoadReportsResourceExhaustedAndRetriesIt) {
   EXPECT_GT(retry_report["ok"].get<uint64_t>(), 0u);
   EXPECT_LT(retry_report["errors"].get<uint64_t>(), report["errors"].get<uint64_t>());
   EXPECT_EQ(busy.Stop(SIGTERM), 0);
+}
+
+// Issue 13 (7): `load --attempts 1` against a server that went away sent 741,195 requests in
+// 11 s. A slot now backs off after each connection failure, and the report counts them apart.
+TEST_F(ClientEndToEnd, LoadBacksOffWhenTheServerStops) {
+  CPFLOC_CASTLE_SERVER(c);
+  const ScopedDir dir{MakeTempDir("cpfloc-client-stops")};  // outlives the server below
+  ServerProcess stopping;
+  ASSERT_TRUE(stopping.Start(CPFLOC_SERVER_BINARY, {"--model", "castle=" + c.dir + "/castle.cpfm"}, dir.path))
+      << stopping.error();
+  ProcessResult run;
+  std::thread load([&] {
+    run = Client({"load", "--server", stopping.address(), "--model", "castle", "--queries", c.queries, "--features",
+                  c.features, "--concurrency", "2", "--max", "--duration", "9", "--attempts", "1", "--json"});
+  });
+  std::this_thread::sleep_for(std::chrono::seconds(4));  // the load tool has started sending
+  EXPECT_EQ(stopping.Stop(SIGTERM), 0);
+  load.join();
+  EXPECT_EQ(run.exit_code, 2) << run.err;  // it ran, with failed requests
+  const auto report = nlohmann::json::parse(run.out, nullptr, false);
+  ASSERT_TRUE(report.is_object()) << run.out << run.err;
+  const uint64_t failures = report["connection_failures"].get<uint64_t>();
+  EXPECT_GT(failures, 0u) << report.dump();
+  // All the failures were the server being gone, counted apart and backed off: about 6 per slot
+  // in the ~5 s left (0.1 s doubling, jittered); without the back-off, tens of thousands. The
+  // calls in flight as it stopped were answered or refused with UNAVAILABLE, none CANCELLED.
+  EXPECT_EQ(report["errors"].get<uint64_t>(), failures) << report.dump();
+  EXPECT_EQ(report["errors_by_status"].value("UNAVAILABLE", 0u), failures) << report.dump();
+  EXPECT_LE(failures, 40u) << report.dump();
+  EXPECT_GT(report["connection_backoff_seconds"].get<double>(), 1.0) << report.dump();
 }
 
 // UNAVAILABLE is retried with backoff: a client started before its server gets its answer.

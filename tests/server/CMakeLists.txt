@@ -1,6 +1,6 @@
 cpfloc_add_test(server_tests
   SOURCES castle_models.cc grpc_test_client.cc server_config_test.cc model_manager_test.cc
-          server_test.cc server_process_test.cc
+          server_test.cc server_process_test.cc connection_listener_test.cc ../client/child_process.cc
   LIBS cpfloc_server cpfloc_build cpfloc_features)
 # The SIGTERM test runs the real binary as a child process.
 add_dependencies(server_tests cpfloc-server)

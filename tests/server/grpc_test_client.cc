@@ -90,28 +90,29 @@ grpc::Status RawUnaryCall(grpc::Channel* channel, const std::string& method,
   return status;
 }
 
-grpc::Status RawBidiOnce(grpc::Channel* channel, const std::string& method,
-                         const std::string& request, std::string* response) {
+grpc::Status RawBidi(grpc::Channel* channel, const std::string& method,
+                     const std::vector<std::string>& frames, std::vector<std::string>* responses) {
   grpc::GenericStub stub(channel->shared_from_this());
   grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(20));
   grpc::CompletionQueue cq;
   auto call = stub.PrepareCall(&context, method, &cq);
   grpc::Status status;
-  bool ok = false;
+  responses->clear();
   call->StartCall(reinterpret_cast<void*>(1));
-  if (Next(&cq)) {
-    call->Write(ToBuffer(request), reinterpret_cast<void*>(2));
-    if (Next(&cq)) {
-      grpc::ByteBuffer reply;
-      call->Read(&reply, reinterpret_cast<void*>(3));
-      if (Next(&cq)) {
-        *response = FromBuffer(reply);
-        ok = true;
-      }
-      call->WritesDone(reinterpret_cast<void*>(4));
-      Next(&cq);
-    }
+  bool open = Next(&cq);
+  for (size_t i = 0; open && i < frames.size(); ++i) {
+    call->Write(ToBuffer(frames[i]), reinterpret_cast<void*>(2));
+    open = Next(&cq);
+    if (!open) break;
+    grpc::ByteBuffer reply;
+    call->Read(&reply, reinterpret_cast<void*>(3));
+    open = Next(&cq);
+    if (open) responses->push_back(FromBuffer(reply));
+  }
+  if (open) {
+    call->WritesDone(reinterpret_cast<void*>(4));
+    Next(&cq);
   }
   call->Finish(&status, reinterpret_cast<void*>(5));
   Next(&cq);
@@ -120,7 +121,15 @@ grpc::Status RawBidiOnce(grpc::Channel* channel, const std::string& method,
   bool got = false;
   while (cq.Next(&tag, &got)) {
   }
-  if (status.ok() && !ok) return grpc::Status(grpc::StatusCode::UNKNOWN, "no response read");
+  return status;
+}
+
+grpc::Status RawBidiOnce(grpc::Channel* channel, const std::string& method,
+                         const std::string& request, std::string* response) {
+  std::vector<std::string> responses;
+  const grpc::Status status = RawBidi(channel, method, {request}, &responses);
+  if (status.ok() && responses.empty()) return grpc::Status(grpc::StatusCode::UNKNOWN, "no response read");
+  if (!responses.empty()) *response = responses.front();
   return status;
 }
 
@@ -160,6 +169,21 @@ grpc::Status ListServicesByReflection(grpc::Channel* channel, std::vector<std::s
     }
   }
   return status;
+}
+
+int ListenOnLoopback(int* port) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t length = sizeof(addr);
+  if (fd < 0 || bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0 || listen(fd, 16) != 0 ||
+      getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &length) != 0) {
+    if (fd >= 0) close(fd);
+    return -1;
+  }
+  *port = ntohs(addr.sin_port);
+  return fd;
 }
 
 std::string HttpGet(const std::string& address, const std::string& path) {

@@ -21,6 +21,10 @@ std::shared_ptr<grpc::Channel> Connect(const std::string& address);
 // One unary call with serialized bytes; returns the response bytes.
 grpc::Status RawUnaryCall(grpc::Channel* channel, const std::string& method,
                           const std::string& request, std::string* response);
+// A bidirectional call: per frame, writes it and reads one response; stops at the first failed
+// read (the server ended the call), half-closes, and returns the final status.
+grpc::Status RawBidi(grpc::Channel* channel, const std::string& method,
+                     const std::vector<std::string>& frames, std::vector<std::string>* responses);
 // A bidirectional call: writes `request`, reads one response, closes.
 grpc::Status RawBidiOnce(grpc::Channel* channel, const std::string& method,
                          const std::string& request, std::string* response);
@@ -29,6 +33,10 @@ grpc::Status RawBidiOnce(grpc::Channel* channel, const std::string& method,
 grpc::Status HealthCheck(grpc::Channel* channel, const std::string& service, int* serving_status);
 // grpc.reflection.v1alpha list_services: the service names.
 grpc::Status ListServicesByReflection(grpc::Channel* channel, std::vector<std::string>* services);
+
+// A TCP socket listening on 127.0.0.1 at a free port (that accepts nothing by itself); -1 on
+// failure. `port` receives the port.
+int ListenOnLoopback(int* port);
 
 // Plain HTTP/1.0 GET; the whole response (head and body); "" when the connection fails.
 std::string HttpGet(const std::string& address, const std::string& path);

@@ -20,7 +20,8 @@ queue_limit: 5
 shutdown_grace_seconds: 2.5
 retain_freed_memory_mb: 0
 tls: {cert_file: /etc/c.pem, key_file: /etc/k.pem, client_ca_file: /etc/ca.pem}
-limits: {max_features_per_request: 900, max_image_dimension: 4000, max_message_bytes: 2000000}
+listener_stall_seconds: 4
+limits: {max_features_per_request: 900, max_image_dimension: 4000, max_message_bytes: 2000000, max_connections: 77}
 localizer: {preset: aachen, verify_checksums: false}
 models:
   list:
@@ -37,6 +38,8 @@ models:
   EXPECT_EQ(config->tls.key_file, "/etc/k.pem");
   EXPECT_EQ(config->tls.client_ca_file, "/etc/ca.pem");
   EXPECT_EQ(config->max_features_per_request, 900u);
+  EXPECT_EQ(config->max_connections, 77u);
+  EXPECT_DOUBLE_EQ(config->listener_stall_seconds, 4.0);
   EXPECT_EQ(config->localizer_preset, "aachen");
   EXPECT_FALSE(config->verify_checksums);
   ASSERT_EQ(config->models.size(), 2u);
@@ -102,6 +105,61 @@ TEST(ModelRepository, ServesTheLatestVersion) {
   EXPECT_EQ((*specs)[1].version, "10");
   EXPECT_EQ((*specs)[1].path, (fs::path(root) / "city/10/model.cpfm").string());
   EXPECT_EQ(ScanModelRepository(root + "/missing").status().code(), StatusCode::kNotFound);
+  fs::remove_all(root);
+}
+
+// Issue 13: a 20-digit version sorted as a name and beat 10; "1" vs "01" depended on the
+// directory order. Numbers of any length compare by value; spellings of one number are refused.
+TEST(ModelRepository, VersionOrderIsTotalAndNumericAtAnyLength) {
+  EXPECT_TRUE(VersionLess("10", "100000000000000000000"));
+  EXPECT_FALSE(VersionLess("100000000000000000000", "10"));
+  EXPECT_TRUE(VersionLess("99999999999999999999", "100000000000000000000"));
+  EXPECT_TRUE(VersionLess("9", "10"));
+  EXPECT_TRUE(VersionLess("100000000000000000000", "2024-01-05"));  // numbers before names
+  EXPECT_TRUE(VersionLess("2024-01-05", "2024-03-01"));
+  // The tie rule: equal numbers spelled differently order by text, so the order stays strict.
+  EXPECT_TRUE(VersionLess("01", "1"));
+  EXPECT_FALSE(VersionLess("1", "01"));
+  EXPECT_FALSE(VersionLess("7", "7"));
+  EXPECT_TRUE(VersionsAmbiguous("1", "01"));
+  EXPECT_TRUE(VersionsAmbiguous("000", "0"));
+  EXPECT_FALSE(VersionsAmbiguous("1", "1"));
+  EXPECT_FALSE(VersionsAmbiguous("1", "10"));
+  // Strict weak ordering over a mixed set: irreflexive, antisymmetric, transitive.
+  const std::vector<std::string> labels = {"0", "00", "1", "01", "2", "10", "100000000000000000000",
+                                           "a", "2024-01-05", "v2"};
+  for (const auto& a : labels) {
+    EXPECT_FALSE(VersionLess(a, a)) << a;
+    for (const auto& b : labels) {
+      if (a != b) EXPECT_NE(VersionLess(a, b), VersionLess(b, a)) << a << " " << b;
+      for (const auto& c : labels) {
+        if (VersionLess(a, b) && VersionLess(b, c)) EXPECT_TRUE(VersionLess(a, c)) << a << b << c;
+      }
+    }
+  }
+}
+
+TEST(ModelRepository, LongVersionsWinAndAmbiguousSpellingsAreRefused) {
+  namespace fs = std::filesystem;
+  const std::string root = testing::MakeTempDir("cpfloc-repo-versions");
+  auto touch = [&](const std::string& rel) {
+    fs::create_directories(fs::path(root) / rel);
+    std::ofstream(fs::path(root) / rel / kRepositoryModelFileName) << "x";
+  };
+  touch("long/10");
+  touch("long/100000000000000000000");
+  touch("twice/3");
+  touch("twice/7");
+  touch("twice/07");  // the latest is spelled twice: neither is served, 3 is
+  touch("only/1");
+  touch("only/01");   // no other version: the name is not served
+  auto specs = ScanModelRepository(root);
+  ASSERT_TRUE(specs.ok()) << specs.status().ToString();
+  ASSERT_EQ(specs->size(), 2u);
+  EXPECT_EQ((*specs)[0].name, "long");
+  EXPECT_EQ((*specs)[0].version, "100000000000000000000");
+  EXPECT_EQ((*specs)[1].name, "twice");
+  EXPECT_EQ((*specs)[1].version, "3");
   fs::remove_all(root);
 }
 

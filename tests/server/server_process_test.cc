@@ -128,15 +128,13 @@ TEST(ServerProcess, SigtermDuringLoadCompletesRequestsInFlight) {
   EXPECT_EQ(exit_code, 0);
   int completed = 0;
   for (int i = 0; i < kRequests; ++i) {
-    // Accepted requests complete; a call gRPC had not yet handed to the service when SIGTERM
-    // came is refused (UNAVAILABLE) or, at the grace deadline, cancelled.
+    // Accepted requests complete; a call that reached the server as SIGTERM landed is refused
+    // with UNAVAILABLE (retryable), never CANCELLED (issue 13).
     if (statuses[i].ok()) {
       ++completed;
       EXPECT_EQ(responses[i].request_id(), std::to_string(i));
     } else {
-      EXPECT_TRUE(statuses[i].error_code() == grpc::StatusCode::UNAVAILABLE ||
-                  statuses[i].error_code() == grpc::StatusCode::CANCELLED)
-          << statuses[i].error_message();
+      EXPECT_EQ(statuses[i].error_code(), grpc::StatusCode::UNAVAILABLE) << statuses[i].error_message();
     }
   }
   EXPECT_GE(completed, static_cast<int>(held));
@@ -175,8 +173,11 @@ TEST(ServerProcess, SighupAppliesTheConfigFile) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   EXPECT_EQ(after, std::vector<std::string>{"b@5"});
-  stub.reset();  // an idle open connection would hold the server's shutdown up to gRPC's timeout
+  // The stub's idle connection stays open: it used to hold the shutdown for gRPC's 5 s timeout
+  // (issue 13); the drain now stops as soon as no call is in flight.
+  const auto stop_start = std::chrono::steady_clock::now();
   EXPECT_EQ(child.StopWith(SIGINT), 0);
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - stop_start).count(), 4.0);
   std::filesystem::remove_all(dir);
 }
 
@@ -194,6 +195,21 @@ TEST(ServerProcess, BadFlagsExitWithAnError) {
   ChildServer retain;
   EXPECT_FALSE(retain.Start({"--listen", "127.0.0.1:0", "--retain-freed-memory-mb", "5000"}, dir + "/r.txt"));
   EXPECT_EQ(retain.Wait(), 1);
+  std::filesystem::remove_all(dir);
+}
+
+// Issue 13 (faults): the metrics port already taken at start fails the start, naming it.
+TEST(ServerProcess, MetricsPortUnavailableAtStartFails) {
+  int port = 0;
+  const int taken = testing::ListenOnLoopback(&port);
+  ASSERT_GE(taken, 0);
+  const std::string metrics = "127.0.0.1:" + std::to_string(port);
+  const std::string dir = testing::MakeTempDir("cpfloc-metrics-taken");
+  ChildServer child;
+  EXPECT_FALSE(child.Start({"--listen", "127.0.0.1:0", "--metrics-listen", metrics}, dir + "/ports.txt"));
+  EXPECT_EQ(child.Wait(), 1);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/ports.txt")) << "no port file for a server that did not start";
+  close(taken);
   std::filesystem::remove_all(dir);
 }
 

@@ -3,7 +3,12 @@
 
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <filesystem>
+#include <fstream>
 #include <atomic>
 #include <condition_variable>
 #include <mutex>
@@ -174,10 +179,15 @@ TEST_F(ServerTest, EveryValidationErrorNamesTheFieldAndLimit) {
          }
        },
        "the limit (max_features_per_request) is 10000"},
-      {"unknown camera model", [](auto* r) { r->mutable_intrinsics()->set_model("FISHEYE"); }, "intrinsics.model is 'FISHEYE'"},
+      {"unknown camera model", [](auto* r) { r->mutable_intrinsics()->set_model("FISHEYE"); },
+       "intrinsics.model is 'FISHEYE'; must be one of SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV, FULL_OPENCV"},
       {"wrong parameter count", [](auto* r) { r->mutable_intrinsics()->mutable_params()->RemoveLast(); }, "intrinsics: camera SIMPLE_RADIAL: got 3 params, expected 4"},
       {"negative focal", [](auto* r) { r->mutable_intrinsics()->set_params(0, -5.0); }, "intrinsics"},
       {"NaN intrinsic", [](auto* r) { r->mutable_intrinsics()->set_params(3, std::nan("")); }, "not finite"},
+      // Issue 13: absurd distortion gave "success" with the camera 90 km away.
+      {"huge distortion", [](auto* r) { r->mutable_intrinsics()->set_params(3, 1e10); }, "distortion k = 1e+10 is outside [-10, 10]"},
+      {"negative distortion", [](auto* r) { r->mutable_intrinsics()->set_params(3, -1e6); }, "distortion k = -1e+06 is outside"},
+      {"enormous distortion", [](auto* r) { r->mutable_intrinsics()->set_params(3, 1e300); }, "distortion k = 1e+300 is outside"},
       {"focal mode", [](auto* r) { r->mutable_overrides()->mutable_focal_mode()->set_value("guess"); }, "overrides.focal_mode is 'guess'"},
       {"known focal without intrinsics",
        [](auto* r) { r->clear_intrinsics(); r->mutable_overrides()->mutable_focal_mode()->set_value("known"); }, "intrinsics is not set"},
@@ -450,6 +460,190 @@ TEST(ServerLimits, FullQueueAndExpiredDeadlines) {
   EXPECT_LT(computed, burst.size());
   // (Calls whose deadline passed before they even reached a handler are not counted at all.)
   EXPECT_LE(computed + skipped, burst.size());
+}
+
+// Issue 13 (9): FULL_OPENCV is in the list the API documents, and works: the castle query's
+// SIMPLE_RADIAL (f, cx, cy, k) written as FULL_OPENCV (f, f, cx, cy, k, 0, ...) gives its pose.
+TEST_F(ServerTest, FullOpenCvIntrinsicsGiveTheSamePose) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  const v1::LocalizeRequest radial = testing::MakeLocalizeRequest(castle_->loaded_queries[0], "castle", "radial");
+  ASSERT_EQ(radial.intrinsics().model(), "SIMPLE_RADIAL");
+  v1::LocalizeRequest full = radial;
+  const auto& p = radial.intrinsics().params();
+  full.mutable_intrinsics()->set_model("FULL_OPENCV");
+  full.mutable_intrinsics()->clear_params();
+  for (double v : {p[0], p[0], p[1], p[2], p[3], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0}) {
+    full.mutable_intrinsics()->add_params(v);
+  }
+  v1::LocalizeResponse a, b;
+  ASSERT_TRUE(Localize(radial, &a).ok());
+  const grpc::Status status = Localize(full, &b);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_TRUE(a.success());
+  EXPECT_TRUE(b.success());
+  EXPECT_NEAR(a.camera_center().x(), b.camera_center().x(), 1e-3);
+  EXPECT_NEAR(a.camera_center().y(), b.camera_center().y(), 1e-3);
+  EXPECT_NEAR(a.camera_center().z(), b.camera_center().z(), 1e-3);
+}
+
+// Issue 13 (4): bytes that are not a LocalizeRequest got UNIMPLEMENTED with an empty message.
+TEST_F(ServerTest, UnparseableUnaryRequestIsInvalidArgument) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  // Field 1 (model) as a length-delimited string claiming far more bytes than follow.
+  const std::string garbage = std::string("\x0a\xff\xff\xff\x0f", 5) + "garbage";
+  std::string reply;
+  const grpc::Status status =
+      testing::RawUnaryCall(channel_.get(), "/cpfloc.v1.Localization/Localize", garbage, &reply);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("cannot parse cpfloc.v1.LocalizeRequest"), std::string::npos)
+      << status.error_message();
+  // And the server goes on answering.
+  v1::LocalizeResponse response;
+  EXPECT_TRUE(Localize(testing::MakeLocalizeRequest(castle_->loaded_queries[0], "castle", "after"), &response).ok());
+}
+
+// Issue 13 (2): a garbage frame ended LocalizeStream with OK, silently dropping the later frames
+// (20 of 20 trials). It must end the stream with INVALID_ARGUMENT naming the frame.
+TEST_F(ServerTest, GarbageStreamFrameEndsTheStreamWithInvalidArgument) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  const std::string good =
+      testing::MakeLocalizeRequest(castle_->loaded_queries[0], "castle", "good").SerializeAsString();
+  const std::string garbage = std::string("\x0a\xff\xff\xff\x0f", 5) + "garbage";
+  for (int trial = 0; trial < 20; ++trial) {
+    std::vector<std::string> responses;
+    const grpc::Status status = testing::RawBidi(channel_.get(), "/cpfloc.v1.Localization/LocalizeStream",
+                                                 {good, garbage, good}, &responses);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << "trial " << trial;
+    EXPECT_NE(status.error_message().find("frame 2"), std::string::npos) << status.error_message();
+    EXPECT_NE(status.error_message().find("cannot parse cpfloc.v1.LocalizeRequest"), std::string::npos)
+        << status.error_message();
+    ASSERT_EQ(responses.size(), 1u) << "trial " << trial;  // frame 1 answered, frame 3 never read
+    v1::LocalizeResponse first;
+    ASSERT_TRUE(first.ParseFromString(responses[0]));
+    EXPECT_EQ(first.request_id(), "good");
+  }
+}
+
+// Issue 13 (5): calls arriving while SIGTERM drains get UNAVAILABLE (retryable), never
+// CANCELLED; an idle stream is ended with UNAVAILABLE at once, and the server stops as soon as
+// the work in flight is done instead of waiting out the grace period for idle clients.
+TEST_F(ServerTest, DrainAnswersUnavailableAndStopsOnceTheWorkIsDone) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  ServerConfig config = BaseConfig(*castle_);
+  config.workers = 1;
+  auto server = LocalizationServer::Start(config);
+  ASSERT_TRUE(server.ok()) << server.status().ToString();
+  auto channel = testing::Connect((*server)->address());
+  auto stub = v1::Localization::NewStub(channel);
+  // An idle stream (nothing sent) and an idle connection (one answered call).
+  grpc::ClientContext idle_context;
+  idle_context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  auto idle_stream = stub->LocalizeStream(&idle_context);
+  v1::ListModelsResponse list;
+  grpc::ClientContext list_context;
+  ASSERT_TRUE(stub->ListModels(&list_context, v1::ListModelsRequest(), &list).ok());
+  // Work in flight: a queue behind the one worker.
+  std::vector<v1::LocalizeRequest> queued;
+  for (int i = 0; i < 12; ++i) {
+    queued.push_back(testing::MakeLocalizeRequest(castle_->loaded_queries[i % 6], "castle", std::to_string(i)));
+  }
+  std::vector<grpc::Status> queued_statuses;
+  std::thread burst([&] { queued_statuses = Burst(stub.get(), queued, std::chrono::seconds(30)); });
+  for (int i = 0; i < 2000 && (*server)->metrics().RequestCount("castle", "OK") == 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  const auto grace = std::chrono::seconds(60);
+  Timer timer;
+  std::thread shutdown([&] { (*server)->Shutdown(grace); });
+  // Calls sent while it drains: each gets UNAVAILABLE (from the draining service, or refused
+  // once the port is closed), none CANCELLED.
+  std::vector<grpc::Status> late;
+  auto late_channel = testing::Connect((*server)->address());
+  auto late_stub = v1::Localization::NewStub(late_channel);
+  for (int i = 0; i < 20; ++i) {
+    v1::LocalizeResponse response;
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+    late.push_back(late_stub->Localize(&context, queued[0], &response));
+  }
+  shutdown.join();
+  const double shutdown_seconds = timer.ElapsedMs() / 1000.0;
+  burst.join();
+  // The idle stream was ended by the server with UNAVAILABLE.
+  v1::LocalizeResponse unused;
+  EXPECT_FALSE(idle_stream->Read(&unused));
+  const grpc::Status idle_status = idle_stream->Finish();
+  EXPECT_EQ(idle_status.error_code(), grpc::StatusCode::UNAVAILABLE) << idle_status.error_message();
+  size_t unavailable = 0;
+  for (const grpc::Status& s : late) {
+    // OK: a call that reached the service before the drain began.
+    EXPECT_TRUE(s.ok() || s.error_code() == grpc::StatusCode::UNAVAILABLE)
+        << s.error_code() << " " << s.error_message();
+    unavailable += s.error_code() == grpc::StatusCode::UNAVAILABLE ? 1 : 0;
+  }
+  EXPECT_GT(unavailable, 0u);
+  // The queued work was completed, not cancelled.
+  size_t completed = 0;
+  for (const grpc::Status& s : queued_statuses) {
+    EXPECT_TRUE(s.ok() || s.error_code() == grpc::StatusCode::UNAVAILABLE) << s.error_message();
+    completed += s.ok() ? 1 : 0;
+  }
+  EXPECT_GT(completed, 0u);
+  // Done once the queue was: far inside the 60 s grace that the idle stream used to hold it for.
+  EXPECT_LT(shutdown_seconds, 30.0);
+}
+
+// Issue 13 (faults): a served model file written in place (not replaced by a rename) is refused
+// while it is written, and opened again (validated) when its writer closes it.
+TEST_F(ServerTest, ModelFileWrittenInPlaceIsRefusedThenRevalidated) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  const std::string dir = testing::MakeTempDir("cpfloc-in-place");
+  const std::string path = dir + "/copy.cpfm";
+  std::filesystem::copy_file(castle_->castle_path, path);
+  v1::ModelStatus loaded;
+  {
+    grpc::ClientContext context;
+    v1::LoadModelRequest load;
+    load.set_name("copy");
+    load.set_path(path);
+    ASSERT_TRUE(admin_->LoadModel(&context, load, &loaded).ok());
+  }
+  const v1::LocalizeRequest request = testing::MakeLocalizeRequest(castle_->loaded_queries[0], "copy", "c");
+  v1::LocalizeResponse response;
+  ASSERT_TRUE(Localize(request, &response).ok());
+  auto state = [&] {
+    auto info = server_->models().Get("copy");
+    return info.ok() ? info->state : ModelState::kUnloading;
+  };
+  auto wait_for = [&](auto predicate) {
+    for (int i = 0; i < 1000 && !predicate(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    return predicate();
+  };
+  // Rewrite the first 4 KB in place with the same bytes: the file stays valid.
+  std::string head(4096, '\0');
+  {
+    std::ifstream in(path, std::ios::binary);
+    in.read(head.data(), static_cast<std::streamsize>(head.size()));
+  }
+  const int fd = ::open(path.c_str(), O_WRONLY);
+  ASSERT_GE(fd, 0);
+  ASSERT_EQ(::pwrite(fd, head.data(), head.size(), 0), static_cast<ssize_t>(head.size()));
+  EXPECT_TRUE(wait_for([&] { return !server_->models().Acquire("copy").ok(); })) << "not refused while written";
+  EXPECT_EQ(Localize(request, &response).error_code(), grpc::StatusCode::NOT_FOUND);
+  ::close(fd);
+  EXPECT_TRUE(wait_for([&] { return state() == ModelState::kReady; })) << "not served again after close";
+  EXPECT_TRUE(Localize(request, &response).ok());
+  // Damage it in place: refused, then listed FAILED with the validation error after close.
+  const int damage = ::open(path.c_str(), O_WRONLY);
+  ASSERT_GE(damage, 0);
+  const std::string junk(64, '\x5a');
+  ASSERT_EQ(::pwrite(damage, junk.data(), junk.size(), 1 << 20), static_cast<ssize_t>(junk.size()));
+  ::close(damage);
+  EXPECT_TRUE(wait_for([&] { return state() == ModelState::kFailed; }));
+  EXPECT_EQ(Localize(request, &response).error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  // The other models were never touched.
+  EXPECT_TRUE(Localize(testing::MakeLocalizeRequest(castle_->loaded_queries[0], "castle", "x"), &response).ok());
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -1,0 +1,77 @@
+#!/usr/bin/env bash
+# Runs every libFuzzer target, one at a time, niced:
+#   scripts/fuzz.sh [SECONDS] [TARGET...]      (default 60 s each; all targets)
+# Builds build-fuzz (clang, -DCPFLOC_FUZZ=ON: ASan + UBSan + coverage), writes the seed corpora
+# from the castle data set (tests/fuzz/fuzz_seeds.cc, nothing large in git), and keeps a corpus
+# per target in out/fuzz/corpus/<target> that grows from run to run. Crashing inputs land in
+# out/fuzz/crashes/<target>/: minimise them, copy them to tests/fuzz/regressions/<target>/ (the
+# normal build replays them in ctest), fix the bug. Per target the summary gives executions,
+# executions per second, coverage (cov: edges, ft: features) and corpus size, in
+# out/fuzz/summary.txt (and docs/RELIABILITY.md).
+# Environment: CPFLOC_DATASETS (default ../shared/datasets), CPFLOC_FUZZ_JOBS (build jobs, 2).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+seconds=${1:-60}
+shift || true
+all_targets=(localize_request model_file colmap_text colmap_binary feature_database query_list pose_file server_config)
+targets=("$@")
+[ ${#targets[@]} -eq 0 ] && targets=("${all_targets[@]}")
+datasets=${CPFLOC_DATASETS:-$(cd .. && pwd)/shared/datasets}
+castle="$datasets/strecha_castle_p30"
+[ -d "$castle" ] || { echo "fuzz.sh: $castle is missing (set CPFLOC_DATASETS)" >&2; exit 1; }
+clang=$(command -v clang++-14 || command -v clang++ || true)
+[ -n "$clang" ] || { echo "fuzz.sh: clang++ is missing: apt-get install clang-14 libclang-rt-14-dev" >&2; exit 1; }
+
+# Fuzzers: clang at -O1 (fast to build, the usual level for fuzzing) with ASan + UBSan.
+build=${CPFLOC_FUZZ_BUILD_DIR:-build-fuzz}
+launcher=()
+command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
+  -DCMAKE_CXX_COMPILER="$clang" -DCPFLOC_FUZZ=ON "${launcher[@]}" >/dev/null
+fuzzers=()
+for t in "${targets[@]}"; do fuzzers+=("${t}_fuzz"); done
+nice -n 10 cmake --build "$build" -j"${CPFLOC_FUZZ_JOBS:-2}" --target "${fuzzers[@]}"
+
+# Seeds: written by the normal build's fuzz_seeds (no instrumentation needed).
+out=out/fuzz
+seeds=$out/seeds
+if [ ! -f "$seeds/castle.cpfm" ]; then
+  normal=${CPFLOC_BUILD_DIR:-build}
+  [ -f "$normal/CMakeCache.txt" ] || cmake -S . -B "$normal" -DCMAKE_BUILD_TYPE=Release >/dev/null
+  nice -n 10 cmake --build "$normal" -j"${CPFLOC_FUZZ_JOBS:-2}" --target fuzz_seeds
+  rm -rf "$seeds"
+  CPFLOC_SOURCE_DIR=$PWD nice -n 10 "$normal/tests/fuzz/fuzz_seeds" "$castle" "$seeds"
+fi
+export CPFLOC_FUZZ_MODEL=$PWD/$seeds/castle.cpfm
+export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
+export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
+summary=$out/summary.txt
+: > "$summary.new"
+status=0
+for t in "${targets[@]}"; do
+  corpus=$out/corpus/$t
+  crashes=$out/crashes/$t
+  mkdir -p "$corpus" "$crashes"
+  extra=()
+  [ -d "tests/fuzz/regressions/$t" ] && extra+=("tests/fuzz/regressions/$t")
+  log=$out/$t.log
+  echo "fuzz.sh: $t for ${seconds} s (log $log)"
+  set +e
+  nice -n 10 "$build/tests/fuzz/${t}_fuzz" -max_total_time="$seconds" -print_final_stats=1 -rss_limit_mb=6144 \
+    -timeout=30 -artifact_prefix="$crashes/" "$corpus" "$seeds/$t" "${extra[@]}" > "$log" 2>&1
+  rc=$?
+  set -e
+  runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1)
+  speed=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1)
+  last=$(grep -E '^#[0-9]+' "$log" | tail -1)
+  cov=$(echo "$last" | grep -o 'cov: [0-9]*' | grep -o '[0-9]*')
+  ft=$(echo "$last" | grep -o 'ft: [0-9]*' | grep -o '[0-9]*')
+  corp=$(echo "$last" | grep -o 'corp: [0-9]*' | grep -o '[0-9]*')
+  found=$(find "$crashes" -type f | wc -l)
+  printf '%-18s rc=%-3s runs=%-10s exec/s=%-7s cov=%-6s ft=%-7s corpus=%-6s crashes=%s\n' \
+    "$t" "$rc" "${runs:-?}" "${speed:-?}" "${cov:-?}" "${ft:-?}" "${corp:-?}" "$found" | tee -a "$summary.new"
+  [ "$rc" -ne 0 ] && status=1
+done
+mv "$summary.new" "$summary"
+echo "fuzz.sh: summary in $summary"
+exit $status

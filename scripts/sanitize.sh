@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Builds the tests with sanitizers and runs them:
+#   scripts/sanitize.sh address|undefined|thread|address,undefined [ctest args...]
+# address / undefined / address,undefined: the whole suite. CPFLOC_SANITIZE_SUITES=LIST (test
+# executables, e.g. "server_tests client_tests") builds and runs only those: CI runs the input
+# and service suites this way (scripts/test.sh). thread: the concurrent parts only (server,
+# client, pipeline);
+# gRPC and protobuf come from Debian uninstrumented, so ThreadSanitizer sees only our side of
+# their synchronisation (tests/sanitizers/tsan.supp lists what that makes it report).
+# Build directory: build-<sanitizers> (override with CPFLOC_BUILD_DIR). Any finding fails.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+mode=${1:?usage: scripts/sanitize.sh address|undefined|thread|address,undefined [ctest args...]}
+shift
+case "$mode" in
+  address|undefined|thread|address,undefined|undefined,address) ;;
+  *) echo "sanitize.sh: unknown sanitizer '$mode' (address, undefined, thread, address,undefined)" >&2; exit 2 ;;
+esac
+build_dir=${CPFLOC_BUILD_DIR:-build-${mode/,/-}}
+launcher=()
+command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCPFLOC_SANITIZE="$mode" \
+  -DCPFLOC_BUILD_BENCHMARKS=OFF "${launcher[@]}"
+suites=(${CPFLOC_SANITIZE_SUITES:-})
+[ "$mode" = thread ] && [ ${#suites[@]} -eq 0 ] && suites=(server_tests client_tests pipeline_tests)
+if [ ${#suites[@]} -gt 0 ]; then
+  cmake --build "$build_dir" -j"${CPFLOC_JOBS:-2}" --target "${suites[@]}"
+else
+  cmake --build "$build_dir" -j"${CPFLOC_JOBS:-2}"
+fi
+
+# Findings abort the test process; leaks are findings too (LeakSanitizer comes with ASan).
+export ASAN_OPTIONS="abort_on_error=1:detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
+export LSAN_OPTIONS="suppressions=$PWD/tests/sanitizers/lsan.supp${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
+export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}"
+export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/tests/sanitizers/tsan.supp${TSAN_OPTIONS:+:$TSAN_OPTIONS}"
+filter=()
+if [ ${#suites[@]} -gt 0 ]; then
+  names=()
+  for suite in "${suites[@]}"; do
+    case "$suite" in *_replay) names+=(fuzz_regressions) ;; *) names+=("$suite") ;; esac
+  done
+  filter=(-R "^($(IFS='|'; echo "${names[*]}"))\.")
+fi
+ctest --test-dir "$build_dir" --output-on-failure -j"${CPFLOC_JOBS:-2}" --timeout 1200 "${filter[@]}" "$@"

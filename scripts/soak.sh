@@ -1,0 +1,136 @@
+#!/usr/bin/env bash
+# Soak: MINUTES of saturating load on a cpfloc-server on loopback, with storms mixed in:
+#   scripts/soak.sh MINUTES
+# Every minute, for 60 s and all at once: closed-loop unary load (4 slots) and LocalizeStream
+# load (2 slots) on model "castle" (2 workers: always busy), ReloadModel of "castle" every 2 s,
+# unload / load / reload cycles of a second model "churn", a SIGHUP every 0.5 s, and bad requests
+# (garbage bytes, bad fields, absurd distortion, unknown models; unary and as stream frames) at
+# 5 per second. Reported per minute: requests by status, p50 / p99 of both loads, the server's
+# RSS; then the verdict: unexpected failures (any error of the two loads, any bad request not
+# answered with its expected status) must be 0 and the RSS growth after minute 2 at most 5 %.
+# Output: out/soak/report.md and out/soak/minute-*/ (the raw JSON). Run niced (nice -n 10).
+# Environment: CPFLOC_BUILD_DIR (build), CPFLOC_DATASETS (../shared/datasets),
+#   CPFLOC_SOAK_SERVER_FLAGS (extra server flags, e.g. "--admin-listen 127.0.0.1:0"),
+#   CPFLOC_ADMIN_ADDRESS (ModelAdmin address; default: line 3 of the port file when the server
+#   writes one, else the gRPC address: today's same-port admin).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+minutes=${1:?usage: scripts/soak.sh MINUTES}
+build=${CPFLOC_BUILD_DIR:-build}
+datasets=${CPFLOC_DATASETS:-$(cd .. && pwd)/shared/datasets}
+castle="$datasets/strecha_castle_p30"
+out=out/soak
+rm -rf "$out"
+mkdir -p "$out"
+for binary in "$build/src/tools/cpfloc" "$build/server/cpfloc-server" "$build/client/cpfloc-client"; do
+  [ -x "$binary" ] || { echo "soak.sh: $binary is missing; build first (scripts/build.sh)" >&2; exit 1; }
+done
+model=$out/castle.cpfm
+nice -n 10 "$build/src/tools/cpfloc" -q build --sparse "$castle/map" --database "$castle/map/database.db" --out "$model"
+cp "$model" "$out/churn.cpfm"
+
+# shellcheck disable=SC2086
+nice -n 10 "$build/server/cpfloc-server" --listen 127.0.0.1:0 --metrics-listen 127.0.0.1:0 \
+  --port-file "$out/ports.txt" --workers 2 --queue-limit 64 --model "castle=$model" \
+  --model "churn=$out/churn.cpfm" ${CPFLOC_SOAK_SERVER_FLAGS:-} > "$out/server.log" 2>&1 &
+server_pid=$!
+trap 'kill -TERM $server_pid 2>/dev/null || true' EXIT
+for _ in $(seq 1 600); do [ -s "$out/ports.txt" ] && break; sleep 0.1; done
+address=$(sed -n 1p "$out/ports.txt")
+metrics=$(sed -n 2p "$out/ports.txt")
+admin=${CPFLOC_ADMIN_ADDRESS:-$(sed -n 3p "$out/ports.txt")}
+admin=${admin:-$address}
+echo "soak.sh: server pid $server_pid on $address (admin $admin, metrics $metrics), $minutes minute(s)"
+
+client=(nice -n 10 "$build/client/cpfloc-client")
+helper=(nice -n 10 /usr/bin/python3 scripts/reliability_client.py)
+common=(load --server "$address" --model castle --queries "$castle/queries/queries_with_intrinsics.txt"
+        --features "$castle/queries/query_features.db" --max --duration 60 --json --attempts 4)
+for m in $(seq 1 "$minutes"); do
+  dir=$out/minute-$m
+  mkdir -p "$dir"
+  "${client[@]}" "${common[@]}" --concurrency 4 > "$dir/unary.json" 2> "$dir/unary.err" &
+  p1=$!
+  "${client[@]}" "${common[@]}" --concurrency 2 --stream > "$dir/stream.json" 2> "$dir/stream.err" &
+  p2=$!
+  "${helper[@]}" churn --admin "$admin" --name castle --path "$model" --actions reload --interval 2 --seconds 58 \
+    > "$dir/reload.json" 2> "$dir/reload.err" &
+  p3=$!
+  "${helper[@]}" churn --admin "$admin" --name churn --path "$out/churn.cpfm" --interval 0.5 --seconds 58 \
+    > "$dir/churn.json" 2> "$dir/churn.err" &
+  p4=$!
+  "${helper[@]}" bad --server "$address" --dataset "$castle" --seconds 58 --rate 5 > "$dir/bad.json" 2> "$dir/bad.err" &
+  p5=$!
+  sighups=0
+  end=$((SECONDS + 58))
+  while [ $SECONDS -lt $end ]; do
+    kill -HUP "$server_pid"
+    sighups=$((sighups + 1))
+    sleep 0.5
+  done
+  echo "$sighups" > "$dir/sighups.txt"
+  for p in $p1 $p2 $p3 $p4 $p5; do wait "$p" || true; done
+  grep VmRSS "/proc/$server_pid/status" | awk '{print $2}' > "$dir/rss_kb.txt"
+  echo "soak.sh: minute $m done (RSS $(cat "$dir/rss_kb.txt") kB)"
+done
+kill -TERM "$server_pid"
+set +e
+wait "$server_pid"
+exit_code=$?
+set -e
+trap - EXIT
+echo "$exit_code" > "$out/server_exit_code.txt"
+
+python3 - "$out" "$minutes" <<'PY'
+import json, os, sys
+out, minutes = sys.argv[1], int(sys.argv[2])
+def load(path):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except Exception as e:  # a missing or broken report is itself a failure
+        return {"_error": "%s: %s" % (path, e)}
+rows, unexpected, rss = [], 0, []
+lines = ["| minute | unary req | unary p50 / p99 ms | stream req | stream p50 / p99 ms | load errors | bad (unexpected) | churn | SIGHUPs | RSS MB |",
+         "|---|---|---|---|---|---|---|---|---|---|"]
+for m in range(1, minutes + 1):
+    d = os.path.join(out, "minute-%d" % m)
+    u, s = load(d + "/unary.json"), load(d + "/stream.json")
+    bad, churn, reload = load(d + "/bad.json"), load(d + "/churn.json"), load(d + "/reload.json")
+    errors = {}
+    for r in (u, s):
+        for k, v in r.get("errors_by_status", {}).items():
+            errors[k] = errors.get(k, 0) + v
+        if "_error" in r:
+            errors["report missing"] = errors.get("report missing", 0) + 1
+    bad_unexpected = sum(bad.get("unexpected", {}).values()) + (1 if "_error" in bad else 0)
+    reload_failed = sum(v for k, v in reload.get("churn", {}).items() if not k.endswith(" OK")) + (1 if "_error" in reload else 0)
+    unexpected += sum(errors.values()) + bad_unexpected + reload_failed
+    with open(d + "/rss_kb.txt") as f:
+        kb = int(f.read().strip() or 0)
+    rss.append(kb)
+    with open(d + "/sighups.txt") as f:
+        sighups = f.read().strip()
+    churn_text = ", ".join("%s %d" % (k, v) for k, v in sorted(churn.get("churn", {}).items()))
+    lat = lambda r: "%.1f / %.1f" % (r.get("latency", {}).get("p50_ms", 0), r.get("latency", {}).get("p99_ms", 0))
+    lines.append("| %d | %s | %s | %s | %s | %s | %d (%d) | %s; reloads %s | %s | %.1f |" % (
+        m, u.get("requests", "?"), lat(u), s.get("requests", "?"), lat(s),
+        json.dumps(errors) if errors else "0", bad.get("bad_requests", 0), bad_unexpected, churn_text,
+        sum(reload.get("churn", {}).values()), sighups, kb / 1024.0))
+growth = None
+if minutes >= 3:
+    base = rss[1]
+    growth = 100.0 * (max(rss[2:]) - base) / base
+with open(os.path.join(out, "server_exit_code.txt")) as f:
+    server_exit = f.read().strip()
+verdict = ["", "unexpected failures: %d" % unexpected,
+           "RSS growth after minute 2: %s" % ("n/a (fewer than 3 minutes)" if growth is None else "%.2f %%" % growth),
+           "server exit code after SIGTERM: %s" % server_exit]
+ok = unexpected == 0 and (growth is None or growth <= 5.0) and server_exit == "0"
+verdict.append("verdict: %s" % ("PASS" if ok else "FAIL"))
+text = "\n".join(lines + verdict) + "\n"
+with open(os.path.join(out, "report.md"), "w") as f:
+    f.write(text)
+print(text)
+sys.exit(0 if ok else 1)
+PY

@@ -1,0 +1,206 @@
+// Issue 13 (1, 6): with the soft descriptor limit at 128 and 200 plain TCP connections, gRPC
+// 1.51's own listener never accepted again, and the metrics accept loop spun at 100 % CPU. The
+// same reproduction against the real binary (prlimit): the plaintext port keeps accepting once
+// descriptors come back, the metrics loop backs off, and the TLS port (still gRPC's listener) is
+// caught by the watchdog: readiness fails and the process exits with code 3.
+#include "server/connection_listener.h"
+
+#include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "client/child_process.h"
+#include "server/grpc_test_client.h"
+#include "server/listener_watchdog.h"
+#include "test_support/datasets.h"
+
+namespace cpfloc::server {
+namespace {
+
+using testing::ServerProcess;
+
+// A plain TCP connection to HOST:PORT (IPv4); -1 when it fails. The kernel completes it
+// whether or not the server ever accepts it.
+int ConnectTcp(const std::string& address) {
+  const size_t colon = address.rfind(':');
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<uint16_t>(std::stoi(address.substr(colon + 1))));
+  inet_pton(AF_INET, address.substr(0, colon).c_str(), &addr.sin_addr);
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  if (fd >= 0 && connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) {
+    close(fd);
+    return -1;
+  }
+  return fd;
+}
+
+struct Connections {
+  std::vector<int> fds;
+  ~Connections() { CloseAll(); }
+  void Open(const std::string& address, int count) {
+    for (int i = 0; i < count; ++i) {
+      const int fd = ConnectTcp(address);
+      if (fd >= 0) fds.push_back(fd);
+    }
+  }
+  void CloseAll() {
+    for (int fd : fds) close(fd);
+    fds.clear();
+  }
+};
+
+// A gRPC call on a fresh connection (its own channel): the listener accepts it and answers.
+bool AnswersOnANewConnection(const std::string& address) {
+  grpc::ChannelArguments args;
+  args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
+  auto channel = grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+  auto stub = v1::Localization::NewStub(channel);
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+  v1::ListModelsResponse list;
+  return stub->ListModels(&context, v1::ListModelsRequest(), &list).ok();
+}
+
+std::string StartUnderFileLimit(ServerProcess* server, const std::string& dir, const std::string& config) {
+  std::ofstream(dir + "/server.yaml") << config;
+  server->set_launcher({"/usr/bin/prlimit", "--nofile=128:128", "--"});
+  if (!server->Start(CPFLOC_SERVER_BINARY, {"--config", dir + "/server.yaml", "--metrics-listen", "127.0.0.1:0"},
+                     dir)) {
+    return server->error();
+  }
+  return "";
+}
+
+TEST(ConnectionListener, KeepsAcceptingAfterTheDescriptorLimit) {
+  if (!std::filesystem::exists("/usr/bin/prlimit")) GTEST_SKIP() << "/usr/bin/prlimit (util-linux) is missing";
+  // Automatic cap (128 - 64 = 64 connections), and a cap above the limit, where accept4 itself
+  // fails with EMFILE and the loop has to wait it out.
+  for (const std::string max_connections : {"0", "1000"}) {
+    SCOPED_TRACE("max_connections " + max_connections);
+    const std::string dir = testing::MakeTempDir("cpfloc-emfile");
+    ServerProcess server;
+    const std::string error = StartUnderFileLimit(
+        &server, dir, "workers: 1\nlimits: {max_connections: " + max_connections + "}\n");
+    ASSERT_EQ(error, "");
+    ASSERT_TRUE(AnswersOnANewConnection(server.address()));
+    {
+      Connections flood;
+      flood.Open(server.address(), 200);
+      EXPECT_EQ(flood.fds.size(), 200u);
+      // While the descriptors are gone, a scrape connection waits in the metrics backlog.
+      std::this_thread::sleep_for(std::chrono::milliseconds(500));
+      Connections scrape;
+      scrape.Open(server.metrics_address(), 1);
+      std::this_thread::sleep_for(std::chrono::seconds(2));
+    }
+    // Descriptors are back: new clients get in (bounded retries while gRPC closes the flood).
+    bool answered = false;
+    for (int attempt = 0; attempt < 20 && !answered; ++attempt) {
+      answered = AnswersOnANewConnection(server.address());
+      if (!answered) std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    }
+    EXPECT_TRUE(answered) << server.Log();
+    const std::string metrics = testing::HttpGet(server.metrics_address(), "/metrics");
+    EXPECT_NE(testing::HttpGet(server.metrics_address(), "/healthz").find("200 OK"), std::string::npos);
+    const double refused = testing::MetricValue(metrics, "cpfloc_connections_refused_total");
+    const double grpc_errors = testing::MetricValue(metrics, "cpfloc_accept_errors_total{listener=\"grpc\"}");
+    const double metrics_errors = testing::MetricValue(metrics, "cpfloc_accept_errors_total{listener=\"metrics\"}");
+    if (max_connections == "0") {
+      EXPECT_GT(refused, 0) << metrics;  // the cap closed the excess at once
+      EXPECT_EQ(grpc_errors, 0) << metrics;
+    } else {
+      EXPECT_GT(grpc_errors, 0) << metrics;  // EMFILE happened and was waited out
+      // The metrics loop backed off (10 ms doubling to 1 s) instead of spinning on EMFILE:
+      // about a dozen attempts in those 2 s, not millions.
+      EXPECT_GT(metrics_errors, 0) << metrics;
+      EXPECT_LT(metrics_errors, 100) << metrics;
+    }
+    EXPECT_EQ(server.Stop(SIGTERM), 0) << server.Log();
+    std::filesystem::remove_all(dir);
+  }
+}
+
+TEST(ConnectionListener, TlsListenerThatStopsAcceptingFailsReadinessAndExits) {
+  if (!std::filesystem::exists("/usr/bin/prlimit")) GTEST_SKIP() << "/usr/bin/prlimit (util-linux) is missing";
+  const std::string dir = testing::MakeTempDir("cpfloc-emfile-tls");
+  ASSERT_EQ(testing::MakeTestCertificates(dir), "");
+  ServerProcess server;
+  const std::string error = StartUnderFileLimit(
+      &server, dir,
+      "workers: 1\nlistener_stall_seconds: 1\nshutdown_grace_seconds: 1\ntls: {cert_file: " + dir +
+          "/server.pem, key_file: " + dir + "/server.key}\n");
+  ASSERT_EQ(error, "");
+  {
+    Connections flood;
+    flood.Open(server.address(), 200);
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  }
+  // gRPC's listener gave up on EMFILE; a new client waits in its accept queue, which the
+  // watchdog sees stay non-empty.
+  Connections waiting;
+  waiting.Open(server.address(), 1);
+  const int exit_code = server.WaitForExit(30);
+  const std::string log = server.Log();
+  if (exit_code == -1) {
+    // gRPC kept accepting (a gRPC without the bug): nothing to detect, the server is fine.
+    EXPECT_EQ(server.Stop(SIGTERM), 0) << log;
+    GTEST_SKIP() << "this gRPC's listener survived EMFILE; the watchdog had nothing to catch";
+  }
+  EXPECT_EQ(exit_code, 3) << log;
+  EXPECT_NE(log.find("stopped accepting"), std::string::npos) << log;
+  std::filesystem::remove_all(dir);
+}
+
+// The watchdog on its own: a socket that listens but never accepts.
+TEST(ListenerWatchdog, ReportsAQueueThatNeverDrains) {
+  int port = 0;
+  const int fd = testing::ListenOnLoopback(&port);
+  ASSERT_GE(fd, 0);
+  EXPECT_EQ(FindListeningSocket(port), fd);
+  EXPECT_EQ(AcceptQueueLength(fd), 0);
+  std::atomic<bool> stalled{false};
+  ListenerWatchdog watchdog(fd, std::chrono::milliseconds(500), [&] { stalled = true; });
+  // Idle: nothing waits, nothing is reported.
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  EXPECT_FALSE(stalled.load());
+  Connections waiting;
+  waiting.Open("127.0.0.1:" + std::to_string(port), 1);
+  EXPECT_EQ(AcceptQueueLength(fd), 1);
+  for (int i = 0; i < 200 && !stalled.load(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(25));
+  EXPECT_TRUE(stalled.load());
+  EXPECT_TRUE(watchdog.stalled());
+  close(fd);
+}
+
+// A working listener drains its queue: no stall however many connections come and go.
+TEST(ListenerWatchdog, AWorkingListenerIsNotReported) {
+  auto listener = ConnectionListener::Bind("127.0.0.1:0", 8);
+  ASSERT_TRUE(listener.ok()) << listener.status().ToString();
+  grpc::ServerBuilder builder;
+  auto grpc_server = builder.BuildAndStart();
+  ASSERT_NE(grpc_server, nullptr);
+  (*listener)->Start(grpc_server.get());
+  std::atomic<bool> stalled{false};
+  ListenerWatchdog watchdog((*listener)->listening_fd(), std::chrono::milliseconds(300), [&] { stalled = true; });
+  for (int round = 0; round < 10; ++round) {
+    Connections some;
+    some.Open((*listener)->address(), 20);  // 8 handed over, the rest closed at once
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  EXPECT_FALSE(stalled.load());
+  EXPECT_GT((*listener)->refused_connections(), 0u);
+  (*listener)->Stop();
+  grpc_server->Shutdown(std::chrono::system_clock::now());
+}
+
+}  // namespace
+}  // namespace cpfloc::server
