@@ -196,7 +196,11 @@ void LocalizationServer::Shutdown(std::chrono::milliseconds grace) {
     const auto deadline = std::chrono::steady_clock::now() + grace;
     if (localization_service_) {
       localization_service_->BeginDrain();
-      while (localization_service_->active_calls() > 0 && std::chrono::steady_clock::now() < deadline) {
+      // Until the calls computing are done and calls have stopped arriving for a moment (each
+      // arrival is answered UNAVAILABLE at once).
+      constexpr auto kQuiet = std::chrono::milliseconds(500);
+      for (auto now = std::chrono::steady_clock::now(); now < deadline; now = std::chrono::steady_clock::now()) {
+        if (localization_service_->active_calls() == 0 && now - localization_service_->last_arrival() >= kQuiet) break;
         std::this_thread::sleep_for(std::chrono::milliseconds(2));
       }
       if (localization_service_->active_calls() > 0) {

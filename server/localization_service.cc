@@ -69,6 +69,7 @@ class LocalizeStreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuf
       reading_ = false;
       if (finished_) return;
     }
+    service_->MarkArrival();
     ++frame_;
     request_.Clear();
     if (!ParseLocalizeRequest(request_bytes_, &request_)) {
@@ -214,6 +215,7 @@ grpc::ServerUnaryReactor* LocalizationService::Localize(grpc::CallbackServerCont
                                                         grpc::ByteBuffer* response_bytes) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   const Clock::time_point accepted = Clock::now();
+  MarkArrival();
   if (draining()) {
     RecordRejected(ShuttingDownStatus(), "Localize");
     reactor->Finish(ShuttingDownStatus());
@@ -253,6 +255,7 @@ grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* LocalizationService
 }
 
 void LocalizationService::AddStream(LocalizeStreamReactor* stream) {
+  MarkArrival();
   std::lock_guard lock(streams_mutex_);
   streams_.insert(stream);
   CallStarted();

@@ -63,6 +63,16 @@ class LocalizationService final : public LocalizationServiceBase {
   bool draining() const { return draining_.load(std::memory_order_acquire); }
   // Unary calls accepted and not yet finished, plus open streams.
   size_t active_calls() const { return active_calls_.load(std::memory_order_acquire); }
+  // When the last call or frame reached a handler (steady clock): a drain waits until calls
+  // stop arriving, so that a request whose bytes were in transit as SIGTERM landed gets its
+  // UNAVAILABLE instead of being cancelled with the connection.
+  std::chrono::steady_clock::time_point last_arrival() const {
+    return std::chrono::steady_clock::time_point(
+        std::chrono::steady_clock::duration(last_arrival_.load(std::memory_order_acquire)));
+  }
+  void MarkArrival() {
+    last_arrival_.store(std::chrono::steady_clock::now().time_since_epoch().count(), std::memory_order_release);
+  }
 
   // Stream bookkeeping (LocalizeStreamReactor).
   void AddStream(LocalizeStreamReactor* stream);
@@ -76,6 +86,7 @@ class LocalizationService final : public LocalizationServiceBase {
   ServingState state_;
   std::atomic<bool> draining_{false};
   std::atomic<size_t> active_calls_{0};
+  std::atomic<std::chrono::steady_clock::rep> last_arrival_{0};
   std::mutex streams_mutex_;
   std::set<LocalizeStreamReactor*> streams_;
 };

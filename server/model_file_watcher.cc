@@ -84,8 +84,12 @@ void ModelFileWatcher::Run() {
       const auto spec = watched_.find(event->wd);
       if (spec == watched_.end()) continue;
       if ((event->mask & IN_MODIFY) != 0 && refused_specs_.count(event->wd) == 0) {
-        const auto served = models_->Acquire(spec->second.name);
-        if (!served.ok() || (*served)->spec.path != spec->second.path) continue;
+        // Released before the unload below, which waits for every holder of the version.
+        const bool serving_this_file = [&] {
+          const auto served = models_->Acquire(spec->second.name);
+          return served.ok() && (*served)->spec.path == spec->second.path;
+        }();
+        if (!serving_this_file) continue;
         spdlog::error("model {}: its file {} is being written in place while mapped; refusing the model until "
                       "the writer closes it (replace model files with a rename, docs/SERVER.md)",
                       spec->second.name, spec->second.path);

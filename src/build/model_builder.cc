@@ -144,11 +144,6 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
   } else {
     VocabularyTrainingOptions vocabulary_options;
     vocabulary_options.num_words = ChooseNumWords(options, obs.size());
-    if (vocabulary_options.num_words > obs.size()) {
-      return InvalidArgumentError("--words (num_words) is " + std::to_string(vocabulary_options.num_words) +
-                                  " but the map has only " + std::to_string(obs.size()) +
-                                  " descriptors; a word needs at least one");
-    }
     vocabulary_options.iterations = options.kmeans_iterations;
     vocabulary_options.seed = options.seed;
     vocabulary_options.max_training_descriptors = options.max_training_descriptors;
