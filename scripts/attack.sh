@@ -39,6 +39,8 @@ class Server:
         self.dir = os.path.join(out, name)
         os.makedirs(self.dir, exist_ok=True)
         ports = os.path.join(self.dir, "ports.txt")
+        if os.path.exists(ports):
+            os.remove(ports)  # a previous server of the same name wrote one
         self.log = open(os.path.join(self.dir, "server.log"), "w")
         self.proc = subprocess.Popen(list(launcher) + [server_bin, "--listen", listen, "--metrics-listen", "127.0.0.1:0",
                                       "--port-file", ports] + args + extra_flags, stdout=self.log, stderr=subprocess.STDOUT)
@@ -249,7 +251,7 @@ row("cpfloc-client load --attempts 1 (8 s), server stopped once it answers", rep
     "back-off: a few requests per slot after the stop, counted apart",
     "%d connection failures of %d requests, %.1f s backed off" % (report["connection_failures"], report["requests"],
                                                                   report["connection_backoff_seconds"]),
-    report["connection_failures"] <= 40 and report["connection_failures"] == report["errors"])
+    report["connection_failures"] <= 40 and report["errors_by_status"].get("UNAVAILABLE", 0) == report["connection_failures"])
 
 # 7. SIGTERM with an idle stream open; calls during the drain.
 drain = Server("drain", ["--workers", "1", "--shutdown-grace", "30", "--model", "castle=" + model])

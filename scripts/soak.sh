@@ -8,7 +8,8 @@
 # 5 per second. Reported per minute: requests by status, p50 / p99 of both loads, the server's
 # RSS; then the verdict: unexpected failures (any error of the two loads, any bad request not
 # answered with its expected status) must be 0 and the RSS growth after minute 2 at most 5 %.
-# Output: out/soak/report.md and out/soak/minute-*/ (the raw JSON). Run niced (nice -n 10).
+# Output: out/soak/report.md and out/soak/minute-*/ (the raw JSON; CPFLOC_SOAK_OUT=DIR elsewhere).
+# The clients and the server run niced (nice -n 10); run the script itself at normal priority.
 # Environment: CPFLOC_BUILD_DIR (build), CPFLOC_DATASETS (../shared/datasets),
 #   CPFLOC_SOAK_SERVER_FLAGS (extra server flags, e.g. "--admin-listen 127.0.0.1:0"),
 #   CPFLOC_ADMIN_ADDRESS (ModelAdmin address; default: line 3 of the port file when the server
@@ -19,7 +20,7 @@ minutes=${1:?usage: scripts/soak.sh MINUTES}
 build=${CPFLOC_BUILD_DIR:-build}
 datasets=${CPFLOC_DATASETS:-$(cd .. && pwd)/shared/datasets}
 castle="$datasets/strecha_castle_p30"
-out=out/soak
+out=${CPFLOC_SOAK_OUT:-out/soak}
 rm -rf "$out"
 mkdir -p "$out"
 for binary in "$build/src/tools/cpfloc" "$build/server/cpfloc-server" "$build/client/cpfloc-client"; do
@@ -112,7 +113,7 @@ for m in range(1, minutes + 1):
     with open(d + "/sighups.txt") as f:
         sighups = f.read().strip()
     churn_text = ", ".join("%s %d" % (k, v) for k, v in sorted(churn.get("churn", {}).items()))
-    lat = lambda r: "%.1f / %.1f" % (r.get("latency", {}).get("p50_ms", 0), r.get("latency", {}).get("p99_ms", 0))
+    lat = lambda r: "%.1f / %.1f" % (r.get("latency_ms", {}).get("p50", 0), r.get("latency_ms", {}).get("p99", 0))
     lines.append("| %d | %s | %s | %s | %s | %s | %d (%d) | %s; reloads %s | %s | %.1f |" % (
         m, u.get("requests", "?"), lat(u), s.get("requests", "?"), lat(s),
         json.dumps(errors) if errors else "0", bad.get("bad_requests", 0), bad_unexpected, churn_text,

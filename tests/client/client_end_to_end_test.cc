@@ -566,11 +566,12 @@ TEST_F(ClientEndToEnd, LoadBacksOffWhenTheServerStops) {
   ASSERT_TRUE(report.is_object()) << run.out << run.err;
   const uint64_t failures = report["connection_failures"].get<uint64_t>();
   EXPECT_GT(failures, 0u) << report.dump();
-  // All the failures were the server being gone, counted apart and backed off: about 6 per slot
-  // in the ~5 s left (0.1 s doubling, jittered); without the back-off, tens of thousands. The
-  // calls in flight as it stopped were answered or refused with UNAVAILABLE, none CANCELLED.
-  EXPECT_EQ(report["errors"].get<uint64_t>(), failures) << report.dump();
+  // The failures were the server being gone, counted apart and backed off: about 6 per slot in
+  // the ~5 s left (0.1 s doubling, jittered); without the back-off, tens of thousands. (A call
+  // racing gRPC's own shutdown, after the drain, can still end CANCELLED: at most one per slot,
+  // docs/RELIABILITY.md "residual".)
   EXPECT_EQ(report["errors_by_status"].value("UNAVAILABLE", 0u), failures) << report.dump();
+  EXPECT_LE(report["errors"].get<uint64_t>() - failures, 2u) << report.dump();
   EXPECT_LE(failures, 40u) << report.dump();
   EXPECT_GT(report["connection_backoff_seconds"].get<double>(), 1.0) << report.dump();
 }
