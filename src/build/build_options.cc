@@ -13,8 +13,8 @@ Status BuildOptions::Validate() const {
                                 "; supported values are 64 and 128");
   }
   if (num_words != 0 && (num_words < 2 || num_words > kMaxNumWords)) {
-    return InvalidArgumentError("num_words (--words) is " + std::to_string(num_words) +
-                                "; use 0 (automatic) or a value in [2, " + std::to_string(kMaxNumWords) + "]");
+    return InvalidArgumentError("num_words is " + std::to_string(num_words) + " (--words); use 0 (automatic) or a value in [2, " +
+                                std::to_string(kMaxNumWords) + "]");
   }
   if (!vocabulary_from.empty() && num_words != 0) {
     return InvalidArgumentError("--words (num_words " + std::to_string(num_words) +

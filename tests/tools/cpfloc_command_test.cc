@@ -77,8 +77,7 @@ TEST(CpflocCommand, BuildRefusesMoreWordsThanItsMaximum) {
   args.insert(args.end(), {"--words", "100000000"});
   const ProcessResult run = Cpfloc(args, 60);
   EXPECT_EQ(run.exit_code, 1) << run.err;
-  EXPECT_NE(run.err.find("num_words (--words)"), std::string::npos) << run.err;
-  EXPECT_NE(run.err.find("100000000"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("num_words is 100000000 (--words)"), std::string::npos) << run.err;
   EXPECT_NE(run.err.find("[2, 100000]"), std::string::npos) << run.err;
   EXPECT_LT(run.seconds, 30.0) << "refused before any work";
   EXPECT_FALSE(fs::exists(dir + "/m.cpfm"));
