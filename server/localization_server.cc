@@ -7,8 +7,17 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <thread>
+
 #include "cpfloc/transport.h"
+#include "server/connection_listener.h"
+#include "server/descriptor_limit.h"
+#include "server/listener_watchdog.h"
 #include "server/localization_service.h"
+#include "server/model_file_watcher.h"
 #include "server/metrics_http_server.h"
 #include "server/model_admin_service.h"
 #include "server/tls_credentials.h"
@@ -33,14 +42,19 @@ class WithoutReflection final : public grpc::ServerBuilderOption {
 struct Listening {
   std::unique_ptr<grpc::Server> server;
   std::string address;  // bound: "127.0.0.1:43121", "[::1]:5000" or "unix:/run/cpfloc/admin.sock"
+  std::unique_ptr<ConnectionListener> own_listener;  // plaintext TCP through our accept loop
+  int listening_fd = -1;  // gRPC's own TCP listening socket (for the watchdog), else -1
 };
 
-// Builds and starts one gRPC server on `address` (a `setting`) with `services`. A Unix socket
+// Builds and starts one gRPC server on `address` (a `setting`) with `services`. With
+// `own_accept_loop_max_connections` > 0, a plaintext TCP address is accepted by our
+// ConnectionListener (capped, EMFILE-proof) instead of gRPC's listener. A Unix socket
 // is created with mode 0600 (umask 077 while it is bound, then chmod), so that only this user
 // can connect.
 StatusOr<Listening> Listen(const std::string& setting, const std::string& address,
                            const TlsSettings& tls, const std::string& tls_setting,
-                           const ServerConfig& config, const std::vector<grpc::Service*>& services) {
+                           const ServerConfig& config, const std::vector<grpc::Service*>& services,
+                           size_t own_accept_loop_max_connections) {
   const std::string socket_path = UnixSocketPath(address);
   std::string host;
   int requested_port = 0;
@@ -49,11 +63,23 @@ StatusOr<Listening> Listen(const std::string& setting, const std::string& addres
                           MakeServerCredentials(tls, tls_setting));
   grpc::ServerBuilder builder;
   int bound_port = 0;
-  builder.AddListeningPort(address, credentials, &bound_port);
+  Listening listening;
+  if (own_accept_loop_max_connections > 0 && !tls.enabled() && socket_path.empty()) {
+    CPFLOC_ASSIGN_OR_RETURN(listening.own_listener,
+                            ConnectionListener::Bind(address, own_accept_loop_max_connections));
+  } else {
+    builder.AddListeningPort(address, credentials, &bound_port);
+  }
   transport::ApplyServerSettings(&builder, config.max_message_bytes);
   if (!config.reflection) builder.SetOption(std::make_unique<WithoutReflection>());
   for (grpc::Service* service : services) builder.RegisterService(service);
-  Listening listening;
+  if (listening.own_listener) {
+    listening.server = builder.BuildAndStart();
+    if (!listening.server) return UnavailableError("cannot start gRPC for " + setting + " '" + address + "'");
+    listening.own_listener->Start(listening.server.get());
+    listening.address = listening.own_listener->address();
+    return listening;
+  }
   if (socket_path.empty()) {
     listening.server = builder.BuildAndStart();
   } else {
@@ -78,6 +104,7 @@ StatusOr<Listening> Listen(const std::string& setting, const std::string& addres
   } else {
     const std::string bracketed = host.find(':') != std::string::npos ? "[" + host + "]" : host;
     listening.address = bracketed + ":" + std::to_string(bound_port);
+    listening.listening_fd = FindListeningSocket(bound_port);
   }
   return listening;
 }
@@ -114,6 +141,9 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
     (void)loaded;
   }
 
+  server->file_watcher_ = std::make_unique<ModelFileWatcher>(server->models_.get(), drain_timeout);
+  server->watcher_for_poke_ = server->file_watcher_.get();
+
   ServingState state;
   state.models = server->models_.get();
   state.workers = server->workers_.get();
@@ -128,16 +158,33 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();  // (idempotent) for every builder
+  // Plaintext TCP connections of the public port come through our own accept loop (connection
+  // cap, EMFILE back-off: gRPC 1.51's listener never accepts again after one EMFILE).
+  rlimit files{};
+  const size_t file_limit = getrlimit(RLIMIT_NOFILE, &files) == 0 && files.rlim_cur != RLIM_INFINITY
+                                ? static_cast<size_t>(files.rlim_cur) : size_t{1} << 20;
+  const size_t max_connections =
+      config.max_connections > 0 ? config.max_connections : AutomaticMaxConnections(file_limit);
   CPFLOC_ASSIGN_OR_RETURN(Listening public_listener,
                           Listen("listen", config.listen_address, config.tls, "tls", config,
-                                 {server->localization_service_.get()}));
+                                 {server->localization_service_.get()}, max_connections));
   server->grpc_server_ = std::move(public_listener.server);
+  server->listener_ = std::move(public_listener.own_listener);
   server->address_ = public_listener.address;
+  LocalizationServer* self = server.get();
+  int listening_fd = server->listener_ ? server->listener_->listening_fd() : public_listener.listening_fd;
+  if (listening_fd < 0) spdlog::warn("cannot find the gRPC listening socket: its watchdog is off");
+  server->watchdog_ = std::make_unique<ListenerWatchdog>(
+      listening_fd,
+      std::chrono::milliseconds(static_cast<int64_t>(config.listener_stall_seconds * 1000.0)), [self] {
+        self->listener_stalled_ = true;
+        if (auto* health = self->grpc_server_->GetHealthCheckService()) health->SetServingStatus(false);
+      });
   if (!config.admin.listen.empty()) {
     // ModelAdmin is served here only: on the public listener it does not exist (UNIMPLEMENTED).
     server->admin_service_ = std::make_unique<ModelAdminService>(state);
     auto admin_listener = Listen("admin.listen", config.admin.listen, config.admin.tls, "admin.tls",
-                                 config, {server->admin_service_.get()});
+                                 config, {server->admin_service_.get()}, 0);
     if (!admin_listener.ok()) {
       server->Shutdown(std::chrono::milliseconds(0));
       return admin_listener.status();
@@ -159,21 +206,23 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
       service->SetServingStatus(info.spec.name, info.state == ModelState::kReady);
     }
   }
-  server->models_->SetServingListener([health](const std::string& name, bool serving) {
+  server->models_->SetServingListener([health, self](const std::string& name, bool serving) {
     for (grpc::HealthCheckServiceInterface* service : health) service->SetServingStatus(name, serving);
+    if (ModelFileWatcher* watcher = self->watcher_for_poke_.load(); serving && watcher != nullptr) watcher->Poke();
   });
 
   if (!config.metrics_listen_address.empty()) {
-    LocalizationServer* raw = server.get();
     const AccessControl* access = server->access_.get();
     auto metrics = MetricsHttpServer::Start(
-        config.metrics_listen_address, [raw] { return raw->RenderMetrics(); },
+        config.metrics_listen_address, [self] { return self->RenderMetrics(); },
+        [self] { return !self->listener_stalled(); },
         [access](std::string_view authorization) { return access->AuthorizeScrape(authorization); });
     if (!metrics.ok()) {
       server->Shutdown(std::chrono::milliseconds(0));
       return metrics.status();
     }
     server->metrics_server_ = std::move(metrics).value();
+    server->metrics_for_render_ = server->metrics_server_.get();
     server->metrics_address_ = server->metrics_server_->address();
   }
   if (server->access_->enabled() && !config.tls.enabled() && !IsLoopbackAddress(config.listen_address)) {
@@ -201,6 +250,14 @@ std::string LocalizationServer::RenderMetrics() const {
   gauges.queue_depth = workers_->queue_depth();
   gauges.running = workers_->running();
   gauges.workers = workers_->threads();
+  if (listener_) {
+    gauges.connections_refused = listener_->refused_connections();
+    gauges.grpc_accept_errors = listener_->accept_errors();
+  }
+  if (const MetricsHttpServer* metrics = metrics_for_render_.load()) {
+    gauges.metrics_accept_errors = metrics->accept_errors();
+  }
+  gauges.listener_stalled = listener_stalled();
   gauges.models = models_->List();
   return metrics_.Render(gauges);
 }
@@ -241,13 +298,41 @@ void LocalizationServer::Shutdown(std::chrono::milliseconds grace) {
   if (shut_down_) return;
   shut_down_ = true;
   spdlog::info("shutting down: draining requests in flight for up to {} ms", grace.count());
-  const auto deadline = std::chrono::system_clock::now() + grace;
-  for (grpc::Server* grpc_server : {grpc_server_.get(), admin_grpc_server_.get()}) {
-    if (grpc_server == nullptr) continue;
-    if (auto* health = grpc_server->GetHealthCheckService()) health->Shutdown();
-    // Stops accepting; calls in flight finish (their workers call Finish) or are cancelled at
-    // the deadline.
-    grpc_server->Shutdown(deadline);
+  watchdog_.reset();
+  watcher_for_poke_ = nullptr;
+  file_watcher_.reset();
+  if (admin_grpc_server_) {
+    if (auto* health = admin_grpc_server_->GetHealthCheckService()) health->Shutdown();
+  }
+  if (grpc_server_) {
+    if (auto* health = grpc_server_->GetHealthCheckService()) health->Shutdown();
+    // New calls get UNAVAILABLE from here on, idle streams end; wait only for the calls
+    // computing, then stop at once (idle connections and open health watches do not hold it).
+    const auto deadline = std::chrono::steady_clock::now() + grace;
+    if (localization_service_) {
+      localization_service_->BeginDrain();
+      // Until the calls computing are done and calls have stopped arriving for a moment (each
+      // arrival is answered UNAVAILABLE at once).
+      constexpr auto kQuiet = std::chrono::milliseconds(500);
+      for (auto now = std::chrono::steady_clock::now(); now < deadline; now = std::chrono::steady_clock::now()) {
+        if (localization_service_->active_calls() == 0 && now - localization_service_->last_arrival() >= kQuiet) break;
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      }
+      if (localization_service_->active_calls() > 0) {
+        spdlog::warn("shutting down: {} call(s) still in flight after the grace period are cancelled",
+                     localization_service_->active_calls());
+      }
+    }
+    if (listener_) listener_->Stop();
+    // Calls still arriving (a request's bytes in transit as SIGTERM landed) get a moment to
+    // reach the handler, which answers UNAVAILABLE; cancelling them at once answered CANCELLED.
+    // gRPC returns as soon as they are done.
+    const auto remaining = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    grpc_server_->Shutdown(std::chrono::system_clock::now() +
+                           std::clamp(remaining, std::chrono::milliseconds(0), std::chrono::milliseconds(1000)));
+  }
+  // Admin calls (a load or reload) finish or are cancelled at once: the process is stopping.
+  if (admin_grpc_server_) admin_grpc_server_->Shutdown(std::chrono::system_clock::now());
   }
   if (!admin_socket_path_.empty()) ::unlink(admin_socket_path_.c_str());
   if (workers_) workers_->Join();

@@ -4,9 +4,20 @@
 // by the time a worker picks it up is not computed. Every call is authorized first
 // (access_control.h), and each client may have at most auth.max_in_flight_per_client requests
 // accepted at once.
+//
+// Localize and LocalizeStream take their messages as bytes and parse them here, so that bytes
+// that are not a LocalizeRequest get INVALID_ARGUMENT naming the message (and, in a stream, the
+// frame number) instead of gRPC's bare UNIMPLEMENTED or a stream silently ended with OK.
+//
+// Draining (SIGTERM): after BeginDrain() new calls and frames get UNAVAILABLE (clients retry
+// elsewhere or later), idle streams are ended with UNAVAILABLE at once, and the calls computing
+// finish normally; active_calls() reaching 0 tells the server it can stop.
 #pragma once
 
+#include <atomic>
 #include <chrono>
+#include <mutex>
+#include <set>
 #include <string_view>
 
 #include "cpfloc/v1/localization.grpc.pb.h"
@@ -14,14 +25,20 @@
 
 namespace cpfloc::server {
 
-class LocalizationService final : public v1::Localization::CallbackService {
+class LocalizeStreamReactor;
+
+using LocalizationServiceBase = v1::Localization::WithRawCallbackMethod_Localize<
+    v1::Localization::WithRawCallbackMethod_LocalizeStream<v1::Localization::WithCallbackMethod_ListModels<
+        v1::Localization::WithCallbackMethod_GetModelStatus<v1::Localization::Service>>>>;
+
+class LocalizationService final : public LocalizationServiceBase {
  public:
   explicit LocalizationService(ServingState state) : state_(state) {}
 
   grpc::ServerUnaryReactor* Localize(grpc::CallbackServerContext* context,
-                                     const v1::LocalizeRequest* request,
-                                     v1::LocalizeResponse* response) override;
-  grpc::ServerBidiReactor<v1::LocalizeRequest, v1::LocalizeResponse>* LocalizeStream(
+                                     const grpc::ByteBuffer* request,
+                                     grpc::ByteBuffer* response) override;
+  grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* LocalizeStream(
       grpc::CallbackServerContext* context) override;
   grpc::ServerUnaryReactor* ListModels(grpc::CallbackServerContext* context,
                                        const v1::ListModelsRequest* request,
@@ -47,9 +64,41 @@ class LocalizationService final : public v1::Localization::CallbackService {
 
   const ServingState& state() const { return state_; }
 
+  // SIGTERM: refuse new work with UNAVAILABLE and end the idle streams. Idempotent.
+  void BeginDrain();
+  bool draining() const { return draining_.load(std::memory_order_acquire); }
+  // Unary calls accepted and not yet finished, plus open streams.
+  size_t active_calls() const { return active_calls_.load(std::memory_order_acquire); }
+  // When the last call or frame reached a handler (steady clock): a drain waits until calls
+  // stop arriving, so that a request whose bytes were in transit as SIGTERM landed gets its
+  // UNAVAILABLE instead of being cancelled with the connection.
+  std::chrono::steady_clock::time_point last_arrival() const {
+    return std::chrono::steady_clock::time_point(
+        std::chrono::steady_clock::duration(last_arrival_.load(std::memory_order_acquire)));
+  }
+  void MarkArrival() {
+    last_arrival_.store(std::chrono::steady_clock::now().time_since_epoch().count(), std::memory_order_release);
+  }
+
+  // Stream bookkeeping (LocalizeStreamReactor).
+  void AddStream(LocalizeStreamReactor* stream);
+  void RemoveStream(LocalizeStreamReactor* stream);
+  void CallStarted() { active_calls_.fetch_add(1, std::memory_order_acq_rel); }
+  void CallEnded() { active_calls_.fetch_sub(1, std::memory_order_acq_rel); }
+  // A call or frame refused before it was parsed (unparseable bytes, draining): metrics and log.
+  void RecordRejected(const grpc::Status& status, const std::string& what);
+
  private:
   ServingState state_;
+  std::atomic<bool> draining_{false};
+  std::atomic<size_t> active_calls_{0};
+  std::atomic<std::chrono::steady_clock::rep> last_arrival_{0};
+  std::mutex streams_mutex_;
+  std::set<LocalizeStreamReactor*> streams_;
 };
+
+// The status of calls that reach a server that is shutting down.
+grpc::Status ShuttingDownStatus();
 
 // ModelStatusInfo -> the API's ModelStatus; the host path only `with_path` (admin callers).
 void FillModelStatus(const ModelStatusInfo& info, bool with_path, v1::ModelStatus* out);

@@ -9,6 +9,8 @@
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/streambuf.hpp>
 #include <boost/asio/write.hpp>
+#include <algorithm>
+#include <atomic>
 #include <cctype>
 #include <charconv>
 #include <thread>
@@ -43,9 +45,13 @@ namespace {
 class Connection : public std::enable_shared_from_this<Connection> {
  public:
   Connection(tcp::socket socket, const MetricsHttpServer::Renderer& render,
-             const MetricsHttpServer::Authorizer& authorize)
-      : socket_(std::move(socket)), timer_(socket_.get_executor()), render_(render),
-        authorize_(authorize), request_(8192) {}
+             const MetricsHttpServer::ReadyCheck& ready, const MetricsHttpServer::Authorizer& authorize,
+             std::atomic<size_t>& open)
+      : socket_(std::move(socket)), timer_(socket_.get_executor()), render_(render), ready_(ready),
+        authorize_(authorize), open_(open), request_(8192) {
+    ++open_;
+  }
+  ~Connection() { --open_; }
 
   void Start() {
     auto self = shared_from_this();
@@ -98,7 +104,9 @@ class Connection : public std::enable_shared_from_this<Connection> {
     } else if (metrics) {
       body = render_();
     } else if (target == "/healthz") {
-      body = "ok\n";
+      const bool ready = !ready_ || ready_();
+      if (!ready) status = "503 Service Unavailable";
+      body = ready ? "ok\n" : "not ready: the gRPC listener stopped accepting\n";
       type = "text/plain";
     } else {
       status = "404 Not Found";
@@ -121,7 +129,9 @@ class Connection : public std::enable_shared_from_this<Connection> {
   tcp::socket socket_;
   asio::steady_timer timer_;
   const MetricsHttpServer::Renderer& render_;
+  const MetricsHttpServer::ReadyCheck& ready_;
   const MetricsHttpServer::Authorizer& authorize_;
+  std::atomic<size_t>& open_;
   asio::streambuf request_;
   std::string response_;
 };
@@ -129,26 +139,51 @@ class Connection : public std::enable_shared_from_this<Connection> {
 }  // namespace
 
 struct MetricsHttpServer::Impl {
+  // Declared before `io`: the connections that `io` still holds at destruction refer to them.
+  Renderer render;
+  ReadyCheck ready;
+  Authorizer authorize;
+  std::atomic<size_t> open{0};
+  std::atomic<uint64_t> accept_errors{0};
+  int backoff_ms = 0;
   asio::io_context io;
   tcp::acceptor acceptor{io};
-  Renderer render;
-  Authorizer authorize;
+  asio::steady_timer retry{io};
   std::thread thread;
 
   void Accept() {
+    if (open.load() >= kMaxConnections) {  // full: look again shortly, leave the rest queued
+      RetryAfter(10);
+      return;
+    }
     acceptor.async_accept([this](const boost::system::error_code& error, tcp::socket socket) {
+      if (error == asio::error::operation_aborted) return;
       if (error) {
-        if (error == asio::error::operation_aborted) return;
-      } else {
-        std::make_shared<Connection>(std::move(socket), render, authorize)->Start();
+        // EMFILE and the like: wait for descriptors to come back instead of spinning.
+        ++accept_errors;
+        backoff_ms = std::clamp(backoff_ms * 2, 10, 1000);
+        if (accept_errors.load() == 1 || backoff_ms == 1000) {
+          spdlog::warn("metrics listener: accept failed ({}); retrying in {} ms", error.message(), backoff_ms);
+        }
+        RetryAfter(backoff_ms);
+        return;
       }
+      backoff_ms = 0;
+      std::make_shared<Connection>(std::move(socket), render, ready, authorize, open)->Start();
       Accept();
+    });
+  }
+
+  void RetryAfter(int ms) {
+    retry.expires_after(std::chrono::milliseconds(ms));
+    retry.async_wait([this](const boost::system::error_code& error) {
+      if (!error) Accept();
     });
   }
 };
 
 StatusOr<std::unique_ptr<MetricsHttpServer>> MetricsHttpServer::Start(const std::string& address,
-                                                                       Renderer render,
+                                                                       Renderer render, ReadyCheck ready,
                                                                        Authorizer authorize) {
   std::string host;
   int port = 0;
@@ -157,6 +192,7 @@ StatusOr<std::unique_ptr<MetricsHttpServer>> MetricsHttpServer::Start(const std:
   server->impl_ = std::make_unique<Impl>();
   Impl& impl = *server->impl_;
   impl.render = std::move(render);
+  impl.ready = std::move(ready);
   impl.authorize = std::move(authorize);
   boost::system::error_code error;
   const auto ip = asio::ip::make_address(host == "localhost" ? "127.0.0.1" : host, error);
@@ -185,10 +221,13 @@ void MetricsHttpServer::Stop() {
   asio::post(impl_->io, [impl = impl_.get()] {
     boost::system::error_code ignored;
     impl->acceptor.close(ignored);
+    impl->retry.cancel();
   });
   impl_->io.stop();
   impl_->thread.join();
 }
+
+uint64_t MetricsHttpServer::accept_errors() const { return impl_ ? impl_->accept_errors.load() : 0; }
 
 MetricsHttpServer::~MetricsHttpServer() { Stop(); }
 

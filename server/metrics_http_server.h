@@ -1,6 +1,10 @@
 // A tiny HTTP/1.0 server on Boost.Asio for Prometheus scrapes: GET /metrics answers the text
-// that `render` returns (when `authorize` lets the request's bearer token in), anything else 404. One connection at a time per request, closed after
-// the response; requests larger than 8 KiB or slower than 5 s are dropped. Asio stays in the .cc.
+// that `render` returns (when `authorize` lets the request's bearer token in), anything else 404.
+// One connection at a time per request, closed after the response; requests larger than 8 KiB or
+// slower than 5 s are dropped. GET /healthz answers 200 "ok" while `ready` says so, else 503.
+// Accept errors (EMFILE at the descriptor limit) are retried after a back-off of 10 ms doubling
+// to 1 s, never in a busy loop; at most kMaxConnections scrapes are served at once. Asio stays in
+// the .cc.
 #pragma once
 
 #include <functional>
@@ -15,15 +19,19 @@ namespace cpfloc::server {
 class MetricsHttpServer {
  public:
   using Renderer = std::function<std::string()>;
+  using ReadyCheck = std::function<bool()>;
   // The HTTP status for a /metrics request with this Authorization header value ("" when
   // absent): 200 serves it, 401 / 403 refuse it.
   using Authorizer = std::function<int(std::string_view authorization)>;
+  static constexpr size_t kMaxConnections = 32;
 
-  // `address` is "host:port"; port 0 picks a free port (see address()). Without `authorize`
-  // every scrape is served; /healthz is always open.
+  // `address` is "host:port"; port 0 picks a free port (see address()). Without `ready`,
+  // /healthz is always 200; without `authorize` every scrape is served (/healthz is always open).
   static StatusOr<std::unique_ptr<MetricsHttpServer>> Start(const std::string& address,
-                                                            Renderer render,
+                                                            Renderer render, ReadyCheck ready = nullptr,
                                                             Authorizer authorize = nullptr);
+  // Accept errors since start (each one waited out with a back-off).
+  uint64_t accept_errors() const;
   ~MetricsHttpServer();  // Stop()s
 
   // The bound "host:port".

@@ -1,5 +1,7 @@
 #include "server/model_loader.h"
 
+#include <sys/stat.h>
+
 #include <chrono>
 #include <filesystem>
 #include <system_error>
@@ -15,6 +17,12 @@ int64_t FileModificationTimeNs(const std::string& path) {
   const auto time = std::filesystem::last_write_time(path, error);
   if (error) return 0;
   return std::chrono::duration_cast<std::chrono::nanoseconds>(time.time_since_epoch()).count();
+}
+
+FileIdentity IdentifyFile(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return {};
+  return {static_cast<uint64_t>(st.st_dev), static_cast<uint64_t>(st.st_ino)};
 }
 
 StatusOr<std::shared_ptr<const LoadedModel>> ModelLoader::Load(const ModelSpec& spec) const {
@@ -35,6 +43,7 @@ StatusOr<std::shared_ptr<const LoadedModel>> ModelLoader::Load(const ModelSpec& 
   auto loaded = std::make_shared<LoadedModel>();
   loaded->spec = spec;
   loaded->file_mtime_ns = file.modification_time_ns();
+  loaded->file_identity = {file.device(), file.inode()};
   if (options_.budget) {
     auto reserved = options_.budget->Reserve(file.size(), "'" + file_name + "'");
     if (!reserved.ok()) return reserved.status().WithContext(context);

@@ -106,7 +106,7 @@ Status ParseNode(const YAML::Node& root, ServerConfig* config) {
   CPFLOC_RETURN_IF_ERROR(CheckKeys(root, "top level",
                                    {"listen", "metrics_listen", "workers", "queue_limit", "limits",
                                     "shutdown_grace_seconds", "drain_timeout_seconds",
-                                    "retain_freed_memory_mb", "tls", "localizer", "models",
+                                    "listener_stall_seconds", "retain_freed_memory_mb", "tls", "localizer", "models",
                                     "admin", "auth", "metrics", "reflection"}));
   CPFLOC_RETURN_IF_ERROR(Read(root, "reflection", &config->reflection));
   if (const YAML::Node admin = root["admin"]) {
@@ -143,19 +143,21 @@ Status ParseNode(const YAML::Node& root, ServerConfig* config) {
   CPFLOC_RETURN_IF_ERROR(Read(root, "queue_limit", &config->queue_limit));
   CPFLOC_RETURN_IF_ERROR(Read(root, "shutdown_grace_seconds", &config->shutdown_grace_seconds));
   CPFLOC_RETURN_IF_ERROR(Read(root, "drain_timeout_seconds", &config->drain_timeout_seconds));
+  CPFLOC_RETURN_IF_ERROR(Read(root, "listener_stall_seconds", &config->listener_stall_seconds));
   CPFLOC_RETURN_IF_ERROR(Read(root, "retain_freed_memory_mb", &config->retain_freed_memory_mb));
   if (const YAML::Node tls = root["tls"]) CPFLOC_RETURN_IF_ERROR(ReadTls(tls, "tls", &config->tls));
   if (const YAML::Node limits = root["limits"]) {
     CPFLOC_RETURN_IF_ERROR(CheckKeys(limits, "limits",
                                      {"max_features_per_request", "max_image_dimension",
                                       "max_message_bytes", "max_models", "max_mapped_bytes",
-                                      "max_failed_models"}));
+                                      "max_failed_models", "max_connections"}));
     CPFLOC_RETURN_IF_ERROR(Read(limits, "max_models", &config->max_models));
     CPFLOC_RETURN_IF_ERROR(Read(limits, "max_mapped_bytes", &config->max_mapped_bytes));
     CPFLOC_RETURN_IF_ERROR(Read(limits, "max_failed_models", &config->max_failed_models));
     CPFLOC_RETURN_IF_ERROR(Read(limits, "max_features_per_request", &config->max_features_per_request));
     CPFLOC_RETURN_IF_ERROR(Read(limits, "max_image_dimension", &config->max_image_dimension));
     CPFLOC_RETURN_IF_ERROR(Read(limits, "max_message_bytes", &config->max_message_bytes));
+    CPFLOC_RETURN_IF_ERROR(Read(limits, "max_connections", &config->max_connections));
   }
   if (const YAML::Node localizer = root["localizer"]) {
     CPFLOC_RETURN_IF_ERROR(CheckKeys(localizer, "localizer", {"preset", "verify_checksums"}));
@@ -193,6 +195,8 @@ Status ServerConfig::Validate() const {
   CPFLOC_RETURN_IF_ERROR(InRange("limits.max_message_bytes", max_message_bytes, 1024, 1 << 30));
   CPFLOC_RETURN_IF_ERROR(InRange("shutdown_grace_seconds", shutdown_grace_seconds, 0, 3600));
   CPFLOC_RETURN_IF_ERROR(InRange("drain_timeout_seconds", drain_timeout_seconds, 0, 3600));
+  CPFLOC_RETURN_IF_ERROR(InRange("listener_stall_seconds", listener_stall_seconds, 0.5, 600));
+  CPFLOC_RETURN_IF_ERROR(InRange("limits.max_connections", max_connections, 0, 1000000));
   CPFLOC_RETURN_IF_ERROR(InRange("retain_freed_memory_mb", retain_freed_memory_mb, 0, 1024));
   CPFLOC_RETURN_IF_ERROR(InRange("limits.max_models", max_models, 1, 100000));
   CPFLOC_RETURN_IF_ERROR(InRange("limits.max_mapped_bytes", static_cast<double>(max_mapped_bytes),

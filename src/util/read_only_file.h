@@ -39,6 +39,9 @@ class ReadOnlyFile {
   const std::string& name() const { return name_; }
   bool is_regular() const { return S_ISREG(stat_.st_mode); }
   uint64_t size() const { return static_cast<uint64_t>(stat_.st_size); }
+  // The opened inode (the same file at the path has the same pair).
+  uint64_t device() const { return static_cast<uint64_t>(stat_.st_dev); }
+  uint64_t inode() const { return static_cast<uint64_t>(stat_.st_ino); }
   int64_t modification_time_ns() const;
   // "a regular file", "a directory", "a FIFO", "a character device", "a block device",
   // "a socket" (for messages).
