@@ -333,7 +333,6 @@ void LocalizationServer::Shutdown(std::chrono::milliseconds grace) {
   }
   // Admin calls (a load or reload) finish or are cancelled at once: the process is stopping.
   if (admin_grpc_server_) admin_grpc_server_->Shutdown(std::chrono::system_clock::now());
-  }
   if (!admin_socket_path_.empty()) ::unlink(admin_socket_path_.c_str());
   if (workers_) workers_->Join();
   if (admin_) admin_->Join();

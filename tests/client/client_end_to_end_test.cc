@@ -2,11 +2,13 @@
 // server on an ephemeral port announced through --port-file), on the castle dataset.
 #include <gtest/gtest.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <signal.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -638,23 +640,80 @@ TEST_F(ClientEndToEnd, LoadBacksOffWhenTheServerStops) {
   EXPECT_GT(report["connection_backoff_seconds"].get<double>(), 1.0) << report.dump();
 }
 
+// A loopback port whose connections are accepted and closed at once, counting the attempts, until
+// Release(): a client dialling it gets UNAVAILABLE, and the test knows when it has tried.
+class RefusingPort {
+ public:
+  RefusingPort() {
+    // CLOEXEC: the client child process must not inherit (and keep listening on) this port.
+    fd_ = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    const int one = 1;
+    setsockopt(fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof(one));
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t length = sizeof(address);
+    if (bind(fd_, reinterpret_cast<sockaddr*>(&address), sizeof(address)) != 0 || listen(fd_, 16) != 0 ||
+        getsockname(fd_, reinterpret_cast<sockaddr*>(&address), &length) != 0) {
+      return;
+    }
+    port_ = ntohs(address.sin_port);
+    acceptor_ = std::thread([this] {
+      while (!stop_) {
+        pollfd ready{fd_, POLLIN, 0};
+        if (poll(&ready, 1, 20) <= 0) continue;
+        const int connection = accept4(fd_, nullptr, nullptr, SOCK_CLOEXEC);
+        if (connection < 0) continue;
+        close(connection);
+        ++accepted_;
+      }
+    });
+  }
+  ~RefusingPort() { Release(); }
+  int port() const { return port_; }
+  // Waits (bounded) until a client has dialled at least `attempts` times.
+  bool WaitForAttempts(int attempts, std::chrono::seconds limit) const {
+    const auto end = std::chrono::steady_clock::now() + limit;
+    while (accepted_ < attempts && std::chrono::steady_clock::now() < end) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return accepted_ >= attempts;
+  }
+  void Release() {
+    stop_ = true;
+    if (acceptor_.joinable()) acceptor_.join();
+    if (fd_ >= 0) close(fd_);
+    fd_ = -1;
+  }
+
+ private:
+  int fd_ = -1;
+  int port_ = 0;
+  std::atomic<bool> stop_{false};
+  std::atomic<int> accepted_{0};
+  std::thread acceptor_;
+};
+
 // UNAVAILABLE is retried with backoff: a client started before its server gets its answer.
 TEST_F(ClientEndToEnd, RetriesUntilTheServerComesUp) {
   CPFLOC_CASTLE_SERVER(c);
-  const int port = ClosedPort();
-  ASSERT_GT(port, 0);
-  const std::string address = "127.0.0.1:" + std::to_string(port);
+  RefusingPort refusing;
+  ASSERT_GT(refusing.port(), 0);
+  const std::string address = "127.0.0.1:" + std::to_string(refusing.port());
   ProcessResult run;
   std::thread client([&] {
-    run = Client({"localize", "--server", address, "--model", "castle", "--features", c.features, "--attempts", "12",
+    run = Client({"localize", "--server", address, "--model", "castle", "--features", c.features, "--attempts", "30",
                   "--backoff", "0.1", "--max-backoff", "0.5", "--json", "0002.jpg"});
   });
-  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  // The server starts only once the client has been turned away, however slow the machine is.
+  const bool turned_away = refusing.WaitForAttempts(1, std::chrono::seconds(60));
+  refusing.Release();
   const ScopedDir dir{MakeTempDir("cpfloc-client-late")};  // outlives the server below
   ServerProcess late;
   const bool started =
       late.Start(CPFLOC_SERVER_BINARY, {"--model", "castle=" + c.dir + "/castle.cpfm"}, dir.path, address);
   client.join();
+  ASSERT_TRUE(turned_away) << "the client never dialled " << address;
   ASSERT_TRUE(started) << late.error();
   EXPECT_EQ(late.Stop(SIGTERM), 0);
   ASSERT_EQ(run.exit_code, 0) << run.err;

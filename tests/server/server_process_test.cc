@@ -88,13 +88,15 @@ TEST(ServerProcess, SigtermDuringLoadCompletesRequestsInFlight) {
   const std::string dir = testing::MakeTempDir("cpfloc-server-process");
   ChildServer child;
   ASSERT_TRUE(child.Start({"--listen", "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0", "--workers", "1",
-                           "--shutdown-grace", "3", "--model", "castle=" + castle.castle_path},
+                           "--shutdown-grace", "10", "--model", "castle=" + castle.castle_path},
                           dir + "/ports.txt"));
   auto channel = testing::Connect(child.address());
   auto stub = v1::Localization::NewStub(channel);
 
-  // Many requests queued behind one worker; SIGTERM once the server holds some of them.
-  constexpr int kRequests = 16;
+  // Many requests queued behind one worker; SIGTERM once the server holds some of them. Four times
+  // as many requests as must be held, so that the backlog outlasts the polling on a loaded machine.
+  constexpr int kHeld = 8;
+  constexpr int kRequests = 4 * kHeld;
   std::vector<v1::LocalizeRequest> requests;
   for (int i = 0; i < kRequests; ++i) {
     requests.push_back(testing::MakeLocalizeRequest(castle.loaded_queries[i % 6], "castle", std::to_string(i)));
@@ -113,13 +115,15 @@ TEST(ServerProcess, SigtermDuringLoadCompletesRequestsInFlight) {
       if (--remaining == 0) done.notify_all();
     });
   }
+  // Bounded by time, not by polls: on a loaded machine the requests trickle in for a while.
   double held = 0;
-  for (int i = 0; i < 2000 && held < kRequests / 2; ++i) {
+  const auto poll_until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (held < kHeld && std::chrono::steady_clock::now() < poll_until) {
     const std::string metrics = testing::HttpGet(child.metrics_address(), "/metrics");
     held = testing::MetricValue(metrics, "cpfloc_queue_depth") +
            testing::MetricValue(metrics, "cpfloc_requests_running");
   }
-  EXPECT_GE(held, kRequests / 2) << "the requests did not queue up";
+  EXPECT_GE(held, kHeld) << "the requests did not queue up";
   const int exit_code = child.StopWith(SIGTERM);
   {
     std::unique_lock lock(mutex);

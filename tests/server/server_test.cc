@@ -629,8 +629,9 @@ TEST_F(ServerTest, DrainAnswersUnavailableAndStopsOnceTheWorkIsDone) {
 // while it is written, and opened again (validated) when its writer closes it.
 TEST_F(ServerTest, ModelFileWrittenInPlaceIsRefusedThenRevalidated) {
   CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
-  const std::string dir = testing::MakeTempDir("cpfloc-in-place");
-  const std::string path = dir + "/copy.cpfm";
+  // Inside the folder ModelAdmin may load from (admin.allowed_roots).
+  const std::string path = castle_->directory + "/copy-in-place.cpfm";
+  std::filesystem::remove(path);
   std::filesystem::copy_file(castle_->castle_path, path);
   v1::ModelStatus loaded;
   {
@@ -671,11 +672,13 @@ TEST_F(ServerTest, ModelFileWrittenInPlaceIsRefusedThenRevalidated) {
   const std::string junk(64, '\x5a');
   ASSERT_EQ(::pwrite(damage, junk.data(), junk.size(), 1 << 20), static_cast<ssize_t>(junk.size()));
   ::close(damage);
-  EXPECT_TRUE(wait_for([&] { return state() == ModelState::kFailed; }));
-  EXPECT_EQ(Localize(request, &response).error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  // A model loaded through ModelAdmin that fails validation is forgotten, not listed as failed
+  // (only config models are kept as failed entries, bounded by limits.max_failed_models).
+  EXPECT_TRUE(wait_for([&] { return !server_->models().Get("copy").ok(); }));
+  EXPECT_EQ(Localize(request, &response).error_code(), grpc::StatusCode::NOT_FOUND);
   // The other models were never touched.
   EXPECT_TRUE(Localize(testing::MakeLocalizeRequest(castle_->loaded_queries[0], "castle", "x"), &response).ok());
-  std::filesystem::remove_all(dir);
+  std::filesystem::remove(path);
 }
 
 }  // namespace
