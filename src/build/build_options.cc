@@ -1,6 +1,7 @@
 #include "build/build_options.h"
 
 #include <algorithm>
+#include <cmath>
 
 namespace cpfloc {
 
@@ -8,6 +9,22 @@ Status BuildOptions::Validate() const {
   if (sparse_dir.empty()) return InvalidArgumentError("--sparse is required (COLMAP model folder)");
   if (database_path.empty()) return InvalidArgumentError("--database is required (COLMAP database)");
   if (out_path.empty()) return InvalidArgumentError("--out is required (model file to write)");
+  for (size_t i = 0; i < more_reconstructions.size(); ++i) {
+    const ReconstructionInput& input = more_reconstructions[i];
+    const std::string which = "reconstruction " + std::to_string(i + 2);
+    if (input.sparse_dir.empty()) {
+      return InvalidArgumentError(which + ": --sparse is missing (--database '" +
+                                  input.database_path + "' has no COLMAP model folder)");
+    }
+    if (input.database_path.empty()) {
+      return InvalidArgumentError(which + ": --database is missing (--sparse '" +
+                                  input.sparse_dir + "' has no COLMAP database)");
+    }
+  }
+  if (!std::isfinite(scene_gap_m) || scene_gap_m < 0 || scene_gap_m > 1e7) {
+    return InvalidArgumentError("--scene-gap (scene_gap_m) is " + std::to_string(scene_gap_m) +
+                                "; must be in [0, 1e7] metres");
+  }
   if (signature_bits != 64 && signature_bits != 128) {
     return InvalidArgumentError("--bits (signature_bits) is " + std::to_string(signature_bits) +
                                 "; supported values are 64 and 128");
@@ -34,6 +51,41 @@ Status BuildOptions::Validate() const {
   if (num_threads < 1 || num_threads > 256) {
     return InvalidArgumentError("num_threads is " + std::to_string(num_threads) +
                                 "; must be in [1, 256]");
+  }
+  return Status::Ok();
+}
+
+std::vector<ReconstructionInput> BuildOptions::Reconstructions() const {
+  std::vector<ReconstructionInput> all = {{sparse_dir, database_path}};
+  all.insert(all.end(), more_reconstructions.begin(), more_reconstructions.end());
+  return all;
+}
+
+Status SetReconstructionPairs(const std::vector<std::string>& sparse_dirs,
+                              const std::vector<std::string>& database_paths,
+                              BuildOptions* options) {
+  const size_t pairs = std::max(sparse_dirs.size(), database_paths.size());
+  for (size_t i = 0; i < pairs; ++i) {
+    const std::string which = "reconstruction " + std::to_string(i + 1) + " of " +
+                              std::to_string(pairs);
+    if (i >= database_paths.size()) {
+      return InvalidArgumentError(which + ": --sparse '" + sparse_dirs[i] +
+                                  "' has no --database (" + std::to_string(sparse_dirs.size()) +
+                                  " --sparse, " + std::to_string(database_paths.size()) +
+                                  " --database; give them in pairs, in the same order)");
+    }
+    if (i >= sparse_dirs.size()) {
+      return InvalidArgumentError(which + ": --database '" + database_paths[i] +
+                                  "' has no --sparse (" + std::to_string(sparse_dirs.size()) +
+                                  " --sparse, " + std::to_string(database_paths.size()) +
+                                  " --database; give them in pairs, in the same order)");
+    }
+  }
+  options->sparse_dir = pairs > 0 ? sparse_dirs[0] : "";
+  options->database_path = pairs > 0 ? database_paths[0] : "";
+  options->more_reconstructions.clear();
+  for (size_t i = 1; i < pairs; ++i) {
+    options->more_reconstructions.push_back({sparse_dirs[i], database_paths[i]});
   }
   return Status::Ok();
 }

@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "colmap/reconstruction_io.h"
 #include "util/status.h"
@@ -11,9 +12,23 @@ namespace cpfloc {
 
 enum class DescriptorInput { kAuto, kRootSift, kSift };
 
+// One reconstruction of a map: a COLMAP sparse model and the database it was built from.
+struct ReconstructionInput {
+  std::string sparse_dir;
+  std::string database_path;
+};
+
 struct BuildOptions {
+  // The first reconstruction (`--sparse A --database A.db`): it keeps its frame and its ids, so
+  // its queries' reference poses stay valid in the model.
   std::string sparse_dir;     // COLMAP sparse model folder (text or binary)
   std::string database_path;  // COLMAP SQLite database with the map images' features
+  // Further reconstructions served as one map with the first (`--sparse B --database B.db ...`,
+  // city tiles built separately): each is translated so that no two scenes' bounding boxes
+  // (points and camera centres) come closer than scene_gap_m, and its point / image / camera
+  // ids are shifted past those of the reconstructions before it.
+  std::vector<ReconstructionInput> more_reconstructions;
+  double scene_gap_m = 1000.0;
   std::string out_path;       // model file to write (atomically)
   colmap::ModelFormat sparse_format = colmap::ModelFormat::kAuto;
   // RootSIFT is COLMAP's default; plain SIFT is converted (METHOD.md "descriptors").
@@ -42,7 +57,16 @@ struct BuildOptions {
   int num_threads = 2;
 
   Status Validate() const;
+  // The first reconstruction followed by more_reconstructions.
+  std::vector<ReconstructionInput> Reconstructions() const;
 };
+
+// Pairs the i-th --sparse with the i-th --database (the command line's repeated pairs) into
+// options->sparse_dir / database_path and more_reconstructions. A pair with a missing half is an
+// error naming the unpaired argument.
+Status SetReconstructionPairs(const std::vector<std::string>& sparse_dirs,
+                              const std::vector<std::string>& database_paths,
+                              BuildOptions* options);
 
 // The automatic vocabulary size for a map with `num_descriptors` descriptors.
 uint32_t ChooseNumWords(const BuildOptions& options, uint64_t num_descriptors);

@@ -36,17 +36,32 @@ void ParallelChunks(size_t count, int threads, F&& f) {
 StatusOr<MapObservations> GatherMapObservations(const colmap::Reconstruction& reconstruction,
                                                 const colmap::FeatureDatabase& database,
                                                 const std::string& sparse_dir) {
+  MapObservations obs;
+  CPFLOC_RETURN_IF_ERROR(AppendMapObservations(reconstruction, database, sparse_dir, 0, 0, &obs));
+  return obs;
+}
+
+Status AppendMapObservations(const colmap::Reconstruction& reconstruction,
+                             const colmap::FeatureDatabase& database, const std::string& sparse_dir,
+                             uint32_t first_point, uint32_t first_image, MapObservations* out) {
   std::unordered_map<uint32_t, uint32_t> image_index;
   for (const auto& [image_id, image] : reconstruction.images) {
     image_index.emplace(image_id, static_cast<uint32_t>(image_index.size()));
   }
+  size_t track_elements = 0;
+  for (const auto& [point_id, point3d] : reconstruction.points3D) track_elements += point3d.track.size();
+  MapObservations& obs = *out;
+  const size_t first_observation = obs.size();
+  // Exact reservations: a map made of several reconstructions grows these arrays once per
+  // reconstruction, and the descriptors are most of the build's memory.
+  obs.point_index.reserve(first_observation + track_elements);
+  obs.image_index.reserve(first_observation + track_elements);
   // Observations grouped per image so each image's descriptor blob is read once.
   struct PerImage {
-    std::vector<std::pair<uint32_t, uint32_t>> point2d_and_observation;
+    std::vector<std::pair<uint32_t, size_t>> point2d_and_observation;
   };
   std::vector<PerImage> per_image(image_index.size());
-  MapObservations obs;
-  uint32_t point = 0;
+  uint32_t point = first_point;
   for (const auto& [point_id, point3d] : reconstruction.points3D) {
     if (point3d.track.empty()) {
       return InvalidArgumentError("point3D " + std::to_string(point_id) + " in " + sparse_dir +
@@ -59,13 +74,14 @@ StatusOr<MapObservations> GatherMapObservations(const colmap::Reconstruction& re
                                     " is observed by unknown image id " +
                                     std::to_string(element.image_id));
       }
-      per_image[it->second].point2d_and_observation.emplace_back(
-          element.point2D_idx, static_cast<uint32_t>(obs.point_index.size()));
+      per_image[it->second].point2d_and_observation.emplace_back(element.point2D_idx,
+                                                                 obs.point_index.size());
       obs.point_index.push_back(point);
-      obs.image_index.push_back(it->second);
+      obs.image_index.push_back(first_image + it->second);
     }
     ++point;
   }
+  obs.descriptors.reserve(obs.size() * kDim);
   obs.descriptors.resize(obs.size() * kDim);
 
   std::vector<uint32_t> image_ids(image_index.size());
@@ -85,24 +101,28 @@ StatusOr<MapObservations> GatherMapObservations(const colmap::Reconstruction& re
             database.path());
       }
       std::copy_n(descriptors.data.data() + static_cast<size_t>(point2d) * kDim, kDim,
-                  obs.descriptors.data() + static_cast<size_t>(observation) * kDim);
+                  obs.descriptors.data() + observation * kDim);
     }
   }
-  return obs;
+  return Status::Ok();
 }
 
 // Integer mean descriptors per (point, word) entry; entries ordered by word, then point.
 
-std::string ConvertToRootSift(DescriptorInput input, MapObservations* observations) {
+std::string ConvertToRootSift(DescriptorInput input, MapObservations* observations,
+                              size_t first_observation) {
   DescriptorKind kind = DescriptorKind::kRootSift;
   if (input == DescriptorInput::kSift) kind = DescriptorKind::kSift;
+  const size_t count = observations->size() - std::min(first_observation, observations->size());
   if (input == DescriptorInput::kAuto) {
-    kind = DetectDescriptorKind(observations->descriptors,
-                                std::min<size_t>(observations->size(), 20000));
+    kind = DetectDescriptorKind(
+        std::span<const uint8_t>(observations->descriptors.data() + first_observation * kDim,
+                                 count * kDim),
+        std::min<size_t>(count, 20000));
   }
   if (kind == DescriptorKind::kRootSift) return "rootsift";
   uint8_t converted[kDim];
-  for (size_t i = 0; i < observations->size(); ++i) {
+  for (size_t i = first_observation; i < observations->size(); ++i) {
     uint8_t* d = observations->descriptors.data() + i * kDim;
     SiftToRootSift(d, converted);
     std::copy_n(converted, kDim, d);

@@ -30,9 +30,19 @@ StatusOr<MapObservations> GatherMapObservations(const colmap::Reconstruction& re
                                                 const colmap::FeatureDatabase& database,
                                                 const std::string& sparse_dir);
 
+// The same, appended to `observations` with the point and image indices shifted by
+// `first_point` / `first_image` (one reconstruction of a map made of several). On error
+// `observations` may hold a partial reconstruction.
+Status AppendMapObservations(const colmap::Reconstruction& reconstruction,
+                             const colmap::FeatureDatabase& database, const std::string& sparse_dir,
+                             uint32_t first_point, uint32_t first_image,
+                             MapObservations* observations);
+
 // RootSIFT is used as is; plain SIFT (given, or detected when `input` is kAuto) is converted in
-// place (METHOD.md "descriptors"). Returns "rootsift" or "sift (converted to rootsift)".
-std::string ConvertToRootSift(DescriptorInput input, MapObservations* observations);
+// place (METHOD.md "descriptors"), for the observations from `first_observation` on. Returns
+// "rootsift" or "sift (converted to rootsift)".
+std::string ConvertToRootSift(DescriptorInput input, MapObservations* observations,
+                              size_t first_observation = 0);
 
 // The word of every observation, on `num_threads` threads.
 StatusOr<std::vector<uint32_t>> AssignObservationsToWords(const Quantizer& quantizer,

@@ -53,6 +53,56 @@ std::string PerUnit(double bytes_per_unit, const std::string& unit) {
   return FormatFixed(bytes_per_unit, bytes_per_unit < 100 ? 2 : 1) + " B/" + unit;
 }
 
+// The reconstructions the metadata lists; malformed entries are skipped (the metadata is
+// provenance, not something the localizer depends on).
+std::vector<InspectSourceRow> SourcesFromMetadata(const nlohmann::json& metadata,
+                                                  const InspectReport& report) {
+  std::vector<InspectSourceRow> rows;
+  if (!metadata.is_object()) return rows;
+  auto text = [](const nlohmann::json& j, const char* key) {
+    const auto it = j.find(key);
+    return it != j.end() && it->is_string() ? it->get<std::string>() : std::string();
+  };
+  auto number = [](const nlohmann::json& j, const char* key, auto fallback) {
+    const auto it = j.find(key);
+    return it != j.end() && it->is_number() ? it->get<decltype(fallback)>() : fallback;
+  };
+  const auto sources = metadata.find("sources");
+  if (sources != metadata.end() && sources->is_array()) {
+    for (const nlohmann::json& source : *sources) {
+      if (!source.is_object()) continue;
+      InspectSourceRow row;
+      row.sparse_dir = text(source, "sparse_dir");
+      row.database = text(source, "database");
+      row.num_points = number(source, "points", uint64_t{0});
+      row.num_images = number(source, "images", uint64_t{0});
+      row.num_cameras = number(source, "cameras", uint64_t{0});
+      row.first_point = number(source, "first_point", uint64_t{0});
+      row.first_image = number(source, "first_image", uint64_t{0});
+      row.max_position_error_m = number(source, "max_position_error_m", -1.0);
+      const auto offset = source.find("offset");
+      if (offset != source.end() && offset->is_array() && offset->size() == 3) {
+        for (int k = 0; k < 3; ++k) {
+          if ((*offset)[k].is_number()) row.offset[k] = (*offset)[k].get<double>();
+        }
+      }
+      rows.push_back(std::move(row));
+    }
+    return rows;
+  }
+  const auto source = metadata.find("source");
+  if (source != metadata.end() && source->is_object()) {
+    InspectSourceRow row;
+    row.sparse_dir = text(*source, "sparse_dir");
+    row.database = text(*source, "database");
+    row.num_points = report.num_points;
+    row.num_images = report.num_images;
+    row.num_cameras = report.num_cameras;
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
 }  // namespace
 
 std::string FormatBytes(uint64_t bytes) {
@@ -79,6 +129,8 @@ InspectReport BuildInspectReport(const Model& model) {
   report.signature_bits = model.signature_bits();
   report.image_id_type = model.visibility().point_image_ids32.empty() ? "u16" : "u32";
   report.metadata_json = std::string(model.metadata_json());
+  report.sources =
+      SourcesFromMetadata(nlohmann::json::parse(report.metadata_json, nullptr, false), report);
 
   const std::vector<GroupSpec> group_specs = {
       {"vocabulary", {"VCOC", "VCWO", "VWRD"}, "word"},
@@ -165,6 +217,23 @@ std::string RenderInspectText(const InspectReport& report) {
   };
   out += "\n" + RenderTable(counts, {false, false});
 
+  if (!report.sources.empty()) {
+    std::vector<std::vector<std::string>> sources = {
+        {"reconstruction", "points", "images", "cameras", "offset (m)", "position error", "sparse model"}};
+    for (size_t k = 0; k < report.sources.size(); ++k) {
+      const InspectSourceRow& row = report.sources[k];
+      sources.push_back({std::to_string(k + 1), std::to_string(row.num_points),
+                         std::to_string(row.num_images), std::to_string(row.num_cameras),
+                         FormatFixed(row.offset[0], 3) + ", " + FormatFixed(row.offset[1], 3) +
+                             ", " + FormatFixed(row.offset[2], 3),
+                         row.max_position_error_m < 0
+                             ? "-"
+                             : FormatFixed(1000 * row.max_position_error_m, 4) + " mm",
+                         row.sparse_dir});
+    }
+    out += "\n" + RenderTable(sources, {false, true, true, true, true, true, false});
+  }
+
   std::vector<std::vector<std::string>> groups = {{"part", "bytes", "share", "cost"}};
   for (const InspectGroupRow& group : report.groups) {
     groups.push_back({group.name, FormatBytes(group.bytes), FormatFixed(100 * group.share, 1) + "%",
@@ -199,6 +268,15 @@ nlohmann::json RenderInspectJson(const InspectReport& report) {
                    {"observations", report.num_observations},
                    {"signature_bits", report.signature_bits}};
   out["image_id_type"] = report.image_id_type;
+  out["sources"] = nlohmann::json::array();
+  for (const InspectSourceRow& row : report.sources) {
+    nlohmann::json source = {{"sparse_dir", row.sparse_dir},   {"database", row.database},
+                             {"points", row.num_points},       {"images", row.num_images},
+                             {"cameras", row.num_cameras},     {"first_point", row.first_point},
+                             {"first_image", row.first_image}, {"offset", row.offset}};
+    if (row.max_position_error_m >= 0) source["max_position_error_m"] = row.max_position_error_m;
+    out["sources"].push_back(std::move(source));
+  }
   out["groups"] = nlohmann::json::array();
   for (const InspectGroupRow& group : report.groups) {
     out["groups"].push_back({{"name", group.name},

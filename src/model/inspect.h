@@ -3,6 +3,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -35,6 +36,20 @@ struct InspectGroupRow {
   double bytes_per_unit = 0;
 };
 
+// One reconstruction of the map, from the build metadata ("sources"; a model built before
+// maps could hold several gives its one "source" with the model's counts).
+struct InspectSourceRow {
+  std::string sparse_dir;
+  std::string database;
+  uint64_t num_points = 0;
+  uint64_t num_images = 0;
+  uint64_t num_cameras = 0;
+  uint64_t first_point = 0;
+  uint64_t first_image = 0;
+  std::array<double, 3> offset{0, 0, 0};  // added to its world coordinates
+  double max_position_error_m = -1;       // -1: not recorded
+};
+
 struct InspectReport {
   std::string path;
   uint32_t format_version = 0;
@@ -50,6 +65,7 @@ struct InspectReport {
   std::string image_id_type;   // "u16" or "u32"
   std::vector<InspectSectionRow> sections;  // in file order
   std::vector<InspectGroupRow> groups;      // the last one is header, table and padding
+  std::vector<InspectSourceRow> sources;    // empty when the metadata names none
   std::string metadata_json;
 };
 

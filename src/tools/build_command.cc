@@ -8,7 +8,14 @@
 
 namespace cpfloc {
 
-int RunBuildCommand(const BuildOptions& options, bool json) {
+int RunBuildCommand(const BuildCommandOptions& command) {
+  BuildOptions options = command.build;
+  const bool json = command.json;
+  if (const Status paired = SetReconstructionPairs(command.sparse_dirs, command.database_paths, &options);
+      !paired.ok()) {
+    std::fprintf(stderr, "cpfloc build: %s\n", paired.ToString().c_str());
+    return 1;
+  }
   const StatusOr<BuildReport> report = BuildModel(options);
   if (!report.ok()) {
     std::fprintf(stderr, "cpfloc build: %s\n", report.status().ToString().c_str());
@@ -30,6 +37,8 @@ int RunBuildCommand(const BuildOptions& options, bool json) {
                                      {"embedding", r.seconds_embedding},
                                      {"writing", r.seconds_writing},
                                      {"total", r.seconds_total}}}};
+    j["sources"] = nlohmann::json::array();
+    for (const BuildSourceReport& source : r.sources) j["sources"].push_back(SourceReportJson(source));
     std::printf("%s\n", j.dump(2).c_str());
   } else {
     std::printf(
@@ -42,6 +51,17 @@ int RunBuildCommand(const BuildOptions& options, bool json) {
         static_cast<unsigned long long>(r.num_entries), r.descriptor_kind.c_str(),
         r.vocabulary_source.c_str(), r.seconds_reading, r.seconds_vocabulary,
         r.seconds_assignment, r.seconds_embedding, r.seconds_writing, r.seconds_total);
+    if (r.sources.size() > 1) {
+      std::printf("  reconstructions:\n");
+      for (size_t k = 0; k < r.sources.size(); ++k) {
+        const BuildSourceReport& source = r.sources[k];
+        std::printf("    %zu. %s: %u points, %u images, offset (%.3f, %.3f, %.3f) m, positions "
+                    "within %.3f mm\n",
+                    k + 1, source.sparse_dir.c_str(), source.num_points, source.num_images,
+                    source.offset[0], source.offset[1], source.offset[2],
+                    1000 * source.max_position_error_m);
+      }
+    }
   }
   return 0;
 }

@@ -3,13 +3,22 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "build/build_options.h"
 #include "synth/synth_options.h"
 
 namespace cpfloc {
 
-int RunBuildCommand(const BuildOptions& options, bool json);
+// `cpfloc build`: the i-th --sparse pairs with the i-th --database.
+struct BuildCommandOptions {
+  BuildOptions build;  // everything but the reconstructions' paths
+  std::vector<std::string> sparse_dirs;
+  std::vector<std::string> database_paths;
+  bool json = false;
+};
+
+int RunBuildCommand(const BuildCommandOptions& command);
 int RunInspectCommand(const std::string& model_path, bool json, bool verify_checksums);
 int RunSynthCommand(const synth::SynthOptions& options, const std::string& out_dir);
 

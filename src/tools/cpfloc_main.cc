@@ -15,10 +15,19 @@
 
 namespace {
 
-void AddBuildCommand(CLI::App& app, cpfloc::BuildOptions& o, bool& json) {
-  auto* cmd = app.add_subcommand("build", "Build a compact model from a COLMAP reconstruction");
-  cmd->add_option("--sparse", o.sparse_dir, "COLMAP sparse model folder (text or binary)")->required();
-  cmd->add_option("--database", o.database_path, "COLMAP SQLite database of the map images")->required();
+void AddBuildCommand(CLI::App& app, cpfloc::BuildCommandOptions& c) {
+  cpfloc::BuildOptions& o = c.build;
+  auto* cmd = app.add_subcommand("build", "Build a compact model from one or more COLMAP reconstructions");
+  cmd->add_option("--sparse", c.sparse_dirs,
+                  "COLMAP sparse model folder (text or binary); repeat with --database for a map "
+                  "made of several reconstructions (the first keeps its frame)")
+      ->required();
+  cmd->add_option("--database", c.database_paths,
+                  "COLMAP SQLite database of the map images, one per --sparse, same order")
+      ->required();
+  cmd->add_option("--scene-gap", o.scene_gap_m,
+                  "Several reconstructions: least distance in metres between two scenes' "
+                  "bounding boxes");
   cmd->add_option("--out", o.out_path, "Model file to write (atomically)")->required();
   cmd->add_option("--words", o.num_words,
                   "Vocabulary size K (0: automatic, about one word per "
@@ -51,7 +60,7 @@ void AddBuildCommand(CLI::App& app, cpfloc::BuildOptions& o, bool& json) {
          },
          "COLMAP model format: auto, text or binary")
       ->check(CLI::IsMember({"auto", "text", "binary"}));
-  cmd->add_flag("--json", json, "Print the build report as JSON");
+  cmd->add_flag("--json", c.json, "Print the build report as JSON");
 }
 
 void AddSynthCommand(CLI::App& app, cpfloc::synth::SynthOptions& o, std::string& out_dir) {
@@ -168,9 +177,8 @@ int main(int argc, char** argv) {
   app.add_flag("-v,--verbose", verbose, "Debug logging");
   app.add_flag("-q,--quiet", quiet, "Only warnings and errors; no progress output");
 
-  cpfloc::BuildOptions build_options;
-  bool build_json = false;
-  AddBuildCommand(app, build_options, build_json);
+  cpfloc::BuildCommandOptions build_options;
+  AddBuildCommand(app, build_options);
 
   std::string inspect_path;
   bool inspect_json = false, inspect_verify = false;
@@ -207,7 +215,7 @@ int main(int argc, char** argv) {
   spdlog::set_level(verbose ? spdlog::level::debug : quiet ? spdlog::level::warn : spdlog::level::info);
   if (quiet) cpfloc::Progress::SetQuiet(true);
 
-  if (app.got_subcommand("build")) return cpfloc::RunBuildCommand(build_options, build_json);
+  if (app.got_subcommand("build")) return cpfloc::RunBuildCommand(build_options);
   if (app.got_subcommand("inspect")) return cpfloc::RunInspectCommand(inspect_path, inspect_json, inspect_verify);
   if (app.got_subcommand("localize")) return cpfloc::RunLocalizeCommand(localize_options);
   if (app.got_subcommand("eval")) return cpfloc::RunEvalCommand(eval_options);

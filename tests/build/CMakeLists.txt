@@ -5,6 +5,8 @@ cpfloc_add_test(build_tests
     model_builder_test.cc
     castle_build_test.cc
     build_command_test.cc
+    merged_build_test.cc
+    scene_placement_test.cc
   LIBS cpfloc_build cpfloc_colmap cpfloc_model cpfloc_index SQLite::SQLite3
        nlohmann_json::nlohmann_json)
 # The CLI tests run the real binary: build it first and tell the tests where it is.

@@ -328,6 +328,88 @@ TEST_F(BuildCommandTest, MoreWordsThanDescriptorsReportsTheWordsTrained) {
             (*model)->num_words());
 }
 
+// --- Maps made of several reconstructions: repeated --sparse / --database pairs.
+
+class MergedBuildCommandTest : public BuildCommandTest {
+ protected:
+  void SetUp() override {
+    BuildCommandTest::SetUp();
+    // Near the origin: the fixture's cameras stand there whatever its points' offset, and the
+    // scenes' boxes include the camera centres.
+    build_testing::SceneOptions first, second;
+    for (int k = 0; k < 3; ++k) first.coordinate_offset[k] = second.coordinate_offset[k] = 0;
+    second.seed = 5;
+    second.num_images = 4;
+    a_ = WriteScene(MakeScene(first), dir_ + "/a");
+    b_ = WriteScene(MakeScene(second), dir_ + "/b");
+  }
+  static std::string Pair(const WrittenScene& w) {
+    return " --sparse " + Quote(w.sparse_dir) + " --database " + Quote(w.database_path);
+  }
+  WrittenScene a_, b_;
+};
+
+TEST_F(MergedBuildCommandTest, BuildsOneModelAndInspectListsTheSources) {
+  const CommandResult result =
+      RunCpfloc("build -q" + Pair(a_) + Pair(b_) + " --scene-gap 250 --words 16 --json --out " +
+                Quote(out_));
+  ASSERT_EQ(result.exit_code, 0) << result.output;
+  const auto report = nlohmann::json::parse(result.output, nullptr, false);
+  ASSERT_FALSE(report.is_discarded()) << result.output;
+  ASSERT_EQ(report["sources"].size(), 2u);
+  EXPECT_EQ(report["points"], report["sources"][0]["points"].get<uint64_t>() +
+                                  report["sources"][1]["points"].get<uint64_t>());
+  EXPECT_EQ(report["sources"][0]["offset"], (std::vector<double>{0, 0, 0}));
+  EXPECT_NE(report["sources"][1]["offset"], (std::vector<double>{0, 0, 0}));
+
+  const CommandResult text = RunCpfloc("inspect " + Quote(out_));
+  ASSERT_EQ(text.exit_code, 0) << text.output;
+  EXPECT_NE(text.output.find("reconstruction"), std::string::npos) << text.output;
+  EXPECT_NE(text.output.find(std::filesystem::absolute(b_.sparse_dir).lexically_normal().string()),
+            std::string::npos)
+      << text.output;
+  const CommandResult json = RunCpfloc("inspect --json " + Quote(out_));
+  ASSERT_EQ(json.exit_code, 0) << json.output;
+  const auto inspected = nlohmann::json::parse(json.output, nullptr, false);
+  ASSERT_FALSE(inspected.is_discarded()) << json.output;
+  ASSERT_EQ(inspected["sources"].size(), 2u);
+  EXPECT_EQ(inspected["sources"][1]["offset"], report["sources"][1]["offset"]);
+  EXPECT_EQ(inspected["sources"][1]["points"], report["sources"][1]["points"]);
+}
+
+TEST_F(MergedBuildCommandTest, PairWithAMissingHalfNamesTheArgument) {
+  ExpectFailure("build -q" + Pair(a_) + " --sparse " + Quote(b_.sparse_dir) + " --out " + Quote(out_),
+                {"reconstruction 2 of 2", "--sparse '" + b_.sparse_dir + "' has no --database"});
+  ExpectFailure("build -q" + Pair(a_) + " --database " + Quote(b_.database_path) + " --out " +
+                    Quote(out_),
+                {"reconstruction 2 of 2", "--database '" + b_.database_path + "' has no --sparse"});
+}
+
+TEST_F(MergedBuildCommandTest, DifferentDescriptorTypesNameTheReconstruction) {
+  build_testing::SceneOptions options;
+  options.seed = 9;
+  const Scene scene = MakeScene(options);
+  std::map<uint32_t, std::vector<uint8_t>> sift;
+  for (const auto& [id, d] : scene.descriptors) sift[id] = build_testing::RootSiftToL2Sift(d);
+  const WrittenScene sift_scene = WriteScene(scene, dir_ + "/sift", SparseFormat::kText, &sift);
+  ExpectFailure("build -q" + Pair(a_) + Pair(sift_scene) + " --words 16 --out " + Quote(out_),
+                {"reconstruction 2 of 2", sift_scene.database_path, "sift", "rootsift",
+                 a_.database_path});
+}
+
+TEST_F(MergedBuildCommandTest, EmptyReconstructionNamesTheArgument) {
+  build_testing::SceneOptions options;
+  options.num_points = 0;
+  const WrittenScene empty = WriteScene(MakeScene(options), dir_ + "/empty");
+  ExpectFailure("build -q" + Pair(a_) + Pair(empty) + " --words 16 --out " + Quote(out_),
+                {"reconstruction 2 of 2", "--sparse " + empty.sparse_dir, "no 3D points"});
+}
+
+TEST_F(MergedBuildCommandTest, BadSceneGap) {
+  ExpectFailure("build -q" + Pair(a_) + Pair(b_) + " --scene-gap -5 --out " + Quote(out_),
+                {"--scene-gap", "-5"});
+}
+
 // --- An existing model survives a failed build, and a good build replaces it cleanly.
 
 TEST_F(BuildCommandTest, ExistingModelUnchangedWhenBuildFails) {

@@ -186,6 +186,13 @@ TEST_F(CastleBuildTest, TextAndBinaryReadersGiveIdenticalModels) {
   EXPECT_NE(text_metadata["source"]["sparse_dir"], binary_metadata["source"]["sparse_dir"]);
   text_metadata["source"].erase("sparse_dir");
   binary_metadata["source"].erase("sparse_dir");
+  auto absolute = [](const std::string& p) {
+    return std::filesystem::absolute(p).lexically_normal().string();
+  };
+  EXPECT_EQ(text_metadata["sources"][0]["sparse_dir"], absolute(options_->sparse_dir));
+  EXPECT_EQ(binary_metadata["sources"][0]["sparse_dir"], absolute(binary_dir));
+  text_metadata["sources"][0].erase("sparse_dir");
+  binary_metadata["sources"][0].erase("sparse_dir");
   EXPECT_EQ(text_metadata, binary_metadata);
 }
 
