@@ -50,6 +50,7 @@ synth() {  # dir args...
 run_dataset castle "$data/strecha_castle_p30/map" "$data/strecha_castle_p30/queries" 5
 run_dataset castle_p19 "$data/strecha_castle_p30/map" "$data/strecha_castle_p19_on_p30/queries" 5
 run_dataset fountain "$data/strecha_fountain_p11/map" "$data/strecha_fountain_p11/queries" 5
+run_dataset south_building "$data/south_building/map" "$data/south_building/queries" 3
 
 synth "$out/synth_small"
 run_dataset synth_small "$out/synth_small/map" "$out/synth_small/queries" 3
