@@ -1,2 +1,3 @@
 add_executable(localize_bench localize_bench.cc)
-target_link_libraries(localize_bench PRIVATE cpfloc_pipeline cpfloc_features cpfloc_eval cpfloc_colmap)
+target_link_libraries(localize_bench PRIVATE cpfloc_pipeline cpfloc_features cpfloc_eval cpfloc_colmap
+                      nlohmann_json::nlohmann_json)

@@ -2,17 +2,31 @@
 // one thread. The "paper" configuration (plain final RANSAC, no refinement) runs in the same
 // process as the in-run baseline.
 //
-// localize_bench --model M --queries LIST --features DB_OR_DIR [--reference POSES]
-//                [--focal known|unknown] [--repeats N] [--limit N]
+// localize_bench --model M [--model M2 ...] [--label L ...] --queries LIST --features DB_OR_DIR
+//                [--reference POSES] [--focal known|unknown|known,unknown] [--repeats N]
+//                [--limit N] [--json FILE] [--plot PREFIX [--plot-title TEXT]]
+//
+// Several models (e.g. one map at growing sizes, scripts/scale_benchmark.sh) are measured in the
+// same run: every repeat localizes every query in every model, focal mode and configuration in
+// turn, so the latency ratios between them are not skewed by the machine's load drifting. A
+// summary table ends the output; --json writes it with per-query rows, --plot writes
+// PREFIX.localized.png and PREFIX.latency.png (against the models' point counts, log axis).
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <fstream>
+#include <limits>
 #include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "colmap/pose_file.h"
 #include "colmap/query_list.h"
+#include "eval/evaluation.h"
+#include "eval/plots.h"
 #include "eval/pose_error.h"
 #include "features/query_source.h"
 #include "pipeline/localizer.h"
@@ -23,11 +37,23 @@ namespace {
 
 using cpfloc::LocalizationResult;
 
+constexpr double kWithinPositionM = 0.25;
+constexpr double kWithinRotationDeg = 2.0;
+
 double Percentile(std::vector<double> v, double p) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
   const size_t i = std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5));
   return v[i];
+}
+
+// Type-7 quartiles over the finite values (the localized queries), NaN when there are none.
+std::array<double, 3> Quartiles(std::vector<double> values) {
+  values.erase(std::remove_if(values.begin(), values.end(), [](double v) { return !std::isfinite(v); }),
+               values.end());
+  std::sort(values.begin(), values.end());
+  return {cpfloc::eval::Quantile(values, 0.25), cpfloc::eval::Quantile(values, 0.5),
+          cpfloc::eval::Quantile(values, 0.75)};
 }
 
 std::vector<std::pair<std::string, double>> StageTimes(const LocalizationResult& r) {
@@ -43,26 +69,303 @@ std::vector<std::pair<std::string, double>> StageTimes(const LocalizationResult&
           {"total", p.total_ms}};
 }
 
+// The part of a model that holds the queries' own scene: the first reconstruction of a map made
+// of several ("sources" in the build metadata), the whole model otherwise.
+struct OwnScene {
+  uint32_t num_points = 0;
+  uint32_t num_images = 0;
+};
+
+OwnScene FirstSource(const cpfloc::Model& model) {
+  OwnScene own{model.num_points(), model.num_images()};
+  const auto metadata = nlohmann::json::parse(model.metadata_json(), nullptr, false);
+  if (metadata.is_object() && metadata.contains("sources") && metadata["sources"].is_array() &&
+      !metadata["sources"].empty()) {
+    const auto& first = metadata["sources"][0];
+    own.num_points = first.value("points", own.num_points);
+    own.num_images = first.value("images", own.num_images);
+  }
+  return own;
+}
+
+// One query's outcome in one run (first repeat) and its latency over all repeats.
+struct QueryOutcome {
+  bool localized = false;
+  std::string failure_reason;
+  double position_m = std::numeric_limits<double>::infinity();
+  double rotation_deg = std::numeric_limits<double>::infinity();
+  double focal = 0;
+  std::vector<double> total_ms;  // per repeat
+  LocalizationResult result;     // first repeat (diagnostics)
+};
+
+struct Run {
+  std::string label;  // the model's
+  size_t model = 0;
+  std::string focal;
+  std::string config;
+  cpfloc::LocalizerOptions options;
+  std::unique_ptr<cpfloc::Localizer> localizer;
+  std::map<std::string, std::vector<double>> times;
+  std::vector<std::string> stage_order;
+  std::vector<QueryOutcome> queries;
+};
+
+struct LoadedModel {
+  std::string path;
+  std::string label;
+  std::shared_ptr<const cpfloc::Model> model;
+  OwnScene own;
+};
+
 int Usage() {
   std::fprintf(stderr,
-               "usage: localize_bench --model M --queries LIST --features DB_OR_DIR "
-               "[--reference POSES] [--focal known|unknown] [--repeats N] [--limit N]\n");
+               "usage: localize_bench --model M [--model M2 ...] [--label L ...] --queries LIST "
+               "--features DB_OR_DIR [--reference POSES] [--focal known|unknown|known,unknown] "
+               "[--repeats N] [--limit N] [--json FILE] [--plot PREFIX [--plot-title TEXT]]\n");
   return 2;
+}
+
+std::vector<std::string> SplitCommas(const std::string& text) {
+  std::vector<std::string> parts;
+  size_t begin = 0;
+  while (begin <= text.size()) {
+    const size_t end = std::min(text.find(',', begin), text.size());
+    if (end > begin) parts.push_back(text.substr(begin, end - begin));
+    begin = end + 1;
+  }
+  return parts;
+}
+
+void PrintRun(const Run& run, size_t num_queries, bool with_reference, double baseline_median) {
+  size_t localized = 0, within = 0;
+  std::vector<double> positions, rotations, focals;
+  for (const QueryOutcome& q : run.queries) {
+    if (q.localized) ++localized;
+    if (q.localized && std::isfinite(q.position_m)) {
+      positions.push_back(q.position_m);
+      rotations.push_back(q.rotation_deg);
+      if (q.position_m <= kWithinPositionM && q.rotation_deg <= kWithinRotationDeg) ++within;
+    }
+    focals.push_back(q.focal);
+  }
+  const double total_median = Percentile(run.times.at("total"), 0.5);
+  std::printf("\n== %s: localized %zu/%zu", run.config.c_str(), localized, num_queries);
+  if (with_reference) {
+    std::printf(", within (0.25 m, 2 deg) %zu/%zu, position error median %.2f cm / max %.2f cm, "
+                "rotation median %.3f deg / max %.3f deg",
+                within, num_queries, 100 * Percentile(positions, 0.5),
+                100 * Percentile(positions, 1.0), Percentile(rotations, 0.5),
+                Percentile(rotations, 1.0));
+  }
+  std::printf("\n   focal median %.2f px, min %.2f, max %.2f\n", Percentile(focals, 0.5),
+              Percentile(focals, 0.0), Percentile(focals, 1.0));
+  std::printf("   %-20s %10s %10s %8s\n", "stage", "median ms", "p99 ms", "share");
+  for (const auto& stage : run.stage_order) {
+    const double median = Percentile(run.times.at(stage), 0.5);
+    std::printf("   %-20s %10.3f %10.3f %7.1f%%\n", stage.c_str(), median,
+                Percentile(run.times.at(stage), 0.99), total_median > 0 ? 100.0 * median / total_median : 0.0);
+  }
+  std::printf("   total median / paper-config median: %.2f\n", total_median / baseline_median);
+}
+
+// Medians over the queries of the per-stage counts, to see where a larger map loses the
+// correct matches; "own" counts refer to the queries' own scene (OwnScene).
+nlohmann::json StageCounts(const Run& run, const OwnScene& own) {
+  std::vector<double> matches, ratio, pool, images_ranked, visibility_pool, selected, aux, filtered,
+      final_inliers, own_inliers_share;
+  size_t top_image_own = 0, with_top_image = 0;
+  for (const QueryOutcome& q : run.queries) {
+    const auto& c = q.result.cascade;
+    const auto& p = q.result.pose;
+    matches.push_back(c.num_matches);
+    ratio.push_back(c.num_ratio_test_passed);
+    pool.push_back(c.num_pool);
+    images_ranked.push_back(c.num_images_ranked);
+    visibility_pool.push_back(c.num_visibility_pool);
+    selected.push_back(c.num_selected);
+    aux.push_back(p.auxiliary_inliers);
+    filtered.push_back(p.num_geometry_filtered);
+    final_inliers.push_back(p.final_inliers);
+    if (!c.top_k_images.empty()) {
+      ++with_top_image;
+      if (c.top_k_images.front().image_id < own.num_images) ++top_image_own;
+    }
+    if (!q.result.inlier_point_ids.empty()) {
+      const size_t in_own = std::count_if(q.result.inlier_point_ids.begin(), q.result.inlier_point_ids.end(),
+                                          [&](uint32_t id) { return id < own.num_points; });
+      own_inliers_share.push_back(static_cast<double>(in_own) / q.result.inlier_point_ids.size());
+    }
+  }
+  return {{"matches", Percentile(matches, 0.5)},
+          {"ratio_test_passed", Percentile(ratio, 0.5)},
+          {"pool", Percentile(pool, 0.5)},
+          {"images_ranked", Percentile(images_ranked, 0.5)},
+          {"visibility_pool", Percentile(visibility_pool, 0.5)},
+          {"qsr_selected", Percentile(selected, 0.5)},
+          {"auxiliary_inliers", Percentile(aux, 0.5)},
+          {"geometry_filtered", Percentile(filtered, 0.5)},
+          {"final_inliers", Percentile(final_inliers, 0.5)},
+          {"top_image_in_own_scene", with_top_image == 0 ? 0.0 : double(top_image_own) / with_top_image},
+          {"final_inliers_in_own_scene", own_inliers_share.empty() ? 0.0 : Percentile(own_inliers_share, 0.5)}};
+}
+
+nlohmann::json Summary(const Run& run, const LoadedModel& m, size_t num_queries) {
+  size_t localized = 0, within = 0;
+  std::vector<double> positions, rotations;
+  nlohmann::json per_query = nlohmann::json::array();
+  for (const QueryOutcome& q : run.queries) {
+    if (q.localized) ++localized;
+    if (q.localized && q.position_m <= kWithinPositionM && q.rotation_deg <= kWithinRotationDeg) ++within;
+    positions.push_back(q.localized ? q.position_m : std::numeric_limits<double>::infinity());
+    rotations.push_back(q.localized ? q.rotation_deg : std::numeric_limits<double>::infinity());
+    const auto& c = q.result.cascade;
+    nlohmann::json row = {{"localized", q.localized},
+                          {"median_ms", Percentile(q.total_ms, 0.5)},
+                          {"ratio_test_passed", c.num_ratio_test_passed},
+                          {"visibility_pool", c.num_visibility_pool},
+                          {"qsr_selected", c.num_selected},
+                          {"auxiliary_inliers", q.result.pose.auxiliary_inliers},
+                          {"final_inliers", q.result.pose.final_inliers},
+                          {"top_image_in_own_scene",
+                           !c.top_k_images.empty() && c.top_k_images.front().image_id < m.own.num_images}};
+    if (std::isfinite(q.position_m)) {
+      row["position_m"] = q.position_m;
+      row["rotation_deg"] = q.rotation_deg;
+    }
+    if (!q.localized) row["failure"] = q.failure_reason;
+    per_query.push_back(std::move(row));
+  }
+  const auto pq = Quartiles(positions), rq = Quartiles(rotations);
+  auto finite_or_null = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); };
+  return {{"label", m.label},
+          {"model", m.path},
+          {"points", m.model->num_points()},
+          {"images", m.model->num_images()},
+          {"entries", m.model->num_entries()},
+          {"bytes", m.model->file_size()},
+          {"focal", run.focal},
+          {"config", run.config},
+          {"queries", num_queries},
+          {"localized", localized},
+          {"within_25cm_2deg", within},
+          {"position_quartiles_m", {finite_or_null(pq[0]), finite_or_null(pq[1]), finite_or_null(pq[2])}},
+          {"rotation_quartiles_deg", {finite_or_null(rq[0]), finite_or_null(rq[1]), finite_or_null(rq[2])}},
+          {"median_ms", Percentile(run.times.at("total"), 0.5)},
+          {"p99_ms", Percentile(run.times.at("total"), 0.99)},
+          {"stage_counts_median", StageCounts(run, m.own)},
+          {"per_query", std::move(per_query)}};
+}
+
+void PrintSummaryTable(const std::vector<nlohmann::json>& rows) {
+  std::printf("\n== summary (cpfloc default; latency ratio against the first model, same focal)\n");
+  std::printf("   %-22s %9s %10s %-7s %9s %9s %-26s %8s %8s %6s %9s %9s %6s\n", "map", "points",
+              "bytes", "focal", "localized", "within", "position q25/q50/q75 (m)", "median", "p99",
+              "ratio", "top image", "rt-passed", "final");
+  std::map<std::string, double> first_median;
+  for (const auto& row : rows) {
+    const std::string focal = row["focal"];
+    const double median = row["median_ms"];
+    if (!first_median.count(focal)) first_median[focal] = median;
+    char quartiles[64];
+    auto q = [&](int i) {
+      const auto& v = row["position_quartiles_m"][i];
+      return v.is_null() ? std::nan("") : v.get<double>();
+    };
+    std::snprintf(quartiles, sizeof(quartiles), "%.3f / %.3f / %.3f", q(0), q(1), q(2));
+    const auto& counts = row["stage_counts_median"];
+    std::printf("   %-22s %9u %10llu %-7s %5zu/%-3zu %5zu/%-3zu %-26s %8.2f %8.2f %6.2f %8.0f%% %9.0f %6.0f\n",
+                row["label"].get<std::string>().c_str(), row["points"].get<uint32_t>(),
+                static_cast<unsigned long long>(row["bytes"].get<uint64_t>()), focal.c_str(),
+                row["localized"].get<size_t>(), row["queries"].get<size_t>(),
+                row["within_25cm_2deg"].get<size_t>(), row["queries"].get<size_t>(), quartiles,
+                median, row["p99_ms"].get<double>(), median / first_median[focal],
+                100 * counts["top_image_in_own_scene"].get<double>(),
+                counts["ratio_test_passed"].get<double>(), counts["final_inliers"].get<double>());
+  }
+}
+
+int WritePlots(const std::vector<nlohmann::json>& rows, const std::string& prefix,
+               const std::string& queries_label) {
+  std::map<std::string, cpfloc::eval::PlotSeries> localized, within, median, p99;
+  std::vector<std::string> focal_order;
+  for (const auto& row : rows) {
+    const std::string focal = row["focal"];
+    if (!localized.count(focal)) focal_order.push_back(focal);
+    const double points = row["points"].get<double>();
+    const double queries = std::max<double>(1, row["queries"].get<double>());
+    auto add = [&](std::map<std::string, cpfloc::eval::PlotSeries>& m, const std::string& label, double y) {
+      auto& s = m[focal];
+      s.label = label;
+      s.x.push_back(points);
+      s.y.push_back(y);
+    };
+    add(localized, focal + " focal: localized", 100.0 * row["localized"].get<double>() / queries);
+    add(within, focal + " focal: within (0.25 m, 2 deg)", 100.0 * row["within_25cm_2deg"].get<double>() / queries);
+    add(median, focal + " focal: median", row["median_ms"].get<double>());
+    add(p99, focal + " focal: p99", row["p99_ms"].get<double>());
+  }
+  std::vector<cpfloc::eval::PlotSeries> shares, latencies;
+  for (const auto& focal : focal_order) {
+    shares.push_back(localized[focal]);
+    shares.push_back(within[focal]);
+    latencies.push_back(median[focal]);
+    latencies.push_back(p99[focal]);
+  }
+  cpfloc::eval::LinePlotOptions options;
+  options.log_x = true;
+  options.x_label = "map points";
+  options.title = queries_label + ": localized share vs map size";
+  options.y_label = "% of queries";
+  options.y_min = 0;
+  options.y_max = 100;
+  auto status = cpfloc::eval::WriteLinePlot(shares, options, prefix + ".localized.png");
+  if (!status.ok()) { std::fprintf(stderr, "%s\n", status.ToString().c_str()); return 1; }
+  options.title = queries_label + ": latency vs map size (one thread)";
+  options.y_label = "ms per query";
+  options.y_max = std::numeric_limits<double>::quiet_NaN();
+  status = cpfloc::eval::WriteLinePlot(latencies, options, prefix + ".latency.png");
+  if (!status.ok()) { std::fprintf(stderr, "%s\n", status.ToString().c_str()); return 1; }
+  std::printf("plots: %s.localized.png, %s.latency.png\n", prefix.c_str(), prefix.c_str());
+  return 0;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   std::map<std::string, std::string> args{{"--focal", "known"}, {"--repeats", "3"}, {"--limit", "0"}};
-  for (int i = 1; i + 1 < argc; i += 2) args[argv[i]] = argv[i + 1];
-  if (argc % 2 == 0 || !args.count("--model") || !args.count("--queries") || !args.count("--features")) {
-    return Usage();
+  std::vector<std::string> model_paths, labels;
+  if (argc % 2 == 0) return Usage();
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (std::strcmp(argv[i], "--model") == 0) model_paths.push_back(argv[i + 1]);
+    else if (std::strcmp(argv[i], "--label") == 0) labels.push_back(argv[i + 1]);
+    else args[argv[i]] = argv[i + 1];
   }
+  if (model_paths.empty() || !args.count("--queries") || !args.count("--features")) return Usage();
+  if (!labels.empty() && labels.size() != model_paths.size()) {
+    std::fprintf(stderr, "--label given %zu times for %zu --model; give one per model or none\n",
+                 labels.size(), model_paths.size());
+    return 2;
+  }
+  const std::vector<std::string> focals = SplitCommas(args["--focal"]);
+  for (const auto& focal : focals) {
+    if (focal != "known" && focal != "unknown") {
+      std::fprintf(stderr, "--focal '%s': use known, unknown or known,unknown\n", focal.c_str());
+      return 2;
+    }
+  }
+  if (focals.empty()) return Usage();
   cpfloc::Progress::SetQuiet(true);
   // As cpfloc-server does (retain_freed_memory_mb), so that the two are compared alike.
   (void)cpfloc::RetainFreedMemory(size_t{256} << 20);
-  auto model = cpfloc::Model::Open(args["--model"], cpfloc::ModelOpenOptions{false});
-  if (!model.ok()) { std::fprintf(stderr, "%s\n", model.status().ToString().c_str()); return 1; }
+  std::vector<LoadedModel> models;
+  for (size_t m = 0; m < model_paths.size(); ++m) {
+    auto model = cpfloc::Model::Open(model_paths[m], cpfloc::ModelOpenOptions{false});
+    if (!model.ok()) { std::fprintf(stderr, "%s\n", model.status().ToString().c_str()); return 1; }
+    LoadedModel loaded{model_paths[m], labels.empty() ? model_paths[m] : labels[m], std::move(model).value(), {}};
+    loaded.own = FirstSource(*loaded.model);
+    models.push_back(std::move(loaded));
+  }
   auto queries = cpfloc::colmap::ReadQueryList(args["--queries"]);
   if (!queries.ok()) { std::fprintf(stderr, "%s\n", queries.status().ToString().c_str()); return 1; }
   auto source = cpfloc::QuerySource::Open(args["--features"]);
@@ -84,63 +387,77 @@ int main(int argc, char** argv) {
     loaded.push_back(std::move(q).value());
   }
 
-  struct Config { std::string name; cpfloc::LocalizerOptions options; };
-  cpfloc::LocalizerOptions full;
-  full.focal_mode = args["--focal"] == "unknown" ? cpfloc::FocalMode::kUnknown : cpfloc::FocalMode::kKnown;
-  cpfloc::LocalizerOptions paper = full;
-  paper.pose.refine_final_pose = false;
-  std::printf("model %s: %u points, %u images, %u words; %zu queries x %d repeats, focal %s\n",
-              args["--model"].c_str(), (*model)->num_points(), (*model)->num_images(),
-              (*model)->num_words(), loaded.size(), repeats, args["--focal"].c_str());
-  double baseline_total_median = 0.0;
-  for (const Config& config : {Config{"paper (no refinement)", paper}, Config{"cpfloc default", full}}) {
-    auto localizer = cpfloc::Localizer::Create(*model, config.options);
-    if (!localizer.ok()) { std::fprintf(stderr, "%s\n", localizer.status().ToString().c_str()); return 1; }
-    std::map<std::string, std::vector<double>> times;
-    std::vector<std::string> stage_order;
-    std::vector<double> position_errors, rotation_errors, focals;
-    size_t localized = 0, within = 0;
-    for (int rep = 0; rep < repeats; ++rep) {
+  // Every (model, focal mode, configuration), measured in turn within each repeat.
+  std::vector<Run> runs;
+  for (size_t m = 0; m < models.size(); ++m) {
+    for (const std::string& focal : focals) {
+      cpfloc::LocalizerOptions full;
+      full.focal_mode = focal == "unknown" ? cpfloc::FocalMode::kUnknown : cpfloc::FocalMode::kKnown;
+      cpfloc::LocalizerOptions paper = full;
+      paper.pose.refine_final_pose = false;
+      for (auto& [name, options] : {std::pair{"paper (no refinement)", paper}, std::pair{"cpfloc default", full}}) {
+        Run run;
+        run.label = models[m].label;
+        run.model = m;
+        run.focal = focal;
+        run.config = name;
+        run.options = options;
+        auto localizer = cpfloc::Localizer::Create(models[m].model, options);
+        if (!localizer.ok()) { std::fprintf(stderr, "%s\n", localizer.status().ToString().c_str()); return 1; }
+        run.localizer = std::move(localizer).value();
+        run.queries.resize(loaded.size());
+        runs.push_back(std::move(run));
+      }
+    }
+  }
+  for (int rep = 0; rep < repeats; ++rep) {
+    for (Run& run : runs) {
       for (size_t i = 0; i < loaded.size(); ++i) {
-        auto result = (*localizer)->Localize(loaded[i].view());
+        auto result = run.localizer->Localize(loaded[i].view());
         if (!result.ok()) { std::fprintf(stderr, "%s\n", result.status().ToString().c_str()); return 1; }
         for (const auto& [stage, ms] : StageTimes(*result)) {
-          if (times[stage].empty() && rep == 0 && i == 0) stage_order.push_back(stage);
-          times[stage].push_back(ms);
+          if (run.times[stage].empty() && rep == 0 && i == 0) run.stage_order.push_back(stage);
+          run.times[stage].push_back(ms);
         }
+        QueryOutcome& outcome = run.queries[i];
+        outcome.total_ms.push_back(result->pose.total_ms);
         if (rep != 0) continue;
-        if (result->success) ++localized;
+        outcome.localized = result->success;
+        outcome.failure_reason = result->failure_reason;
+        outcome.focal = result->focal_length;
         const auto ref = reference.find((*queries)[i].name);
         if (result->success && ref != reference.end()) {
           const auto e = cpfloc::ComputePoseError(result->cam_from_world_rotation, result->cam_from_world_translation,
                                                   ref->second.cam_from_world_rotation,
                                                   ref->second.cam_from_world_translation);
-          position_errors.push_back(e.position_m);
-          rotation_errors.push_back(e.rotation_deg);
-          if (e.position_m <= 0.25 && e.rotation_deg <= 2.0) ++within;
+          outcome.position_m = e.position_m;
+          outcome.rotation_deg = e.rotation_deg;
         }
-        focals.push_back(result->focal_length);
+        outcome.result = std::move(result).value();
       }
     }
-    const double total_median = Percentile(times["total"], 0.5);
-    if (baseline_total_median == 0.0) baseline_total_median = total_median;
-    std::printf("\n== %s: localized %zu/%zu", config.name.c_str(), localized, loaded.size());
-    if (!reference.empty()) {
-      std::printf(", within (0.25 m, 2 deg) %zu/%zu, position error median %.2f cm / max %.2f cm, "
-                  "rotation median %.3f deg / max %.3f deg",
-                  within, loaded.size(), 100 * Percentile(position_errors, 0.5),
-                  100 * Percentile(position_errors, 1.0), Percentile(rotation_errors, 0.5),
-                  Percentile(rotation_errors, 1.0));
-    }
-    std::printf("\n   focal median %.2f px, min %.2f, max %.2f\n", Percentile(focals, 0.5),
-                Percentile(focals, 0.0), Percentile(focals, 1.0));
-    std::printf("   %-20s %10s %10s %8s\n", "stage", "median ms", "p99 ms", "share");
-    for (const auto& stage : stage_order) {
-      const double median = Percentile(times[stage], 0.5);
-      std::printf("   %-20s %10.3f %10.3f %7.1f%%\n", stage.c_str(), median,
-                  Percentile(times[stage], 0.99), total_median > 0 ? 100.0 * median / total_median : 0.0);
-    }
-    std::printf("   total median / paper-config median: %.2f\n", total_median / baseline_total_median);
+  }
+
+  std::vector<nlohmann::json> summary;
+  for (size_t r = 0; r < runs.size(); r += 2) {  // pairs: paper, then default
+    const LoadedModel& m = models[runs[r].model];
+    std::printf("%smodel %s: %u points, %u images, %u words; %zu queries x %d repeats, focal %s\n",
+                r == 0 ? "" : "\n", m.path.c_str(), m.model->num_points(), m.model->num_images(),
+                m.model->num_words(), loaded.size(), repeats, runs[r].focal.c_str());
+    const double paper_median = Percentile(runs[r].times.at("total"), 0.5);
+    for (size_t k = r; k < r + 2; ++k) PrintRun(runs[k], loaded.size(), !reference.empty(), paper_median);
+    summary.push_back(Summary(runs[r + 1], m, loaded.size()));
+  }
+  if (summary.size() > 1) PrintSummaryTable(summary);
+  if (args.count("--json")) {
+    nlohmann::json out = {{"queries", args["--queries"]}, {"repeats", repeats}, {"runs", summary}};
+    std::ofstream file(args["--json"]);
+    file << out.dump(1) << "\n";
+    if (!file) { std::fprintf(stderr, "cannot write %s\n", args["--json"].c_str()); return 1; }
+  }
+  if (args.count("--plot")) {
+    const std::string label = args.count("--plot-title") ? args["--plot-title"] : args["--queries"];
+    if (WritePlots(summary, args["--plot"], label) != 0) return 1;
   }
   return 0;
 }

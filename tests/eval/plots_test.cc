@@ -76,5 +76,39 @@ TEST_F(PlotsTest, OverlayErrors) {
             StatusCode::kNotFound);
 }
 
+TEST_F(PlotsTest, LinePlotOnALogAxisDrawsEverySeries) {
+  const std::string path = dir_ + "/scale.png";
+  LinePlotOptions options;
+  options.log_x = true;
+  options.title = "localized vs map size";
+  options.x_label = "map points";
+  options.y_label = "% localized";
+  options.y_min = 0;
+  options.y_max = 100;
+  const std::vector<PlotSeries> series = {
+      {"known focal", {14454, 44700, 2.05e6, 5.05e6}, {100, 100, 83.3, 66.7}},
+      {"unknown focal", {14454, 44700, 2.05e6, 5.05e6}, {100, std::nan(""), 66.7, 50}}};
+  ASSERT_TRUE(WriteLinePlot(series, options, path).ok());
+  const cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
+  ASSERT_FALSE(image.empty());
+  EXPECT_EQ(image.cols, options.width);
+  EXPECT_EQ(image.rows, options.height);
+  EXPECT_GT(CountColour(image, {200, 80, 20}), 100);
+  EXPECT_GT(CountColour(image, {30, 30, 220}), 100);
+}
+
+TEST_F(PlotsTest, LinePlotRejectsBadInput) {
+  LinePlotOptions log;
+  log.log_x = true;
+  const std::string path = dir_ + "/x.png";
+  EXPECT_FALSE(WriteLinePlot({}, {}, path).ok());
+  EXPECT_NE(WriteLinePlot({{"a", {1, 2}, {1}}}, {}, path).message().find("2 x values but 1 y"),
+            std::string::npos);
+  EXPECT_NE(WriteLinePlot({{"a", {0, 2}, {1, 2}}}, log, path).message().find("log axis"),
+            std::string::npos);
+  EXPECT_FALSE(WriteLinePlot({{"a", {1, 2}, {std::nan(""), std::nan("")}}}, {}, path).ok());
+  EXPECT_FALSE(std::filesystem::exists(path));
+}
+
 }  // namespace
 }  // namespace cpfloc::eval
