@@ -5,6 +5,7 @@
 // localize_bench --model M [--model M2 ...] [--label L ...] --queries LIST --features DB_OR_DIR
 //                [--reference POSES] [--focal known|unknown|known,unknown] [--repeats N]
 //                [--limit N] [--json FILE] [--plot PREFIX [--plot-title TEXT]]
+// localize_bench --replot SUMMARY.json --plot PREFIX [--plot-title TEXT]
 //
 // Several models (e.g. one map at growing sizes, scripts/scale_benchmark.sh) are measured in the
 // same run: every repeat localizes every query in every model, focal mode and configuration in
@@ -122,7 +123,8 @@ int Usage() {
   std::fprintf(stderr,
                "usage: localize_bench --model M [--model M2 ...] [--label L ...] --queries LIST "
                "--features DB_OR_DIR [--reference POSES] [--focal known|unknown|known,unknown] "
-               "[--repeats N] [--limit N] [--json FILE] [--plot PREFIX [--plot-title TEXT]]\n");
+               "[--repeats N] [--limit N] [--json FILE] [--plot PREFIX [--plot-title TEXT]]\n"
+               "       localize_bench --replot SUMMARY.json --plot PREFIX [--plot-title TEXT]\n");
   return 2;
 }
 
@@ -285,45 +287,45 @@ void PrintSummaryTable(const std::vector<nlohmann::json>& rows) {
   }
 }
 
+// One panel per focal mode: localized and within (0.25 m, 2 deg) shares; median and p99 latency.
 int WritePlots(const std::vector<nlohmann::json>& rows, const std::string& prefix,
                const std::string& queries_label) {
-  std::map<std::string, cpfloc::eval::PlotSeries> localized, within, median, p99;
-  std::vector<std::string> focal_order;
+  std::vector<cpfloc::eval::LinePanel> shares, latencies;
+  double max_ms = 0;
   for (const auto& row : rows) {
-    const std::string focal = row["focal"];
-    if (!localized.count(focal)) focal_order.push_back(focal);
+    const std::string title = row["focal"].get<std::string>() + " focal";
+    auto panel = [&](std::vector<cpfloc::eval::LinePanel>& panels) -> cpfloc::eval::LinePanel& {
+      for (auto& p : panels) {
+        if (p.title == title) return p;
+      }
+      panels.push_back({title, {}});
+      return panels.back();
+    };
+    auto add = [](cpfloc::eval::LinePanel& p, size_t s, const std::string& label, double x, double y) {
+      if (p.series.size() <= s) p.series.resize(s + 1);
+      p.series[s].label = label;
+      p.series[s].x.push_back(x);
+      p.series[s].y.push_back(y);
+    };
     const double points = row["points"].get<double>();
     const double queries = std::max<double>(1, row["queries"].get<double>());
-    auto add = [&](std::map<std::string, cpfloc::eval::PlotSeries>& m, const std::string& label, double y) {
-      auto& s = m[focal];
-      s.label = label;
-      s.x.push_back(points);
-      s.y.push_back(y);
-    };
-    add(localized, focal + " focal: localized", 100.0 * row["localized"].get<double>() / queries);
-    add(within, focal + " focal: within (0.25 m, 2 deg)", 100.0 * row["within_25cm_2deg"].get<double>() / queries);
-    add(median, focal + " focal: median", row["median_ms"].get<double>());
-    add(p99, focal + " focal: p99", row["p99_ms"].get<double>());
-  }
-  std::vector<cpfloc::eval::PlotSeries> shares, latencies;
-  for (const auto& focal : focal_order) {
-    shares.push_back(localized[focal]);
-    shares.push_back(within[focal]);
-    latencies.push_back(median[focal]);
-    latencies.push_back(p99[focal]);
+    add(panel(shares), 0, "localized", points, 100.0 * row["localized"].get<double>() / queries);
+    add(panel(shares), 1, "within (0.25 m, 2 deg)", points,
+        100.0 * row["within_25cm_2deg"].get<double>() / queries);
+    add(panel(latencies), 0, "median", points, row["median_ms"].get<double>());
+    add(panel(latencies), 1, "p99", points, row["p99_ms"].get<double>());
+    max_ms = std::max(max_ms, row["p99_ms"].get<double>());
   }
   cpfloc::eval::LinePlotOptions options;
-  options.log_x = true;
+  options.x_scale = cpfloc::eval::AxisScale::kLog;
   options.x_label = "map points";
   options.title = queries_label + ": localized share vs map size";
   options.y_label = "% of queries";
-  options.y_min = 0;
-  options.y_max = 100;
   auto status = cpfloc::eval::WriteLinePlot(shares, options, prefix + ".localized.png");
   if (!status.ok()) { std::fprintf(stderr, "%s\n", status.ToString().c_str()); return 1; }
   options.title = queries_label + ": latency vs map size (one thread)";
   options.y_label = "ms per query";
-  options.y_max = std::numeric_limits<double>::quiet_NaN();
+  options.y_max = std::max(1.0, 10.0 * std::ceil(max_ms / 10.0));
   status = cpfloc::eval::WriteLinePlot(latencies, options, prefix + ".latency.png");
   if (!status.ok()) { std::fprintf(stderr, "%s\n", status.ToString().c_str()); return 1; }
   std::printf("plots: %s.localized.png, %s.latency.png\n", prefix.c_str(), prefix.c_str());
@@ -340,6 +342,18 @@ int main(int argc, char** argv) {
     if (std::strcmp(argv[i], "--model") == 0) model_paths.push_back(argv[i + 1]);
     else if (std::strcmp(argv[i], "--label") == 0) labels.push_back(argv[i + 1]);
     else args[argv[i]] = argv[i + 1];
+  }
+  // Re-draw the plots of an earlier --json summary (no localization).
+  if (args.count("--replot")) {
+    std::ifstream file(args["--replot"]);
+    const auto summary = nlohmann::json::parse(file, nullptr, false);
+    if (summary.is_discarded() || !summary.contains("runs") || !args.count("--plot")) {
+      std::fprintf(stderr, "--replot needs a localize_bench --json file and --plot PREFIX\n");
+      return 2;
+    }
+    const std::vector<nlohmann::json> rows(summary["runs"].begin(), summary["runs"].end());
+    return WritePlots(rows, args["--plot"],
+                      args.count("--plot-title") ? args["--plot-title"] : summary.value("queries", ""));
   }
   if (model_paths.empty() || !args.count("--queries") || !args.count("--features")) return Usage();
   if (!labels.empty() && labels.size() != model_paths.size()) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -47,50 +48,45 @@ std::string SiLabel(double value) {
 
 }  // namespace
 
-Status WriteLinePlot(const std::vector<PlotSeries>& series, const LinePlotOptions& o,
+Status WriteLinePlot(const std::vector<LinePanel>& panels, const LinePlotOptions& o,
                      const std::string& png_path) {
-  if (series.empty()) return InvalidArgumentError("line plot: no series");
-  if (o.width < 300 || o.height < 200) {
-    return InvalidArgumentError("line plot: size " + std::to_string(o.width) + "x" +
+  if (panels.empty()) return InvalidArgumentError("line plot: no panel");
+  if (o.panel_width < 300 || o.height < 200) {
+    return InvalidArgumentError("line plot: panel size " + std::to_string(o.panel_width) + "x" +
                                 std::to_string(o.height) + " is below 300x200");
   }
+  if (!(o.y_max > o.y_min)) {
+    return InvalidArgumentError("line plot: y range [" + std::to_string(o.y_min) + ", " +
+                                std::to_string(o.y_max) + "] is not increasing");
+  }
+  // Colours by label, in order of first appearance; the x range (or categories) over all panels.
+  std::vector<std::string> labels;
+  std::vector<double> categories;
   double x_lo = std::numeric_limits<double>::infinity(), x_hi = -x_lo;
-  double y_lo = x_lo, y_hi = -x_lo;
-  for (const PlotSeries& s : series) {
-    if (s.x.size() != s.y.size()) {
-      return InvalidArgumentError("line plot: series '" + s.label + "' has " +
-                                  std::to_string(s.x.size()) + " x values but " +
-                                  std::to_string(s.y.size()) + " y values");
-    }
-    for (size_t i = 0; i < s.x.size(); ++i) {
-      if (!std::isfinite(s.x[i]) || (o.log_x && s.x[i] <= 0)) {
-        return InvalidArgumentError("line plot: series '" + s.label + "' x value " +
-                                    std::to_string(s.x[i]) +
-                                    (o.log_x ? " must be finite and > 0 (log axis)" : " must be finite"));
+  for (const LinePanel& panel : panels) {
+    if (panel.series.empty()) return InvalidArgumentError("line plot: panel '" + panel.title + "' has no series");
+    for (const LineSeries& s : panel.series) {
+      if (s.x.size() != s.y.size()) {
+        return InvalidArgumentError("line plot: series '" + s.label + "' has " +
+                                    std::to_string(s.x.size()) + " x values but " +
+                                    std::to_string(s.y.size()) + " y values");
       }
-      if (!std::isfinite(s.y[i])) continue;
-      x_lo = std::min(x_lo, s.x[i]);
-      x_hi = std::max(x_hi, s.x[i]);
-      y_lo = std::min(y_lo, s.y[i]);
-      y_hi = std::max(y_hi, s.y[i]);
+      if (std::find(labels.begin(), labels.end(), s.label) == labels.end()) labels.push_back(s.label);
+      for (double x : s.x) {
+        if (!std::isfinite(x) || (o.x_scale == AxisScale::kLog && x <= 0)) {
+          return InvalidArgumentError("line plot: series '" + s.label + "' has x = " + TickLabel(x) +
+                                      (o.x_scale == AxisScale::kLog ? " on a log axis (needs x > 0)" : ""));
+        }
+        x_lo = std::min(x_lo, x);
+        x_hi = std::max(x_hi, x);
+        categories.push_back(x);
+      }
     }
   }
-  if (!std::isfinite(x_lo)) return InvalidArgumentError("line plot: no finite point");
-  y_lo = std::isnan(o.y_min) ? std::min(0.0, y_lo) : o.y_min;
-  y_hi = std::isnan(o.y_max) ? y_hi + 0.05 * (y_hi - y_lo) : o.y_max;
-  if (!(y_hi > y_lo)) y_hi = y_lo + 1.0;
-  // Round y ticks: a step of 1, 2 or 5 x 10^k giving at most 10 intervals; a range taken from
-  // the data is widened to whole steps.
-  double y_step = std::pow(10.0, std::floor(std::log10((y_hi - y_lo) / 10.0)));
-  for (const double factor : {1.0, 2.0, 5.0, 10.0}) {
-    if ((y_hi - y_lo) / (factor * y_step) <= 10.0 + 1e-9) {
-      y_step *= factor;
-      break;
-    }
-  }
-  if (std::isnan(o.y_min)) y_lo = std::floor(y_lo / y_step + 1e-9) * y_step;
-  if (std::isnan(o.y_max)) y_hi = std::ceil(y_hi / y_step - 1e-9) * y_step;
-  if (o.log_x) {
+  if (categories.empty()) return InvalidArgumentError("line plot: no point");
+  std::sort(categories.begin(), categories.end());
+  categories.erase(std::unique(categories.begin(), categories.end()), categories.end());
+  if (o.x_scale == AxisScale::kLog) {
     x_lo = std::pow(10.0, std::floor(std::log10(x_lo)));
     x_hi = std::pow(10.0, std::ceil(std::log10(x_hi)));
   }
@@ -98,69 +94,98 @@ Status WriteLinePlot(const std::vector<PlotSeries>& series, const LinePlotOption
     x_lo -= 0.5;
     x_hi += 0.5;
   }
+  // y ticks: a step of 1, 2 or 5 x 10^k giving at most 10 intervals.
+  double y_step = std::pow(10.0, std::floor(std::log10((o.y_max - o.y_min) / 10.0)));
+  for (const double factor : {1.0, 2.0, 5.0, 10.0}) {
+    if ((o.y_max - o.y_min) / (factor * y_step) <= 10.0 + 1e-9) {
+      y_step *= factor;
+      break;
+    }
+  }
 
-  cv::Mat image(o.height, o.width, CV_8UC3, cv::Scalar(255, 255, 255));
-  const int left = 80, right = o.width - 30, top = 50, bottom = o.height - 70;
-  auto x_of = [&](double x) {
-    const double t = o.log_x ? (std::log10(x) - std::log10(x_lo)) /
-                                   (std::log10(x_hi) - std::log10(x_lo))
-                             : (x - x_lo) / (x_hi - x_lo);
-    return static_cast<int>(std::lround(left + t * (right - left)));
-  };
-  auto y_of = [&](double y) {
-    const double t = (std::clamp(y, y_lo, y_hi) - y_lo) / (y_hi - y_lo);
-    return static_cast<int>(std::lround(bottom - t * (bottom - top)));
-  };
+  const int legend_rows = static_cast<int>(labels.size());
+  const int band = 45 + 22 * legend_rows;  // title above, legend below the panels
+  cv::Mat image(o.height + band, o.panel_width * static_cast<int>(panels.size()), CV_8UC3,
+                cv::Scalar(255, 255, 255));
   const cv::Scalar grid(225, 225, 225), black(0, 0, 0);
   const int font = cv::FONT_HERSHEY_SIMPLEX;
-  auto x_tick = [&](double x, const std::string& label) {
-    const int px = x_of(x);
-    cv::line(image, {px, top}, {px, bottom}, grid, 1);
-    cv::putText(image, label, {px - 4 * static_cast<int>(label.size()), bottom + 20}, font, 0.45,
-                black, 1, cv::LINE_AA);
-  };
-  if (o.log_x) {
-    for (double decade = x_lo; decade <= x_hi * 1.0001; decade *= 10.0) x_tick(decade, SiLabel(decade));
-  } else {
-    for (int i = 0; i <= 10; ++i) x_tick(x_lo + i * (x_hi - x_lo) / 10, TickLabel(x_lo + i * (x_hi - x_lo) / 10));
-  }
-  for (double y = y_lo; y <= y_hi + 1e-9 * y_step; y += y_step) {
-    char label[32];
-    std::snprintf(label, sizeof(label), "%.3g", y);
-    cv::line(image, {left, y_of(y)}, {right, y_of(y)}, grid, 1);
-    cv::putText(image, label, {left - 8 - 9 * static_cast<int>(std::strlen(label)), y_of(y) + 5},
-                font, 0.45, black, 1, cv::LINE_AA);
-  }
-  cv::rectangle(image, {left, top}, {right, bottom}, black, 1);
-  const std::string x_label = o.x_label + (o.log_x ? " (log scale)" : "");
-  cv::putText(image, x_label, {(left + right) / 2 - 4 * static_cast<int>(x_label.size()), o.height - 25},
-              font, 0.55, black, 1, cv::LINE_AA);
-  cv::putText(image, o.y_label, {8, top - 15}, font, 0.55, black, 1, cv::LINE_AA);
-  cv::putText(image, o.title, {left + 150, 30}, font, 0.7, black, 2, cv::LINE_AA);
-
-  for (size_t c = 0; c < series.size(); ++c) {
-    const cv::Scalar colour = kPalette[c % std::size(kPalette)];
-    // Earlier series are drawn wider, so that curves lying on top of each other (e.g. two at
-    // 100 %) stay visible as nested stripes.
-    const int width = 2 + 2 * static_cast<int>(std::min<size_t>(3, series.size() - 1 - c));
-    std::vector<cv::Point> run;
-    auto flush = [&] {
-      if (run.size() > 1) cv::polylines(image, run, false, colour, width, cv::LINE_AA);
-      run.clear();
-    };
-    for (size_t i = 0; i < series[c].x.size(); ++i) {
-      if (!std::isfinite(series[c].y[i])) {
-        flush();
-        continue;
+  cv::putText(image, o.title, {20, 30}, font, 0.7, black, 2, cv::LINE_AA);
+  for (size_t p = 0; p < panels.size(); ++p) {
+    const int x0 = static_cast<int>(p) * o.panel_width;
+    const int left = x0 + 75, right = x0 + o.panel_width - 25, top = 80, bottom = 45 + o.height - 60;
+    auto x_of = [&](double x) {
+      double t = 0.5;
+      if (o.x_scale == AxisScale::kCategorical) {
+        const size_t i = std::lower_bound(categories.begin(), categories.end(), x) - categories.begin();
+        t = categories.size() > 1 ? static_cast<double>(i) / (categories.size() - 1) : 0.5;
+      } else if (o.x_scale == AxisScale::kLog) {
+        t = (std::log10(x) - std::log10(x_lo)) / (std::log10(x_hi) - std::log10(x_lo));
+      } else {
+        t = (x - x_lo) / (x_hi - x_lo);
       }
-      const cv::Point p(x_of(series[c].x[i]), y_of(series[c].y[i]));
-      cv::circle(image, p, 2 + width, colour, cv::FILLED, cv::LINE_AA);
-      run.push_back(p);
+      return static_cast<int>(std::lround(left + t * (right - left)));
+    };
+    auto y_of = [&](double y) {
+      const double t = (std::clamp(y, o.y_min, o.y_max) - o.y_min) / (o.y_max - o.y_min);
+      return static_cast<int>(std::lround(bottom - t * (bottom - top)));
+    };
+    auto x_tick = [&](double x, const std::string& label) {
+      const int px = x_of(x);
+      cv::line(image, {px, top}, {px, bottom}, grid, 1);
+      cv::putText(image, label, {px - 4 * static_cast<int>(label.size()), bottom + 20}, font, 0.45,
+                  black, 1, cv::LINE_AA);
+    };
+    if (o.x_scale == AxisScale::kLog) {
+      for (double decade = x_lo; decade <= x_hi * 1.0001; decade *= 10.0) x_tick(decade, SiLabel(decade));
+    } else if (o.x_scale == AxisScale::kCategorical) {
+      for (double x : categories) x_tick(x, TickLabel(x));
+    } else {
+      for (int i = 0; i <= 10; ++i) x_tick(x_lo + i * (x_hi - x_lo) / 10, TickLabel(x_lo + i * (x_hi - x_lo) / 10));
     }
-    flush();
-    const int ly = top + 22 + 22 * static_cast<int>(c);
-    cv::line(image, {left + 12, ly - 5}, {left + 42, ly - 5}, colour, 3, cv::LINE_AA);
-    cv::putText(image, series[c].label, {left + 50, ly}, font, 0.5, black, 1, cv::LINE_AA);
+    for (double y = o.y_min; y <= o.y_max + 1e-9 * y_step; y += y_step) {
+      char label[32];
+      std::snprintf(label, sizeof(label), "%.3g", y);
+      cv::line(image, {left, y_of(y)}, {right, y_of(y)}, grid, 1);
+      cv::putText(image, label, {left - 8 - 9 * static_cast<int>(std::strlen(label)), y_of(y) + 5},
+                  font, 0.45, black, 1, cv::LINE_AA);
+    }
+    cv::rectangle(image, {left, top}, {right, bottom}, black, 1);
+    const std::string x_label = o.x_label + (o.x_scale == AxisScale::kLog ? " (log scale)" : "");
+    cv::putText(image, x_label, {(left + right) / 2 - 4 * static_cast<int>(x_label.size()), bottom + 45},
+                font, 0.55, black, 1, cv::LINE_AA);
+    cv::putText(image, o.y_label, {x0 + 8, top - 12}, font, 0.5, black, 1, cv::LINE_AA);
+    cv::putText(image, panels[p].title,
+                {(left + right) / 2 - 5 * static_cast<int>(panels[p].title.size()), top - 12}, font,
+                0.6, black, 1, cv::LINE_AA);
+
+    for (const LineSeries& s : panels[p].series) {
+      const size_t c = std::find(labels.begin(), labels.end(), s.label) - labels.begin();
+      const cv::Scalar colour = kPalette[c % std::size(kPalette)];
+      // Earlier labels are drawn wider, so that curves lying on top of each other (e.g. two at
+      // 100 %) stay visible as nested stripes.
+      const int width = 2 + 2 * static_cast<int>(std::min<size_t>(3, labels.size() - 1 - c));
+      std::vector<cv::Point> run;
+      auto flush = [&] {
+        if (run.size() > 1) cv::polylines(image, run, false, colour, width, cv::LINE_AA);
+        run.clear();
+      };
+      for (size_t i = 0; i < s.x.size(); ++i) {
+        if (!std::isfinite(s.y[i])) {
+          flush();
+          continue;
+        }
+        const cv::Point point(x_of(s.x[i]), y_of(s.y[i]));
+        cv::circle(image, point, 2 + width, colour, cv::FILLED, cv::LINE_AA);
+        run.push_back(point);
+      }
+      flush();
+    }
+  }
+  for (int c = 0; c < legend_rows; ++c) {
+    const cv::Scalar colour = kPalette[c % std::size(kPalette)];
+    const int ly = o.height + 45 + 22 * c;
+    cv::line(image, {20, ly - 5}, {50, ly - 5}, colour, 3, cv::LINE_AA);
+    cv::putText(image, labels[c], {58, ly}, font, 0.5, black, 1, cv::LINE_AA);
   }
   return WritePng(image, png_path);
 }

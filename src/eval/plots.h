@@ -4,7 +4,6 @@
 #pragma once
 
 #include <cstdint>
-#include <limits>
 #include <span>
 #include <string>
 #include <vector>
@@ -32,30 +31,40 @@ struct CumulativePlotOptions {
 Status WriteCumulativeErrorPlot(const std::vector<ErrorCurve>& curves,
                                 const CumulativePlotOptions& options, const std::string& png_path);
 
-// One curve of a line plot: points (x[i], y[i]), drawn joined in the given order with a marker
-// on each. NaN y values are gaps (no marker, the line breaks).
-struct PlotSeries {
+// Line plots of y against x, one curve per series, in one or more side-by-side panels sharing
+// the axes' ranges and a legend (e.g. localized share against map size, one curve per measure,
+// one panel per focal mode).
+enum class AxisScale {
+  kLinear,
+  kLog,          // x > 0; decade ticks labelled with k / M / G
+  kCategorical,  // the distinct x values, equally spaced and labelled (uneven sweeps)
+};
+
+struct LineSeries {
   std::string label;
   std::vector<double> x;
-  std::vector<double> y;
+  std::vector<double> y;  // same size as x; a non-finite y leaves a gap
+};
+
+struct LinePanel {
+  std::string title;
+  std::vector<LineSeries> series;  // the same labels in every panel get the same colour
 };
 
 struct LinePlotOptions {
-  int width = 900;
-  int height = 600;
+  int panel_width = 640;
+  int height = 620;
   std::string title;
   std::string x_label;
   std::string y_label;
-  // Logarithmic x axis (decades); x values must then be > 0. Tick labels use k / M / G.
-  bool log_x = false;
-  // y range; NaN: from the data (0 included, 5 % headroom).
-  double y_min = std::numeric_limits<double>::quiet_NaN();
-  double y_max = std::numeric_limits<double>::quiet_NaN();
+  AxisScale x_scale = AxisScale::kLinear;
+  double y_min = 0.0;
+  double y_max = 100.0;
 };
 
-// y against x for each series, one colour per series, legend top left. Errors: no series, a
-// series whose x and y sizes differ, no finite point, x <= 0 on a log axis, a bad size or range.
-Status WriteLinePlot(const std::vector<PlotSeries>& series, const LinePlotOptions& options,
+// Errors: no panel or no series, sizes that disagree, a non-positive x on a log axis, a y range
+// that is not increasing, the PNG cannot be written.
+Status WriteLinePlot(const std::vector<LinePanel>& panels, const LinePlotOptions& options,
                      const std::string& png_path);
 
 // Keypoints (x y pairs, COLMAP pixel convention) over the image at `image_path`: the keypoints

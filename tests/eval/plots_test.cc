@@ -76,37 +76,45 @@ TEST_F(PlotsTest, OverlayErrors) {
             StatusCode::kNotFound);
 }
 
-TEST_F(PlotsTest, LinePlotOnALogAxisDrawsEverySeries) {
+TEST_F(PlotsTest, LinePlotOnALogAxisKeepsOneColourPerLabelAcrossPanels) {
   const std::string path = dir_ + "/scale.png";
   LinePlotOptions options;
-  options.log_x = true;
+  options.x_scale = AxisScale::kLog;
   options.title = "localized vs map size";
   options.x_label = "map points";
-  options.y_label = "% localized";
-  options.y_min = 0;
-  options.y_max = 100;
-  const std::vector<PlotSeries> series = {
-      {"known focal", {14454, 44700, 2.05e6, 5.05e6}, {100, 100, 83.3, 66.7}},
-      {"unknown focal", {14454, 44700, 2.05e6, 5.05e6}, {100, std::nan(""), 66.7, 50}}};
-  ASSERT_TRUE(WriteLinePlot(series, options, path).ok());
+  options.y_label = "% of queries";
+  const std::vector<double> points = {14454, 44700, 2.05e6, 5.05e6};
+  const LineSeries localized{"localized", points, {100, 100, 83.3, 66.7}};
+  const LineSeries within{"within", points, {100, std::nan(""), 66.7, 50}};
+  ASSERT_TRUE(WriteLinePlot({{"known focal", {localized, within}}, {"unknown focal", {within}}},
+                            options, path)
+                  .ok());
   const cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
   ASSERT_FALSE(image.empty());
-  EXPECT_EQ(image.cols, options.width);
-  EXPECT_EQ(image.rows, options.height);
-  EXPECT_GT(CountColour(image, {200, 80, 20}), 100);
-  EXPECT_GT(CountColour(image, {30, 30, 220}), 100);
+  EXPECT_EQ(image.cols, 2 * options.panel_width);
+  EXPECT_GT(image.rows, options.height);
+  const cv::Mat left = image(cv::Rect(0, 0, options.panel_width, options.height));
+  const cv::Mat right = image(cv::Rect(options.panel_width, 0, options.panel_width, options.height));
+  EXPECT_GT(CountColour(left, {200, 80, 20}), 100);
+  EXPECT_GT(CountColour(left, {30, 30, 220}), 100);
+  EXPECT_GT(CountColour(right, {30, 30, 220}), 100);  // "within" keeps its colour
+  EXPECT_EQ(CountColour(right, {200, 80, 20}), 0);
 }
 
-TEST_F(PlotsTest, LinePlotRejectsBadInput) {
-  LinePlotOptions log;
-  log.log_x = true;
+TEST_F(PlotsTest, LinePlotErrorsNameTheProblem) {
+  LinePlotOptions options;
   const std::string path = dir_ + "/x.png";
-  EXPECT_FALSE(WriteLinePlot({}, {}, path).ok());
-  EXPECT_NE(WriteLinePlot({{"a", {1, 2}, {1}}}, {}, path).message().find("2 x values but 1 y"),
+  EXPECT_FALSE(WriteLinePlot({}, options, path).ok());
+  EXPECT_FALSE(WriteLinePlot({{"empty", {}}}, options, path).ok());
+  EXPECT_NE(WriteLinePlot({{"p", {{"a", {1, 2}, {1}}}}}, options, path).message().find("2 x values but 1 y"),
             std::string::npos);
-  EXPECT_NE(WriteLinePlot({{"a", {0, 2}, {1, 2}}}, log, path).message().find("log axis"),
+  options.x_scale = AxisScale::kLog;
+  EXPECT_NE(WriteLinePlot({{"p", {{"a", {0, 2}, {1, 2}}}}}, options, path).message().find("x = 0"),
             std::string::npos);
-  EXPECT_FALSE(WriteLinePlot({{"a", {1, 2}, {std::nan(""), std::nan("")}}}, {}, path).ok());
+  options.x_scale = AxisScale::kLinear;
+  options.y_max = options.y_min;
+  EXPECT_NE(WriteLinePlot({{"p", {{"a", {1, 2}, {1, 2}}}}}, options, path).message().find("not increasing"),
+            std::string::npos);
   EXPECT_FALSE(std::filesystem::exists(path));
 }
 
