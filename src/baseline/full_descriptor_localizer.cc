@@ -7,6 +7,7 @@
 
 #include "geometry/absolute_pose_estimators.h"
 #include "geometry/camera_model.h"
+#include "pipeline/final_pose.h"
 #include "pipeline/pose_finalization.h"
 #include "util/descriptor.h"
 #include "util/timer.h"
@@ -139,12 +140,7 @@ StatusOr<LocalizationResult> FullDescriptorLocalizer::Localize(const QueryView& 
   }
 
   step.Restart();
-  RansacOptions ransac;
-  ransac.max_iterations = po.final_ransac_iterations;
-  ransac.confidence = std::min(po.ransac_confidence, 1.0 - 1e-12);
-  if (po.ransac_confidence >= 1.0) ransac.min_iterations = po.final_ransac_iterations;
-  ransac.seed = po.ransac_seed;
-  ransac.enable_local_optimization = po.local_optimization;
+  const RansacOptions ransac = FinalRansacOptions(po);
   StatusOr<AbsolutePoseResult> estimated = Status(StatusCode::kUnknown, "not run");
   if (camera) {
     estimated = EstimateAbsolutePose(points2d, points3d, focal, ransac, po.final_inlier_threshold_px);

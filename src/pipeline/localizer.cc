@@ -6,8 +6,10 @@
 #include <optional>
 
 #include "filtering/filter_cascade.h"
-#include "geometry/absolute_pose_estimators.h"
 #include "geometry/camera_model.h"
+#include "pipeline/auxiliary_pose.h"
+#include "pipeline/final_pose.h"
+#include "pipeline/geometry_filter.h"
 #include "pipeline/pose_finalization.h"
 #include "util/timer.h"
 
@@ -23,9 +25,10 @@ struct LocalizerScratch {
   CascadeResult cascade_result;
   std::vector<Eigen::Vector2d> centred_keypoints;  // per query keypoint (NaN where not needed)
   std::vector<uint32_t> needed_keypoints;          // the query indices the pose stages read
-  std::vector<Eigen::Vector2d> points2d;
+  std::vector<Eigen::Vector2d> points2d;           // a stage's correspondences
   std::vector<Eigen::Vector3d> points3d;
-  std::vector<uint32_t> match_indices;  // indices into cascade_result.matches
+  std::vector<Eigen::Vector2d> pool2d;             // the visibility pool's correspondences
+  std::vector<Eigen::Vector3d> pool3d;
 };
 
 LocalizerScratch& ThreadScratch() {
@@ -38,31 +41,8 @@ Eigen::Vector3d LocalPoint(const PointsView& points, uint32_t point) {
   return {p[0], p[1], p[2]};
 }
 
-// The aux pose of the principal-focal-length step (METHOD.md step 9): among the kept
-// hypotheses with > ratio * best inliers, the one whose focal is the median.
-const PoseHypothesis* PrincipalFocalHypothesis(const std::vector<PoseHypothesis>& hypotheses,
-                                               double ratio, size_t max_hypotheses) {
-  if (hypotheses.empty()) return nullptr;
-  size_t best = 0;
-  for (const auto& h : hypotheses) best = std::max(best, h.num_inliers);
-  std::vector<const PoseHypothesis*> candidates;
-  for (const auto& h : hypotheses) {
-    if (static_cast<double>(h.num_inliers) > ratio * static_cast<double>(best)) candidates.push_back(&h);
-  }
-  if (candidates.size() > max_hypotheses) {
-    std::stable_sort(candidates.begin(), candidates.end(),
-                     [](const PoseHypothesis* a, const PoseHypothesis* b) {
-                       return a->num_inliers > b->num_inliers;
-                     });
-    candidates.resize(max_hypotheses);
-  }
-  std::stable_sort(candidates.begin(), candidates.end(),
-                   [](const PoseHypothesis* a, const PoseHypothesis* b) { return a->focal < b->focal; });
-  // The aux pose must be one of the hypotheses: for an even count, of the two middle ones the
-  // one with more inliers (the lower one on a tie).
-  const size_t upper = candidates.size() / 2, lower = (candidates.size() - 1) / 2;
-  return candidates[upper]->num_inliers > candidates[lower]->num_inliers ? candidates[upper]
-                                                                         : candidates[lower];
+Eigen::Vector2d PixelOf(const QueryView& query, uint32_t i) {
+  return {query.keypoints_xy[2 * i], query.keypoints_xy[2 * i + 1]};
 }
 
 // The request's camera with its focal replaced by `focal` (fx, fy scaled together), so that
@@ -83,6 +63,65 @@ StatusOr<CameraModel> CameraWithFocal(const QueryView& query, double focal) {
   }
   return CameraModel::Create(id, static_cast<int>(query.image_width),
                              static_cast<int>(query.image_height), params);
+}
+
+// Centred (and, with a known camera, undistorted) pixels of the keypoints the pose stages read:
+// those of the QSR selection and of the visibility pool. Undistortion is iterative, and doing
+// it for all keypoints cost ~1 ms of a castle query.
+void CentreNeededKeypoints(const QueryView& query, const CascadeResult& cascade,
+                           const std::optional<CameraModel>& camera,
+                           const std::optional<CameraModel>& request_camera,
+                           UnknownFocalPrincipalPoint principal_point, LocalizerScratch& scratch) {
+  scratch.centred_keypoints.assign(query.num_features(),
+                                   Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN()));
+  scratch.needed_keypoints.clear();
+  for (const std::vector<uint32_t>* list : {&cascade.selection, &cascade.visibility_pool}) {
+    for (uint32_t m : *list) scratch.needed_keypoints.push_back(cascade.matches[m].query_index);
+  }
+  std::sort(scratch.needed_keypoints.begin(), scratch.needed_keypoints.end());
+  scratch.needed_keypoints.erase(std::unique(scratch.needed_keypoints.begin(), scratch.needed_keypoints.end()),
+                                 scratch.needed_keypoints.end());
+  if (camera) {
+    const double focal = camera->mean_focal();
+    for (uint32_t i : scratch.needed_keypoints) {
+      scratch.centred_keypoints[i] = camera->ImageToNormalized(PixelOf(query, i)) * focal;
+    }
+    return;
+  }
+  // Unknown focal: only pixel offsets from the principal point (no undistortion, which would
+  // need the focal). The principal point is the image centre (METHOD.md step 9) unless the
+  // request's intrinsics give it and the options allow using it.
+  Eigen::Vector2d centre(0.5 * query.image_width, 0.5 * query.image_height);
+  if (request_camera && principal_point == UnknownFocalPrincipalPoint::kFromIntrinsics) {
+    centre = request_camera->principal_point();
+  }
+  for (uint32_t i : scratch.needed_keypoints) scratch.centred_keypoints[i] = PixelOf(query, i) - centre;
+}
+
+// Unknown focal with the request's principal point and distortion: once f is estimated the
+// needed keypoints can be undistorted (distortion acts on coordinates divided by f).
+Status UndistortWithEstimatedFocal(const QueryView& query, double focal, LocalizerScratch& scratch) {
+  CPFLOC_ASSIGN_OR_RETURN(const CameraModel estimated, CameraWithFocal(query, focal));
+  if (!estimated.has_distortion()) return Status::Ok();
+  for (uint32_t i : scratch.needed_keypoints) {
+    scratch.centred_keypoints[i] = estimated.ImageToNormalized(PixelOf(query, i)) * focal;
+  }
+  return Status::Ok();
+}
+
+// The correspondences of `match_indices` (indices into cascade.matches): centred keypoints and
+// local-frame points.
+void GatherCorrespondences(const CascadeResult& cascade, std::span<const uint32_t> match_indices,
+                           const PointsView& points,
+                           const std::vector<Eigen::Vector2d>& centred_keypoints,
+                           std::vector<Eigen::Vector2d>* points2d,
+                           std::vector<Eigen::Vector3d>* points3d) {
+  points2d->clear();
+  points3d->clear();
+  for (uint32_t m : match_indices) {
+    points2d->push_back(centred_keypoints[cascade.matches[m].query_index]);
+    points3d->push_back(LocalPoint(points, cascade.matches[m].point_id));
+  }
 }
 
 }  // namespace
@@ -163,50 +202,11 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
                                           cascade_query, options.cascade, scratch.cascade, cascade));
   result.cascade = cascade.diagnostics;
 
-  // Centred (and, with intrinsics, undistorted) keypoints in pixels of the pose stages' focal.
-  // Only the keypoints of the QSR selection and of the visibility pool are read from here on:
-  // undistortion is iterative, and doing it for all keypoints cost ~1 ms of a castle query.
+  // Steps 9-11 and the refinement, each its own function (pipeline/auxiliary_pose.h,
+  // geometry_filter.h, final_pose.h); this function only moves data between them.
   const PoseStageOptions& po = options.pose;
-  const double max_dimension = std::max(query.image_width, query.image_height);
-  double focal = 0.0;
-  scratch.centred_keypoints.assign(n, Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN()));
-  scratch.needed_keypoints.clear();
-  for (const std::vector<uint32_t>* list : {&cascade.selection, &cascade.visibility_pool}) {
-    for (uint32_t m : *list) scratch.needed_keypoints.push_back(cascade.matches[m].query_index);
-  }
-  std::sort(scratch.needed_keypoints.begin(), scratch.needed_keypoints.end());
-  scratch.needed_keypoints.erase(std::unique(scratch.needed_keypoints.begin(), scratch.needed_keypoints.end()),
-                                 scratch.needed_keypoints.end());
-  const auto pixel_of = [&](uint32_t i) {
-    return Eigen::Vector2d(query.keypoints_xy[2 * i], query.keypoints_xy[2 * i + 1]);
-  };
-  if (camera) {
-    focal = camera->mean_focal();
-    for (uint32_t i : scratch.needed_keypoints) {
-      scratch.centred_keypoints[i] = camera->ImageToNormalized(pixel_of(i)) * focal;
-    }
-  } else {
-    // Unknown focal: only pixel offsets from the principal point (no undistortion, which would
-    // need the focal). The principal point is the image centre (METHOD.md step 9) unless the
-    // request's intrinsics give it and the options allow using it.
-    Eigen::Vector2d centre(0.5 * query.image_width, 0.5 * query.image_height);
-    if (request_camera &&
-        options.principal_point == UnknownFocalPrincipalPoint::kFromIntrinsics) {
-      centre = request_camera->principal_point();
-    }
-    for (uint32_t i : scratch.needed_keypoints) scratch.centred_keypoints[i] = pixel_of(i) - centre;
-  }
-  result.pose.focal_known = camera.has_value();
-
   const PointsView& points = model_->points();
-  auto gather = [&](const std::vector<uint32_t>& match_indices) {
-    scratch.points2d.clear();
-    scratch.points3d.clear();
-    for (uint32_t m : match_indices) {
-      scratch.points2d.push_back(scratch.centred_keypoints[cascade.matches[m].query_index]);
-      scratch.points3d.push_back(LocalPoint(points, cascade.matches[m].point_id));
-    }
-  };
+  result.pose.focal_known = camera.has_value();
   auto fail = [&](std::string reason) {
     result.success = false;
     result.failure_reason = std::move(reason);
@@ -214,128 +214,75 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     return result;
   };
 
+  // Centred (and, with intrinsics, undistorted) keypoints in pixels of the pose stages' focal,
+  // only for the keypoints of the QSR selection and of the visibility pool.
+  CentreNeededKeypoints(query, cascade, camera, request_camera, options.principal_point, scratch);
+
   // Step 9: auxiliary pose on the QSR selection, with the principal focal length.
   step.Restart();
-  RansacOptions aux_ransac;
-  aux_ransac.max_iterations = po.auxiliary_ransac_iterations;
-  aux_ransac.confidence = std::min(po.ransac_confidence, 1.0 - 1e-12);
-  if (po.ransac_confidence >= 1.0) aux_ransac.min_iterations = po.auxiliary_ransac_iterations;
-  aux_ransac.seed = po.ransac_seed;
-  aux_ransac.enable_local_optimization = po.local_optimization;
-  gather(cascade.selection);
-  CameraPose aux_pose;
-  if (camera) {
-    if (scratch.points2d.size() < 3) {
-      return fail("auxiliary pose: " + std::to_string(scratch.points2d.size()) +
-                  " selected matches, need at least 3");
-    }
-    CPFLOC_ASSIGN_OR_RETURN(const AbsolutePoseResult aux,
-                            EstimateAbsolutePose(scratch.points2d, scratch.points3d, focal,
-                                                 aux_ransac, po.auxiliary_inlier_threshold_px));
-    result.pose.auxiliary_iterations = aux.stats.iterations;
-    if (!aux.success) return fail("auxiliary pose: RANSAC found no pose with inliers");
-    aux_pose = aux.cam_from_world;
-    result.pose.auxiliary_inliers = aux.num_inliers;
-  } else {
-    if (scratch.points2d.size() < 4) {
-      return fail("auxiliary pose: " + std::to_string(scratch.points2d.size()) +
-                  " selected matches, need at least 4");
-    }
-    P4PfOptions p4pf;
-    p4pf.min_focal = po.min_focal_factor * max_dimension;
-    p4pf.max_focal = po.max_focal_factor * max_dimension;
-    aux_ransac.num_hypotheses_to_keep = po.principal_focal_length ? po.pfl_num_hypotheses : 1;
-    if (po.principal_focal_length) {
-      aux_ransac.min_iterations = std::max<size_t>(
-          aux_ransac.min_iterations, std::min(po.pfl_min_iterations, po.auxiliary_ransac_iterations));
-    }
-    CPFLOC_ASSIGN_OR_RETURN(const AbsolutePoseResult aux,
-                            EstimateAbsolutePoseUnknownFocal(scratch.points2d, scratch.points3d,
-                                                             p4pf, aux_ransac,
-                                                             po.auxiliary_inlier_threshold_px));
-    result.pose.auxiliary_iterations = aux.stats.iterations;
-    if (!aux.success) return fail("auxiliary pose: P4Pf RANSAC found no pose with inliers");
-    aux_pose = aux.cam_from_world;
-    focal = aux.focal;
-    result.pose.auxiliary_inliers = aux.num_inliers;
-    if (po.principal_focal_length) {
-      const PoseHypothesis* principal =
-          PrincipalFocalHypothesis(aux.hypotheses, po.pfl_inlier_ratio, po.pfl_num_hypotheses);
-      if (principal != nullptr) {
-        aux_pose = principal->cam_from_world;
-        focal = principal->focal;
-        result.pose.auxiliary_inliers = principal->num_inliers;
-      }
-      for (const auto& h : aux.hypotheses) {
-        result.pose.pfl_hypothesis_focals.push_back(h.focal);
-        result.pose.pfl_hypothesis_inliers.push_back(h.num_inliers);
-      }
-    }
+  GatherCorrespondences(cascade, cascade.selection, points, scratch.centred_keypoints,
+                        &scratch.points2d, &scratch.points3d);
+  std::optional<double> known_focal;
+  if (camera) known_focal = camera->mean_focal();
+  const double max_dimension = std::max(query.image_width, query.image_height);
+  CPFLOC_ASSIGN_OR_RETURN(const AuxiliaryPose aux,
+                          EstimateAuxiliaryPose(scratch.points2d, scratch.points3d, known_focal,
+                                                max_dimension, po));
+  result.pose.auxiliary_iterations = aux.iterations;
+  if (!aux.success) return fail(aux.failure_reason);
+  result.pose.auxiliary_inliers = aux.num_inliers;
+  for (const auto& h : aux.hypotheses) {
+    result.pose.pfl_hypothesis_focals.push_back(h.focal);
+    result.pose.pfl_hypothesis_inliers.push_back(h.num_inliers);
   }
+  const double focal = aux.focal;
   result.pose.principal_focal_length = focal;
   result.pose.auxiliary_pose_ms = step.ElapsedMs();
 
   // With an unknown focal but a known principal point and distortion, the keypoints can be
   // undistorted now that f is estimated (distortion acts on coordinates divided by f).
-  const bool undistort_with_estimate =
-      !camera && query.intrinsics != nullptr &&
-      options.principal_point == UnknownFocalPrincipalPoint::kFromIntrinsics;
-  if (undistort_with_estimate) {
-    CPFLOC_ASSIGN_OR_RETURN(const CameraModel estimated, CameraWithFocal(query, focal));
-    if (estimated.has_distortion()) {
-      for (uint32_t i : scratch.needed_keypoints) {
-        scratch.centred_keypoints[i] = estimated.ImageToNormalized(pixel_of(i)) * focal;
-      }
-    }
+  if (!camera && query.intrinsics != nullptr &&
+      options.principal_point == UnknownFocalPrincipalPoint::kFromIntrinsics) {
+    CPFLOC_RETURN_IF_ERROR(UndistortWithEstimatedFocal(query, focal, scratch));
   }
 
   // Step 10: geometry-wise filter of the visibility pool under the aux pose.
   step.Restart();
-  const double theta_squared = po.geometry_filter_threshold_px * po.geometry_filter_threshold_px;
-  scratch.match_indices.clear();
-  for (uint32_t m : cascade.visibility_pool) {
-    const Match& match = cascade.matches[m];
-    if (SquaredReprojectionError(aux_pose, focal, scratch.centred_keypoints[match.query_index],
-                                 LocalPoint(points, match.point_id)) < theta_squared) {
-      scratch.match_indices.push_back(m);
-    }
-  }
-  result.pose.num_geometry_filtered = scratch.match_indices.size();
+  GatherCorrespondences(cascade, cascade.visibility_pool, points, scratch.centred_keypoints,
+                        &scratch.pool2d, &scratch.pool3d);
+  const GeometryFilterResult filtered =
+      FilterByGeometry(aux.cam_from_local, focal, scratch.pool2d, scratch.pool3d, po);
+  result.pose.num_geometry_filtered = filtered.kept.size();
   result.pose.geometry_filter_ms = step.ElapsedMs();
-  if (scratch.match_indices.size() < std::max<size_t>(3, po.min_inliers)) {
-    return fail("geometry filter: " + std::to_string(scratch.match_indices.size()) +
-                " matches within " + std::to_string(po.geometry_filter_threshold_px) +
-                " px of the auxiliary pose, need at least " + std::to_string(po.min_inliers));
-  }
+  if (!filtered.success) return fail(filtered.failure_reason);
 
   // Step 11: final P3P RANSAC with focal f.
   step.Restart();
-  gather(scratch.match_indices);
-  RansacOptions final_ransac = aux_ransac;
-  final_ransac.max_iterations = po.final_ransac_iterations;
-  final_ransac.min_iterations = po.ransac_confidence >= 1.0 ? po.final_ransac_iterations : 0;
-  final_ransac.num_hypotheses_to_keep = 0;
-  CPFLOC_ASSIGN_OR_RETURN(AbsolutePoseResult final_pose,
-                          EstimateAbsolutePose(scratch.points2d, scratch.points3d, focal,
-                                               final_ransac, po.final_inlier_threshold_px));
-  result.pose.final_iterations = final_pose.stats.iterations;
+  scratch.points2d.clear();
+  scratch.points3d.clear();
+  for (uint32_t k : filtered.kept) {
+    scratch.points2d.push_back(scratch.pool2d[k]);
+    scratch.points3d.push_back(scratch.pool3d[k]);
+  }
+  CPFLOC_ASSIGN_OR_RETURN(FinalPose final_pose,
+                          EstimateFinalPose(scratch.points2d, scratch.points3d, focal, po));
+  result.pose.final_iterations = final_pose.iterations;
   result.pose.final_pose_ms = step.ElapsedMs();
-  if (!final_pose.success) return fail("final pose: RANSAC found no pose with inliers");
+  if (!final_pose.success) return fail(final_pose.failure_reason);
 
-  CameraPose cam_from_local = final_pose.cam_from_world;
-  std::vector<size_t> inliers = std::move(final_pose.inlier_indices);
+  // Beyond the paper: refinement of the final pose (and of f when it was estimated).
   if (po.refine_final_pose) {
     step.Restart();
-    RefineAndReselectInliers(scratch.points2d, scratch.points3d, po, po.refine_focal && !camera,
-                             &cam_from_local, &focal, &inliers);
+    RefineFinalPose(scratch.points2d, scratch.points3d, po.refine_focal && !camera, po,
+                    &final_pose);
     result.pose.refinement_ms = step.ElapsedMs();
   }
-  result.pose.final_inliers = inliers.size();
+  result.pose.final_inliers = final_pose.inliers.size();
 
-  SetWorldPose(cam_from_local, points.origin, focal, &result);
-  result.num_inliers = inliers.size();
-  for (size_t i : inliers) {
-    const Match& match = cascade.matches[scratch.match_indices[i]];
+  SetWorldPose(final_pose.cam_from_local, points.origin, final_pose.focal, &result);
+  result.num_inliers = final_pose.inliers.size();
+  for (size_t i : final_pose.inliers) {
+    const Match& match = cascade.matches[cascade.visibility_pool[filtered.kept[i]]];
     result.inlier_query_indices.push_back(match.query_index);
     result.inlier_point_ids.push_back(match.point_id);
   }

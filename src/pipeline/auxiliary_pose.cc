@@ -1,0 +1,82 @@
+#include "pipeline/auxiliary_pose.h"
+
+#include <algorithm>
+
+#include "pipeline/principal_focal_length.h"
+
+namespace cpfloc {
+
+RansacOptions AuxiliaryRansacOptions(const PoseStageOptions& options) {
+  RansacOptions ransac;
+  ransac.max_iterations = options.auxiliary_ransac_iterations;
+  ransac.confidence = std::min(options.ransac_confidence, 1.0 - 1e-12);
+  if (options.ransac_confidence >= 1.0) ransac.min_iterations = options.auxiliary_ransac_iterations;
+  ransac.seed = options.ransac_seed;
+  ransac.enable_local_optimization = options.local_optimization;
+  return ransac;
+}
+
+StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> points2d,
+                                              std::span<const Eigen::Vector3d> points3d,
+                                              std::optional<double> known_focal,
+                                              double max_image_dimension,
+                                              const PoseStageOptions& options) {
+  AuxiliaryPose result;
+  RansacOptions ransac = AuxiliaryRansacOptions(options);
+  const size_t sample_size = known_focal ? 3 : 4;
+  if (points2d.size() < sample_size) {
+    result.failure_reason = "auxiliary pose: " + std::to_string(points2d.size()) +
+                            " selected matches, need at least " + std::to_string(sample_size);
+    return result;
+  }
+  if (known_focal) {
+    CPFLOC_ASSIGN_OR_RETURN(const AbsolutePoseResult aux,
+                            EstimateAbsolutePose(points2d, points3d, *known_focal, ransac,
+                                                 options.auxiliary_inlier_threshold_px));
+    result.iterations = aux.stats.iterations;
+    if (!aux.success) {
+      result.failure_reason = "auxiliary pose: RANSAC found no pose with inliers";
+      return result;
+    }
+    result.success = true;
+    result.cam_from_local = aux.cam_from_world;
+    result.focal = *known_focal;
+    result.num_inliers = aux.num_inliers;
+    return result;
+  }
+
+  P4PfOptions p4pf;
+  p4pf.min_focal = options.min_focal_factor * max_image_dimension;
+  p4pf.max_focal = options.max_focal_factor * max_image_dimension;
+  ransac.num_hypotheses_to_keep = options.principal_focal_length ? options.pfl_num_hypotheses : 1;
+  if (options.principal_focal_length) {
+    ransac.min_iterations = std::max<size_t>(
+        ransac.min_iterations,
+        std::min(options.pfl_min_iterations, options.auxiliary_ransac_iterations));
+  }
+  CPFLOC_ASSIGN_OR_RETURN(AbsolutePoseResult aux,
+                          EstimateAbsolutePoseUnknownFocal(points2d, points3d, p4pf, ransac,
+                                                           options.auxiliary_inlier_threshold_px));
+  result.iterations = aux.stats.iterations;
+  if (!aux.success) {
+    result.failure_reason = "auxiliary pose: P4Pf RANSAC found no pose with inliers";
+    return result;
+  }
+  result.success = true;
+  result.cam_from_local = aux.cam_from_world;
+  result.focal = aux.focal;
+  result.num_inliers = aux.num_inliers;
+  if (options.principal_focal_length) {
+    const PoseHypothesis* principal = PrincipalFocalHypothesis(
+        aux.hypotheses, options.pfl_inlier_ratio, options.pfl_num_hypotheses);
+    if (principal != nullptr) {
+      result.cam_from_local = principal->cam_from_world;
+      result.focal = principal->focal;
+      result.num_inliers = principal->num_inliers;
+    }
+    result.hypotheses = std::move(aux.hypotheses);
+  }
+  return result;
+}
+
+}  // namespace cpfloc

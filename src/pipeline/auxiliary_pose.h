@@ -1,0 +1,45 @@
+// METHOD.md step 9: the auxiliary pose, by RANSAC on the QSR selection: P4Pf and the principal
+// focal length when the focal is unknown (the paper's setting), P3P with a known focal.
+#pragma once
+
+#include <cstddef>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "geometry/absolute_pose_estimators.h"
+#include "geometry/camera_pose.h"
+#include "geometry/ransac/ransac.h"
+#include "pipeline/localizer_options.h"
+#include "util/status.h"
+
+namespace cpfloc {
+
+struct AuxiliaryPose {
+  bool success = false;
+  std::string failure_reason;  // when !success: too few matches, or no pose with inliers
+  CameraPose cam_from_local;   // the model's local frame (world minus its origin)
+  double focal = 0.0;          // the known focal, or f: the principal focal length
+  size_t num_inliers = 0;      // of the chosen hypothesis
+  size_t iterations = 0;       // RANSAC samples drawn
+  // Unknown focal with PFL: the hypotheses PFL chose from, most inliers first.
+  std::vector<PoseHypothesis> hypotheses;
+};
+
+// The RANSAC options of step 9 (without the PFL additions, which depend on the focal mode).
+RansacOptions AuxiliaryRansacOptions(const PoseStageOptions& options);
+
+// points2d: centred pixels (undistorted when the camera is known); points3d: the same matches'
+// points in the local frame. `known_focal`: P3P with it; none: P4Pf with a focal in
+// [min_focal_factor, max_focal_factor] * max_image_dimension, then PFL when enabled.
+// A query that yields no pose is success == false; errors are invalid inputs only.
+StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> points2d,
+                                              std::span<const Eigen::Vector3d> points3d,
+                                              std::optional<double> known_focal,
+                                              double max_image_dimension,
+                                              const PoseStageOptions& options);
+
+}  // namespace cpfloc

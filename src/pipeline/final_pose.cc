@@ -1,0 +1,47 @@
+#include "pipeline/final_pose.h"
+
+#include <algorithm>
+
+#include "geometry/absolute_pose_estimators.h"
+#include "pipeline/pose_finalization.h"
+
+namespace cpfloc {
+
+RansacOptions FinalRansacOptions(const PoseStageOptions& options) {
+  RansacOptions ransac;
+  ransac.max_iterations = options.final_ransac_iterations;
+  ransac.confidence = std::min(options.ransac_confidence, 1.0 - 1e-12);
+  if (options.ransac_confidence >= 1.0) ransac.min_iterations = options.final_ransac_iterations;
+  ransac.seed = options.ransac_seed;
+  ransac.enable_local_optimization = options.local_optimization;
+  return ransac;
+}
+
+StatusOr<FinalPose> EstimateFinalPose(std::span<const Eigen::Vector2d> points2d,
+                                      std::span<const Eigen::Vector3d> points3d, double focal,
+                                      const PoseStageOptions& options) {
+  CPFLOC_ASSIGN_OR_RETURN(AbsolutePoseResult estimated,
+                          EstimateAbsolutePose(points2d, points3d, focal,
+                                               FinalRansacOptions(options),
+                                               options.final_inlier_threshold_px));
+  FinalPose result;
+  result.iterations = estimated.stats.iterations;
+  if (!estimated.success) {
+    result.failure_reason = "final pose: RANSAC found no pose with inliers";
+    return result;
+  }
+  result.success = true;
+  result.cam_from_local = estimated.cam_from_world;
+  result.focal = focal;
+  result.inliers = std::move(estimated.inlier_indices);
+  return result;
+}
+
+void RefineFinalPose(std::span<const Eigen::Vector2d> points2d,
+                     std::span<const Eigen::Vector3d> points3d, bool refine_focal,
+                     const PoseStageOptions& options, FinalPose* pose) {
+  RefineAndReselectInliers(points2d, points3d, options, refine_focal, &pose->cam_from_local,
+                           &pose->focal, &pose->inliers);
+}
+
+}  // namespace cpfloc

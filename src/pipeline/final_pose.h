@@ -1,0 +1,43 @@
+// METHOD.md step 11: the final pose, P3P RANSAC with the focal f on the geometry-filtered
+// matches; and, beyond the paper, its robust refinement with re-selected inliers.
+#pragma once
+
+#include <cstddef>
+#include <span>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "geometry/camera_pose.h"
+#include "geometry/ransac/ransac.h"
+#include "pipeline/localizer_options.h"
+#include "util/status.h"
+
+namespace cpfloc {
+
+struct FinalPose {
+  bool success = false;
+  std::string failure_reason;  // when !success
+  CameraPose cam_from_local;
+  double focal = 0.0;
+  std::vector<size_t> inliers;  // indices into the correspondences, ascending
+  size_t iterations = 0;        // RANSAC samples drawn
+};
+
+// The RANSAC options of step 11 (also the full-descriptor baseline's single pose stage).
+RansacOptions FinalRansacOptions(const PoseStageOptions& options);
+
+// P3P RANSAC with `focal` and the final inlier threshold. A query with no pose is
+// success == false; errors are invalid inputs only.
+StatusOr<FinalPose> EstimateFinalPose(std::span<const Eigen::Vector2d> points2d,
+                                      std::span<const Eigen::Vector3d> points3d, double focal,
+                                      const PoseStageOptions& options);
+
+// Beyond the paper (options.refine_final_pose): robust refinement of the pose (and of the focal
+// when `refine_focal`) on its inliers, re-selecting the inliers under the refined pose.
+void RefineFinalPose(std::span<const Eigen::Vector2d> points2d,
+                     std::span<const Eigen::Vector3d> points3d, bool refine_focal,
+                     const PoseStageOptions& options, FinalPose* pose);
+
+}  // namespace cpfloc

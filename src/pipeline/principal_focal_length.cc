@@ -1,0 +1,33 @@
+#include "pipeline/principal_focal_length.h"
+
+#include <algorithm>
+#include <vector>
+
+namespace cpfloc {
+
+const PoseHypothesis* PrincipalFocalHypothesis(std::span<const PoseHypothesis> hypotheses,
+                                               double ratio, size_t max_hypotheses) {
+  if (hypotheses.empty()) return nullptr;
+  size_t best = 0;
+  for (const auto& h : hypotheses) best = std::max(best, h.num_inliers);
+  std::vector<const PoseHypothesis*> candidates;
+  for (const auto& h : hypotheses) {
+    if (static_cast<double>(h.num_inliers) > ratio * static_cast<double>(best)) candidates.push_back(&h);
+  }
+  if (candidates.size() > max_hypotheses) {
+    std::stable_sort(candidates.begin(), candidates.end(),
+                     [](const PoseHypothesis* a, const PoseHypothesis* b) {
+                       return a->num_inliers > b->num_inliers;
+                     });
+    candidates.resize(max_hypotheses);
+  }
+  std::stable_sort(candidates.begin(), candidates.end(),
+                   [](const PoseHypothesis* a, const PoseHypothesis* b) { return a->focal < b->focal; });
+  // The aux pose must be one of the hypotheses: for an even count, of the two middle ones the
+  // one with more inliers (the lower one on a tie).
+  const size_t upper = candidates.size() / 2, lower = (candidates.size() - 1) / 2;
+  return candidates[upper]->num_inliers > candidates[lower]->num_inliers ? candidates[upper]
+                                                                         : candidates[lower];
+}
+
+}  // namespace cpfloc

@@ -1,0 +1,21 @@
+// METHOD.md step 9, the principal focal length (PFL, paper Sec. 3.3): of the RANSAC hypotheses
+// kept by the auxiliary pose, the top `max_hypotheses` whose inlier count is > ratio * epsilon
+// (epsilon = the best count); the auxiliary pose is the one whose focal is the median of theirs.
+#pragma once
+
+#include <cstddef>
+#include <span>
+
+#include "geometry/absolute_pose_estimators.h"
+
+namespace cpfloc {
+
+// The hypothesis PFL picks, or nullptr for an empty list. Qualifying: num_inliers > ratio *
+// epsilon (strictly, as the paper writes "more than 0.7 epsilon"). More than `max_hypotheses`
+// qualifying: the ones with most inliers (ties: earlier in the list). The median must be one of
+// the hypotheses: for an even count, of the two middle focals the one whose hypothesis has more
+// inliers (the lower focal on a tie). Equal focals keep the list order.
+const PoseHypothesis* PrincipalFocalHypothesis(std::span<const PoseHypothesis> hypotheses,
+                                               double ratio, size_t max_hypotheses);
+
+}  // namespace cpfloc
