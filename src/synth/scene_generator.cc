@@ -139,6 +139,16 @@ Eigen::Vector2d AsStoredPixel(const Eigen::Vector2d& xy) {
   return Eigen::Vector2d(static_cast<float>(xy.x()), static_cast<float>(xy.y()));
 }
 
+// `view` moved back along its optical axis so that a camera `zoom` times its focal sees at
+// `depth` what `view` sees there (the plane at that depth keeps its footprint).
+CameraView ZoomedView(const CameraView& view, double zoom, double depth) {
+  CameraView zoomed = view;
+  const Eigen::Vector3d axis = view.cam_from_world_rotation.row(2).transpose();  // world frame
+  zoomed.center = view.center - (zoom - 1.0) * depth * axis;
+  zoomed.cam_from_world_translation = -view.cam_from_world_rotation * zoomed.center;
+  return zoomed;
+}
+
 struct PointSample {
   Eigen::Vector3d xyz = Eigen::Vector3d::Zero();
   Eigen::Vector3d normal = Eigen::Vector3d::Zero();
@@ -583,6 +593,27 @@ void Generator::MakeQueries() {
       }
       if (best_visible.size() >= wanted) break;
     }
+    // A longer query focal: the same footprint seen from further back along the optical axis.
+    const SynthCamera& query_camera = scene_.query_camera;
+    if (query_camera.focal != camera.focal && !best_visible.empty()) {
+      best_visible.swap(visible);
+      std::vector<double> depths;
+      for (const auto& entry : visible) {
+        depths.push_back((best_view.cam_from_world_rotation * samples_[entry.first].xyz +
+                          best_view.cam_from_world_translation).z());
+      }
+      std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
+      best_view = ZoomedView(best_view, query_camera.focal / camera.focal, depths[depths.size() / 2]);
+      best_visible.clear();
+      for (const auto& [p, map_pixel] : visible) {
+        const Eigen::Vector3d in_camera =
+            best_view.cam_from_world_rotation * samples_[p].xyz + best_view.cam_from_world_translation;
+        Eigen::Vector2d pixel;
+        if (query_camera.Project(in_camera, &pixel) && query_camera.IsInside(pixel, margin_px_)) {
+          best_visible.emplace_back(p, pixel);
+        }
+      }
+    }
     // Not every visible point is detected: keep `wanted` of them at random.
     std::sort(best_visible.begin(), best_visible.end(),
               [](const auto& a, const auto& b) { return a.first < b.first; });
@@ -614,11 +645,11 @@ void Generator::MakeQueries() {
       const uint32_t p = best_visible[j].first;
       const uint64_t point3D_id = p + 1;
       const Eigen::Vector2d noisy =
-          NoisyPixel(best_visible[j].second, options_.keypoint_noise_px, camera, features_rng);
+          NoisyPixel(best_visible[j].second, options_.keypoint_noise_px, query_camera, features_rng);
       const PointShape shape = PointShapeOf(options_.seed, point3D_id);
       const double depth = (best_view.cam_from_world_rotation * samples_[p].xyz +
                             best_view.cam_from_world_translation).z();
-      FillKeypointRow(noisy, PixelScale(camera, shape.size_m, depth),
+      FillKeypointRow(noisy, PixelScale(query_camera, shape.size_m, depth),
                       shape.orientation + 0.05 * features_rng.Normal(),
                       query.keypoints.data.data() + slot[j] * 6);
       PerturbDescriptor(scene_.prototypes.data() + p * 128,
@@ -644,6 +675,7 @@ void Generator::MakeQueries() {
 Status Generator::Run() {
   scene_.options = options_;
   scene_.camera = SynthCamera::FromOptions(options_);
+  scene_.query_camera = SynthCamera::QueryFromOptions(options_);
   scene_.reconstruction.cameras[1] = scene_.camera.ToColmap(1);
   if (options_.descriptor_source_db.empty()) {
     scene_.descriptor_source = std::make_shared<DescriptorSource>();

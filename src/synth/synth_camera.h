@@ -32,6 +32,13 @@ struct SynthCamera {
     return camera;
   }
 
+  // The query camera: the map camera with options.query_focal_length_px when it is set.
+  static SynthCamera QueryFromOptions(const SynthOptions& options) {
+    SynthCamera camera = FromOptions(options);
+    if (options.query_focal_length_px > 0.0) camera.focal = options.query_focal_length_px;
+    return camera;
+  }
+
   // COLMAP parameters: SIMPLE_RADIAL f cx cy k, PINHOLE fx fy cx cy.
   colmap::Camera ToColmap(uint32_t camera_id) const {
     colmap::Camera camera;

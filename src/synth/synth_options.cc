@@ -47,6 +47,11 @@ Status SynthOptions::Validate() const {
   if (!InRange(focal_length_px, 0.1 * max_side, 30.0 * max_side)) {
     return RangeError("focal_length_px", focal_length_px, 0.1 * max_side, 30.0 * max_side);
   }
+  if (query_focal_length_px != 0.0 &&
+      !InRange(query_focal_length_px, 0.1 * max_side, 30.0 * max_side)) {
+    return RangeError("query_focal_length_px", query_focal_length_px, 0.1 * max_side,
+                      30.0 * max_side);
+  }
   if (!InRange(radial_k, -0.2, 0.2)) return RangeError("radial_k", radial_k, -0.2, 0.2);
   if (camera_model == SynthCameraModel::kPinhole && radial_k != 0.0) {
     return InvalidArgumentError("SynthOptions.radial_k = " + Describe(radial_k) +
@@ -94,6 +99,7 @@ std::string SynthOptionsToJson(const SynthOptions& o) {
   j["image_height"] = o.image_height;
   j["focal_length_px"] = o.focal_length_px;
   j["radial_k"] = o.radial_k;
+  j["query_focal_length_px"] = o.query_focal_length_px;
   j["keypoint_noise_px"] = o.keypoint_noise_px;
   j["descriptor_noise"] = o.descriptor_noise;
   j["repeated_structure_fraction"] = o.repeated_structure_fraction;

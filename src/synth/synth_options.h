@@ -26,6 +26,13 @@ struct SynthOptions {
   uint32_t image_height = 1200;
   double focal_length_px = 1400.0;
   double radial_k = -0.01;  // SIMPLE_RADIAL k; must be 0 with PINHOLE
+  // Focal length of the query camera (0: the map camera's). A longer query focal narrows its
+  // field of view; the query is then moved back along its optical axis by (f_q / f - 1) times
+  // the median depth of the points its map-focal view would see, so that it sees the same
+  // footprint (the same points, about as many inliers) at a lower perspective: the telephoto
+  // geometry where focal and depth trade off (issue 17). Occlusion is tested from the
+  // map-focal view (the footprint), not along the longer lines of sight.
+  double query_focal_length_px = 0.0;
 
   // --- Noise ---
   // Std-dev of the pixel noise added to each projection, per axis, truncated at 3 sigma so that

@@ -88,7 +88,7 @@ Status WriteMapDatabase(const SyntheticScene& scene, const SynthOptions& options
 Status WriteQueries(const SyntheticScene& scene, const fs::path& dir, DatasetCounts* counts) {
   std::vector<colmap::QueryEntry> names, with_intrinsics;
   std::vector<colmap::NamedPose> poses;
-  colmap::Camera query_camera = scene.camera.ToColmap(0);
+  colmap::Camera query_camera = scene.query_camera.ToColmap(0);
   std::string correspondences =
       "# Exact correspondences of each query: name keypoint_idx point3D_id (keypoint_idx = row in\n"
       "# query_features.db, point3D_id as in map/points3D). Every other keypoint is an outlier.\n";
@@ -114,7 +114,7 @@ Status WriteQueries(const SyntheticScene& scene, const fs::path& dir, DatasetCou
 
   CPFLOC_ASSIGN_OR_RETURN(std::unique_ptr<colmap::FeatureDatabase> database,
                           colmap::FeatureDatabase::Create((dir / "query_features.db").string()));
-  CPFLOC_RETURN_IF_ERROR(database->WriteCamera(scene.camera.ToColmap(1)));
+  CPFLOC_RETURN_IF_ERROR(database->WriteCamera(scene.query_camera.ToColmap(1)));
   CPFLOC_RETURN_IF_ERROR(database->BeginTransaction());
   for (const SyntheticQuery& query : scene.queries) {
     CPFLOC_RETURN_IF_ERROR(database->WriteImage({query.image_id, query.name, 1}));
@@ -163,7 +163,12 @@ std::string SynthReadme(const SyntheticScene& scene, const SynthOptions& options
      << "Camera: " << SynthCameraModelName(options.camera_model) << " " << options.image_width << "x"
      << options.image_height << ", f = " << options.focal_length_px
      << (options.camera_model == SynthCameraModel::kSimpleRadial ? ", k = " + std::to_string(options.radial_k) : "")
-     << ", principal point at the image centre (camera_id 1, shared by map and queries).\n"
+     << ", principal point at the image centre (camera_id 1, shared by map and queries"
+     << (options.query_focal_length_px > 0.0
+             ? "; the queries have f = " + std::to_string(options.query_focal_length_px) +
+                   ", moved back along their optical axis to see the same footprint"
+             : std::string())
+     << ").\n"
      << "Keypoint noise: " << options.keypoint_noise_px << " px per axis (Gaussian truncated at 3 sigma). "
      << "Descriptor noise: " << options.descriptor_noise << " (unit-L2 RootSIFT space). Descriptor "
         "prototypes: "

@@ -39,7 +39,8 @@ struct SyntheticQuery {
 
 struct SyntheticScene {
   SynthOptions options;
-  SynthCamera camera;                 // camera_id 1 of the map and the queries
+  SynthCamera camera;                 // camera_id 1 of the map (and of the queries by default)
+  SynthCamera query_camera;           // the queries' camera (options.query_focal_length_px)
   colmap::Reconstruction reconstruction;  // point ids 1..N, image ids 1..M
   // Per point: 128 uint8 RootSIFT prototype, row point3D_id - 1.
   std::vector<uint8_t> prototypes;

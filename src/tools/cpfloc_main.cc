@@ -66,6 +66,9 @@ void AddSynthCommand(CLI::App& app, cpfloc::synth::SynthOptions& o, std::string&
   cmd->add_option("--width", o.image_width, "Image width in pixels");
   cmd->add_option("--height", o.image_height, "Image height in pixels");
   cmd->add_option("--focal", o.focal_length_px, "Focal length in pixels");
+  cmd->add_option("--query-focal", o.query_focal_length_px,
+                  "Query focal in pixels (default: --focal); a longer one moves the query back "
+                  "to keep its footprint (narrow field of view)");
   cmd->add_option("--radial-k", o.radial_k, "SIMPLE_RADIAL distortion k");
   cmd->add_option_function<std::string>(
          "--camera-model",
@@ -114,6 +117,13 @@ void AddLocalizeCommand(CLI::App& app, cpfloc::LocalizeCommandOptions& o) {
                 "The paper's plain final pose (no non-linear refinement of pose and focal)");
   cmd->add_flag("--center-principal-point", o.center_principal_point,
                 "Unknown focal: principal point at the image centre even when the list gives one");
+  cmd->add_option("--focal-prior", o.focal_prior_px,
+                  "Unknown focal: a prior on the focal in pixels, used by the refinement "
+                  "(with --focal-prior-sigma)");
+  cmd->add_option("--focal-prior-sigma", o.focal_prior_relative_sigma,
+                  "Relative 1-sigma uncertainty of --focal-prior (0.05 = 5 %)");
+  cmd->add_option("--min-focal", o.min_focal_px, "Unknown focal: smallest plausible focal, px (P4Pf)");
+  cmd->add_option("--max-focal", o.max_focal_px, "Unknown focal: largest plausible focal, px (P4Pf)");
 }
 
 

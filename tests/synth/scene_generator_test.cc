@@ -222,6 +222,45 @@ TEST_F(SceneGeneratorTest, DefaultScaleQueriesHaveOverAThousandTrueCorrespondenc
   }
 }
 
+// A 5x query focal: same map, the query moved back along its axis, exact projections with the
+// query camera, and about as many true correspondences as at the map focal (same footprint).
+TEST_F(SceneGeneratorTest, LongQueryFocalKeepsTheMapAndTheFootprint) {
+  SynthOptions options = SmallOptions();
+  options.keypoint_noise_px = 0.0;
+  auto wide = GenerateScene(options);
+  options.query_focal_length_px = 5.0 * options.focal_length_px;
+  auto narrow = GenerateScene(options);
+  ASSERT_TRUE(wide.ok() && narrow.ok());
+  EXPECT_EQ(narrow->query_camera.focal, options.query_focal_length_px);
+  EXPECT_EQ(narrow->camera.focal, options.focal_length_px);
+  ASSERT_EQ(wide->reconstruction.points3D.size(), narrow->reconstruction.points3D.size());
+  for (const auto& [id, point] : wide->reconstruction.points3D) {
+    ASSERT_EQ(point.xyz, narrow->reconstruction.points3D.at(id).xyz);
+  }
+  ASSERT_EQ(wide->queries.size(), narrow->queries.size());
+  for (size_t q = 0; q < wide->queries.size(); ++q) {
+    const SyntheticQuery& a = wide->queries[q];
+    const SyntheticQuery& b = narrow->queries[q];
+    EXPECT_LT(a.cam_from_world_rotation.angularDistance(b.cam_from_world_rotation), 1e-12);
+    const Eigen::Vector3d center_a = -(a.cam_from_world_rotation.inverse() * a.cam_from_world_translation);
+    const Eigen::Vector3d center_b = -(b.cam_from_world_rotation.inverse() * b.cam_from_world_translation);
+    // Moved straight back along the optical axis, by several metres.
+    const Eigen::Vector3d axis = a.cam_from_world_rotation.inverse() * Eigen::Vector3d::UnitZ();
+    EXPECT_LT(((center_a - center_b) - (center_a - center_b).dot(axis) * axis).norm(), 1e-6);
+    EXPECT_GT((center_a - center_b).dot(axis), 5.0);
+    EXPECT_GT(b.true_correspondences.size(), a.true_correspondences.size() / 2) << a.name;
+    for (const TrueCorrespondence& c : b.true_correspondences) {
+      const Eigen::Vector3d in_camera = b.cam_from_world_rotation *
+                                            narrow->reconstruction.points3D.at(c.point3D_id).xyz +
+                                        b.cam_from_world_translation;
+      Eigen::Vector2d projection;
+      ASSERT_TRUE(narrow->query_camera.Project(in_camera, &projection));
+      const Eigen::Vector2d keypoint(b.keypoints.x(c.keypoint_idx), b.keypoints.y(c.keypoint_idx));
+      ASSERT_LT((projection - keypoint).norm(), 1e-3);
+    }
+  }
+}
+
 TEST_F(SceneGeneratorTest, MapImageFeaturesFollowPoints2D) {
   auto scene = GenerateScene(SmallOptions());
   ASSERT_TRUE(scene.ok());

@@ -35,6 +35,9 @@ TEST(SynthOptionsTest, RejectsBadFieldsByName) {
   o.num_images = 1;
   ExpectRejected(o, "num_images", "1");
   o = {};
+  o.query_focal_length_px = 50.0;
+  ExpectRejected(o, "query_focal_length_px", "50");
+  o = {};
   o.mean_track_length = 1.5;
   ExpectRejected(o, "mean_track_length", "1.5");
   o = {};
