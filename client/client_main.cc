@@ -44,6 +44,16 @@ void AddRequestOptions(CLI::App* cmd, RequestSettings& r) {
                                      "Override: final inliers needed to call a query localized");
   cmd->add_option_function<uint64_t>("--ransac-seed", [&r](const uint64_t& v) { r.ransac_seed = v; },
                                      "Override: RANSAC seed");
+  cmd->add_option_function<double>("--focal-prior", [&r](const double& v) { r.focal_prior_px = v; },
+                                   "Unknown focal: a focal prior in pixels for the refinement "
+                                   "(with --focal-prior-sigma)");
+  cmd->add_option_function<double>("--focal-prior-sigma",
+                                   [&r](const double& v) { r.focal_prior_relative_sigma = v; },
+                                   "Relative 1-sigma uncertainty of --focal-prior (0.05 = 5 %)");
+  cmd->add_option_function<double>("--min-focal", [&r](const double& v) { r.min_focal_px = v; },
+                                   "Unknown focal: smallest plausible focal in pixels (P4Pf)");
+  cmd->add_option_function<double>("--max-focal", [&r](const double& v) { r.max_focal_px = v; },
+                                   "Unknown focal: largest plausible focal in pixels (P4Pf)");
 }
 
 void AddSiftOptions(CLI::App* cmd, cpfloc::SiftExtractionOptions& s) {

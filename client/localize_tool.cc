@@ -41,7 +41,14 @@ std::string FormatResult(const std::string& input, const RemoteResult& r) {
         << "\n";
     out.precision(1);
     const bool focal_known = r.diagnostics.value("focal_known", false);
-    out << "  focal length    " << r.focal_length << " px (" << (focal_known ? "given" : "estimated") << ")\n";
+    out << "  focal length    " << r.focal_length << " px (" << (focal_known ? "given" : "estimated");
+    if (r.focal_stddev_px > 0) out << ", +- " << r.focal_stddev_px << " px";
+    out << ")\n";
+    if (r.depth_stddev_m > 0) {
+      out.precision(3);
+      out << "  depth sigma     " << r.depth_stddev_m << " m along the optical axis\n";
+      out.precision(1);
+    }
   } else {
     out << input << ": not localized: " << r.failure_reason << " (model " << r.model << " version "
         << r.model_version << ")\n";

@@ -14,6 +14,8 @@ nlohmann::json RemoteResultToJson(const RemoteResult& r) {
                            {"tx", t.x()}, {"ty", t.y()}, {"tz", t.z()}};
     j["camera_center"] = {r.camera_center.x(), r.camera_center.y(), r.camera_center.z()};
     j["focal_length"] = r.focal_length;
+    j["focal_stddev_px"] = r.focal_stddev_px;
+    j["depth_stddev_m"] = r.depth_stddev_m;
   }
   j["num_inliers"] = r.num_inliers;
   if (!r.inlier_keypoint_indices.empty()) {

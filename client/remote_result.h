@@ -20,6 +20,11 @@ struct RequestSettings {
   bool return_inliers = false;
   std::optional<uint32_t> min_inliers;
   std::optional<uint64_t> ransac_seed;
+  // Unknown focal: a focal prior (pixels, relative 1-sigma; both or neither) and a focal range.
+  std::optional<double> focal_prior_px;
+  std::optional<double> focal_prior_relative_sigma;
+  std::optional<double> min_focal_px;
+  std::optional<double> max_focal_px;
 };
 
 // A LocalizeResponse, plus the client's own measurements.
@@ -31,6 +36,10 @@ struct RemoteResult {
   Eigen::Vector3d cam_from_world_translation = Eigen::Vector3d::Zero();
   Eigen::Vector3d camera_center = Eigen::Vector3d::Zero();
   double focal_length = 0.0;
+  // 1-sigma uncertainties from the server's refinement (0: not estimated): of the focal (px)
+  // and of the camera centre along the optical axis (m); large = depth-ambiguous pose.
+  double focal_stddev_px = 0.0;
+  double depth_stddev_m = 0.0;
   uint32_t num_inliers = 0;
   std::vector<uint32_t> inlier_keypoint_indices;
   std::vector<uint32_t> inlier_point_ids;

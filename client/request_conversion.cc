@@ -88,6 +88,12 @@ StatusOr<v1::LocalizeRequest> MakeLocalizeRequest(const QueryView& query, const 
   if (!settings.focal_mode.empty()) request.mutable_overrides()->mutable_focal_mode()->set_value(settings.focal_mode);
   if (settings.min_inliers) request.mutable_overrides()->mutable_min_inliers()->set_value(*settings.min_inliers);
   if (settings.ransac_seed) request.mutable_overrides()->mutable_ransac_seed()->set_value(*settings.ransac_seed);
+  if (settings.focal_prior_px) request.mutable_overrides()->mutable_focal_prior_px()->set_value(*settings.focal_prior_px);
+  if (settings.focal_prior_relative_sigma) {
+    request.mutable_overrides()->mutable_focal_prior_relative_sigma()->set_value(*settings.focal_prior_relative_sigma);
+  }
+  if (settings.min_focal_px) request.mutable_overrides()->mutable_min_focal_px()->set_value(*settings.min_focal_px);
+  if (settings.max_focal_px) request.mutable_overrides()->mutable_max_focal_px()->set_value(*settings.max_focal_px);
   request.set_request_id(request_id);
   request.set_return_inliers(settings.return_inliers);
   return request;
@@ -105,6 +111,8 @@ RemoteResult FromLocalizeResponse(const v1::LocalizeResponse& response) {
   const auto& c = response.camera_center();
   result.camera_center = Eigen::Vector3d(c.x(), c.y(), c.z());
   result.focal_length = response.focal_length();
+  result.focal_stddev_px = response.focal_stddev_px();
+  result.depth_stddev_m = response.depth_stddev_m();
   result.num_inliers = response.num_inliers();
   result.inlier_keypoint_indices.assign(response.inlier_keypoint_indices().begin(),
                                         response.inlier_keypoint_indices().end());

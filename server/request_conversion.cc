@@ -63,6 +63,28 @@ Status ApplyOverrides(const v1::OptionOverrides& o, LocalizerOptions* options) {
     CPFLOC_RETURN_IF_ERROR(UintRange("coarse_probes", o.coarse_probes().value(), 1, 16));
     options->coarse_probes = o.coarse_probes().value();
   }
+  if (o.has_focal_prior_px() != o.has_focal_prior_relative_sigma()) {
+    return InvalidArgumentError(std::string("overrides.") +
+                                (o.has_focal_prior_px() ? "focal_prior_relative_sigma"
+                                                        : "focal_prior_px") +
+                                " is missing; a focal prior needs focal_prior_px and "
+                                "focal_prior_relative_sigma");
+  }
+  if (o.has_focal_prior_px()) {
+    CPFLOC_RETURN_IF_ERROR(PositiveUpTo("focal_prior_px", o.focal_prior_px().value(), 1e6));
+    CPFLOC_RETURN_IF_ERROR(PositiveUpTo("focal_prior_relative_sigma",
+                                        o.focal_prior_relative_sigma().value(), 10.0));
+    options->pose.focal_prior_px = o.focal_prior_px().value();
+    options->pose.focal_prior_relative_sigma = o.focal_prior_relative_sigma().value();
+  }
+  if (o.has_min_focal_px()) {
+    CPFLOC_RETURN_IF_ERROR(PositiveUpTo("min_focal_px", o.min_focal_px().value(), 1e6));
+    options->pose.min_focal_px = o.min_focal_px().value();
+  }
+  if (o.has_max_focal_px()) {
+    CPFLOC_RETURN_IF_ERROR(PositiveUpTo("max_focal_px", o.max_focal_px().value(), 1e6));
+    options->pose.max_focal_px = o.max_focal_px().value();
+  }
   // The bounds above keep every field inside the options' own limits; check anyway.
   return options->Validate().WithContext("overrides");
 }
@@ -182,6 +204,8 @@ void FillResponse(const LocalizationResult& result, bool return_inliers,
   c->set_y(result.camera_center.y());
   c->set_z(result.camera_center.z());
   response->set_focal_length(result.focal_length);
+  response->set_focal_stddev_px(result.focal_stddev_px);
+  response->set_depth_stddev_m(result.depth_stddev_m);
   response->set_num_inliers(static_cast<uint32_t>(result.num_inliers));
   if (return_inliers) {
     response->mutable_inlier_keypoint_indices()->Add(result.inlier_query_indices.begin(),
@@ -223,6 +247,8 @@ void FillResponse(const LocalizationResult& result, bool return_inliers,
   d->set_geometry_filter_ms(pd.geometry_filter_ms);
   d->set_final_pose_ms(pd.final_pose_ms);
   d->set_refinement_ms(pd.refinement_ms);
+  d->set_refinement_pixel_sigma(pd.refinement_pixel_sigma);
+  d->set_focal_depth_correlation(pd.focal_depth_correlation);
   d->set_pipeline_total_ms(pd.total_ms);
 }
 

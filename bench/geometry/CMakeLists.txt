@@ -1,3 +1,6 @@
 add_executable(solvers_bench solvers_bench.cc)
 target_include_directories(solvers_bench PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(solvers_bench PRIVATE cpfloc_geometry benchmark::benchmark)
+add_executable(p4pf_fov p4pf_fov.cc)
+target_include_directories(p4pf_fov PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
+target_link_libraries(p4pf_fov PRIVATE cpfloc_geometry)

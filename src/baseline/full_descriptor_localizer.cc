@@ -160,16 +160,18 @@ StatusOr<LocalizationResult> FullDescriptorLocalizer::Localize(const QueryView& 
 
   CameraPose cam_from_local = estimated->cam_from_world;
   std::vector<size_t> inliers = estimated->inlier_indices;
+  PoseUncertainty uncertainty;
   if (po.refine_final_pose) {
     step.Restart();
-    RefineAndReselectInliers(points2d, points3d, po, po.refine_focal && !camera, &cam_from_local,
-                             &focal, &inliers);
+    uncertainty = RefineAndReselectInliers(points2d, points3d, po, po.refine_focal && !camera,
+                                           &cam_from_local, &focal, &inliers);
     result.pose.refinement_ms = step.ElapsedMs();
   }
   result.pose.final_inliers = inliers.size();
   result.pose.principal_focal_length = focal;
 
   SetWorldPose(cam_from_local, m.origin.data(), focal, &result);
+  SetPoseUncertainty(uncertainty, &result);
   result.num_inliers = inliers.size();
   for (size_t i : inliers) {
     result.inlier_query_indices.push_back(match_query[i]);

@@ -19,21 +19,45 @@ struct PoseRefinementOptions {
   RobustLoss loss = RobustLoss::kCauchy;
   double loss_scale = 2.0;     // pixels: residuals beyond it are down-weighted
   bool refine_focal = false;   // also refine the focal length (log-parametrised, stays > 0)
-  double relative_cost_tolerance = 1e-6;  // stop when an accepted step improves less
+  // Stop when the Gauss-Newton step still to go is shorter than this many standard deviations
+  // of the estimate (Mahalanobis length under the covariance below). A relative cost
+  // improvement is no stopping rule at a narrow field of view: along the focal-depth valley the
+  // cost falls by a tiny fraction while the pose still moves by centimetres.
+  double step_tolerance_sigmas = 1e-2;
+  // With refine_focal: a Gaussian prior on log f, ((log f - log focal_prior) /
+  // focal_prior_relative_sigma)^2 in units of the residuals' pixel variance (estimated from the
+  // starting residuals). 0: no prior.
+  double focal_prior = 0.0;
+  double focal_prior_relative_sigma = 0.0;
 
   Status Validate() const;
 };
 
+// The estimate's uncertainty: covariance = sigma^2 (J^T W J + prior)^-1 at the solution, with
+// sigma^2 the weighted residual variance. Parameters: rotation (rad, about the points'
+// centroid, camera frame), translation (m, camera frame), log f (when refined).
+struct PoseUncertainty {
+  bool valid = false;            // the normal equations were positive definite
+  double pixel_sigma = 0.0;      // estimated residual standard deviation per axis (px)
+  double focal_stddev = 0.0;     // px; 0 without refine_focal
+  double axial_stddev = 0.0;     // camera centre along the optical axis (m)
+  double focal_axial_correlation = 0.0;  // of log f and the axial centre (0 without focal)
+};
+
 struct PoseRefinementSummary {
   int iterations = 0;
-  double initial_cost = 0.0;  // robust cost sum over the used correspondences
+  double initial_cost = 0.0;  // robust cost sum over the used correspondences (+ prior)
   double final_cost = 0.0;
   size_t num_used = 0;        // correspondences in front of the camera at the start
+  bool converged = false;     // stopped by step_tolerance_sigmas (not by max_iterations)
+  PoseUncertainty uncertainty;
 };
 
 // points2d are centred pixels (principal point subtracted, undistorted); projection is
 // focal * (x / z, y / z) of cam_from_world * X. `indices` selects correspondences (empty: all).
 // Points behind the camera are ignored. Never produces NaN: a non-finite step is rejected.
+// The rotation is updated about the centroid of the points in the camera frame, so that rotation
+// and translation stay decoupled for a distant (telephoto) camera.
 PoseRefinementSummary RefinePose(std::span<const Eigen::Vector2d> points2d,
                                  std::span<const Eigen::Vector3d> points3d,
                                  std::span<const size_t> indices,

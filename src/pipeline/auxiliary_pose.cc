@@ -46,8 +46,9 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
   }
 
   P4PfOptions p4pf;
-  p4pf.min_focal = options.min_focal_factor * max_image_dimension;
-  p4pf.max_focal = options.max_focal_factor * max_image_dimension;
+  CPFLOC_ASSIGN_OR_RETURN(const auto focal_range, options.FocalRangePx(max_image_dimension));
+  p4pf.min_focal = focal_range.first;
+  p4pf.max_focal = focal_range.second;
   ransac.num_hypotheses_to_keep = options.principal_focal_length ? options.pfl_num_hypotheses : 1;
   if (options.principal_focal_length) {
     ransac.min_iterations = std::max<size_t>(

@@ -40,7 +40,8 @@ StatusOr<FinalPose> EstimateFinalPose(std::span<const Eigen::Vector2d> points2d,
 void RefineFinalPose(std::span<const Eigen::Vector2d> points2d,
                      std::span<const Eigen::Vector3d> points3d, bool refine_focal,
                      const PoseStageOptions& options, FinalPose* pose) {
-  RefineAndReselectInliers(points2d, points3d, options, refine_focal, &pose->cam_from_local,
+  pose->uncertainty = RefineAndReselectInliers(points2d, points3d, options, refine_focal,
+                                               &pose->cam_from_local,
                            &pose->focal, &pose->inliers);
 }
 

@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 
 #include "geometry/camera_pose.h"
+#include "geometry/pose_refinement.h"
 #include "geometry/ransac/ransac.h"
 #include "pipeline/localizer_options.h"
 #include "util/status.h"
@@ -23,6 +24,7 @@ struct FinalPose {
   double focal = 0.0;
   std::vector<size_t> inliers;  // indices into the correspondences, ascending
   size_t iterations = 0;        // RANSAC samples drawn
+  PoseUncertainty uncertainty;  // of the refinement (valid == false without one)
 };
 
 // The RANSAC options of step 11 (also the full-descriptor baseline's single pose stage).

@@ -21,6 +21,11 @@ struct PoseDiagnostics {
   size_t num_geometry_filtered = 0;       // step 10: pool matches within theta of the aux pose
   size_t final_iterations = 0;
   size_t final_inliers = 0;               // step 11
+  // The refinement's uncertainty (0 without one): the residuals' pixel sigma per axis, and the
+  // correlation of the focal with the camera centre along the optical axis (near +-1: the focal
+  // trades against the distance, the pose is depth-ambiguous).
+  double refinement_pixel_sigma = 0;
+  double focal_depth_correlation = 0;
   double quantization_ms = 0;             // step 1: nearest visual words
   double embedding_ms = 0;                // step 1: Hamming signatures
   double auxiliary_pose_ms = 0;
@@ -37,6 +42,12 @@ struct LocalizationResult {
   Eigen::Vector3d cam_from_world_translation = Eigen::Vector3d::Zero();
   Eigen::Vector3d camera_center = Eigen::Vector3d::Zero();  // world frame
   double focal_length = 0;     // pixels
+  // 1-sigma uncertainties from the refinement's covariance (0: not estimated, e.g. no
+  // refinement): of the focal when it was estimated, and of the camera centre along the optical
+  // axis (metres). A large depth sigma against the scene's distance flags a depth-ambiguous
+  // pose (narrow field of view, focal traded against distance).
+  double focal_stddev_px = 0;
+  double depth_stddev_m = 0;
   size_t num_inliers = 0;
   std::vector<uint32_t> inlier_query_indices;  // keypoint indices of the final inliers
   std::vector<uint32_t> inlier_point_ids;      // their model point ids

@@ -280,6 +280,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   result.pose.final_inliers = final_pose.inliers.size();
 
   SetWorldPose(final_pose.cam_from_local, points.origin, final_pose.focal, &result);
+  SetPoseUncertainty(final_pose.uncertainty, &result);
   result.num_inliers = final_pose.inliers.size();
   for (size_t i : final_pose.inliers) {
     const Match& match = cascade.matches[cascade.visibility_pool[filtered.kept[i]]];

@@ -52,11 +52,41 @@ Status PoseStageOptions::Validate() const {
                                 "; must be finite and > min_focal_factor (" +
                                 std::to_string(min_focal_factor) + ")");
   }
+  if (focal_prior_px != 0.0 || focal_prior_relative_sigma != 0.0) {
+    CPFLOC_RETURN_IF_ERROR(Positive("focal_prior_px", focal_prior_px));
+    CPFLOC_RETURN_IF_ERROR(Positive("focal_prior_relative_sigma", focal_prior_relative_sigma));
+    if (focal_prior_relative_sigma > 10.0) {
+      return InvalidArgumentError("focal_prior_relative_sigma is " +
+                                  std::to_string(focal_prior_relative_sigma) +
+                                  "; must be <= 10 (a relative 1-sigma uncertainty)");
+    }
+  }
+  if (min_focal_px != 0.0) CPFLOC_RETURN_IF_ERROR(Positive("min_focal_px", min_focal_px));
+  if (max_focal_px != 0.0) {
+    CPFLOC_RETURN_IF_ERROR(Positive("max_focal_px", max_focal_px));
+    if (max_focal_px <= min_focal_px) {
+      return InvalidArgumentError("max_focal_px is " + std::to_string(max_focal_px) +
+                                  "; must be > min_focal_px (" + std::to_string(min_focal_px) + ")");
+    }
+  }
   if (!(ransac_confidence > 0.0 && ransac_confidence <= 1.0)) {
     return InvalidArgumentError("ransac_confidence is " + std::to_string(ransac_confidence) +
                                 "; must be in (0, 1]");
   }
   return Status::Ok();
+}
+
+StatusOr<std::pair<double, double>> PoseStageOptions::FocalRangePx(
+    double max_image_dimension) const {
+  const double low = min_focal_px > 0.0 ? min_focal_px : min_focal_factor * max_image_dimension;
+  const double high = max_focal_px > 0.0 ? max_focal_px : max_focal_factor * max_image_dimension;
+  if (!(high > low)) {
+    return InvalidArgumentError("focal range [" + std::to_string(low) + ", " + std::to_string(high) +
+                                "] px (min_focal_px / min_focal_factor, max_focal_px / "
+                                "max_focal_factor for an image of " +
+                                std::to_string(max_image_dimension) + " px) is empty");
+  }
+  return std::make_pair(low, high);
 }
 
 Status LocalizerOptions::Validate() const {

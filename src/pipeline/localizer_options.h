@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <span>
 #include <string_view>
+#include <utility>
 
 #include "filtering/cascade_options.h"
 #include "util/status.h"
@@ -52,8 +53,21 @@ struct PoseStageOptions {
   bool refine_final_pose = true;    // robust non-linear refinement of the final pose on its inliers
   bool refine_focal = true;         // with refine_final_pose and an unknown focal: refine f too
   uint32_t refinement_rounds = 3;   // refine / re-select inliers rounds (stops when stable)
+  // Beyond the paper (issue 17), what a request may know of an unknown focal. A focal prior:
+  // the refinement adds ((log f - log focal_prior_px) / focal_prior_relative_sigma)^2, in units
+  // of the inliers' pixel noise, to its cost (0: no prior; the sigma is relative, 0.05 = 5 %).
+  double focal_prior_px = 0.0;
+  double focal_prior_relative_sigma = 0.0;
+  // A focal range in pixels for P4Pf (step 9) and the refinement; 0 keeps the factor range
+  // above (min/max_focal_factor * max(width, height)).
+  double min_focal_px = 0.0;
+  double max_focal_px = 0.0;
 
   Status Validate() const;
+
+  // The focal range in pixels for an image whose larger side is `max_image_dimension`:
+  // min/max_focal_px where set, else the factor range. Error: an empty range, naming the fields.
+  StatusOr<std::pair<double, double>> FocalRangePx(double max_image_dimension) const;
 };
 
 // Where the principal point comes from when the focal is unknown.

@@ -72,6 +72,10 @@ const std::map<std::string, Entry, std::less<>>& Table() {
     CPFLOC_OPTION(t, "refine_final_pose", pose.refine_final_pose, "final non-linear refinement (beyond the paper)");
     CPFLOC_OPTION(t, "refine_focal", pose.refine_focal, "refine the focal too when unknown");
     CPFLOC_OPTION(t, "refinement_rounds", pose.refinement_rounds, "refine / re-select rounds");
+    CPFLOC_OPTION(t, "focal_prior_px", pose.focal_prior_px, "unknown focal: prior on f in the refinement (px; 0: none)");
+    CPFLOC_OPTION(t, "focal_prior_relative_sigma", pose.focal_prior_relative_sigma, "relative 1-sigma of focal_prior_px (0.05 = 5 %)");
+    CPFLOC_OPTION(t, "min_focal_px", pose.min_focal_px, "unknown focal: P4Pf focal range, px (0: min_focal_factor)");
+    CPFLOC_OPTION(t, "max_focal_px", pose.max_focal_px, "unknown focal: P4Pf focal range, px (0: max_focal_factor)");
     CPFLOC_OPTION(t, "coarse_probes", coarse_probes, "coarse cells searched per descriptor (step 1)");
     return m;
   }();

@@ -7,17 +7,23 @@
 
 namespace cpfloc {
 
-void RefineAndReselectInliers(std::span<const Eigen::Vector2d> points2d,
-                              std::span<const Eigen::Vector3d> points3d,
-                              const PoseStageOptions& options, bool refine_focal,
-                              CameraPose* cam_from_local, double* focal,
-                              std::vector<size_t>* inliers) {
+PoseUncertainty RefineAndReselectInliers(std::span<const Eigen::Vector2d> points2d,
+                                         std::span<const Eigen::Vector3d> points3d,
+                                         const PoseStageOptions& options, bool refine_focal,
+                                         CameraPose* cam_from_local, double* focal,
+                                         std::vector<size_t>* inliers) {
   PoseRefinementOptions refinement;
   refinement.refine_focal = refine_focal;
+  if (refine_focal && options.focal_prior_px > 0.0) {
+    refinement.focal_prior = options.focal_prior_px;
+    refinement.focal_prior_relative_sigma = options.focal_prior_relative_sigma;
+  }
   const double squared_threshold =
       options.final_inlier_threshold_px * options.final_inlier_threshold_px;
+  PoseUncertainty uncertainty;
   for (uint32_t round = 0; round < options.refinement_rounds; ++round) {
-    RefinePose(points2d, points3d, *inliers, refinement, cam_from_local, focal);
+    uncertainty =
+        RefinePose(points2d, points3d, *inliers, refinement, cam_from_local, focal).uncertainty;
     const size_t previous = inliers->size();
     inliers->clear();
     for (size_t i = 0; i < points2d.size(); ++i) {
@@ -28,6 +34,7 @@ void RefineAndReselectInliers(std::span<const Eigen::Vector2d> points2d,
     }
     if (inliers->size() == previous || inliers->size() < 4) break;
   }
+  return uncertainty;
 }
 
 void SetWorldPose(const CameraPose& cam_from_local, const double origin[3], double focal,
@@ -41,6 +48,13 @@ void SetWorldPose(const CameraPose& cam_from_local, const double origin[3], doub
   result->cam_from_world_translation = translation;
   result->camera_center = -rotation.transpose() * translation;
   result->focal_length = focal;
+}
+
+void SetPoseUncertainty(const PoseUncertainty& uncertainty, LocalizationResult* result) {
+  result->focal_stddev_px = uncertainty.valid ? uncertainty.focal_stddev : 0.0;
+  result->depth_stddev_m = uncertainty.valid ? uncertainty.axial_stddev : 0.0;
+  result->pose.refinement_pixel_sigma = uncertainty.valid ? uncertainty.pixel_sigma : 0.0;
+  result->pose.focal_depth_correlation = uncertainty.valid ? uncertainty.focal_axial_correlation : 0.0;
 }
 
 void SetInlierVerdict(size_t min_inliers, const char* stage, LocalizationResult* result) {

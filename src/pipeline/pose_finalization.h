@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 
 #include "geometry/camera_pose.h"
+#include "geometry/pose_refinement.h"
 #include "pipeline/localization_result.h"
 #include "pipeline/localizer_options.h"
 
@@ -17,8 +18,9 @@ namespace cpfloc {
 // Refines the pose (and the focal when `refine_focal`) on `inliers`, re-selects the inliers of
 // all correspondences under the refined pose with the final threshold, and repeats while the
 // inlier set changes (at most options.refinement_rounds times): a focal that was a few percent
-// off at RANSAC time left true matches outside the threshold.
-void RefineAndReselectInliers(std::span<const Eigen::Vector2d> points2d,
+// off at RANSAC time left true matches outside the threshold. With `refine_focal`, the options'
+// focal prior (when set) joins the refinement's cost. Returns the last refinement's uncertainty.
+PoseUncertainty RefineAndReselectInliers(std::span<const Eigen::Vector2d> points2d,
                               std::span<const Eigen::Vector3d> points3d,
                               const PoseStageOptions& options, bool refine_focal,
                               CameraPose* cam_from_local, double* focal,
@@ -28,6 +30,9 @@ void RefineAndReselectInliers(std::span<const Eigen::Vector2d> points2d,
 // model stores its points in): cam_from_world (qw >= 0), camera centre and focal.
 void SetWorldPose(const CameraPose& cam_from_local, const double origin[3], double focal,
                   LocalizationResult* result);
+
+// The refinement's uncertainty into the result (focal and depth sigmas; 0 when not valid).
+void SetPoseUncertainty(const PoseUncertainty& uncertainty, LocalizationResult* result);
 
 // The verdict of METHOD.md step 11: localized with >= min_inliers final inliers; otherwise a
 // failure reason naming `stage` and the count.

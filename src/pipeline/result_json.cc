@@ -13,6 +13,8 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
                          {"tz", r.cam_from_world_translation.z()}};
   j["camera_center"] = {r.camera_center.x(), r.camera_center.y(), r.camera_center.z()};
   j["focal_length"] = r.focal_length;
+  j["focal_stddev_px"] = r.focal_stddev_px;
+  j["depth_stddev_m"] = r.depth_stddev_m;
   j["num_inliers"] = r.num_inliers;
   if (include_inliers) {
     j["inlier_query_indices"] = r.inlier_query_indices;
@@ -47,7 +49,9 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
                {"pfl_hypothesis_focals", r.pose.pfl_hypothesis_focals},
                {"pfl_hypothesis_inliers", r.pose.pfl_hypothesis_inliers},
                {"auxiliary_iterations", r.pose.auxiliary_iterations},
-               {"final_iterations", r.pose.final_iterations}};
+               {"final_iterations", r.pose.final_iterations},
+               {"refinement_pixel_sigma", r.pose.refinement_pixel_sigma},
+               {"focal_depth_correlation", r.pose.focal_depth_correlation}};
   j["timings_ms"] = {{"quantization", r.pose.quantization_ms},
                      {"embedding", r.pose.embedding_ms},
                      {"matching", c.matching_ms},

@@ -30,6 +30,10 @@ StatusOr<LocalizerOptions> MakeLocalizerOptions(const LocalizeCommandOptions& o)
   options.pose.refine_final_pose = !o.no_refine;
   if (o.center_principal_point) options.principal_point = UnknownFocalPrincipalPoint::kImageCenter;
   options.coarse_probes = o.coarse_probes;
+  options.pose.focal_prior_px = o.focal_prior_px;
+  options.pose.focal_prior_relative_sigma = o.focal_prior_relative_sigma;
+  options.pose.min_focal_px = o.min_focal_px;
+  options.pose.max_focal_px = o.max_focal_px;
   for (const std::string& assignment : o.parameters) {
     CPFLOC_RETURN_IF_ERROR(ApplyOptionOverride(assignment, &options).WithContext("--param"));
   }

@@ -25,6 +25,11 @@ struct LocalizeCommandOptions {
   bool local_optimization = false;
   bool no_refine = false;        // the paper's plain final RANSAC pose
   bool center_principal_point = false;  // unknown focal: ignore the list's principal point
+  // Unknown focal (0: unset): a focal prior (px, relative 1-sigma) and a focal range (px).
+  double focal_prior_px = 0.0;
+  double focal_prior_relative_sigma = 0.0;
+  double min_focal_px = 0.0;
+  double max_focal_px = 0.0;
   uint32_t coarse_probes = 2;
   std::vector<std::string> parameters;  // NAME=VALUE overrides, applied after the preset
 };

@@ -28,6 +28,10 @@ TEST(RequestConversion, CarriesFeaturesIntrinsicsAndSettings) {
   settings.focal_mode = "known";
   settings.min_inliers = 15;
   settings.ransac_seed = 42;
+  settings.focal_prior_px = 510.0;
+  settings.focal_prior_relative_sigma = 0.05;
+  settings.min_focal_px = 300.0;
+  settings.max_focal_px = 900.0;
   settings.return_inliers = true;
   auto request = MakeLocalizeRequest(query.view(), settings, "r1");
   ASSERT_TRUE(request.ok()) << request.status().ToString();
@@ -52,6 +56,10 @@ TEST(RequestConversion, CarriesFeaturesIntrinsicsAndSettings) {
   EXPECT_EQ(request->overrides().min_inliers().value(), 15u);
   EXPECT_EQ(request->overrides().ransac_seed().value(), 42u);
   EXPECT_FALSE(request->overrides().has_final_ransac_iterations());
+  EXPECT_EQ(request->overrides().focal_prior_px().value(), 510.0);
+  EXPECT_EQ(request->overrides().focal_prior_relative_sigma().value(), 0.05);
+  EXPECT_EQ(request->overrides().min_focal_px().value(), 300.0);
+  EXPECT_EQ(request->overrides().max_focal_px().value(), 900.0);
 }
 
 TEST(RequestConversion, NoIntrinsicsAndNoOverridesWhenNotGiven) {
@@ -105,6 +113,9 @@ TEST(RequestConversion, ResponseBecomesRemoteResultWithNumericDiagnostics) {
   response.mutable_cam_from_world_translation()->set_z(3);
   response.mutable_camera_center()->set_z(-4);
   response.set_focal_length(1434.5);
+  response.set_focal_stddev_px(28.5);
+  response.set_depth_stddev_m(0.75);
+  response.mutable_diagnostics()->set_focal_depth_correlation(-0.99);
   response.set_num_inliers(321);
   response.add_inlier_keypoint_indices(5);
   response.add_inlier_point_ids(99);
@@ -123,6 +134,9 @@ TEST(RequestConversion, ResponseBecomesRemoteResultWithNumericDiagnostics) {
   EXPECT_EQ(r.cam_from_world_translation.z(), 3.0);
   EXPECT_EQ(r.camera_center.z(), -4.0);
   EXPECT_EQ(r.num_inliers, 321u);
+  EXPECT_EQ(r.focal_stddev_px, 28.5);
+  EXPECT_EQ(r.depth_stddev_m, 0.75);
+  EXPECT_EQ(r.diagnostics["focal_depth_correlation"].get<double>(), -0.99);
   EXPECT_EQ(r.inlier_keypoint_indices, std::vector<uint32_t>{5});
   EXPECT_EQ(r.inlier_point_ids, std::vector<uint32_t>{99});
   ASSERT_TRUE(r.diagnostics["num_matches"].is_number_unsigned());
@@ -137,6 +151,8 @@ TEST(RequestConversion, ResponseBecomesRemoteResultWithNumericDiagnostics) {
   const nlohmann::json j = RemoteResultToJson(r);
   EXPECT_EQ(j["cam_from_world"]["qw"], 0.5);
   EXPECT_EQ(j["num_inliers"], 321);
+  EXPECT_EQ(j["focal_stddev_px"], 28.5);
+  EXPECT_EQ(j["depth_stddev_m"], 0.75);
   EXPECT_EQ(j["diagnostics"]["num_matches"], 12345678901ull);
 }
 

@@ -1,5 +1,7 @@
 #include "geometry/pose_refinement.h"
 
+#include <cmath>
+#include <cstdio>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -71,6 +73,156 @@ TEST(PoseRefinementTest, ExactDataStaysExactAndSubsetsAreRespected) {
   PoseRefinementOptions bad;
   bad.loss_scale = 0.0;
   EXPECT_FALSE(bad.Validate().ok());
+}
+
+// A telephoto problem: `count` points at 50 +- relief / 2 m in a cone of half-angle tan 0.1 (11.4 deg
+// field of view), focal 8000 px, Gaussian pixel noise. The focal trades against the distance
+// there; only the depth relief tells them apart.
+struct TelephotoProblem {
+  CameraPose truth;
+  double focal = 8000.0;
+  std::vector<Eigen::Vector2d> points2d;
+  std::vector<Eigen::Vector3d> points3d;
+};
+
+TelephotoProblem MakeTelephotoProblem(std::mt19937_64& rng, int count, double noise_px,
+                                      double depth_relief_m = 10.0) {
+  TelephotoProblem p;
+  p.truth.rotation = testing::RandomRotation(rng);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  std::uniform_real_distribution<double> depth(50.0 - 0.5 * depth_relief_m, 50.0 + 0.5 * depth_relief_m);
+  std::normal_distribution<double> noise(0.0, noise_px);
+  p.truth.translation = Eigen::Vector3d(unit(rng), unit(rng), unit(rng));
+  for (int i = 0; i < count; ++i) {
+    const double z = depth(rng);
+    const Eigen::Vector3d cam(0.1 * unit(rng) * z, 0.1 * unit(rng) * z, z);
+    p.points3d.push_back(p.truth.rotation.transpose() * (cam - p.truth.translation));
+    p.points2d.push_back(Project(p.truth, p.focal, p.points3d.back()) +
+                         Eigen::Vector2d(noise(rng), noise(rng)));
+  }
+  return p;
+}
+
+// Start 10 % off in focal, the pose moved along the focal-depth valley (same image scale):
+// where a P3P pose with the PFL focal of a narrow view lands.
+void StartInTheValley(const TelephotoProblem& p, double focal_factor, CameraPose* pose, double* focal) {
+  *pose = p.truth;
+  *focal = p.focal * focal_factor;
+  const Eigen::Vector3d centroid_cam = p.truth.Transform(p.points3d[0]);
+  pose->translation.z() += (focal_factor - 1.0) * centroid_cam.z();
+}
+
+double AxialError(const CameraPose& estimate, const CameraPose& truth) {
+  const Eigen::Vector3d axis = truth.rotation.transpose() * Eigen::Vector3d::UnitZ();
+  return (estimate.center() - truth.center()).dot(axis);
+}
+
+TEST(PoseRefinementTest, NarrowFieldOfViewReachesTheMinimumFromAFocalTenPercentOff) {
+  std::mt19937_64 rng(41);
+  for (int trial = 0; trial < 20; ++trial) {
+    const TelephotoProblem p = MakeTelephotoProblem(rng, 300, 0.5);
+    // The minimum: refined from the truth to a tolerance far below the default's.
+    PoseRefinementOptions tight;
+    tight.refine_focal = true;
+    tight.max_iterations = 200;
+    tight.step_tolerance_sigmas = 1e-6;
+    CameraPose minimum = p.truth;
+    double minimum_focal = p.focal;
+    const auto reference = RefinePose(p.points2d, p.points3d, {}, tight, &minimum, &minimum_focal);
+    ASSERT_TRUE(reference.uncertainty.valid);
+    PoseRefinementOptions options;
+    options.refine_focal = true;
+    CameraPose pose;
+    double focal = 0.0;
+    StartInTheValley(p, trial % 2 ? 1.1 : 0.9, &pose, &focal);
+    const auto summary = RefinePose(p.points2d, p.points3d, {}, options, &pose, &focal);
+    EXPECT_TRUE(summary.converged) << trial;
+    EXPECT_LE(summary.iterations, options.max_iterations);
+    // Within 5 % of the estimate's own standard deviation of the minimum (tolerance: 1 %).
+    EXPECT_LT(std::abs(focal - minimum_focal), 0.05 * reference.uncertainty.focal_stddev) << trial;
+    EXPECT_LT(std::abs(AxialError(pose, minimum)), 0.05 * reference.uncertainty.axial_stddev) << trial;
+  }
+}
+
+// The predicted sigmas (covariance of the refinement) against the spread over noise draws.
+TEST(PoseRefinementTest, PredictedFocalAndDepthSigmasMatchTheSpread) {
+  std::mt19937_64 rng(42);
+  constexpr int kTrials = 300;
+  double focal_sq = 0.0, axial_sq = 0.0, predicted_focal = 0.0, predicted_axial = 0.0;
+  double pixel_sigma = 0.0, correlation = 0.0;
+  for (int trial = 0; trial < kTrials; ++trial) {
+    const TelephotoProblem p = MakeTelephotoProblem(rng, 300, 1.0);
+    PoseRefinementOptions options;
+    options.refine_focal = true;
+    options.loss = RobustLoss::kTrivial;  // Gaussian noise: the covariance is exact to first order
+    CameraPose pose;
+    double focal = 0.0;
+    StartInTheValley(p, 1.05, &pose, &focal);
+    const auto summary = RefinePose(p.points2d, p.points3d, {}, options, &pose, &focal);
+    ASSERT_TRUE(summary.uncertainty.valid);
+    focal_sq += std::pow((focal - p.focal) / p.focal, 2);
+    axial_sq += std::pow(AxialError(pose, p.truth), 2);
+    predicted_focal += summary.uncertainty.focal_stddev / focal;
+    predicted_axial += summary.uncertainty.axial_stddev;
+    pixel_sigma += summary.uncertainty.pixel_sigma;
+    correlation += summary.uncertainty.focal_axial_correlation;
+  }
+  const double focal_ratio = std::sqrt(focal_sq / kTrials) / (predicted_focal / kTrials);
+  const double axial_ratio = std::sqrt(axial_sq / kTrials) / (predicted_axial / kTrials);
+  std::printf("telephoto, 300 points, 1 px: focal sigma predicted %.3f %% (spread / predicted %.2f), "
+              "depth sigma predicted %.3f m (%.2f), pixel sigma %.3f, focal-depth correlation %.3f\n",
+              100 * predicted_focal / kTrials, focal_ratio, predicted_axial / kTrials, axial_ratio,
+              pixel_sigma / kTrials, correlation / kTrials);
+  EXPECT_NEAR(focal_ratio, 1.0, 0.15);
+  EXPECT_NEAR(axial_ratio, 1.0, 0.15);
+  EXPECT_NEAR(pixel_sigma / kTrials, 1.0, 0.05);
+  EXPECT_GT(std::abs(correlation / kTrials), 0.9);  // the focal-depth valley
+}
+
+TEST(PoseRefinementTest, FocalPriorNarrowsTheFocalAndDepthAndPullsTowardsItsValue) {
+  std::mt19937_64 rng(43);
+  // A nearly flat scene (0.5 m of relief at 50 m): the data alone hardly fix the focal.
+  const TelephotoProblem p = MakeTelephotoProblem(rng, 300, 1.0, 0.5);
+  PoseRefinementOptions free;
+  free.refine_focal = true;
+  CameraPose free_pose;
+  double free_focal = 0.0;
+  StartInTheValley(p, 1.1, &free_pose, &free_focal);
+  const auto free_summary = RefinePose(p.points2d, p.points3d, {}, free, &free_pose, &free_focal);
+  ASSERT_TRUE(free_summary.uncertainty.valid);
+  ASSERT_GT(free_summary.uncertainty.focal_stddev / p.focal, 0.02);  // a weak focal without prior
+
+  PoseRefinementOptions prior = free;
+  prior.focal_prior = p.focal;
+  prior.focal_prior_relative_sigma = 0.005;
+  ASSERT_TRUE(prior.Validate().ok());
+  CameraPose pose;
+  double focal = 0.0;
+  StartInTheValley(p, 1.1, &pose, &focal);
+  const auto summary = RefinePose(p.points2d, p.points3d, {}, prior, &pose, &focal);
+  ASSERT_TRUE(summary.uncertainty.valid);
+  // Combined information: about the prior's sigma when the data's is much wider.
+  EXPECT_LT(summary.uncertainty.focal_stddev / p.focal, 0.0055);
+  EXPECT_LT(summary.uncertainty.axial_stddev, 0.5 * free_summary.uncertainty.axial_stddev);
+  EXPECT_LT(std::abs(focal - p.focal) / p.focal, 0.015);
+  EXPECT_LT(std::abs(AxialError(pose, p.truth)), 3.0 * summary.uncertainty.axial_stddev);
+
+  // A wrong but confident prior wins over weak data.
+  PoseRefinementOptions wrong = free;
+  wrong.focal_prior = 1.2 * p.focal;
+  wrong.focal_prior_relative_sigma = 1e-4;
+  StartInTheValley(p, 1.1, &pose, &focal);
+  RefinePose(p.points2d, p.points3d, {}, wrong, &pose, &focal);
+  EXPECT_NEAR(focal / p.focal, 1.2, 0.002);
+
+  PoseRefinementOptions half = free;
+  half.focal_prior = p.focal;  // no sigma
+  EXPECT_FALSE(half.Validate().ok());
+  half.focal_prior_relative_sigma = -0.1;
+  EXPECT_FALSE(half.Validate().ok());
+  PoseRefinementOptions tolerance;
+  tolerance.step_tolerance_sigmas = 0.0;
+  EXPECT_FALSE(tolerance.Validate().ok());
 }
 
 }  // namespace

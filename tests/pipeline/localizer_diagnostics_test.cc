@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 #include "pipeline/castle_test_data.h"
@@ -68,6 +69,21 @@ void ExpectConsistentCounts(const std::string& name, const LocalizationResult& r
     EXPECT_NE(std::find(p.pfl_hypothesis_focals.begin(), p.pfl_hypothesis_focals.end(),
                         p.principal_focal_length),
               p.pfl_hypothesis_focals.end());
+  }
+  // The refinement's uncertainty: a depth sigma always, a focal sigma when f was estimated;
+  // sub-pixel residuals on the castle; the focal trades against depth (correlation).
+  if (options.pose.refine_final_pose) {
+    EXPECT_GT(r.depth_stddev_m, 0.0);
+    EXPECT_GT(p.refinement_pixel_sigma, 0.0);
+    EXPECT_LT(p.refinement_pixel_sigma, 2.0);
+    if (p.focal_known) {
+      EXPECT_EQ(r.focal_stddev_px, 0.0);
+    } else {
+      EXPECT_GT(r.focal_stddev_px, 0.0);
+      EXPECT_LT(r.focal_stddev_px, 0.02 * r.focal_length);
+      EXPECT_GT(std::abs(p.focal_depth_correlation), 0.1);
+      EXPECT_LE(std::abs(p.focal_depth_correlation), 1.0);
+    }
   }
   // Timings: non-negative, and the stages fit into the total.
   const double stages[] = {p.quantization_ms, p.embedding_ms, c.matching_ms,  c.ratio_test_ms,
@@ -178,6 +194,13 @@ TEST_F(CastleTest, JsonCarriesThePoseCountsTopKAndTimings) {
     EXPECT_GE(j["timings_ms"][key].get<double>(), 0.0) << key;
   }
   EXPECT_DOUBLE_EQ(j["timings_ms"]["total"].get<double>(), result->pose.total_ms);
+
+  EXPECT_DOUBLE_EQ(j.at("focal_stddev_px").get<double>(), result->focal_stddev_px);
+  EXPECT_DOUBLE_EQ(j.at("depth_stddev_m").get<double>(), result->depth_stddev_m);
+  EXPECT_DOUBLE_EQ(j["pose"].at("focal_depth_correlation").get<double>(),
+                   result->pose.focal_depth_correlation);
+  EXPECT_DOUBLE_EQ(j["pose"].at("refinement_pixel_sigma").get<double>(),
+                   result->pose.refinement_pixel_sigma);
 
   const nlohmann::json without = LocalizationResultToJson(*result, /*include_inliers=*/false);
   EXPECT_FALSE(without.contains("inlier_query_indices"));

@@ -234,6 +234,16 @@ const BadOption kBadOptions[] = {
     {"qsr_budget", [](LocalizerOptions& o) { o.cascade.qsr_budget = 0; }},
     {"gaussian_sigma", [](LocalizerOptions& o) { o.cascade.gaussian_sigma = 0; }},
     {"signature_bits", [](LocalizerOptions& o) { o.cascade.signature_bits = 96; }},
+    {"focal_prior_relative_sigma", [](LocalizerOptions& o) { o.pose.focal_prior_px = 1400; }},
+    {"focal_prior_px", [](LocalizerOptions& o) {
+       o.pose.focal_prior_px = -1;
+       o.pose.focal_prior_relative_sigma = 0.05;
+     }},
+    {"min_focal_px", [](LocalizerOptions& o) { o.pose.min_focal_px = -3; }},
+    {"max_focal_px", [](LocalizerOptions& o) {
+       o.pose.min_focal_px = 900;
+       o.pose.max_focal_px = 800;
+     }},
 };
 
 TEST(LocalizerOptionsTest, ValidateNamesTheBadField) {
@@ -260,6 +270,26 @@ TEST_F(LocalizerInputTest, InvalidOptionsAreRejectedByCreateAndPerRequest) {
   const auto no_model = Localizer::Create(nullptr);
   ASSERT_FALSE(no_model.ok());
   EXPECT_EQ(no_model.status().code(), StatusCode::kInvalidArgument);
+}
+
+// A pixel bound that empties the range the other (factor) bound gives is an error with an
+// unknown focal, naming the fields; it does not concern a known focal.
+TEST_F(LocalizerInputTest, AnEmptyFocalRangeIsRejectedNamingTheFields) {
+  LocalizerOptions options;
+  options.pose.max_focal_px = 100.0;  // below min_focal_factor 0.3 x 1600
+  ASSERT_TRUE(options.Validate().ok());
+  options.focal_mode = FocalMode::kUnknown;
+  auto localizer = Localizer::Create(castle_->model, options);
+  ASSERT_TRUE(localizer.ok());
+  const auto unknown = (*localizer)->Localize(Valid().view());
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_EQ(unknown.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(unknown.status().message(), HasSubstr("max_focal_px"));
+  EXPECT_THAT(unknown.status().message(), HasSubstr("min_focal_factor"));
+  options.focal_mode = FocalMode::kKnown;
+  const auto known = (*localizer)->Localize(Valid().view(), options);
+  ASSERT_TRUE(known.ok()) << known.status().ToString();
+  EXPECT_TRUE(known->success);
 }
 
 TEST_F(LocalizerInputTest, Sf0PresetNeedsA128BitModel) {

@@ -187,6 +187,16 @@ TEST_F(ServerTest, EveryValidationErrorNamesTheFieldAndLimit) {
       {"geometry threshold", [](auto* r) { r->mutable_overrides()->mutable_geometry_filter_threshold_px()->set_value(1000); }, "overrides.geometry_filter_threshold_px"},
       {"min inliers", [](auto* r) { r->mutable_overrides()->mutable_min_inliers()->set_value(2); }, "overrides.min_inliers is 2; must be in [3, 1000]"},
       {"coarse probes", [](auto* r) { r->mutable_overrides()->mutable_coarse_probes()->set_value(64); }, "overrides.coarse_probes is 64"},
+      {"focal prior without sigma", [](auto* r) { r->mutable_overrides()->mutable_focal_prior_px()->set_value(1400); }, "overrides.focal_prior_relative_sigma is missing"},
+      {"focal prior sigma", [](auto* r) {
+         r->mutable_overrides()->mutable_focal_prior_px()->set_value(1400);
+         r->mutable_overrides()->mutable_focal_prior_relative_sigma()->set_value(20);
+       }, "overrides.focal_prior_relative_sigma is 20"},
+      {"min focal", [](auto* r) { r->mutable_overrides()->mutable_min_focal_px()->set_value(-5); }, "overrides.min_focal_px is -5"},
+      {"empty focal range", [](auto* r) {
+         r->mutable_overrides()->mutable_min_focal_px()->set_value(2000);
+         r->mutable_overrides()->mutable_max_focal_px()->set_value(1000);
+       }, "max_focal_px is 1000"},
   };
   for (const Case& c : cases) {
     v1::LocalizeRequest request = good;
@@ -215,6 +225,33 @@ TEST_F(ServerTest, EveryValidationErrorNamesTheFieldAndLimit) {
   v1::LocalizeResponse strict;
   ASSERT_TRUE(Localize(overridden, &strict).ok());
   EXPECT_LT(strict.num_inliers(), a.num_inliers());
+  // Unknown focal: the response carries the focal and depth sigmas; a tight, right focal prior
+  // narrows them, and a focal range that excludes the true focal moves the PFL focal into it.
+  v1::LocalizeRequest unknown = good;
+  unknown.mutable_overrides()->mutable_focal_mode()->set_value("unknown");
+  v1::LocalizeResponse free, with_prior, with_range;
+  ASSERT_TRUE(Localize(unknown, &free).ok());
+  ASSERT_TRUE(free.success()) << free.failure_reason();
+  EXPECT_GT(free.focal_stddev_px(), 0.0);
+  EXPECT_GT(free.depth_stddev_m(), 0.0);
+  EXPECT_GT(free.diagnostics().refinement_pixel_sigma(), 0.0);
+  v1::LocalizeRequest prior = unknown;
+  prior.mutable_overrides()->mutable_focal_prior_px()->set_value(free.focal_length());
+  prior.mutable_overrides()->mutable_focal_prior_relative_sigma()->set_value(1e-4);
+  ASSERT_TRUE(Localize(prior, &with_prior).ok());
+  ASSERT_TRUE(with_prior.success());
+  EXPECT_LT(with_prior.focal_stddev_px(), 0.5 * free.focal_stddev_px());
+  v1::LocalizeRequest range = unknown;
+  range.mutable_overrides()->mutable_min_focal_px()->set_value(1.2 * free.focal_length());
+  range.mutable_overrides()->mutable_max_focal_px()->set_value(1.5 * free.focal_length());
+  ASSERT_TRUE(Localize(range, &with_range).ok());
+  if (with_range.diagnostics().auxiliary_inliers() > 0) {
+    EXPECT_GE(with_range.diagnostics().principal_focal_length(), 1.2 * free.focal_length());
+    EXPECT_LE(with_range.diagnostics().principal_focal_length(), 1.5 * free.focal_length());
+  } else {  // no P4Pf pose in that range at all
+    EXPECT_FALSE(with_range.success());
+    EXPECT_NE(with_range.failure_reason().find("auxiliary"), std::string::npos);
+  }
 }
 
 TEST_F(ServerTest, UnknownModelOrVersionIsNotFound) {
