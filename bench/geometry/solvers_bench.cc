@@ -1,10 +1,12 @@
-// Timings of the minimal solvers and of RANSAC on 100 correspondences with 50% outliers.
+// Timings of the minimal solvers and of RANSAC on 100 correspondences with 50% outliers, and of
+// the final pose refinement.
 #include <random>
 #include <vector>
 
 #include <benchmark/benchmark.h>
 
 #include "geometry/absolute_pose_estimators.h"
+#include "geometry/pose_refinement.h"
 #include "geometry/solvers/p3p.h"
 #include "geometry/solvers/p4pf.h"
 #include "geometry/synthetic.h"
@@ -117,6 +119,34 @@ void BM_RansacP4Pf(benchmark::State& state) {
   state.counters["ransac_iterations"] = static_cast<double>(iterations);
 }
 BENCHMARK(BM_RansacP4Pf)->Args({1, 0})->Args({0, 0})->Args({0, 1})->Unit(benchmark::kMicrosecond);
+// The final refinement on 1,500 correspondences (5 % outliers, 0.7 px noise) from a pose a few
+// millimetres and 0.17 degrees off; arg: refine the focal too (started 1 % off).
+void BM_RefinePose(benchmark::State& state) {
+  const bool refine_focal = state.range(0) != 0;
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> noise(0.0, 0.7);
+  std::uniform_real_distribution<double> image(-700.0, 700.0);
+  const CameraPose truth = RandomPose(rng);
+  std::vector<Eigen::Vector2d> points2d;
+  std::vector<Eigen::Vector3d> points3d;
+  for (int i = 0; i < 1500; ++i) {
+    points3d.push_back(RandomVisiblePoint(truth, 0.5, rng));
+    points2d.push_back(i % 20 == 0 ? Eigen::Vector2d(image(rng), image(rng))
+                                   : Project(truth, 1435.0, points3d.back()) +
+                                         Eigen::Vector2d(noise(rng), noise(rng)));
+  }
+  CameraPose start = truth;
+  start.rotation = Eigen::AngleAxisd(0.003, Eigen::Vector3d(1, 2, 3).normalized()) * truth.rotation;
+  start.translation += Eigen::Vector3d(0.01, -0.01, 0.02);
+  PoseRefinementOptions options;
+  options.refine_focal = refine_focal;
+  for (auto _ : state) {
+    CameraPose pose = start;
+    double focal = refine_focal ? 1435.0 * 1.01 : 1435.0;
+    benchmark::DoNotOptimize(RefinePose(points2d, points3d, {}, options, &pose, &focal));
+  }
+}
+BENCHMARK(BM_RefinePose)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace cpfloc

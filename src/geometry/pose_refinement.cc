@@ -150,18 +150,23 @@ PoseRefinementSummary RefinePose(std::span<const Eigen::Vector2d> points2d,
       (*hessian)(6, 6) += prior_weight;
       (*gradient)(6) += prior_weight * (std::log(f) - log_prior);
     }
+    // A fixed focal: the 7th unknown is pinned (identity row), so that one fixed-size 7 x 7 solve
+    // serves both cases and its step is 0.
+    if (!options.refine_focal) (*hessian)(6, 6) = 1.0;
     // Per axis: 2 residuals per point, num_params estimated (weights ~ effective points).
     return weighted_squares / std::max(1.0, 2.0 * weights - num_params);
   };
 
   CameraPose pose = *cam_from_world;
   double f = *focal;
-  std::vector<double> squares;
+  std::vector<double> squares;  // for the prior's pixel variance only
+  double cost = 0.0;
   for_each_used(pose, f, [&](const Eigen::Vector3d& cam, const Eigen::Vector2d& r) {
-    squares.push_back(r.squaredNorm());
+    if (use_prior) squares.push_back(r.squaredNorm());
+    cost += Loss(options.loss, c2, r.squaredNorm());
     world_centroid += cam;
+    ++summary.num_used;
   });
-  summary.num_used = squares.size();
   if (summary.num_used * 2 < static_cast<size_t>(num_params)) return summary;
   world_centroid = pose.rotation.transpose() *
                    (world_centroid / static_cast<double>(summary.num_used) - pose.translation);
@@ -169,8 +174,8 @@ PoseRefinementSummary RefinePose(std::span<const Eigen::Vector2d> points2d,
     std::nth_element(squares.begin(), squares.begin() + squares.size() / 2, squares.end());
     const double variance = std::max(squares[squares.size() / 2] / kChi2TwoDofMedian, 1e-4);
     prior_weight = variance / (options.focal_prior_relative_sigma * options.focal_prior_relative_sigma);
+    cost += prior_weight * std::pow(std::log(f) - log_prior, 2);
   }
-  double cost = cost_of(pose, f, nullptr);
   summary.initial_cost = summary.final_cost = cost;
   if (!std::isfinite(cost)) return summary;
 
@@ -186,11 +191,10 @@ PoseRefinementSummary RefinePose(std::span<const Eigen::Vector2d> points2d,
     current = true;
     // The undamped Gauss-Newton step still to go, in standard deviations of the estimate:
     // step^T (H / variance) step = -g^T step / variance.
-    const Eigen::MatrixXd h0 = hessian.topLeftCorner(num_params, num_params);
-    const Eigen::LDLT<Eigen::MatrixXd> gauss_newton(h0);
+    const Eigen::LDLT<Matrix7d> gauss_newton(hessian);
     if (gauss_newton.info() == Eigen::Success && gauss_newton.vectorD().minCoeff() > 0.0) {
-      const Eigen::VectorXd step = gauss_newton.solve(-gradient.head(num_params));
-      const double to_go = -gradient.head(num_params).dot(step) / std::max(variance, 1e-12);
+      const Vector7d step = gauss_newton.solve(-gradient);
+      const double to_go = -gradient.dot(step) / std::max(variance, 1e-12);
       if (std::isfinite(to_go) && to_go < tolerance2) {
         summary.converged = true;
         break;
@@ -199,9 +203,9 @@ PoseRefinementSummary RefinePose(std::span<const Eigen::Vector2d> points2d,
     summary.iterations = iteration + 1;
     bool accepted = false;
     for (int attempt = 0; attempt < 10 && !accepted; ++attempt) {
-      Eigen::MatrixXd h = h0;
+      Matrix7d h = hessian;
       for (int d = 0; d < num_params; ++d) h(d, d) += damping * std::max(h(d, d), 1e-9);
-      const Eigen::VectorXd step = h.ldlt().solve(-gradient.head(num_params));
+      const Vector7d step = h.ldlt().solve(-gradient);
       if (!step.allFinite()) {
         damping *= 10.0;
         continue;
@@ -236,16 +240,14 @@ PoseRefinementSummary RefinePose(std::span<const Eigen::Vector2d> points2d,
   // Uncertainty at the solution (the normal equations of the last iteration when it converged).
   PoseUncertainty& u = summary.uncertainty;
   if (!current) variance = normal_equations(pose, f, &hessian, &gradient, &pivot);
-  const Eigen::MatrixXd h = hessian.topLeftCorner(num_params, num_params);
-  const Eigen::LDLT<Eigen::MatrixXd> ldlt(h);
+  const Eigen::LDLT<Matrix7d> ldlt(hessian);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0.0)) return summary;
-  const Eigen::MatrixXd covariance =
-      variance * ldlt.solve(Eigen::MatrixXd::Identity(num_params, num_params));
+  const Matrix7d covariance = variance * ldlt.solve(Matrix7d::Identity());
   if (!covariance.allFinite()) return summary;
   // Camera centre C = -R^T t moves by -R^T (dt + [pivot]_x omega); along the optical axis
   // (R^T e_z): -(dt_z + pivot_x omega_y - pivot_y omega_x).
-  Eigen::VectorXd axial = Eigen::VectorXd::Zero(num_params);
-  axial << pivot.y(), -pivot.x(), 0.0, 0.0, 0.0, -1.0, Eigen::VectorXd::Zero(num_params - 6);
+  Vector7d axial;
+  axial << pivot.y(), -pivot.x(), 0.0, 0.0, 0.0, -1.0, 0.0;
   const double axial_variance = axial.dot(covariance * axial);
   u.valid = true;
   u.pixel_sigma = std::sqrt(variance);

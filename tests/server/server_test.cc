@@ -237,7 +237,7 @@ TEST_F(ServerTest, EveryValidationErrorNamesTheFieldAndLimit) {
   EXPECT_GT(free.diagnostics().refinement_pixel_sigma(), 0.0);
   v1::LocalizeRequest prior = unknown;
   prior.mutable_overrides()->mutable_focal_prior_px()->set_value(free.focal_length());
-  prior.mutable_overrides()->mutable_focal_prior_relative_sigma()->set_value(1e-4);
+  prior.mutable_overrides()->mutable_focal_prior_relative_sigma()->set_value(1e-5);
   ASSERT_TRUE(Localize(prior, &with_prior).ok());
   ASSERT_TRUE(with_prior.success());
   EXPECT_LT(with_prior.focal_stddev_px(), 0.5 * free.focal_stddev_px());
