@@ -20,9 +20,10 @@ struct PoseRefinementOptions {
   double loss_scale = 2.0;     // pixels: residuals beyond it are down-weighted
   bool refine_focal = false;   // also refine the focal length (log-parametrised, stays > 0)
   // Stop when the Gauss-Newton step still to go is shorter than this many standard deviations
-  // of the estimate (Mahalanobis length under the covariance below). A relative cost
-  // improvement is no stopping rule at a narrow field of view: along the focal-depth valley the
-  // cost falls by a tiny fraction while the pose still moves by centimetres.
+  // of the estimate (Mahalanobis length under the covariance below). It replaced a relative
+  // cost tolerance, which can stop early along the focal-depth valley of a narrow view (the cost
+  // falls by a tiny fraction while the pose still moves); measured: same iterations, same
+  // minimum on every set (docs/BENCHMARKS.md, issue 17).
   double step_tolerance_sigmas = 1e-2;
   // With refine_focal: a Gaussian prior on log f, ((log f - log focal_prior) /
   // focal_prior_relative_sigma)^2 in units of the residuals' pixel variance (estimated from the

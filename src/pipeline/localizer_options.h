@@ -58,8 +58,8 @@ struct PoseStageOptions {
   // of the inliers' pixel noise, to its cost (0: no prior; the sigma is relative, 0.05 = 5 %).
   double focal_prior_px = 0.0;
   double focal_prior_relative_sigma = 0.0;
-  // A focal range in pixels for P4Pf (step 9) and the refinement; 0 keeps the factor range
-  // above (min/max_focal_factor * max(width, height)).
+  // A focal range in pixels for P4Pf (step 9); 0 keeps the factor range above
+  // (min/max_focal_factor * max(width, height)). It does not bound the refinement.
   double min_focal_px = 0.0;
   double max_focal_px = 0.0;
 
