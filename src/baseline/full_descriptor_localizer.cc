@@ -7,6 +7,7 @@
 
 #include "geometry/absolute_pose_estimators.h"
 #include "geometry/camera_model.h"
+#include "pipeline/final_pose.h"
 #include "pipeline/pose_finalization.h"
 #include "util/descriptor.h"
 #include "util/timer.h"
@@ -150,12 +151,7 @@ StatusOr<LocalizationResult> FullDescriptorLocalizer::Localize(const QueryView& 
   }
 
   step.Restart();
-  RansacOptions ransac;
-  ransac.max_iterations = po.final_ransac_iterations;
-  ransac.confidence = std::min(po.ransac_confidence, 1.0 - 1e-12);
-  if (po.ransac_confidence >= 1.0) ransac.min_iterations = po.final_ransac_iterations;
-  ransac.seed = po.ransac_seed;
-  ransac.enable_local_optimization = po.local_optimization;
+  const RansacOptions ransac = FinalRansacOptions(po);
   StatusOr<AbsolutePoseResult> estimated = Status(StatusCode::kUnknown, "not run");
   if (camera) {
     estimated = EstimateAbsolutePose(points2d, points3d, focal, ransac, po.final_inlier_threshold_px);
@@ -175,16 +171,18 @@ StatusOr<LocalizationResult> FullDescriptorLocalizer::Localize(const QueryView& 
 
   CameraPose cam_from_local = estimated->cam_from_world;
   std::vector<size_t> inliers = estimated->inlier_indices;
+  PoseUncertainty uncertainty;
   if (po.refine_final_pose) {
     step.Restart();
-    RefineAndReselectInliers(points2d, points3d, po, po.refine_focal && !camera, &cam_from_local,
-                             &focal, &inliers);
+    uncertainty = RefineAndReselectInliers(points2d, points3d, po, po.refine_focal && !camera,
+                                           &cam_from_local, &focal, &inliers);
     result.pose.refinement_ms = step.ElapsedMs();
   }
   result.pose.final_inliers = inliers.size();
   result.pose.principal_focal_length = focal;
 
   SetWorldPose(cam_from_local, m.origin.data(), focal, &result);
+  SetPoseUncertainty(uncertainty, &result);
   result.num_inliers = inliers.size();
   for (size_t i : inliers) {
     result.inlier_query_indices.push_back(match_query[i]);
