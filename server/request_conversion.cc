@@ -28,6 +28,17 @@ Status PositiveUpTo(const char* field, double value, double high) {
 }
 
 Status ApplyOverrides(const v1::OptionOverrides& o, LocalizerOptions* options) {
+  if (o.has_preset()) {
+    auto preset = LocalizerOptions::Preset(o.preset().value());
+    if (!preset.ok()) return preset.status().WithContext("overrides.preset");
+    // The method's parameters are the preset's; how the server treats focal and principal
+    // point, and the request limits, are deployment settings and stay.
+    preset->focal_mode = options->focal_mode;
+    preset->principal_point = options->principal_point;
+    preset->max_features = options->max_features;
+    preset->max_image_dimension = options->max_image_dimension;
+    *options = *preset;
+  }
   if (o.has_focal_mode()) {
     if (o.focal_mode().value() == "auto") options->focal_mode = FocalMode::kAuto;
     else if (o.focal_mode().value() == "known") options->focal_mode = FocalMode::kKnown;

@@ -164,6 +164,7 @@ StatusOr<LocalizationResult> FullDescriptorLocalizer::Localize(const QueryView& 
     step.Restart();
     RefineAndReselectInliers(points2d, points3d, po, po.refine_focal && !camera, &cam_from_local,
                              &focal, &inliers);
+    result.pose.refined = true;
     result.pose.refinement_ms = step.ElapsedMs();
   }
   result.pose.final_inliers = inliers.size();

@@ -18,6 +18,7 @@ struct CascadeDiagnostics {
   size_t num_images_voted = 0;          // step 5: images with >= 1 vote
   size_t num_images_ranked = 0;         // step 5: images with >= min_votes votes
   std::vector<ImageVote> top_k_images;  // step 6: d(k), ids and scores S(d)
+  size_t num_top_k_skipped = 0;         // step 6: top-k images the image distance rule skipped
   size_t num_visibility_confident = 0;  // step 6: |VC|
   size_t num_visibility_pool = 0;       // step 6: |M^{d(k1)}|
   size_t num_vfc = 0;                   // step 7
@@ -26,6 +27,7 @@ struct CascadeDiagnostics {
   size_t num_selected = 0;              // step 8: QSR selection size
   size_t num_selected_vfc = 0;          // step 8: N_VFC
   size_t num_selected_vfc_inferred = 0; // step 8
+  std::vector<uint32_t> selected_per_bin;  // step 8: selected matches per QSR bin (row-major)
   // Wall time of each stage, milliseconds.
   double matching_ms = 0;
   double ratio_test_ms = 0;

@@ -33,6 +33,14 @@ Status CascadeOptions::Validate() const {
     return FieldError("hamming_threshold", std::to_string(hamming_threshold),
                       "<= signature_bits (" + std::to_string(signature_bits) + ")");
   }
+  if (baseline_hamming_threshold > signature_bits) {
+    return FieldError("baseline_hamming_threshold", std::to_string(baseline_hamming_threshold),
+                      "<= signature_bits (" + std::to_string(signature_bits) + ")");
+  }
+  if (!std::isfinite(image_distance_threshold) || image_distance_threshold < 0) {
+    return FieldError("image_distance_threshold", Num(image_distance_threshold),
+                      "finite and >= 0 (0 disables the rule)");
+  }
   if (!std::isfinite(image_ratio_threshold) || image_ratio_threshold < 0) {
     return FieldError("image_ratio_threshold", Num(image_ratio_threshold), "finite and >= 0");
   }

@@ -23,16 +23,32 @@ struct CascadeOptions {
   uint32_t qsr_bins_x = 4;               // QSR bins across the image width (step 8)
   uint32_t qsr_bins_y = 4;               // QSR bins across the image height (step 8)
   double inferred_ratio = 0.33;          // beta: at most beta * N_VFC VFC-I in QSR (step 8)
+  // Step 3, how the ratios avoid dividing by h = 0 (matching/hamming_ratio_test.h): true, +1 on
+  // every distance of both ratios (ours); false, the paper's Eq. 1-2 with the authors' guards
+  // (image side multiplied out, t' = mean h / (h + 1)), as in the `paper` preset.
+  bool ratio_test_offset = true;
+  // Steps 6-7, a rule of the authors' code that the paper does not state: a top-k image whose
+  // votes average a Hamming distance above this is skipped (it still counts towards k; the
+  // pool's top-k1 is unaffected). The authors use 24; 0 disables it (default). Every vote has
+  // h <= tau, so at tau <= 24 (Dubrovnik, Aachen) the authors' 24 can never skip an image.
+  double image_distance_threshold = 0.0;
   // Ablation "baseline voting" (paper Sec. 4.4): E(m) = w(h) only (the paper's Eq. 4, no
   // bilateral ratio test), no two-step selection: every VC match goes to the auxiliary selection.
-  // The paper's best baseline used hamming_threshold = 11.
   bool baseline_voting = false;
+  // tau of the baseline voting: the paper's best baseline threshold (Sec. 4.4, "best
+  // performance when setting the threshold to 11"); replaces hamming_threshold in steps 2 and 4
+  // when baseline_voting is set.
+  uint32_t baseline_hamming_threshold = 11;
   // Ablation "without QSR" (paper Sec. 4.4): the same numbers of VFC / VFC-I matches as QSR
   // would select, taken by score alone.
   bool spatial_reconfiguration = true;
 
   // InvalidArgument naming the first bad field, its value and the limit.
   Status Validate() const;
+  // tau as steps 2 and 4 use it: baseline_hamming_threshold in baseline voting.
+  uint32_t effective_hamming_threshold() const {
+    return baseline_voting ? baseline_hamming_threshold : hamming_threshold;
+  }
 
   static CascadeOptions Dubrovnik();  // also RobotCar (METHOD.md table)
   static CascadeOptions Aachen();     // tau 16, k1 50

@@ -29,13 +29,13 @@ Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityV
 
   Timer timer;
   CPFLOC_RETURN_IF_ERROR(MatchAgainstInvertedFile(inverted_file, query.words, query.signatures,
-                                                  options.hamming_threshold, scratch.matching,
+                                                  options.effective_hamming_threshold(), scratch.matching,
                                                   result.matches));
   d.num_matches = result.matches.size();
   d.matching_ms = timer.ElapsedMs();
 
   timer.Restart();
-  const GaussianWeight weight(options.gaussian_sigma, options.hamming_threshold);
+  const GaussianWeight weight(options.gaussian_sigma, options.effective_hamming_threshold());
   FeatureScoringCounts scoring;
   if (options.baseline_voting) {
     d.num_ratio_test_passed = result.matches.size();
@@ -43,7 +43,10 @@ Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityV
     scoring = ScoreMatchesBaselineAndKeepPool(weight, options.confidence_threshold, result.matches);
   } else {
     d.num_ratio_test_passed = ApplyBilateralHammingRatioTest(
-        result.matches, options.image_ratio_threshold, scratch.ratio_test);
+        result.matches, options.image_ratio_threshold,
+        options.ratio_test_offset ? RatioTestForm::kOffsetAllDistances
+                                  : RatioTestForm::kPaperWithAuthorsGuards,
+        scratch.ratio_test);
     d.ratio_test_ms = timer.ElapsedMs();
     timer.Restart();
     scoring = ScoreMatchesAndKeepPool(weight, options.confidence_threshold, result.matches);
@@ -63,8 +66,10 @@ Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityV
   timer.Restart();
   VisibilitySelection& vis = scratch.visibility_selection;
   SelectVisibilityMatches(result.matches, visibility, scratch.ranked_images, options.top_k,
-                          options.top_k1, scratch.visibility, vis);
+                          options.top_k1, options.image_distance_threshold, scratch.visibility,
+                          vis);
   d.top_k_images = vis.top_k_images;
+  d.num_top_k_skipped = vis.num_top_k_skipped;
   d.num_visibility_confident = vis.confident.size();
   d.num_visibility_pool = vis.pool.size();
   result.visibility_pool = vis.pool;
@@ -98,6 +103,7 @@ Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityV
   d.num_selected = qsr.selected.size();
   d.num_selected_vfc = qsr.num_vfc;
   d.num_selected_vfc_inferred = qsr.num_vfc_inferred;
+  d.selected_per_bin = qsr.bin_selected;
   d.qsr_ms = timer.ElapsedMs();
   return Status::Ok();
 }

@@ -38,6 +38,7 @@ VotingCounts VoteForImages(std::span<const Match> pool, const VisibilityView& vi
   if (scratch.image_num_votes.size() != num_images) {
     scratch.image_num_votes.assign(num_images, 0);
     scratch.image_score_sums.assign(num_images, 0.0);
+    scratch.image_distance_sums.assign(num_images, 0);
     scratch.image_last_query.assign(num_images, kNoQuery);
   }
   scratch.touched_images.clear();
@@ -51,6 +52,7 @@ VotingCounts VoteForImages(std::span<const Match> pool, const VisibilityView& vi
       if (scratch.image_num_votes[image] == 0) scratch.touched_images.push_back(image);
       scratch.image_num_votes[image] += 1;
       scratch.image_score_sums[image] += m.score;
+      scratch.image_distance_sums[image] += m.hamming_distance;
     });
   }
   counts.num_images_voted = scratch.touched_images.size();
@@ -61,10 +63,12 @@ VotingCounts VoteForImages(std::span<const Match> pool, const VisibilityView& vi
       const uint32_t seen =
           image < visibility.image_num_points.size() ? visibility.image_num_points[image] : 0;
       const double norm = std::sqrt(static_cast<double>(std::max<uint32_t>(seen, 1)));
-      ranked_images.push_back({image, votes, scratch.image_score_sums[image] / norm});
+      ranked_images.push_back({image, votes, scratch.image_score_sums[image] / norm,
+                               static_cast<double>(scratch.image_distance_sums[image]) / votes});
     }
     scratch.image_num_votes[image] = 0;
     scratch.image_score_sums[image] = 0.0;
+    scratch.image_distance_sums[image] = 0;
     scratch.image_last_query[image] = kNoQuery;
   }
   counts.num_images_ranked = ranked_images.size();

@@ -16,6 +16,7 @@ struct ImageVote {
   uint32_t image_id = 0;
   uint32_t num_votes = 0;  // |M^d_FC|
   double score = 0;        // S(d)
+  double mean_hamming_distance = 0;  // mean h of its votes (the authors' image distance rule)
 };
 
 // Per-thread buffers; the per-image arrays are sized once to the model's image count and are left
@@ -24,6 +25,7 @@ struct VotingScratch {
   std::vector<uint32_t> order;
   std::vector<uint32_t> image_num_votes;
   std::vector<double> image_score_sums;
+  std::vector<uint32_t> image_distance_sums;
   std::vector<uint32_t> image_last_query;
   std::vector<uint32_t> touched_images;
 };

@@ -21,10 +21,14 @@ PoseRefinementOptions LocalOptimizationOptions(double squared_threshold, bool re
 
 Status ValidateInputs(std::span<const Eigen::Vector2d> points2d,
                       std::span<const Eigen::Vector3d> points3d, const RansacOptions& options,
-                      double pixel_threshold) {
+                      double pixel_threshold, std::span<const uint32_t> sample_groups) {
   if (points2d.size() != points3d.size()) {
     return InvalidArgumentError("points2d has " + std::to_string(points2d.size()) +
                                 " entries but points3d has " + std::to_string(points3d.size()));
+  }
+  if (!sample_groups.empty() && sample_groups.size() != points2d.size()) {
+    return InvalidArgumentError("sample_groups has " + std::to_string(sample_groups.size()) +
+                                " entries but points2d has " + std::to_string(points2d.size()));
   }
   if (!(pixel_threshold > 0.0) || !std::isfinite(pixel_threshold)) {
     return InvalidArgumentError("pixel_threshold = " + std::to_string(pixel_threshold) +
@@ -76,9 +80,11 @@ double SquaredReprojectionError(const CameraPose& cam_from_world, double focal,
 
 KnownFocalPoseEstimator::KnownFocalPoseEstimator(std::span<const Eigen::Vector2d> points2d,
                                                  std::span<const Eigen::Vector3d> points3d,
-                                                 double focal, double pixel_threshold)
+                                                 double focal, double pixel_threshold,
+                                                 std::span<const uint32_t> sample_groups)
     : points2d_(points2d),
       points3d_(points3d),
+      sample_groups_(sample_groups),
       focal_(focal),
       squared_threshold_(pixel_threshold * pixel_threshold) {
   bearings_.reserve(points2d.size());
@@ -120,9 +126,11 @@ void KnownFocalPoseEstimator::Refine(Model* model) const {
 UnknownFocalPoseEstimator::UnknownFocalPoseEstimator(std::span<const Eigen::Vector2d> points2d,
                                                      std::span<const Eigen::Vector3d> points3d,
                                                      const P4PfOptions& p4pf_options,
-                                                     double pixel_threshold)
+                                                     double pixel_threshold,
+                                                     std::span<const uint32_t> sample_groups)
     : points2d_(points2d),
       points3d_(points3d),
+      sample_groups_(sample_groups),
       p4pf_options_(p4pf_options),
       squared_threshold_(pixel_threshold * pixel_threshold) {
   scratch_poses_.reserve(8);
@@ -171,12 +179,15 @@ void UnknownFocalPoseEstimator::Refine(Model* model) const {
 StatusOr<AbsolutePoseResult> EstimateAbsolutePose(std::span<const Eigen::Vector2d> points2d,
                                                   std::span<const Eigen::Vector3d> points3d,
                                                   double focal, const RansacOptions& ransac_options,
-                                                  double pixel_threshold) {
-  CPFLOC_RETURN_IF_ERROR(ValidateInputs(points2d, points3d, ransac_options, pixel_threshold));
+                                                  double pixel_threshold,
+                                                  std::span<const uint32_t> sample_groups) {
+  CPFLOC_RETURN_IF_ERROR(
+      ValidateInputs(points2d, points3d, ransac_options, pixel_threshold, sample_groups));
   if (!(focal > 0.0) || !std::isfinite(focal)) {
     return InvalidArgumentError("focal = " + std::to_string(focal) + " must be finite and > 0");
   }
-  const KnownFocalPoseEstimator estimator(points2d, points3d, focal, pixel_threshold);
+  const KnownFocalPoseEstimator estimator(points2d, points3d, focal, pixel_threshold,
+                                          sample_groups);
   RansacResult<CameraPose> ransac = Ransac(estimator, ransac_options);
   AbsolutePoseResult result;
   result.success = ransac.success;
@@ -192,10 +203,13 @@ StatusOr<AbsolutePoseResult> EstimateAbsolutePose(std::span<const Eigen::Vector2
 
 StatusOr<AbsolutePoseResult> EstimateAbsolutePoseUnknownFocal(
     std::span<const Eigen::Vector2d> points2d, std::span<const Eigen::Vector3d> points3d,
-    const P4PfOptions& p4pf_options, const RansacOptions& ransac_options, double pixel_threshold) {
-  CPFLOC_RETURN_IF_ERROR(ValidateInputs(points2d, points3d, ransac_options, pixel_threshold));
+    const P4PfOptions& p4pf_options, const RansacOptions& ransac_options, double pixel_threshold,
+    std::span<const uint32_t> sample_groups) {
+  CPFLOC_RETURN_IF_ERROR(
+      ValidateInputs(points2d, points3d, ransac_options, pixel_threshold, sample_groups));
   CPFLOC_RETURN_IF_ERROR(p4pf_options.Validate());
-  const UnknownFocalPoseEstimator estimator(points2d, points3d, p4pf_options, pixel_threshold);
+  const UnknownFocalPoseEstimator estimator(points2d, points3d, p4pf_options, pixel_threshold,
+                                            sample_groups);
   RansacResult<PoseWithFocal> ransac = Ransac(estimator, ransac_options);
   AbsolutePoseResult result;
   result.success = ransac.success;

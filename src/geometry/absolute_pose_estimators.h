@@ -3,7 +3,8 @@
 // points2d are centred pixels: principal point subtracted and undistorted (in pixels, i.e.
 // CameraModel::ImageToNormalized(p) * focal, or p - principal point for a pinhole camera).
 // Scores are pixel reprojection errors against `pixel_threshold`; points behind the camera count
-// as outliers.
+// as outliers. `sample_groups` (optional, one id per correspondence, e.g. the query keypoint):
+// a minimal sample never holds two correspondences of one group.
 #pragma once
 
 #include <cstddef>
@@ -52,9 +53,12 @@ class KnownFocalPoseEstimator {
 
   KnownFocalPoseEstimator(std::span<const Eigen::Vector2d> points2d,
                           std::span<const Eigen::Vector3d> points3d, double focal,
-                          double pixel_threshold);
+                          double pixel_threshold, std::span<const uint32_t> sample_groups = {});
 
   size_t num_data() const { return points2d_.size(); }
+  uint32_t SampleGroup(size_t i) const {
+    return sample_groups_.empty() ? static_cast<uint32_t>(i) : sample_groups_[i];
+  }
   int GenerateModels(const size_t* sample, std::vector<Model>* models) const;
   double ScoreModel(const Model& model, size_t* num_inliers) const;
   void InlierMask(const Model& model, std::vector<char>* mask) const;
@@ -63,6 +67,7 @@ class KnownFocalPoseEstimator {
  private:
   std::span<const Eigen::Vector2d> points2d_;
   std::span<const Eigen::Vector3d> points3d_;
+  std::span<const uint32_t> sample_groups_;
   std::vector<Eigen::Vector3d> bearings_;
   double focal_;
   double squared_threshold_;
@@ -77,9 +82,13 @@ class UnknownFocalPoseEstimator {
 
   UnknownFocalPoseEstimator(std::span<const Eigen::Vector2d> points2d,
                             std::span<const Eigen::Vector3d> points3d,
-                            const P4PfOptions& p4pf_options, double pixel_threshold);
+                            const P4PfOptions& p4pf_options, double pixel_threshold,
+                            std::span<const uint32_t> sample_groups = {});
 
   size_t num_data() const { return points2d_.size(); }
+  uint32_t SampleGroup(size_t i) const {
+    return sample_groups_.empty() ? static_cast<uint32_t>(i) : sample_groups_[i];
+  }
   int GenerateModels(const size_t* sample, std::vector<Model>* models) const;
   double ScoreModel(const Model& model, size_t* num_inliers) const;
   void InlierMask(const Model& model, std::vector<char>* mask) const;
@@ -88,6 +97,7 @@ class UnknownFocalPoseEstimator {
  private:
   std::span<const Eigen::Vector2d> points2d_;
   std::span<const Eigen::Vector3d> points3d_;
+  std::span<const uint32_t> sample_groups_;
   P4PfOptions p4pf_options_;
   double squared_threshold_;
   mutable std::vector<CameraPose> scratch_poses_;
@@ -99,13 +109,16 @@ class UnknownFocalPoseEstimator {
 double SquaredReprojectionError(const CameraPose& cam_from_world, double focal,
                                 const Eigen::Vector2d& point2d, const Eigen::Vector3d& point3d);
 
+// Errors: size mismatches (points3d, sample_groups when given), bad threshold or options.
 StatusOr<AbsolutePoseResult> EstimateAbsolutePose(std::span<const Eigen::Vector2d> points2d,
                                                   std::span<const Eigen::Vector3d> points3d,
                                                   double focal, const RansacOptions& ransac_options,
-                                                  double pixel_threshold);
+                                                  double pixel_threshold,
+                                                  std::span<const uint32_t> sample_groups = {});
 
 StatusOr<AbsolutePoseResult> EstimateAbsolutePoseUnknownFocal(
     std::span<const Eigen::Vector2d> points2d, std::span<const Eigen::Vector3d> points3d,
-    const P4PfOptions& p4pf_options, const RansacOptions& ransac_options, double pixel_threshold);
+    const P4PfOptions& p4pf_options, const RansacOptions& ransac_options, double pixel_threshold,
+    std::span<const uint32_t> sample_groups = {});
 
 }  // namespace cpfloc

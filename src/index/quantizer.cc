@@ -160,15 +160,16 @@ uint32_t Quantizer::Assign(const uint8_t* descriptor) const {
   thread_local QuantizerScratch scratch;
   uint32_t word = 0;
   if (int8_kernels_ != nullptr) {
-    AssignBlockInt8(descriptor, 1, &word, scratch);
+    AssignBlockInt8(descriptor, 1, probes_, &word, scratch);
   } else {
-    AssignBlock(descriptor, 1, &word, scratch);
+    AssignBlock(descriptor, 1, probes_, &word, scratch);
   }
   return word;
 }
 
 Status Quantizer::AssignBatch(std::span<const uint8_t> descriptors, size_t count,
-                              std::span<uint32_t> words_out, QuantizerScratch* scratch) const {
+                              std::span<uint32_t> words_out, QuantizerScratch* scratch,
+                              uint32_t coarse_probes) const {
   if (descriptors.size() / kDim < count) {
     return InvalidArgumentError("AssignBatch: descriptors hold " +
                                 std::to_string(descriptors.size()) + " bytes; " +
@@ -179,23 +180,24 @@ Status Quantizer::AssignBatch(std::span<const uint8_t> descriptors, size_t count
     return InvalidArgumentError("AssignBatch: words_out holds " + std::to_string(words_out.size()) +
                                 " entries; count is " + std::to_string(count));
   }
+  const uint32_t probes = coarse_probes == 0 ? probes_ : std::min(coarse_probes, num_coarse_);
   QuantizerScratch local;
   QuantizerScratch& s = scratch != nullptr ? *scratch : local;
   for (size_t begin = 0; begin < count; begin += kBlock) {
     const size_t n = std::min(kBlock, count - begin);
     if (int8_kernels_ != nullptr) {
-      AssignBlockInt8(descriptors.data() + begin * kDim, n, words_out.data() + begin, s);
+      AssignBlockInt8(descriptors.data() + begin * kDim, n, probes, words_out.data() + begin, s);
     } else {
-      AssignBlock(descriptors.data() + begin * kDim, n, words_out.data() + begin, s);
+      AssignBlock(descriptors.data() + begin * kDim, n, probes, words_out.data() + begin, s);
     }
   }
   return Status::Ok();
 }
 
-void Quantizer::GroupPairsByCell(size_t count, QuantizerScratch& s) const {
+void Quantizer::GroupPairsByCell(size_t count, uint32_t probes, QuantizerScratch& s) const {
   // Each cell's words are then scored for many descriptors at once (full register tiles).
   const uint32_t num_coarse = num_coarse_;
-  const size_t pairs = count * probes_;
+  const size_t pairs = count * probes;
   s.cell_offsets.assign(num_coarse + 1, 0);
   for (size_t k = 0; k < pairs; ++k) ++s.cell_offsets[s.probes[k] + 1];
   for (uint32_t c = 0; c < num_coarse; ++c) s.cell_offsets[c + 1] += s.cell_offsets[c];
@@ -207,9 +209,8 @@ void Quantizer::GroupPairsByCell(size_t count, QuantizerScratch& s) const {
   }
 }
 
-void Quantizer::AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32_t* words_out,
-                                QuantizerScratch& s) const {
-  const uint32_t probes = probes_;
+void Quantizer::AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32_t probes,
+                                uint32_t* words_out, QuantizerScratch& s) const {
   const index_internal::Int8Kernels& kernels = *int8_kernels_;
   const bool widen = kernels.reads_queries16;
   s.widened.resize(widen ? count * kDim : 0);
@@ -229,7 +230,7 @@ void Quantizer::AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32
                                   s.query_ids.data(), count, probes, s.probes.data(),
                                   s.probe_score.data(), s.int8);
 
-  GroupPairsByCell(count, s);
+  GroupPairsByCell(count, probes, s);
 
   // Word stage, cell by cell; query ids are the pair index / probes.
   const size_t pairs = count * probes;
@@ -257,11 +258,10 @@ void Quantizer::AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32
   PickBestOverProbes(s.pair_word.data(), s.pair_fine.data(), count, probes, words_out);
 }
 
-void Quantizer::AssignBlock(const uint8_t* descriptors, size_t count, uint32_t* words_out,
-                           QuantizerScratch& s) const {
+void Quantizer::AssignBlock(const uint8_t* descriptors, size_t count, uint32_t probes,
+                            uint32_t* words_out, QuantizerScratch& s) const {
   const uint32_t num_coarse = num_coarse_;
   const uint32_t coarse_slots = coarse_.group_num_panels(0) * index_internal::kPanelWidth;
-  const uint32_t probes = probes_;
 
   s.rows.resize(count * kDim);
   s.row_pointers.resize(count);
@@ -301,7 +301,7 @@ void Quantizer::AssignBlock(const uint8_t* descriptors, size_t count, uint32_t* 
     }
   }
 
-  GroupPairsByCell(count, s);
+  GroupPairsByCell(count, probes, s);
 
   s.cell_rows.resize(count * probes);
   s.cell_best.resize(count * probes);

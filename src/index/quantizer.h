@@ -82,19 +82,22 @@ class Quantizer {
   // cell across cells). Thread-safe.
   uint32_t Assign(const uint8_t* descriptor) const;
   // words_out[i] = Assign(descriptors + 128 i) for i < count. Fails only on short spans.
+  // coarse_probes > 0 searches that many cells (at most num_coarse) instead of the configured
+  // count, for this call only.
   Status AssignBatch(std::span<const uint8_t> descriptors, size_t count,
-                     std::span<uint32_t> words_out, QuantizerScratch* scratch = nullptr) const;
+                     std::span<uint32_t> words_out, QuantizerScratch* scratch = nullptr,
+                     uint32_t coarse_probes = 0) const;
 
  private:
   Quantizer() = default;
   // One block of at most kBlock descriptors.
-  void AssignBlock(const uint8_t* descriptors, size_t count, uint32_t* words_out,
-                   QuantizerScratch& scratch) const;
-  void AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32_t* words_out,
-                       QuantizerScratch& scratch) const;
+  void AssignBlock(const uint8_t* descriptors, size_t count, uint32_t probes,
+                   uint32_t* words_out, QuantizerScratch& scratch) const;
+  void AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32_t probes,
+                       uint32_t* words_out, QuantizerScratch& scratch) const;
   // Groups the (descriptor, probe rank) pairs of s.probes by cell into s.cell_offsets /
   // s.cell_queries (descriptors in block order within a cell).
-  void GroupPairsByCell(size_t count, QuantizerScratch& s) const;
+  void GroupPairsByCell(size_t count, uint32_t probes, QuantizerScratch& s) const;
 
   uint32_t num_words_ = 0;
   uint32_t probes_ = 1;

@@ -16,7 +16,7 @@ inline uint32_t HashPoint(uint32_t point_id, uint32_t shift) {
 }  // namespace
 
 size_t ApplyBilateralHammingRatioTest(std::span<Match> matches, double image_ratio_threshold,
-                                      RatioTestScratch& scratch) {
+                                      RatioTestForm form, RatioTestScratch& scratch) {
   if (matches.empty()) return 0;
 
   // Q(p) aggregates in an open-addressing table of at least twice the number of matches.
@@ -33,7 +33,6 @@ size_t ApplyBilateralHammingRatioTest(std::span<Match> matches, double image_rat
 
   for (size_t i = 0; i < matches.size(); ++i) {
     const Match& m = matches[i];
-    const uint32_t shifted = m.hamming_distance + kRatioTestDistanceOffset;
     size_t slot = HashPoint(m.point_id, shift);
     while (true) {
       RatioTestScratch::PointSlot& s = scratch.point_slots[slot];
@@ -44,23 +43,32 @@ size_t ApplyBilateralHammingRatioTest(std::span<Match> matches, double image_rat
       }
       slot = (slot + 1) & mask;
     }
-    scratch.point_slots[slot].sum += shifted;
+    scratch.point_slots[slot].sum += m.hamming_distance;
     scratch.point_slots[slot].count += 1;
     scratch.match_point_slot[i] = static_cast<uint32_t>(slot);
-    scratch.query_sums[m.query_index] += shifted;
+    scratch.query_sums[m.query_index] += m.hamming_distance;
     scratch.query_counts[m.query_index] += 1;
   }
 
   size_t num_passed = 0;
   for (size_t i = 0; i < matches.size(); ++i) {
     Match& m = matches[i];
-    const double shifted = static_cast<double>(m.hamming_distance + kRatioTestDistanceOffset);
     const RatioTestScratch::PointSlot& slot = scratch.point_slots[scratch.match_point_slot[i]];
     const double q_count = slot.count;
     const double p_count = scratch.query_counts[m.query_index];
-    m.image_ratio = slot.sum / (shifted * q_count * q_count);
-    m.model_ratio = scratch.query_sums[m.query_index] / (shifted * p_count);
-    const bool passed = m.image_ratio >= image_ratio_threshold;
+    const double q_sum = slot.sum, p_sum = scratch.query_sums[m.query_index];
+    const double h = m.hamming_distance;
+    bool passed = false;
+    if (form == RatioTestForm::kOffsetAllDistances) {
+      const double shifted = h + kRatioTestDistanceOffset;
+      m.image_ratio = (q_sum + kRatioTestDistanceOffset * q_count) / (shifted * q_count * q_count);
+      m.model_ratio = (p_sum + kRatioTestDistanceOffset * p_count) / (shifted * p_count);
+      passed = m.image_ratio >= image_ratio_threshold;
+    } else {
+      m.image_ratio = h > 0 ? q_sum / (h * q_count * q_count) : std::numeric_limits<double>::infinity();
+      m.model_ratio = p_sum / (p_count * (h + 1.0));
+      passed = image_ratio_threshold * h * q_count * q_count <= q_sum;
+    }
     m.bilateral_score = passed ? m.model_ratio : 0.0;
     num_passed += passed ? 1 : 0;
   }

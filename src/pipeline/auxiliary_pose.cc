@@ -13,6 +13,8 @@ RansacOptions AuxiliaryRansacOptions(const PoseStageOptions& options) {
   if (options.ransac_confidence >= 1.0) ransac.min_iterations = options.auxiliary_ransac_iterations;
   ransac.seed = options.ransac_seed;
   ransac.enable_local_optimization = options.local_optimization;
+  ransac.scoring = options.msac_scoring ? RansacScoring::kMsac : RansacScoring::kInlierCount;
+  ransac.deduplicate_hypotheses = options.deduplicate_hypotheses;
   return ransac;
 }
 
@@ -34,6 +36,7 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
                             EstimateAbsolutePose(points2d, points3d, *known_focal, ransac,
                                                  options.auxiliary_inlier_threshold_px));
     result.iterations = aux.stats.iterations;
+    result.lo_runs = aux.stats.num_lo_runs;
     if (!aux.success) {
       result.failure_reason = "auxiliary pose: RANSAC found no pose with inliers";
       return result;
@@ -58,6 +61,7 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
                           EstimateAbsolutePoseUnknownFocal(points2d, points3d, p4pf, ransac,
                                                            options.auxiliary_inlier_threshold_px));
   result.iterations = aux.stats.iterations;
+  result.lo_runs = aux.stats.num_lo_runs;
   if (!aux.success) {
     result.failure_reason = "auxiliary pose: P4Pf RANSAC found no pose with inliers";
     return result;
@@ -68,7 +72,8 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
   result.num_inliers = aux.num_inliers;
   if (options.principal_focal_length) {
     const PoseHypothesis* principal = PrincipalFocalHypothesis(
-        aux.hypotheses, options.pfl_inlier_ratio, options.pfl_num_hypotheses);
+        aux.hypotheses, options.pfl_inlier_ratio, options.pfl_num_hypotheses,
+        options.pfl_lower_median ? EvenMedian::kLower : EvenMedian::kMoreInliers);
     if (principal != nullptr) {
       result.cam_from_local = principal->cam_from_world;
       result.focal = principal->focal;

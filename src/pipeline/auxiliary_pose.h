@@ -25,6 +25,7 @@ struct AuxiliaryPose {
   double focal = 0.0;          // the known focal, or f: the principal focal length
   size_t num_inliers = 0;      // of the chosen hypothesis
   size_t iterations = 0;       // RANSAC samples drawn
+  size_t lo_runs = 0;          // LO-RANSAC refinements
   // Unknown focal with PFL: the hypotheses PFL chose from, most inliers first.
   std::vector<PoseHypothesis> hypotheses;
 };

@@ -14,6 +14,7 @@ RansacOptions FinalRansacOptions(const PoseStageOptions& options) {
   if (options.ransac_confidence >= 1.0) ransac.min_iterations = options.final_ransac_iterations;
   ransac.seed = options.ransac_seed;
   ransac.enable_local_optimization = options.local_optimization;
+  ransac.scoring = options.msac_scoring ? RansacScoring::kMsac : RansacScoring::kInlierCount;
   return ransac;
 }
 
@@ -26,6 +27,7 @@ StatusOr<FinalPose> EstimateFinalPose(std::span<const Eigen::Vector2d> points2d,
                                                options.final_inlier_threshold_px));
   FinalPose result;
   result.iterations = estimated.stats.iterations;
+  result.lo_runs = estimated.stats.num_lo_runs;
   if (!estimated.success) {
     result.failure_reason = "final pose: RANSAC found no pose with inliers";
     return result;

@@ -23,6 +23,7 @@ struct FinalPose {
   double focal = 0.0;
   std::vector<size_t> inliers;  // indices into the correspondences, ascending
   size_t iterations = 0;        // RANSAC samples drawn
+  size_t lo_runs = 0;           // LO-RANSAC refinements
 };
 
 // The RANSAC options of step 11 (also the full-descriptor baseline's single pose stage).

@@ -15,12 +15,15 @@ struct PoseDiagnostics {
   bool focal_known = false;
   size_t auxiliary_inliers = 0;           // step 9: inliers of the auxiliary pose
   size_t auxiliary_iterations = 0;
+  size_t auxiliary_lo_runs = 0;           // step 9: LO-RANSAC refinements (local_optimization)
   double principal_focal_length = 0;      // step 9: f (the PFL focal, or the known one)
   std::vector<double> pfl_hypothesis_focals;     // step 9: the hypotheses behind the PFL choice
   std::vector<size_t> pfl_hypothesis_inliers;
   size_t num_geometry_filtered = 0;       // step 10: pool matches within theta of the aux pose
   size_t final_iterations = 0;
-  size_t final_inliers = 0;               // step 11
+  size_t final_lo_runs = 0;               // step 11: LO-RANSAC refinements
+  size_t final_inliers = 0;               // step 11 (after the refinement when it ran)
+  bool refined = false;                   // the refinement ran and its pose was kept
   double quantization_ms = 0;             // step 1: nearest visual words
   double embedding_ms = 0;                // step 1: Hamming signatures
   double auxiliary_pose_ms = 0;

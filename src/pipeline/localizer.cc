@@ -153,13 +153,6 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
                                 std::to_string(options.cascade.signature_bits) +
                                 "; the model has " + std::to_string(model_->signature_bits()));
   }
-  // The quantizer (and its copy of the centroids) is built once per localizer.
-  if (options.coarse_probes != options_.coarse_probes) {
-    return InvalidArgumentError("coarse_probes is " + std::to_string(options.coarse_probes) +
-                                "; this localizer quantizes with " +
-                                std::to_string(options_.coarse_probes) +
-                                " (fixed when the model is loaded)");
-  }
   CPFLOC_RETURN_IF_ERROR(ValidateQuery(query, options.max_features, options.max_image_dimension));
 
   // The request's camera, validated once; the pose stages use its focal unless the focal is
@@ -188,7 +181,10 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   Timer step;
   scratch.words.resize(n);
   scratch.signatures.resize(n * embedder_.words_per_signature());
-  CPFLOC_RETURN_IF_ERROR(quantizer_.AssignBatch(query.descriptors, n, scratch.words, &scratch.quantizer));
+  // The quantizer (and its copy of the centroids) is built once per localizer; the probes are
+  // the request's.
+  CPFLOC_RETURN_IF_ERROR(quantizer_.AssignBatch(query.descriptors, n, scratch.words,
+                                                &scratch.quantizer, options.coarse_probes));
   result.pose.quantization_ms = step.ElapsedMs();
   step.Restart();
   CPFLOC_RETURN_IF_ERROR(embedder_.ComputeSignatures(scratch.words, query.descriptors, n, scratch.signatures));
@@ -229,6 +225,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
                           EstimateAuxiliaryPose(scratch.points2d, scratch.points3d, known_focal,
                                                 max_dimension, po));
   result.pose.auxiliary_iterations = aux.iterations;
+  result.pose.auxiliary_lo_runs = aux.lo_runs;
   if (!aux.success) return fail(aux.failure_reason);
   result.pose.auxiliary_inliers = aux.num_inliers;
   for (const auto& h : aux.hypotheses) {
@@ -267,6 +264,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   CPFLOC_ASSIGN_OR_RETURN(FinalPose final_pose,
                           EstimateFinalPose(scratch.points2d, scratch.points3d, focal, po));
   result.pose.final_iterations = final_pose.iterations;
+  result.pose.final_lo_runs = final_pose.lo_runs;
   result.pose.final_pose_ms = step.ElapsedMs();
   if (!final_pose.success) return fail(final_pose.failure_reason);
 
@@ -275,6 +273,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     step.Restart();
     RefineFinalPose(scratch.points2d, scratch.points3d, po.refine_focal && !camera, po,
                     &final_pose);
+    result.pose.refined = true;
     result.pose.refinement_ms = step.ElapsedMs();
   }
   result.pose.final_inliers = final_pose.inliers.size();

@@ -1,10 +1,15 @@
 #include "pipeline/localizer_options.h"
 
+#include <array>
 #include <cmath>
 #include <string>
 
 namespace cpfloc {
 namespace {
+
+// BuildOptions::build_coarse_probes: the probes the builder assigns the map's descriptors with
+// (the model does not record it).
+constexpr uint32_t kPaperCoarseProbes = 4;
 
 Status Positive(const char* field, double value) {
   if (!(value > 0.0) || !std::isfinite(value)) {
@@ -62,18 +67,47 @@ Status PoseStageOptions::Validate() const {
 Status LocalizerOptions::Validate() const {
   CPFLOC_RETURN_IF_ERROR(cascade.Validate());
   CPFLOC_RETURN_IF_ERROR(pose.Validate());
-  if (coarse_probes < 1) return InvalidArgumentError("coarse_probes is 0; must be >= 1");
+  if (coarse_probes < 1 || coarse_probes > 65535) {
+    return InvalidArgumentError("coarse_probes is " + std::to_string(coarse_probes) +
+                                "; must be in [1, 65535]");
+  }
   if (max_features < 1) return InvalidArgumentError("max_features is 0; must be >= 1");
   if (max_image_dimension < 1) return InvalidArgumentError("max_image_dimension is 0; must be >= 1");
   return Status::Ok();
 }
 
-StatusOr<LocalizerOptions> LocalizerOptions::Preset(std::string_view name) {
-  CPFLOC_ASSIGN_OR_RETURN(CascadeOptions cascade, CascadeOptions::PresetByName(name));
+LocalizerOptions LocalizerOptions::PaperPreset() {
   LocalizerOptions options;
-  options.cascade = cascade;
+  options.cascade.ratio_test_offset = false;
+  options.pose.ransac_confidence = 1.0;
+  options.pose.msac_scoring = false;
+  options.pose.deduplicate_hypotheses = false;
+  options.pose.pfl_lower_median = true;
+  options.pose.refine_final_pose = false;
+  options.pose.local_optimization = false;
+  options.coarse_probes = kPaperCoarseProbes;
+  return options;
+}
+
+StatusOr<LocalizerOptions> LocalizerOptions::Preset(std::string_view name) {
+  if (name == "paper") return PaperPreset();
+  auto cascade = CascadeOptions::PresetByName(name);
+  if (!cascade.ok()) {
+    std::string known;
+    for (std::string_view n : PresetNames()) known += (known.empty() ? "" : ", ") + std::string(n);
+    return InvalidArgumentError("preset '" + std::string(name) + "' is unknown; known presets: " +
+                                known);
+  }
+  LocalizerOptions options;
+  options.cascade = *cascade;
   // The pose-stage parameters are the same in all the paper's settings (METHOD.md's table).
   return options;
+}
+
+std::span<const std::string_view> LocalizerOptions::PresetNames() {
+  static constexpr std::array<std::string_view, 5> kNames = {"dubrovnik", "robotcar", "aachen",
+                                                             "sf0", "paper"};
+  return kNames;
 }
 
 }  // namespace cpfloc

@@ -1,6 +1,8 @@
 // All options of one localization: the filtering cascade (steps 1-8) and the geometry stages
-// (steps 9-11) of METHOD.md, with the paper's Dubrovnik defaults, plus the beyond-the-paper
-// switches (LO-RANSAC, final refinement) that stay off until measured to help.
+// (steps 9-11) of METHOD.md, with the paper's Dubrovnik defaults where the paper gives one, and
+// the switches by which our defaults deviate from the paper (each keeps the paper's behaviour
+// reachable by name; docs/LOCALIZER.md lists them, docs/BENCHMARKS.md measures them). The
+// `paper` preset sets every one of them to the paper's (and its authors' code's) behaviour.
 #pragma once
 
 #include <cstdint>
@@ -31,6 +33,12 @@ struct PoseStageOptions {
   // The paper draws all 1000 aux samples; with early stopping (ransac_confidence) a clean
   // selection stops after a handful, leaving PFL too few hypotheses to take a median of.
   uint32_t pfl_min_iterations = 64;
+  // Deviation (paper silent): for an even count of PFL hypotheses, true takes the lower of the
+  // two middle focals (the authors' code); false (ours) the middle one with more inliers.
+  bool pfl_lower_median = false;
+  // Deviation: true (ours) keeps a hypothesis found again (same inliers and MSAC score) once
+  // among the PFL hypotheses; false keeps every one, as the paper's loop does.
+  bool deduplicate_hypotheses = true;
   // Step 10: keep pool matches M^{d(k1)} whose reprojection error under the aux pose < theta.
   double geometry_filter_threshold_px = 10.0;  // theta
   // Step 11: P3P RANSAC with focal f on the geometry-filtered matches.
@@ -41,14 +49,18 @@ struct PoseStageOptions {
   // 10 ~ 5.7 deg horizontal field of view for a landscape image.
   double min_focal_factor = 0.3;
   double max_focal_factor = 10.0;
-  // RANSAC stops early once this confidence of having sampled an all-inlier set is reached
-  // (1.0 disables early stopping: the paper's fixed iteration counts).
+  // Deviation: RANSAC stops early once this confidence of having sampled an all-inlier set is
+  // reached (ours, 0.9999); 1.0 disables early stopping: the paper's fixed iteration counts.
   double ransac_confidence = 0.9999;
+  // Deviation: true (ours) ranks RANSAC hypotheses by MSAC score in both stages; false by
+  // inlier count (the paper: "the pose hypothesis supported by the largest number of inliers").
+  bool msac_scoring = true;
   uint64_t ransac_seed = 0;  // RANSAC is deterministic per query for a seed
-  // Beyond the paper (off by default until measured to help, see docs/BENCHMARKS.md):
+  // Beyond the paper, off by default (no measurable gain, docs/BENCHMARKS.md):
   bool local_optimization = false;  // LO-RANSAC in both RANSAC stages
-  // Measured to help (docs/BENCHMARKS.md: castle median 14 cm -> 1.2 cm with known intrinsics),
-  // so on by default; false restores the paper's plain final RANSAC pose.
+  // Beyond the paper, on by default because measured to help (docs/BENCHMARKS.md: castle median
+  // 14 cm -> 1.2 cm with known intrinsics); false is the paper's plain final RANSAC pose, whose
+  // inlier count then gives the >= 12 verdict.
   bool refine_final_pose = true;    // robust non-linear refinement of the final pose on its inliers
   bool refine_focal = true;         // with refine_final_pose and an unknown focal: refine f too
   uint32_t refinement_rounds = 3;   // refine / re-select inliers rounds (stops when stable)
@@ -67,7 +79,9 @@ struct LocalizerOptions {
   PoseStageOptions pose;
   FocalMode focal_mode = FocalMode::kAuto;
   UnknownFocalPrincipalPoint principal_point = UnknownFocalPrincipalPoint::kFromIntrinsics;
-  // Coarse cells searched per query descriptor when quantizing (step 1).
+  // Deviation: coarse cells searched per query descriptor when quantizing (step 1). The map's
+  // descriptors were assigned with BuildOptions::build_coarse_probes (4); ours searches 2 for
+  // speed, the `paper` preset the same 4 as the map (the paper assigns both the same way).
   uint32_t coarse_probes = 2;
   // Request limits (validation, not the method).
   uint32_t max_features = 100000;
@@ -75,8 +89,18 @@ struct LocalizerOptions {
 
   Status Validate() const;
 
-  // Presets of METHOD.md's table: "dubrovnik" (default; also "robotcar"), "aachen", "sf0".
+  // Presets of METHOD.md's table: "dubrovnik" (default; also "robotcar"), "aachen", "sf0"; and
+  // "paper": the Dubrovnik parameters with every deviation switch at the paper's behaviour
+  // (PaperPreset()).
   static StatusOr<LocalizerOptions> Preset(std::string_view name);
+  // The paper as published, with its authors' code where the paper is silent: the ratio tests
+  // with the authors' h = 0 guards, fixed 1000 RANSAC iterations in both stages, most-inlier
+  // hypotheses, no de-duplication, the lower median for an even PFL count, no refinement (the
+  // >= 12 verdict on the final RANSAC pose), the map's coarse probes for the query. The
+  // authors' image distance rule (24) stays off: at tau = 19 every vote has h <= 19, so it
+  // cannot skip an image.
+  static LocalizerOptions PaperPreset();
+  static std::span<const std::string_view> PresetNames();
 };
 
 }  // namespace cpfloc

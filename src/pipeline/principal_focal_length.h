@@ -10,12 +10,19 @@
 
 namespace cpfloc {
 
-// The hypothesis PFL picks, or nullptr for an empty list. Qualifying: num_inliers > ratio *
+// Which hypothesis is "the median" of an even count (the paper does not say).
+enum class EvenMedian {
+  kMoreInliers,  // of the two middle focals, the one with more inliers (the lower on a tie); ours
+  kLower,        // the lower middle focal, as the authors' code
+};
+
+// The hypothesis PFL picks, or nullptr when none qualifies (an empty list, all counts 0, a
+// ratio of 1, max_hypotheses 0). Qualifying: num_inliers > ratio *
 // epsilon (strictly, as the paper writes "more than 0.7 epsilon"). More than `max_hypotheses`
 // qualifying: the ones with most inliers (ties: earlier in the list). The median must be one of
-// the hypotheses: for an even count, of the two middle focals the one whose hypothesis has more
-// inliers (the lower focal on a tie). Equal focals keep the list order.
+// the hypotheses; an even count resolves by `even`. Equal focals keep the list order.
 const PoseHypothesis* PrincipalFocalHypothesis(std::span<const PoseHypothesis> hypotheses,
-                                               double ratio, size_t max_hypotheses);
+                                               double ratio, size_t max_hypotheses,
+                                               EvenMedian even = EvenMedian::kMoreInliers);
 
 }  // namespace cpfloc

@@ -21,7 +21,10 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
   const CascadeDiagnostics& c = r.cascade;
   nlohmann::json top_k = nlohmann::json::array();
   for (const auto& image : c.top_k_images) {
-    top_k.push_back({{"image", image.image_id}, {"votes", image.num_votes}, {"score", image.score}});
+    top_k.push_back({{"image", image.image_id},
+                     {"votes", image.num_votes},
+                     {"score", image.score},
+                     {"mean_hamming_distance", image.mean_hamming_distance}});
   }
   j["counts"] = {{"query_descriptors", c.num_query_descriptors},
                  {"matches", c.num_matches},
@@ -30,6 +33,7 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
                  {"feature_confident_FC", c.num_feature_confident},
                  {"images_voted", c.num_images_voted},
                  {"images_ranked", c.num_images_ranked},
+                 {"top_k_skipped", c.num_top_k_skipped},
                  {"visibility_confident_VC", c.num_visibility_confident},
                  {"visibility_pool", c.num_visibility_pool},
                  {"VFC", c.num_vfc},
@@ -38,6 +42,7 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
                  {"qsr_selected", c.num_selected},
                  {"qsr_selected_VFC", c.num_selected_vfc},
                  {"qsr_selected_VFC_I", c.num_selected_vfc_inferred},
+                 {"qsr_selected_per_bin", c.selected_per_bin},
                  {"auxiliary_inliers", r.pose.auxiliary_inliers},
                  {"geometry_filtered", r.pose.num_geometry_filtered},
                  {"final_inliers", r.pose.final_inliers}};
@@ -47,7 +52,10 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
                {"pfl_hypothesis_focals", r.pose.pfl_hypothesis_focals},
                {"pfl_hypothesis_inliers", r.pose.pfl_hypothesis_inliers},
                {"auxiliary_iterations", r.pose.auxiliary_iterations},
-               {"final_iterations", r.pose.final_iterations}};
+               {"auxiliary_lo_runs", r.pose.auxiliary_lo_runs},
+               {"final_iterations", r.pose.final_iterations},
+               {"final_lo_runs", r.pose.final_lo_runs},
+               {"refined", r.pose.refined}};
   j["timings_ms"] = {{"quantization", r.pose.quantization_ms},
                      {"embedding", r.pose.embedding_ms},
                      {"matching", c.matching_ms},

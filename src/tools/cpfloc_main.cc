@@ -96,11 +96,12 @@ void AddLocalizeCommand(CLI::App& app, cpfloc::LocalizeCommandOptions& o) {
                   "COLMAP-schema database of query features, or a folder of images")->required();
   cmd->add_option("--out", o.out_path, "Results: name qw qx qy qz tx ty tz (world->camera)")->required();
   cmd->add_option("--diagnostics", o.diagnostics_path, "Per-query diagnostics as JSON lines");
-  cmd->add_option("--preset", o.preset, "Parameter preset: dubrovnik, robotcar, aachen, sf0");
+  cmd->add_option("--preset", o.preset, "Parameter preset: dubrovnik, robotcar, aachen, sf0, paper (the paper exactly, docs/LOCALIZER.md)");
   cmd->add_option("--focal", o.focal, "known: the list's intrinsics; unknown: P4Pf + PFL; auto")
       ->check(CLI::IsMember({"known", "unknown", "auto"}));
   cmd->add_option("--threads", o.threads, "Queries localized in parallel");
-  cmd->add_option("--coarse-probes", o.coarse_probes, "Coarse vocabulary cells searched per descriptor");
+  cmd->add_option("--coarse-probes", o.coarse_probes,
+                  "Coarse vocabulary cells searched per descriptor (0: the preset's, 2; paper 4)");
   cmd->add_flag("!--no-verify-checksums", o.verify_checksums,
                 "Skip the CRC-32C pass over the model at load (structure is still validated)");
   cmd->add_option("--param", o.parameters,
@@ -143,7 +144,7 @@ void AddCompareOptions(CLI::App* cmd, cpfloc::CompareCommandOptions& o) {
   cmd->add_option("--features", o.features_path, "Query features database or image folder")->required();
   cmd->add_option("--reference", o.reference_path, "Reference poses of the queries")->required();
   cmd->add_option("--out-dir", o.out_dir, "Keep the model, results and diagnostics of every method here");
-  cmd->add_option("--preset", o.preset, "Parameter preset: dubrovnik, robotcar, aachen, sf0");
+  cmd->add_option("--preset", o.preset, "Parameter preset: dubrovnik, robotcar, aachen, sf0, paper (the paper exactly, docs/LOCALIZER.md)");
   cmd->add_option("--focal", o.focal, "known, unknown or auto")->check(CLI::IsMember({"known", "unknown", "auto"}));
   cmd->add_option("--words", o.num_words, "Vocabulary size when building (0: automatic)");
   cmd->add_flag("--json", o.json, "Machine-readable output");

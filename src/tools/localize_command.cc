@@ -23,13 +23,14 @@ StatusOr<LocalizerOptions> MakeLocalizerOptions(const LocalizeCommandOptions& o)
   else if (o.focal == "unknown") options.focal_mode = FocalMode::kUnknown;
   else if (o.focal == "auto") options.focal_mode = FocalMode::kAuto;
   else return InvalidArgumentError("--focal is '" + o.focal + "'; use known, unknown or auto");
-  options.cascade.baseline_voting = o.baseline_voting;
-  options.cascade.spatial_reconfiguration = !o.no_qsr;
-  options.pose.principal_focal_length = !o.no_pfl;
-  options.pose.local_optimization = o.local_optimization;
-  options.pose.refine_final_pose = !o.no_refine;
+  // The switches change the preset only where given (the paper preset has no refinement).
+  if (o.baseline_voting) options.cascade.baseline_voting = true;
+  if (o.no_qsr) options.cascade.spatial_reconfiguration = false;
+  if (o.no_pfl) options.pose.principal_focal_length = false;
+  if (o.local_optimization) options.pose.local_optimization = true;
+  if (o.no_refine) options.pose.refine_final_pose = false;
   if (o.center_principal_point) options.principal_point = UnknownFocalPrincipalPoint::kImageCenter;
-  options.coarse_probes = o.coarse_probes;
+  if (o.coarse_probes != 0) options.coarse_probes = o.coarse_probes;
   for (const std::string& assignment : o.parameters) {
     CPFLOC_RETURN_IF_ERROR(ApplyOptionOverride(assignment, &options).WithContext("--param"));
   }

@@ -25,7 +25,7 @@ struct LocalizeCommandOptions {
   bool local_optimization = false;
   bool no_refine = false;        // the paper's plain final RANSAC pose
   bool center_principal_point = false;  // unknown focal: ignore the list's principal point
-  uint32_t coarse_probes = 2;
+  uint32_t coarse_probes = 0;  // 0: the preset's
   std::vector<std::string> parameters;  // NAME=VALUE overrides, applied after the preset
 };
 

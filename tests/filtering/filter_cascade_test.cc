@@ -86,14 +86,33 @@ TEST_F(FilterCascadeTest, RunsEveryStage) {
 TEST_F(FilterCascadeTest, BaselineVotingSendsEveryVcMatch) {
   // E = w(h): w(0) = 3.115 (FC), w(18) = 0.222865 (not FC). Same single image; every VC match
   // is taken as VFC, so QSR gets all 8.
+  // With tau = 19 for the baseline too (baseline_hamming_threshold = 19).
   CascadeOptions options;
   options.baseline_voting = true;
+  options.baseline_hamming_threshold = 19;
   ASSERT_TRUE(RunFilterCascade(ivf_.view, vis_.view, Query(), options, scratch_, result_).ok());
   EXPECT_EQ(result_.diagnostics.num_feature_confident, 4u);
   EXPECT_EQ(result_.diagnostics.num_vfc, 8u);
   EXPECT_EQ(result_.diagnostics.num_selected, 8u);
   EXPECT_NEAR(result_.matches[1].score, std::pow(16.0 / 18, 2) * std::exp(-std::pow(18.0 / 16, 2)),
               1e-12);
+}
+
+TEST_F(FilterCascadeTest, BaselineVotingUsesThePapersBestThreshold11) {
+  // The default baseline tau is 11 (paper Sec. 4.4): the h = 18 matches are not matched at all,
+  // whatever hamming_threshold says; the 4 exact ones remain.
+  CascadeOptions options;
+  options.baseline_voting = true;
+  ASSERT_EQ(options.baseline_hamming_threshold, 11u);
+  ASSERT_EQ(options.effective_hamming_threshold(), 11u);
+  ASSERT_TRUE(RunFilterCascade(ivf_.view, vis_.view, Query(), options, scratch_, result_).ok());
+  EXPECT_EQ(result_.diagnostics.num_matches, 4u);
+  EXPECT_EQ(result_.diagnostics.num_vfc, 4u);
+  for (const Match& m : result_.matches) EXPECT_LE(m.hamming_distance, 11u);
+  // Without baseline voting the cascade's tau (19) applies.
+  options.baseline_voting = false;
+  ASSERT_TRUE(RunFilterCascade(ivf_.view, vis_.view, Query(), options, scratch_, result_).ok());
+  EXPECT_EQ(result_.diagnostics.num_matches, 8u);
 }
 
 TEST_F(FilterCascadeTest, RejectsInconsistentOptions) {

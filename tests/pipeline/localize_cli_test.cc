@@ -59,20 +59,25 @@ std::string ReadBytes(const std::string& path) {
 class LocalizeCliTest : public CastleTest {
  protected:
   // Runs `cpfloc localize` and checks its poses and diagnostics against the in-process ones.
-  void CompareWithInProcess(const std::string& focal, FocalMode mode, int threads) {
+  // `extra_args` / `in_process`: further CLI arguments and the options they stand for (default:
+  // none, the localizer's options); accuracy is checked for the default configuration only.
+  void CompareWithInProcess(const std::string& focal, FocalMode mode, int threads,
+                            const std::string& extra_args = "",
+                            const LocalizerOptions* in_process = nullptr) {
     const std::string model = castle_->path;
-    const std::string tag = focal + "_" + std::to_string(threads);
+    const std::string tag = focal + "_" + std::to_string(threads) + (extra_args.empty() ? "" : "_extra");
     const std::string out = OutputDir() + "/results_" + tag + ".txt";
     const std::string diagnostics = OutputDir() + "/diagnostics_" + tag + ".jsonl";
     const auto run = RunCpfloc("localize --model " + Quote(model) + " --queries " +
                          Quote(castle_dir_ + "/queries/queries_with_intrinsics.txt") +
                          " --features " + Quote(castle_dir_ + "/queries/query_features.db") +
                          " --out " + Quote(out) + " --focal " + focal + " --threads " +
-                         std::to_string(threads) + " --diagnostics " + Quote(diagnostics));
+                         std::to_string(threads) + " --diagnostics " + Quote(diagnostics) +
+                         " " + extra_args);
     ASSERT_EQ(run.exit_code, 0) << run.output;
     EXPECT_NE(run.output.find("localized 6 / 6"), std::string::npos) << run.output;
 
-    LocalizerOptions options = localizer_->options();
+    LocalizerOptions options = in_process != nullptr ? *in_process : localizer_->options();
     options.focal_mode = mode;
     const auto expected = LocalizeAll(*localizer_, queries_, options);
 
@@ -93,8 +98,10 @@ class LocalizeCliTest : public CastleTest {
       const PoseError error = ComputePoseError(pose.cam_from_world_rotation,
                                                pose.cam_from_world_translation,
                                                references_.at(pose.name));
-      EXPECT_LE(error.position_m, 0.25) << pose.name;
-      EXPECT_LE(error.rotation_deg, 2.0) << pose.name;
+      if (in_process == nullptr) {
+        EXPECT_LE(error.position_m, 0.25) << pose.name;
+        EXPECT_LE(error.rotation_deg, 2.0) << pose.name;
+      }
     }
 
     std::ifstream lines(diagnostics);
@@ -141,6 +148,22 @@ TEST_F(LocalizeCliTest, KnownFocalPosesEqualInProcessOnes) {
 
 TEST_F(LocalizeCliTest, UnknownFocalPosesEqualInProcessOnesWithTwoThreads) {
   CompareWithInProcess("unknown", FocalMode::kUnknown, 2);
+}
+
+// --preset paper is LocalizerOptions::PaperPreset(); the deviation switches are reachable by
+// name: with every one of them at our value, --param turns the paper preset back into the
+// default configuration.
+TEST_F(LocalizeCliTest, PaperPresetAndItsSwitchesByName) {
+  LocalizerOptions paper = LocalizerOptions::PaperPreset();
+  paper.focal_mode = FocalMode::kUnknown;
+  CompareWithInProcess("unknown", FocalMode::kUnknown, 1, "--preset paper", &paper);
+  const LocalizerOptions defaults = localizer_->options();
+  CompareWithInProcess("known", FocalMode::kKnown, 1,
+                       "--preset paper --param ratio_test_offset=1 --param ransac_confidence=0.9999"
+                       " --param msac_scoring=1 --param deduplicate_hypotheses=1"
+                       " --param pfl_lower_median=0 --param refine_final_pose=1"
+                       " --param coarse_probes=2",
+                       &defaults);
 }
 
 TEST_F(LocalizeCliTest, BadArgumentsFailWithAMessageNamingThem) {

@@ -1,31 +1,216 @@
-// The ablation and beyond-the-paper switches run end to end and still localize the castle
-// queries; their errors are printed for docs/BENCHMARKS.md.
+// Every ablation and deviation switch, end to end on the castle queries, in both focal modes:
+// each run beside a reference run (the same options without the switch) and each must show that
+// the switch changed what it switches (a diagnostic that differs), or, where the switch cannot
+// act (PFL with a known focal, the authors' image distance rule at tau = 19), that nothing
+// changed at all. Their errors are printed for docs/BENCHMARKS.md.
 #include <gtest/gtest.h>
 
 #include <cctype>
 #include <ostream>
 
 #include "pipeline/castle_test_data.h"
+#include "pipeline/principal_focal_length.h"
 
 namespace cpfloc::testing {
 namespace {
 
+using Results = std::vector<LocalizationResult>;
+
+// What makes two runs of one query the same run.
+bool SameRun(const LocalizationResult& a, const LocalizationResult& b) {
+  return a.success == b.success && a.num_inliers == b.num_inliers &&
+         a.cascade.num_matches == b.cascade.num_matches &&
+         a.cascade.num_ratio_test_passed == b.cascade.num_ratio_test_passed &&
+         a.cascade.num_pool == b.cascade.num_pool &&
+         a.cascade.num_visibility_confident == b.cascade.num_visibility_confident &&
+         a.cascade.selected_per_bin == b.cascade.selected_per_bin &&
+         a.pose.auxiliary_inliers == b.pose.auxiliary_inliers &&
+         a.pose.principal_focal_length == b.pose.principal_focal_length &&
+         a.pose.num_geometry_filtered == b.pose.num_geometry_filtered &&
+         a.cam_from_world_translation == b.cam_from_world_translation &&
+         a.focal_length == b.focal_length;
+}
+
 struct Ablation {
   const char* name;
-  void (*apply)(LocalizerOptions&);
+  void (*context)(LocalizerOptions&);  // applied to both runs; nullptr: none
+  void (*apply)(LocalizerOptions&);    // the switch
+  // For one query: whether the switch visibly changed what it switches. Per-query invariants
+  // of the switch are EXPECTed inside.
+  bool (*changed)(const LocalizationResult& reference, const LocalizationResult& switched,
+                  FocalMode mode);
+  bool inert_with_known_focal = false;  // known focal: the runs must be identical
+  bool inert = false;                   // in both modes: the runs must be identical
+  bool must_localize = true;            // every castle query localized with the switch
 };
 
+void FixedIterations(LocalizerOptions& o) { o.pose.ransac_confidence = 1.0; }
+
+bool HasRepeatedHypothesis(const PoseDiagnostics& p) {
+  for (size_t i = 0; i < p.pfl_hypothesis_focals.size(); ++i) {
+    for (size_t j = i + 1; j < p.pfl_hypothesis_focals.size(); ++j) {
+      if (p.pfl_hypothesis_inliers[i] == p.pfl_hypothesis_inliers[j] &&
+          p.pfl_hypothesis_focals[i] == p.pfl_hypothesis_focals[j]) {
+        return true;
+      }
+    }
+  }
+  return false;
+}
+
 const Ablation kAblations[] = {
-    {"baseline voting", [](LocalizerOptions& o) { o.cascade.baseline_voting = true; }},
-    {"baseline voting, tau 11",
+    {"baseline voting",
+     nullptr,
+     [](LocalizerOptions& o) { o.cascade.baseline_voting = true; },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       // No ratio test, no two-step; tau 11 (the paper's best baseline) instead of 19.
+       EXPECT_EQ(sw.cascade.num_ratio_test_passed, sw.cascade.num_matches);
+       EXPECT_EQ(sw.cascade.num_vfc_inferred, 0u);
+       EXPECT_LT(sw.cascade.num_matches, ref.cascade.num_matches);
+       return sw.cascade.num_matches < ref.cascade.num_matches;
+     }},
+    {"baseline voting, tau 19",
+     nullptr,
      [](LocalizerOptions& o) {
        o.cascade.baseline_voting = true;
-       o.cascade.hamming_threshold = 11;  // the paper's best baseline (Sec. 4.4)
+       o.cascade.baseline_hamming_threshold = 19;
+     },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       EXPECT_EQ(sw.cascade.num_matches, ref.cascade.num_matches);
+       EXPECT_EQ(sw.cascade.num_ratio_test_passed, sw.cascade.num_matches);
+       return ref.cascade.num_ratio_test_passed < ref.cascade.num_matches;
      }},
-    {"without QSR", [](LocalizerOptions& o) { o.cascade.spatial_reconfiguration = false; }},
-    {"without PFL", [](LocalizerOptions& o) { o.pose.principal_focal_length = false; }},
-    {"without refinement", [](LocalizerOptions& o) { o.pose.refine_final_pose = false; }},
-    {"LO-RANSAC", [](LocalizerOptions& o) { o.pose.local_optimization = true; }},
+    {"without QSR",
+     nullptr,
+     [](LocalizerOptions& o) { o.cascade.spatial_reconfiguration = false; },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       // The same numbers of VFC / VFC-I, chosen by score: the bins they fall in differ.
+       EXPECT_EQ(sw.cascade.num_selected_vfc, ref.cascade.num_selected_vfc);
+       EXPECT_EQ(sw.cascade.num_selected_vfc_inferred, ref.cascade.num_selected_vfc_inferred);
+       return sw.cascade.selected_per_bin != ref.cascade.selected_per_bin;
+     }},
+    {"without PFL",
+     nullptr,
+     [](LocalizerOptions& o) { o.pose.principal_focal_length = false; },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       EXPECT_TRUE(sw.pose.pfl_hypothesis_focals.empty());
+       return !ref.pose.pfl_hypothesis_focals.empty() && sw.pose.pfl_hypothesis_focals.empty();
+     },
+     /*inert_with_known_focal=*/true},
+    {"without refinement",
+     nullptr,
+     [](LocalizerOptions& o) { o.pose.refine_final_pose = false; },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       EXPECT_FALSE(sw.pose.refined);
+       return ref.pose.refined && !sw.pose.refined;
+     }},
+    {"LO-RANSAC",
+     nullptr,
+     [](LocalizerOptions& o) { o.pose.local_optimization = true; },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       EXPECT_EQ(ref.pose.auxiliary_lo_runs + ref.pose.final_lo_runs, 0u);
+       return sw.pose.auxiliary_lo_runs + sw.pose.final_lo_runs > 0;
+     }},
+    {"ratio test as the paper",
+     nullptr,
+     [](LocalizerOptions& o) { o.cascade.ratio_test_offset = false; },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       EXPECT_EQ(sw.cascade.num_matches, ref.cascade.num_matches);
+       return sw.cascade.num_ratio_test_passed != ref.cascade.num_ratio_test_passed ||
+              sw.cascade.num_pool != ref.cascade.num_pool;
+     }},
+    {"fixed iterations",
+     nullptr,
+     FixedIterations,
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       EXPECT_EQ(sw.pose.auxiliary_iterations, 1000u);
+       EXPECT_EQ(sw.pose.final_iterations, 1000u);
+       return ref.pose.auxiliary_iterations < 1000 || ref.pose.final_iterations < 1000;
+     }},
+    {"most inliers instead of MSAC",
+     // Fixed iterations draw the same samples in both runs; without PFL the aux pose is the
+     // best hypothesis, so ranking by inliers can only raise its inlier count.
+     [](LocalizerOptions& o) {
+       FixedIterations(o);
+       o.pose.principal_focal_length = false;
+     },
+     [](LocalizerOptions& o) { o.pose.msac_scoring = false; },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       EXPECT_GE(sw.pose.auxiliary_inliers, ref.pose.auxiliary_inliers);
+       return sw.pose.auxiliary_inliers != ref.pose.auxiliary_inliers ||
+              sw.pose.principal_focal_length != ref.pose.principal_focal_length ||
+              sw.cam_from_world_translation != ref.cam_from_world_translation;
+     }},
+    {"no de-duplication",
+     // A 20-match selection and 1000 samples draw the same sample again (C(20, 4) = 4845).
+     [](LocalizerOptions& o) {
+       FixedIterations(o);
+       o.cascade.qsr_budget = 20;
+     },
+     [](LocalizerOptions& o) { o.pose.deduplicate_hypotheses = false; },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       EXPECT_FALSE(HasRepeatedHypothesis(ref.pose));
+       return HasRepeatedHypothesis(sw.pose);
+     },
+     /*inert_with_known_focal=*/true, /*inert=*/false, /*must_localize=*/false},
+    {"lower median of an even PFL count",
+     nullptr,
+     [](LocalizerOptions& o) { o.pose.pfl_lower_median = true; },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       // The chosen focal is the lower median of the reported hypotheses.
+       std::vector<PoseHypothesis> hypotheses;
+       for (size_t i = 0; i < sw.pose.pfl_hypothesis_focals.size(); ++i) {
+         PoseHypothesis h;
+         h.focal = sw.pose.pfl_hypothesis_focals[i];
+         h.num_inliers = sw.pose.pfl_hypothesis_inliers[i];
+         hypotheses.push_back(h);
+       }
+       const PoseHypothesis* lower = PrincipalFocalHypothesis(hypotheses, 0.7, 10, EvenMedian::kLower);
+       EXPECT_NE(lower, nullptr);
+       if (lower != nullptr) {
+         EXPECT_EQ(sw.pose.principal_focal_length, lower->focal);
+       }
+       return sw.pose.principal_focal_length != ref.pose.principal_focal_length;
+     },
+     /*inert_with_known_focal=*/true},
+    {"map's coarse probes (4)",
+     nullptr,
+     [](LocalizerOptions& o) { o.coarse_probes = 4; },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       return sw.cascade.num_matches != ref.cascade.num_matches;
+     }},
+    {"image distance rule, authors' 24",
+     nullptr,
+     [](LocalizerOptions& o) { o.cascade.image_distance_threshold = 24; },
+     [](const LocalizationResult&, const LocalizationResult& sw, FocalMode) {
+       EXPECT_EQ(sw.cascade.num_top_k_skipped, 0u);  // every vote has h <= tau = 19
+       return false;
+     },
+     /*inert_with_known_focal=*/true, /*inert=*/true},
+    {"image distance rule, 8",
+     nullptr,
+     [](LocalizerOptions& o) { o.cascade.image_distance_threshold = 8; },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       EXPECT_EQ(ref.cascade.num_top_k_skipped, 0u);
+       for (const ImageVote& image : sw.cascade.top_k_images) {
+         EXPECT_LE(image.mean_hamming_distance, 8.0);
+       }
+       return sw.cascade.num_top_k_skipped > 0;
+     },
+     false, false, /*must_localize=*/false},
+    {"paper preset",
+     nullptr,
+     [](LocalizerOptions& o) {
+       const FocalMode mode = o.focal_mode;
+       o = LocalizerOptions::PaperPreset();
+       o.focal_mode = mode;
+     },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       EXPECT_FALSE(sw.pose.refined);
+       EXPECT_EQ(sw.pose.auxiliary_iterations, 1000u);
+       EXPECT_EQ(sw.pose.final_iterations, 1000u);
+       return sw.cascade.num_matches != ref.cascade.num_matches && !sw.pose.refined;
+     }},
 };
 
 // gtest prints the parameter in test listings.
@@ -33,20 +218,40 @@ void PrintTo(const Ablation& ablation, std::ostream* os) { *os << ablation.name;
 
 class AblationTest : public CastleTest, public ::testing::WithParamInterface<Ablation> {};
 
-TEST_P(AblationTest, LocalizesEveryCastleQueryInBothFocalModes) {
+TEST_P(AblationTest, ChangesWhatItSwitchesAndStillLocalizesInBothFocalModes) {
   const Ablation& ablation = GetParam();
   for (const FocalMode mode : {FocalMode::kKnown, FocalMode::kUnknown}) {
-    LocalizerOptions options = localizer_->options();
-    options.focal_mode = mode;
+    const std::string label =
+        std::string(ablation.name) + (mode == FocalMode::kKnown ? ", known focal" : ", unknown focal");
+    SCOPED_TRACE(label);
+    LocalizerOptions reference_options = localizer_->options();
+    reference_options.focal_mode = mode;
+    if (ablation.context != nullptr) ablation.context(reference_options);
+    LocalizerOptions options = reference_options;
     ablation.apply(options);
     ASSERT_TRUE(options.Validate().ok());
-    const auto results = LocalizeAll(*localizer_, queries_, options);
-    EvaluateAndPrint(std::string(ablation.name) +
-                         (mode == FocalMode::kKnown ? ", known focal" : ", unknown focal"),
-                     queries_, results, references_);
-    for (size_t i = 0; i < results.size(); ++i) {
-      EXPECT_TRUE(results[i].success) << queries_[i].entry.name << ": " << results[i].failure_reason;
-      EXPECT_GE(results[i].num_inliers, 12u) << queries_[i].entry.name;
+    const Results reference = LocalizeAll(*localizer_, queries_, reference_options);
+    const Results switched = LocalizeAll(*localizer_, queries_, options);
+    EvaluateAndPrint(label, queries_, switched, references_);
+    ASSERT_EQ(switched.size(), queries_.size());
+    const bool inert = ablation.inert || (mode == FocalMode::kKnown && ablation.inert_with_known_focal);
+    size_t num_changed = 0;
+    for (size_t i = 0; i < switched.size(); ++i) {
+      SCOPED_TRACE(queries_[i].entry.name);
+      if (ablation.must_localize) {
+        EXPECT_TRUE(switched[i].success) << switched[i].failure_reason;
+        EXPECT_GE(switched[i].num_inliers, 12u);
+      }
+      if (inert) {
+        EXPECT_TRUE(SameRun(reference[i], switched[i]));
+        if (ablation.inert) ablation.changed(reference[i], switched[i], mode);
+        continue;
+      }
+      if (!reference[i].success || !switched[i].success) continue;
+      num_changed += ablation.changed(reference[i], switched[i], mode) ? 1 : 0;
+    }
+    if (!inert) {
+      EXPECT_GT(num_changed, 0u) << "the switch changed nothing on any query";
     }
   }
 }

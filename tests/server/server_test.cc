@@ -187,6 +187,7 @@ TEST_F(ServerTest, EveryValidationErrorNamesTheFieldAndLimit) {
       {"geometry threshold", [](auto* r) { r->mutable_overrides()->mutable_geometry_filter_threshold_px()->set_value(1000); }, "overrides.geometry_filter_threshold_px"},
       {"min inliers", [](auto* r) { r->mutable_overrides()->mutable_min_inliers()->set_value(2); }, "overrides.min_inliers is 2; must be in [3, 1000]"},
       {"coarse probes", [](auto* r) { r->mutable_overrides()->mutable_coarse_probes()->set_value(64); }, "overrides.coarse_probes is 64"},
+      {"unknown preset", [](auto* r) { r->mutable_overrides()->mutable_preset()->set_value("papers"); }, "overrides.preset: preset 'papers' is unknown; known presets: dubrovnik, robotcar, aachen, sf0, paper"},
   };
   for (const Case& c : cases) {
     v1::LocalizeRequest request = good;
@@ -215,6 +216,39 @@ TEST_F(ServerTest, EveryValidationErrorNamesTheFieldAndLimit) {
   v1::LocalizeResponse strict;
   ASSERT_TRUE(Localize(overridden, &strict).ok());
   EXPECT_LT(strict.num_inliers(), a.num_inliers());
+}
+
+// overrides.preset = "paper" runs the paper preset (here with a known focal, the server's mode
+// for a request with intrinsics): the in-process pose of LocalizerOptions::PaperPreset(),
+// which differs from the server's default pose (no refinement, fixed iterations, ...).
+TEST_F(ServerTest, PaperPresetOverrideGivesTheInProcessPaperPose) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  auto model = Model::Open(castle_->castle_path);
+  ASSERT_TRUE(model.ok());
+  LocalizerOptions paper = LocalizerOptions::PaperPreset();
+  paper.max_features = 10000;
+  paper.max_image_dimension = 20000;
+  auto localizer = Localizer::Create(*model, paper);
+  ASSERT_TRUE(localizer.ok()) << localizer.status().ToString();
+  const Query& query = castle_->loaded_queries[0];
+  auto expected = (*localizer)->Localize(query.view());
+  ASSERT_TRUE(expected.ok()) << expected.status().ToString();
+  ASSERT_TRUE(expected->success);
+  auto request = testing::MakeLocalizeRequest(query, "castle", "paper");
+  v1::LocalizeResponse by_default;
+  ASSERT_TRUE(Localize(request, &by_default).ok());
+  request.mutable_overrides()->mutable_preset()->set_value("paper");
+  v1::LocalizeResponse response;
+  const grpc::Status status = Localize(request, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_TRUE(response.success()) << response.failure_reason();
+  EXPECT_EQ(response.num_inliers(), expected->num_inliers);
+  EXPECT_EQ(response.diagnostics().num_matches(), expected->cascade.num_matches);
+  EXPECT_NEAR(response.cam_from_world_translation().x(), expected->cam_from_world_translation.x(), 1e-9);
+  EXPECT_NEAR(response.cam_from_world_translation().z(), expected->cam_from_world_translation.z(), 1e-9);
+  EXPECT_EQ(response.diagnostics().refinement_ms(), 0.0);  // the paper has no refinement
+  EXPECT_GT(by_default.diagnostics().refinement_ms(), 0.0);
+  EXPECT_NE(response.diagnostics().num_matches(), by_default.diagnostics().num_matches());  // 4 probes
 }
 
 TEST_F(ServerTest, UnknownModelOrVersionIsNotFound) {

@@ -1,5 +1,6 @@
 // RANSAC / MSAC, generic over an estimator, with optional local optimisation (LO-RANSAC) and a
-// record of the best distinct hypotheses (for the paper's principal-focal-length step).
+// record of the best hypotheses (for the paper's principal-focal-length step). The best model is
+// the lowest MSAC score (default) or, as in plain RANSAC (the paper), the most inliers.
 //
 // Estimator contract (written once, here):
 //   using Model = ...;                        // copyable hypothesis type
@@ -15,12 +16,16 @@
 //                                             // 1 for inliers, size num_data()
 //   void Refine(Model* model) const;          // local optimisation on the model's inliers; only
 //                                             // called when RansacOptions::enable_local_optimization
+// Optional:
+//   uint32_t SampleGroup(size_t i) const;     // data sharing a group (e.g. one image keypoint
+//                                             // matched to two points) never share a sample
 //
 // Deterministic for a given seed (own 64-bit generator, no std distributions).
 #pragma once
 
 #include <algorithm>
 #include <cmath>
+#include <concepts>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
@@ -31,6 +36,12 @@
 
 namespace cpfloc {
 
+// How RANSAC ranks hypotheses.
+enum class RansacScoring {
+  kMsac,         // lowest MSAC score (sum of min(residual^2, threshold^2)); ours
+  kInlierCount,  // most inliers, the first found on a tie: plain RANSAC, the paper's
+};
+
 struct RansacOptions {
   size_t max_iterations = 1000;  // METHOD.md table: RANSAC iterations (aux, final) = 1000
   size_t min_iterations = 0;
@@ -38,8 +49,13 @@ struct RansacOptions {
   uint64_t seed = 0x5eed;
   bool enable_local_optimization = false;  // off = the paper's plain RANSAC (ablations)
   size_t lo_iterations = 3;  // refinements per new best model while the score improves
-  // Keep the best N distinct hypotheses by inlier count (PFL step: 10). 0 keeps none.
+  RansacScoring scoring = RansacScoring::kMsac;
+  // Keep the best N hypotheses by inlier count (PFL step: 10). 0 keeps none.
   size_t num_hypotheses_to_keep = 0;
+  // Kept hypotheses with the same inlier count and MSAC score are the same hypothesis found
+  // again (e.g. the same all-inlier sample, or LO converging to it): keep it once. false keeps
+  // every one (the paper, which stores the top hypotheses of its loop as they come).
+  bool deduplicate_hypotheses = true;
 
   Status Validate() const {
     if (max_iterations == 0) return InvalidArgumentError("RansacOptions.max_iterations = 0 must be >= 1");
@@ -60,7 +76,8 @@ struct RansacStats {
   size_t num_models = 0;        // hypotheses scored (minimal + LO)
   size_t num_lo_runs = 0;       // local optimisations run
   size_t num_inliers = 0;       // of the best model
-  double score = 0.0;           // MSAC score of the best model (lower is better)
+  double score = 0.0;           // MSAC score of the best model (lower is better; computed with
+                                // either scoring)
   double inlier_ratio = 0.0;
   std::vector<char> inlier_mask;       // size num_data
   std::vector<size_t> inlier_indices;  // ascending
@@ -78,7 +95,8 @@ struct RansacResult {
   bool success = false;  // a model with >= 1 inlier was found
   Model model{};
   RansacStats stats;
-  // Best distinct hypotheses, most inliers first (ties: lower score first).
+  // Best hypotheses, most inliers first (ties: lower score first with MSAC scoring, the earlier
+  // found with inlier-count scoring).
   std::vector<RansacHypothesis<Model>> hypotheses;
 };
 
@@ -118,17 +136,22 @@ inline size_t RequiredIterations(size_t num_inliers, size_t num_data, int sample
 }
 
 template <typename Model>
-void KeepHypothesis(const Model& model, size_t num_inliers, double score, size_t capacity,
-                    std::vector<RansacHypothesis<Model>>* kept) {
+void KeepHypothesis(const Model& model, size_t num_inliers, double score,
+                    const RansacOptions& options, std::vector<RansacHypothesis<Model>>* kept) {
+  const size_t capacity = options.num_hypotheses_to_keep;
   if (capacity == 0 || num_inliers == 0) return;
-  // Same inlier count and (relative) score: the same hypothesis found again.
-  for (const RansacHypothesis<Model>& h : *kept) {
-    if (h.num_inliers == num_inliers && std::abs(h.score - score) <= 1e-9 * std::max(1.0, score)) {
-      return;
+  if (options.deduplicate_hypotheses) {
+    // Same inlier count and (relative) score: the same hypothesis found again.
+    for (const RansacHypothesis<Model>& h : *kept) {
+      if (h.num_inliers == num_inliers && std::abs(h.score - score) <= 1e-9 * std::max(1.0, score)) {
+        return;
+      }
     }
   }
-  const auto better = [](const RansacHypothesis<Model>& a, const RansacHypothesis<Model>& b) {
-    return a.num_inliers != b.num_inliers ? a.num_inliers > b.num_inliers : a.score < b.score;
+  const bool by_score = options.scoring == RansacScoring::kMsac;
+  const auto better = [by_score](const RansacHypothesis<Model>& a, const RansacHypothesis<Model>& b) {
+    if (a.num_inliers != b.num_inliers) return a.num_inliers > b.num_inliers;
+    return by_score && a.score < b.score;
   };
   RansacHypothesis<Model> candidate{model, num_inliers, score};
   if (kept->size() == capacity && !better(candidate, kept->back())) return;
@@ -147,6 +170,28 @@ RansacResult<typename Estimator::Model> Ransac(const Estimator& estimator,
   const size_t num_data = estimator.num_data();
   if (num_data < static_cast<size_t>(kSampleSize)) return result;
 
+  // With sample groups, a minimal sample takes one datum per group: two correspondences of one
+  // keypoint make a degenerate sample the solver would reject after the draw.
+  constexpr bool kHasGroups = requires(const Estimator& e, size_t i) {
+    { e.SampleGroup(i) } -> std::convertible_to<uint32_t>;
+  };
+  if constexpr (kHasGroups) {
+    // At least kSampleSize groups, or no sample can be drawn (scan stops once they are found).
+    uint32_t distinct[kSampleSize];
+    int num_distinct = 0;
+    for (size_t i = 0; i < num_data && num_distinct < kSampleSize; ++i) {
+      const uint32_t group = estimator.SampleGroup(i);
+      if (std::find(distinct, distinct + num_distinct, group) == distinct + num_distinct) {
+        distinct[num_distinct++] = group;
+      }
+    }
+    if (num_distinct < kSampleSize) return result;
+  }
+  const auto same = [&](size_t a, size_t b) {
+    if constexpr (kHasGroups) return estimator.SampleGroup(a) == estimator.SampleGroup(b);
+    else return a == b;
+  };
+
   ransac_internal::Random random(options.seed);
   std::vector<Model> models;
   models.reserve(16);
@@ -155,11 +200,11 @@ RansacResult<typename Estimator::Model> Ransac(const Estimator& estimator,
   double best_score = std::numeric_limits<double>::infinity();
   size_t required = options.max_iterations;
 
+  const bool by_score = options.scoring == RansacScoring::kMsac;
   const auto consider = [&](const Model& model, size_t num_inliers, double score) {
     ++result.stats.num_models;
-    ransac_internal::KeepHypothesis(model, num_inliers, score, options.num_hypotheses_to_keep,
-                                    &result.hypotheses);
-    if (score < best_score) {
+    ransac_internal::KeepHypothesis(model, num_inliers, score, options, &result.hypotheses);
+    if (by_score ? score < best_score : num_inliers > best_inliers) {
       best_score = score;
       best_inliers = num_inliers;
       result.model = model;
@@ -171,13 +216,14 @@ RansacResult<typename Estimator::Model> Ransac(const Estimator& estimator,
   size_t iteration = 0;
   for (; iteration < options.max_iterations; ++iteration) {
     if (iteration >= options.min_iterations && iteration >= required) break;
-    // Distinct random sample (rejection: sample sizes are tiny).
+    // Distinct random sample, one datum per group (rejection: sample sizes are tiny; at least
+    // kSampleSize groups exist, checked above).
     for (int k = 0; k < kSampleSize; ++k) {
       bool repeated = true;
       while (repeated) {
         sample[k] = random.Below(num_data);
         repeated = false;
-        for (int j = 0; j < k; ++j) repeated |= sample[j] == sample[k];
+        for (int j = 0; j < k; ++j) repeated |= sample[j] == sample[k] || same(sample[j], sample[k]);
       }
     }
     const int num_models = estimator.GenerateModels(sample, &models);
