@@ -79,6 +79,10 @@ StatusOr<LocalizationResult> FullDescriptorLocalizer::Localize(const QueryView& 
     const uint32_t word = words[i];
     const uint32_t begin = m.word_entry_offsets[word], end = m.word_entry_offsets[word + 1];
     if (begin == end) continue;
+    if (IsZeroDescriptor(query.descriptors.data() + i * kDescriptorDim)) {
+      ++result.cascade.num_zero_descriptors;  // no descriptor: matches nothing, as in CPF
+      continue;
+    }
     ++num_candidates;
     if (end - begin < 2) continue;
     const uint8_t* d = query.descriptors.data() + i * kDescriptorDim;
@@ -158,21 +162,26 @@ StatusOr<LocalizationResult> FullDescriptorLocalizer::Localize(const QueryView& 
   if (!estimated->success) return fail("pose: RANSAC found no pose with inliers");
   if (!camera) focal = estimated->focal;
 
-  CameraPose cam_from_local = estimated->cam_from_world;
-  std::vector<size_t> inliers = estimated->inlier_indices;
+  FinalPose pose;
+  pose.success = true;
+  pose.cam_from_local = estimated->cam_from_world;
+  pose.focal = focal;
+  pose.inliers = estimated->inlier_indices;
   if (po.refine_final_pose) {
     step.Restart();
-    RefineAndReselectInliers(points2d, points3d, po, po.refine_focal && !camera, &cam_from_local,
-                             &focal, &inliers);
-    result.pose.refined = true;
+    const RefinementResult refinement =
+        RefineFinalPose(points2d, points3d, po.refine_focal && !camera,
+                        std::max(query.image_width, query.image_height), po, &pose);
+    result.pose.refined = refinement.kept;
+    result.pose.refinement_rejection = refinement.rejection;
     result.pose.refinement_ms = step.ElapsedMs();
   }
-  result.pose.final_inliers = inliers.size();
-  result.pose.principal_focal_length = focal;
+  result.pose.final_inliers = pose.inliers.size();
+  result.pose.principal_focal_length = pose.focal;
 
-  SetWorldPose(cam_from_local, m.origin.data(), focal, &result);
-  result.num_inliers = inliers.size();
-  for (size_t i : inliers) {
+  SetWorldPose(pose.cam_from_local, m.origin.data(), pose.focal, &result);
+  result.num_inliers = pose.inliers.size();
+  for (size_t i : pose.inliers) {
     result.inlier_query_indices.push_back(match_query[i]);
     result.inlier_point_ids.push_back(match_point[i]);
   }

@@ -1,6 +1,9 @@
 #include "features/query_source.h"
 
+#include <algorithm>
 #include <filesystem>
+
+#include "util/descriptor.h"
 
 namespace cpfloc {
 
@@ -75,6 +78,17 @@ StatusOr<Query> QuerySource::Load(const colmap::QueryEntry& entry) const {
     query.keypoints_xy.push_back(keypoints.y(i));
   }
   query.descriptors = std::move(descriptors.data);
+  // A database of plain L2-normalised SIFT (COLMAP's other normalisation) is converted, with the
+  // detection the builder applies to map databases; the localizer accepts only RootSIFT.
+  if (keypoints.num_keypoints > 0 &&
+      DetectDescriptorKind(query.descriptors, keypoints.num_keypoints) == DescriptorKind::kSift) {
+    uint8_t converted[kDescriptorDim];
+    for (uint32_t i = 0; i < keypoints.num_keypoints; ++i) {
+      uint8_t* row = query.descriptors.data() + static_cast<size_t>(i) * kDescriptorDim;
+      SiftToRootSift(row, converted);
+      std::copy_n(converted, kDescriptorDim, row);
+    }
+  }
   return query;
 }
 

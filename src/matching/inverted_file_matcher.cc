@@ -65,7 +65,7 @@ Status MatchAgainstInvertedFile(const InvertedFileView& inverted_file,
         std::to_string(words_per_signature) + " per signature)");
   }
   for (size_t i = 0; i < query_words.size(); ++i) {
-    if (query_words[i] >= inverted_file.num_words) {
+    if (query_words[i] >= inverted_file.num_words && query_words[i] != kNoWord) {
       return InvalidArgumentError("query descriptor " + std::to_string(i) + ": word " +
                                   std::to_string(query_words[i]) + " >= num_words " +
                                   std::to_string(inverted_file.num_words));
@@ -75,6 +75,7 @@ Status MatchAgainstInvertedFile(const InvertedFileView& inverted_file,
   const uint64_t* signatures = inverted_file.entry_signatures.data();
   for (size_t i = 0; i < query_words.size(); ++i) {
     const uint32_t word = query_words[i];
+    if (word == kNoWord) continue;
     const uint32_t begin = inverted_file.begin(word), end = inverted_file.end(word);
     if (end <= begin) continue;
     const size_t needed = static_cast<size_t>(end - begin) + 1;

@@ -11,6 +11,10 @@
 
 namespace cpfloc {
 
+// A query descriptor with this word takes part in no match (e.g. an all-zero descriptor row,
+// which is no descriptor).
+inline constexpr uint32_t kNoWord = 0xFFFFFFFFu;
+
 // Reusable per-query buffers; after the first queries no call allocates. One per thread.
 struct MatchingScratch {
   std::vector<uint32_t> candidate_entries;
@@ -25,8 +29,8 @@ struct MatchingScratch {
 //
 // query_words[i] is the word of query descriptor i; query_signatures holds
 // query_words.size() * inverted_file.words_per_signature uint64 values (signature i at
-// i * words_per_signature). Errors (InvalidArgument): size mismatch, word >= num_words,
-// words_per_signature of 0.
+// i * words_per_signature); kNoWord skips descriptor i. Errors (InvalidArgument): size
+// mismatch, word >= num_words (other than kNoWord), words_per_signature of 0.
 Status MatchAgainstInvertedFile(const InvertedFileView& inverted_file,
                                 std::span<const uint32_t> query_words,
                                 std::span<const uint64_t> query_signatures,

@@ -20,6 +20,7 @@ RansacOptions AuxiliaryRansacOptions(const PoseStageOptions& options) {
 
 StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> points2d,
                                               std::span<const Eigen::Vector3d> points3d,
+                                              std::span<const uint32_t> keypoint_ids,
                                               std::optional<double> known_focal,
                                               double max_image_dimension,
                                               const PoseStageOptions& options) {
@@ -34,7 +35,8 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
   if (known_focal) {
     CPFLOC_ASSIGN_OR_RETURN(const AbsolutePoseResult aux,
                             EstimateAbsolutePose(points2d, points3d, *known_focal, ransac,
-                                                 options.auxiliary_inlier_threshold_px));
+                                                 options.auxiliary_inlier_threshold_px,
+                                                 keypoint_ids));
     result.iterations = aux.stats.iterations;
     result.lo_runs = aux.stats.num_lo_runs;
     if (!aux.success) {
@@ -59,7 +61,8 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
   }
   CPFLOC_ASSIGN_OR_RETURN(AbsolutePoseResult aux,
                           EstimateAbsolutePoseUnknownFocal(points2d, points3d, p4pf, ransac,
-                                                           options.auxiliary_inlier_threshold_px));
+                                                           options.auxiliary_inlier_threshold_px,
+                                                           keypoint_ids));
   result.iterations = aux.stats.iterations;
   result.lo_runs = aux.stats.num_lo_runs;
   if (!aux.success) {

@@ -34,11 +34,14 @@ struct AuxiliaryPose {
 RansacOptions AuxiliaryRansacOptions(const PoseStageOptions& options);
 
 // points2d: centred pixels (undistorted when the camera is known); points3d: the same matches'
-// points in the local frame. `known_focal`: P3P with it; none: P4Pf with a focal in
-// [min_focal_factor, max_focal_factor] * max_image_dimension, then PFL when enabled.
-// A query that yields no pose is success == false; errors are invalid inputs only.
+// points in the local frame; keypoint_ids: each match's query keypoint (a keypoint matched to
+// several points is never sampled twice in one minimal sample), or empty. `known_focal`: P3P
+// with it; none: P4Pf with a focal in [min_focal_factor, max_focal_factor] *
+// max_image_dimension, then PFL when enabled. A query that yields no pose is success == false;
+// errors are invalid inputs only.
 StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> points2d,
                                               std::span<const Eigen::Vector3d> points3d,
+                                              std::span<const uint32_t> keypoint_ids,
                                               std::optional<double> known_focal,
                                               double max_image_dimension,
                                               const PoseStageOptions& options);

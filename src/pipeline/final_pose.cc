@@ -19,12 +19,13 @@ RansacOptions FinalRansacOptions(const PoseStageOptions& options) {
 }
 
 StatusOr<FinalPose> EstimateFinalPose(std::span<const Eigen::Vector2d> points2d,
-                                      std::span<const Eigen::Vector3d> points3d, double focal,
+                                      std::span<const Eigen::Vector3d> points3d,
+                                      std::span<const uint32_t> keypoint_ids, double focal,
                                       const PoseStageOptions& options) {
   CPFLOC_ASSIGN_OR_RETURN(AbsolutePoseResult estimated,
                           EstimateAbsolutePose(points2d, points3d, focal,
                                                FinalRansacOptions(options),
-                                               options.final_inlier_threshold_px));
+                                               options.final_inlier_threshold_px, keypoint_ids));
   FinalPose result;
   result.iterations = estimated.stats.iterations;
   result.lo_runs = estimated.stats.num_lo_runs;
@@ -39,11 +40,27 @@ StatusOr<FinalPose> EstimateFinalPose(std::span<const Eigen::Vector2d> points2d,
   return result;
 }
 
-void RefineFinalPose(std::span<const Eigen::Vector2d> points2d,
-                     std::span<const Eigen::Vector3d> points3d, bool refine_focal,
-                     const PoseStageOptions& options, FinalPose* pose) {
-  RefineAndReselectInliers(points2d, points3d, options, refine_focal, &pose->cam_from_local,
-                           &pose->focal, &pose->inliers);
+RefinementResult RefineFinalPose(std::span<const Eigen::Vector2d> points2d,
+                                 std::span<const Eigen::Vector3d> points3d, bool refine_focal,
+                                 double max_image_dimension, const PoseStageOptions& options,
+                                 FinalPose* pose) {
+  FinalPose refined = *pose;
+  RefineAndReselectInliers(points2d, points3d, options, refine_focal, &refined.cam_from_local,
+                           &refined.focal, &refined.inliers);
+  RefinementResult result;
+  if (refine_focal) {
+    const double min_focal = options.min_focal_factor * max_image_dimension;
+    const double max_focal = options.max_focal_factor * max_image_dimension;
+    if (!(refined.focal >= min_focal && refined.focal <= max_focal)) {
+      result.rejection = "refined focal " + std::to_string(refined.focal) +
+                         " px is outside the focal range [" + std::to_string(min_focal) + ", " +
+                         std::to_string(max_focal) + "]";
+      return result;
+    }
+  }
+  *pose = std::move(refined);
+  result.kept = true;
+  return result;
 }
 
 }  // namespace cpfloc

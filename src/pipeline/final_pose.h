@@ -29,16 +29,26 @@ struct FinalPose {
 // The RANSAC options of step 11 (also the full-descriptor baseline's single pose stage).
 RansacOptions FinalRansacOptions(const PoseStageOptions& options);
 
-// P3P RANSAC with `focal` and the final inlier threshold. A query with no pose is
-// success == false; errors are invalid inputs only.
+// P3P RANSAC with `focal` and the final inlier threshold; keypoint_ids as in
+// EstimateAuxiliaryPose. A query with no pose is success == false; errors are invalid inputs
+// only.
 StatusOr<FinalPose> EstimateFinalPose(std::span<const Eigen::Vector2d> points2d,
-                                      std::span<const Eigen::Vector3d> points3d, double focal,
+                                      std::span<const Eigen::Vector3d> points3d,
+                                      std::span<const uint32_t> keypoint_ids, double focal,
                                       const PoseStageOptions& options);
 
+struct RefinementResult {
+  bool kept = false;       // the refined pose replaced the RANSAC one
+  std::string rejection;   // when !kept: why the RANSAC pose was kept
+};
+
 // Beyond the paper (options.refine_final_pose): robust refinement of the pose (and of the focal
-// when `refine_focal`) on its inliers, re-selecting the inliers under the refined pose.
-void RefineFinalPose(std::span<const Eigen::Vector2d> points2d,
-                     std::span<const Eigen::Vector3d> points3d, bool refine_focal,
-                     const PoseStageOptions& options, FinalPose* pose);
+// when `refine_focal`) on its inliers, re-selecting the inliers under the refined pose. A refined
+// focal outside the P4Pf focal range [min_focal_factor, max_focal_factor] * max_image_dimension
+// is rejected: `pose` keeps the RANSAC pose, focal and inliers.
+RefinementResult RefineFinalPose(std::span<const Eigen::Vector2d> points2d,
+                                 std::span<const Eigen::Vector3d> points3d, bool refine_focal,
+                                 double max_image_dimension, const PoseStageOptions& options,
+                                 FinalPose* pose);
 
 }  // namespace cpfloc

@@ -24,6 +24,7 @@ struct PoseDiagnostics {
   size_t final_lo_runs = 0;               // step 11: LO-RANSAC refinements
   size_t final_inliers = 0;               // step 11 (after the refinement when it ran)
   bool refined = false;                   // the refinement ran and its pose was kept
+  std::string refinement_rejection;       // it ran and was rejected: why (RANSAC pose kept)
   double quantization_ms = 0;             // step 1: nearest visual words
   double embedding_ms = 0;                // step 1: Hamming signatures
   double auxiliary_pose_ms = 0;

@@ -27,8 +27,10 @@ struct LocalizerScratch {
   std::vector<uint32_t> needed_keypoints;          // the query indices the pose stages read
   std::vector<Eigen::Vector2d> points2d;           // a stage's correspondences
   std::vector<Eigen::Vector3d> points3d;
+  std::vector<uint32_t> keypoint_ids;              // their query keypoints
   std::vector<Eigen::Vector2d> pool2d;             // the visibility pool's correspondences
   std::vector<Eigen::Vector3d> pool3d;
+  std::vector<uint32_t> pool_keypoint_ids;
 };
 
 LocalizerScratch& ThreadScratch() {
@@ -109,18 +111,22 @@ Status UndistortWithEstimatedFocal(const QueryView& query, double focal, Localiz
   return Status::Ok();
 }
 
-// The correspondences of `match_indices` (indices into cascade.matches): centred keypoints and
-// local-frame points.
+// The correspondences of `match_indices` (indices into cascade.matches): centred keypoints,
+// local-frame points and the keypoints' indices.
 void GatherCorrespondences(const CascadeResult& cascade, std::span<const uint32_t> match_indices,
                            const PointsView& points,
                            const std::vector<Eigen::Vector2d>& centred_keypoints,
                            std::vector<Eigen::Vector2d>* points2d,
-                           std::vector<Eigen::Vector3d>* points3d) {
+                           std::vector<Eigen::Vector3d>* points3d,
+                           std::vector<uint32_t>* keypoint_ids) {
   points2d->clear();
   points3d->clear();
+  keypoint_ids->clear();
   for (uint32_t m : match_indices) {
-    points2d->push_back(centred_keypoints[cascade.matches[m].query_index]);
-    points3d->push_back(LocalPoint(points, cascade.matches[m].point_id));
+    const Match& match = cascade.matches[m];
+    points2d->push_back(centred_keypoints[match.query_index]);
+    points3d->push_back(LocalPoint(points, match.point_id));
+    keypoint_ids->push_back(match.query_index);
   }
 }
 
@@ -189,6 +195,14 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   step.Restart();
   CPFLOC_RETURN_IF_ERROR(embedder_.ComputeSignatures(scratch.words, query.descriptors, n, scratch.signatures));
   result.pose.embedding_ms = step.ElapsedMs();
+  // An all-zero row is no descriptor (ValidateQuery allows a few): it matches nothing.
+  size_t num_zero_descriptors = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (IsZeroDescriptor(query.descriptors.data() + i * 128)) {
+      scratch.words[i] = kNoWord;
+      ++num_zero_descriptors;
+    }
+  }
 
   // Steps 2-8.
   const CascadeQuery cascade_query{scratch.words, scratch.signatures, query.keypoints_xy,
@@ -197,6 +211,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   CPFLOC_RETURN_IF_ERROR(RunFilterCascade(model_->inverted_file(), model_->visibility(),
                                           cascade_query, options.cascade, scratch.cascade, cascade));
   result.cascade = cascade.diagnostics;
+  result.cascade.num_zero_descriptors = num_zero_descriptors;
 
   // Steps 9-11 and the refinement, each its own function (pipeline/auxiliary_pose.h,
   // geometry_filter.h, final_pose.h); this function only moves data between them.
@@ -217,13 +232,14 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   // Step 9: auxiliary pose on the QSR selection, with the principal focal length.
   step.Restart();
   GatherCorrespondences(cascade, cascade.selection, points, scratch.centred_keypoints,
-                        &scratch.points2d, &scratch.points3d);
+                        &scratch.points2d, &scratch.points3d, &scratch.keypoint_ids);
   std::optional<double> known_focal;
   if (camera) known_focal = camera->mean_focal();
   const double max_dimension = std::max(query.image_width, query.image_height);
   CPFLOC_ASSIGN_OR_RETURN(const AuxiliaryPose aux,
-                          EstimateAuxiliaryPose(scratch.points2d, scratch.points3d, known_focal,
-                                                max_dimension, po));
+                          EstimateAuxiliaryPose(scratch.points2d, scratch.points3d,
+                                                scratch.keypoint_ids, known_focal, max_dimension,
+                                                po));
   result.pose.auxiliary_iterations = aux.iterations;
   result.pose.auxiliary_lo_runs = aux.lo_runs;
   if (!aux.success) return fail(aux.failure_reason);
@@ -246,7 +262,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   // Step 10: geometry-wise filter of the visibility pool under the aux pose.
   step.Restart();
   GatherCorrespondences(cascade, cascade.visibility_pool, points, scratch.centred_keypoints,
-                        &scratch.pool2d, &scratch.pool3d);
+                        &scratch.pool2d, &scratch.pool3d, &scratch.pool_keypoint_ids);
   const GeometryFilterResult filtered =
       FilterByGeometry(aux.cam_from_local, focal, scratch.pool2d, scratch.pool3d, po);
   result.pose.num_geometry_filtered = filtered.kept.size();
@@ -257,12 +273,15 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   step.Restart();
   scratch.points2d.clear();
   scratch.points3d.clear();
+  scratch.keypoint_ids.clear();
   for (uint32_t k : filtered.kept) {
     scratch.points2d.push_back(scratch.pool2d[k]);
     scratch.points3d.push_back(scratch.pool3d[k]);
+    scratch.keypoint_ids.push_back(scratch.pool_keypoint_ids[k]);
   }
   CPFLOC_ASSIGN_OR_RETURN(FinalPose final_pose,
-                          EstimateFinalPose(scratch.points2d, scratch.points3d, focal, po));
+                          EstimateFinalPose(scratch.points2d, scratch.points3d,
+                                            scratch.keypoint_ids, focal, po));
   result.pose.final_iterations = final_pose.iterations;
   result.pose.final_lo_runs = final_pose.lo_runs;
   result.pose.final_pose_ms = step.ElapsedMs();
@@ -271,9 +290,11 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   // Beyond the paper: refinement of the final pose (and of f when it was estimated).
   if (po.refine_final_pose) {
     step.Restart();
-    RefineFinalPose(scratch.points2d, scratch.points3d, po.refine_focal && !camera, po,
-                    &final_pose);
-    result.pose.refined = true;
+    const RefinementResult refinement =
+        RefineFinalPose(scratch.points2d, scratch.points3d, po.refine_focal && !camera,
+                        max_dimension, po, &final_pose);
+    result.pose.refined = refinement.kept;
+    result.pose.refinement_rejection = refinement.rejection;
     result.pose.refinement_ms = step.ElapsedMs();
   }
   result.pose.final_inliers = final_pose.inliers.size();

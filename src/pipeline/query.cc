@@ -1,9 +1,54 @@
 #include "pipeline/query.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <string>
 
+#include "util/descriptor.h"
+
 namespace cpfloc {
+
+bool IsZeroDescriptor(const uint8_t* row) {
+  uint64_t any = 0;
+  for (int k = 0; k < kDescriptorDim; k += 8) {
+    uint64_t word;
+    std::memcpy(&word, row + k, sizeof(word));
+    any |= word;
+  }
+  return any == 0;
+}
+
+Status ValidateRootSiftDescriptors(std::span<const uint8_t> descriptors, size_t count) {
+  size_t zero = 0;
+  for (size_t i = 0; i < count; ++i) zero += IsZeroDescriptor(descriptors.data() + i * kDescriptorDim);
+  if (count > 0 && zero == count) {
+    return InvalidArgumentError("all " + std::to_string(count) +
+                                " descriptors are all zeros; descriptors must be RootSIFT vectors");
+  }
+  // Plain (L2-normalised) SIFT has the norm of RootSIFT but not its flatness: the L1 / L2 vote
+  // the builder uses on map databases (util/descriptor.h), on evenly spaced non-zero rows.
+  if (count - zero < kMinDescriptorsForKindCheck) return Status::Ok();
+  const size_t sampled = std::min(count, kDescriptorsSampledForKindCheck);
+  size_t voted = 0, below = 0;
+  for (size_t s = 0; s < sampled; ++s) {
+    const uint8_t* row = descriptors.data() + (s * count / sampled) * kDescriptorDim;
+    if (IsZeroDescriptor(row)) continue;
+    ++voted;
+    below += DescriptorL1L2Ratio(row) < kRootSiftL1L2Threshold;
+  }
+  if (2 * below > voted) {
+    char threshold[16];
+    std::snprintf(threshold, sizeof(threshold), "%.1f", kRootSiftL1L2Threshold);
+    return InvalidArgumentError(
+        "descriptors look like L2-normalised SIFT, not RootSIFT: " + std::to_string(below) +
+        " of " + std::to_string(voted) + " sampled rows have an L1/L2 ratio below " + threshold +
+        " (RootSIFT: about 8.7); convert them (L1-normalise, square root, round(512 v) capped "
+        "at 255)");
+  }
+  return Status::Ok();
+}
 
 Status ValidateQuery(const QueryView& query, uint32_t max_features, uint32_t max_image_dimension) {
   if (query.image_width == 0 || query.image_height == 0 ||
@@ -29,6 +74,7 @@ Status ValidateQuery(const QueryView& query, uint32_t max_features, uint32_t max
     return InvalidArgumentError("the query has " + std::to_string(n) +
                                 " features; the limit is " + std::to_string(max_features));
   }
+  CPFLOC_RETURN_IF_ERROR(ValidateRootSiftDescriptors(query.descriptors, n));
   for (size_t i = 0; i < n; ++i) {
     const float x = query.keypoints_xy[2 * i], y = query.keypoints_xy[2 * i + 1];
     if (!std::isfinite(x) || !std::isfinite(y)) {

@@ -43,7 +43,21 @@ struct Query {
 
 // InvalidArgument naming the field, the value and the limit: no features, keypoint / descriptor
 // count mismatch, NaN or infinite coordinates, keypoints outside the image, image size out of
-// range, too many features.
+// range, too many features, descriptors that are not RootSIFT (ValidateRootSiftDescriptors).
 Status ValidateQuery(const QueryView& query, uint32_t max_features, uint32_t max_image_dimension);
+
+// The kind check needs enough rows for its majority vote; it samples at most this many.
+inline constexpr size_t kMinDescriptorsForKindCheck = 32;
+inline constexpr size_t kDescriptorsSampledForKindCheck = 256;
+
+// `count` descriptors of 128 bytes. InvalidArgument when every row is all zeros, or when they
+// are plain L2-normalised SIFT: the majority of up to 256 evenly spaced non-zero rows below
+// kRootSiftL1L2Threshold (voted on from 32 non-zero descriptors on). Single all-zero rows are
+// allowed: real extractors emit them (COLMAP, south_building query P1180175); the localizer
+// leaves them out of matching and counts them (CascadeDiagnostics::num_zero_descriptors).
+Status ValidateRootSiftDescriptors(std::span<const uint8_t> descriptors, size_t count);
+
+// True for a descriptor whose 128 bytes are all 0.
+bool IsZeroDescriptor(const uint8_t* row);
 
 }  // namespace cpfloc

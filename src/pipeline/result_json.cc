@@ -27,6 +27,7 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
                      {"mean_hamming_distance", image.mean_hamming_distance}});
   }
   j["counts"] = {{"query_descriptors", c.num_query_descriptors},
+                 {"zero_descriptors", c.num_zero_descriptors},
                  {"matches", c.num_matches},
                  {"ratio_test_passed", c.num_ratio_test_passed},
                  {"pool_M", c.num_pool},
@@ -56,6 +57,9 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
                {"final_iterations", r.pose.final_iterations},
                {"final_lo_runs", r.pose.final_lo_runs},
                {"refined", r.pose.refined}};
+  if (!r.pose.refinement_rejection.empty()) {
+    j["pose"]["refinement_rejection"] = r.pose.refinement_rejection;
+  }
   j["timings_ms"] = {{"quantization", r.pose.quantization_ms},
                      {"embedding", r.pose.embedding_ms},
                      {"matching", c.matching_ms},

@@ -30,17 +30,21 @@ DescriptorKind DetectDescriptorKind(std::span<const uint8_t> descriptors, size_t
   constexpr double kRatioThreshold = kRootSiftL1L2Threshold;
   size_t root_votes = 0, sift_votes = 0;
   for (size_t d = 0; d < count; ++d) {
-    const uint8_t* x = descriptors.data() + d * kDescriptorDim;
-    double l1 = 0.0, l2 = 0.0;
-    for (int i = 0; i < kDescriptorDim; ++i) {
-      l1 += x[i];
-      l2 += static_cast<double>(x[i]) * x[i];
-    }
-    if (l2 <= 0.0) continue;
-    if (l1 / std::sqrt(l2) >= kRatioThreshold) ++root_votes;
+    const double ratio = DescriptorL1L2Ratio(descriptors.data() + d * kDescriptorDim);
+    if (ratio <= 0.0) continue;
+    if (ratio >= kRatioThreshold) ++root_votes;
     else ++sift_votes;
   }
   return root_votes >= sift_votes ? DescriptorKind::kRootSift : DescriptorKind::kSift;
+}
+
+double DescriptorL1L2Ratio(const uint8_t* x) {
+  double l1 = 0.0, l2 = 0.0;
+  for (int i = 0; i < kDescriptorDim; ++i) {
+    l1 += x[i];
+    l2 += static_cast<double>(x[i]) * x[i];
+  }
+  return l2 > 0.0 ? l1 / std::sqrt(l2) : 0.0;
 }
 
 }  // namespace cpfloc

@@ -27,4 +27,7 @@ inline constexpr double kRootSiftL1L2Threshold = 7.6;
 
 DescriptorKind DetectDescriptorKind(std::span<const uint8_t> descriptors, size_t count);
 
+// L1 / L2 of one descriptor (0 for an all-zero one), the statistic DetectDescriptorKind votes on.
+double DescriptorL1L2Ratio(const uint8_t* descriptor);
+
 }  // namespace cpfloc

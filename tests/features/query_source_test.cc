@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -248,6 +249,86 @@ TEST_F(QuerySourceTest, CastleQueryFromItsJpegLocalizesAgainstTheCastleModel) {
     EXPECT_LE(errors[0].position_m, 0.25);
     EXPECT_LE(errors[0].rotation_deg, 2.0);
   }
+}
+
+
+// The inverse of COLMAP's RootSIFT quantisation, back to L2-normalised uint8 SIFT.
+std::vector<uint8_t> RootSiftToL2Sift(const std::vector<uint8_t>& root_sift) {
+  std::vector<uint8_t> sift(root_sift.size());
+  for (size_t row = 0; row < root_sift.size() / kDescriptorDim; ++row) {
+    double squared[kDescriptorDim], norm = 0.0;
+    for (int i = 0; i < kDescriptorDim; ++i) {
+      const double v = root_sift[row * kDescriptorDim + i] / 512.0;
+      squared[i] = v * v;
+      norm += squared[i] * squared[i];
+    }
+    norm = std::sqrt(norm);
+    for (int i = 0; i < kDescriptorDim; ++i) {
+      sift[row * kDescriptorDim + i] =
+          static_cast<uint8_t>(std::min(255.0, std::round(512.0 * squared[i] / norm)));
+    }
+  }
+  return sift;
+}
+
+// A query database of plain L2-normalised SIFT is converted to RootSIFT on load (the detection
+// the builder uses), and then localizes; the localizer itself refuses the unconverted rows.
+TEST_F(QuerySourceTest, PlainSiftDatabaseIsConvertedToRootSift) {
+  auto castle_source = QuerySource::Open(castle_ + "/queries/query_features.db");
+  ASSERT_TRUE(castle_source.ok());
+  const auto original = (*castle_source)->Load(entries_[0]);
+  ASSERT_TRUE(original.ok()) << original.status().ToString();
+  const size_t n = original->keypoints_xy.size() / 2;
+  const std::vector<uint8_t> sift = RootSiftToL2Sift(original->descriptors);
+  ASSERT_EQ(DetectDescriptorKind(sift, n), DescriptorKind::kSift);
+  const Status refused = ValidateRootSiftDescriptors(sift, n);
+  EXPECT_EQ(refused.code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(refused.message(), HasSubstr("L2-normalised SIFT, not RootSIFT"));
+
+  TempDir dir;
+  const std::string path = dir.path + "/sift.db";
+  {
+    auto db = colmap::FeatureDatabase::Create(path);
+    ASSERT_TRUE(db.ok()) << db.status().ToString();
+    colmap::Camera camera;
+    camera.camera_id = 1;
+    camera.model = colmap::CameraModelId::kSimplePinhole;
+    camera.width = static_cast<int>(original->image_width);
+    camera.height = static_cast<int>(original->image_height);
+    camera.params = {1500, camera.width / 2.0, camera.height / 2.0};
+    ASSERT_TRUE((*db)->WriteCamera(camera).ok());
+    ASSERT_TRUE((*db)->WriteImage({1, "plain_sift.jpg", 1}).ok());
+    colmap::Keypoints keypoints;
+    keypoints.num_keypoints = static_cast<uint32_t>(n);
+    keypoints.cols = 2;
+    keypoints.data = original->keypoints_xy;
+    ASSERT_TRUE((*db)->WriteKeypoints(1, keypoints).ok());
+    colmap::Descriptors descriptors;
+    descriptors.num_descriptors = static_cast<uint32_t>(n);
+    descriptors.data = sift;
+    ASSERT_TRUE((*db)->WriteDescriptors(1, descriptors).ok());
+  }
+  auto source = QuerySource::Open(path);
+  ASSERT_TRUE(source.ok()) << source.status().ToString();
+  colmap::QueryEntry entry = entries_[0];
+  entry.name = "plain_sift.jpg";
+  const auto converted = (*source)->Load(entry);
+  ASSERT_TRUE(converted.ok()) << converted.status().ToString();
+  ASSERT_EQ(converted->descriptors.size(), original->descriptors.size());
+  EXPECT_TRUE(ValidateRootSiftDescriptors(converted->descriptors, n).ok());
+  // Back to the original RootSIFT up to the two roundings.
+  double total_difference = 0.0;
+  for (size_t i = 0; i < converted->descriptors.size(); ++i) {
+    total_difference += std::abs(int(converted->descriptors[i]) - int(original->descriptors[i]));
+  }
+  EXPECT_LT(total_difference / converted->descriptors.size(), 1.5);
+  const auto* castle_model = testing::GetCastleModel(castle_);
+  ASSERT_NE(castle_model, nullptr);
+  auto localizer = Localizer::Create(castle_model->model);
+  ASSERT_TRUE(localizer.ok());
+  const auto result = (*localizer)->Localize(converted->view());
+  ASSERT_TRUE(result.ok()) << result.status().ToString();
+  EXPECT_TRUE(result->success) << result->failure_reason;
 }
 
 }  // namespace

@@ -181,5 +181,98 @@ TEST(RansacTest, KeepsDistinctTopHypotheses) {
   EXPECT_EQ(result.stats.inlier_indices.size(), 30u);
 }
 
+
+TEST(RansacTest, WithoutDeduplicationEveryFindOfAHypothesisIsKept) {
+  // The slope-2 points are found again and again; without de-duplication the kept list fills
+  // with copies of that hypothesis, with it each slope is kept once.
+  SlopeEstimator estimator;
+  for (int i = 1; i <= 30; ++i) estimator.points.emplace_back(i, 2.0 * i);
+  for (int i = 1; i <= 20; ++i) estimator.points.emplace_back(i, -1.0 * i);
+  RansacOptions options;
+  options.min_iterations = 200;
+  options.num_hypotheses_to_keep = 5;
+  options.deduplicate_hypotheses = false;
+  const RansacResult<double> copies = Ransac(estimator, options);
+  ASSERT_EQ(copies.hypotheses.size(), 5u);
+  for (const auto& h : copies.hypotheses) EXPECT_DOUBLE_EQ(h.model, 2.0);
+  options.deduplicate_hypotheses = true;
+  const RansacResult<double> distinct = Ransac(estimator, options);
+  ASSERT_EQ(distinct.hypotheses.size(), 2u);
+  EXPECT_DOUBLE_EQ(distinct.hypotheses[1].model, -1.0);
+}
+
+// Inlier-count scoring takes the most inliers even when MSAC prefers a tighter fit with fewer.
+TEST(RansacTest, InlierCountScoringPrefersMoreInliersOverALowerMsacScore) {
+  // Slope 1: (100, 100) and 12 points 0.09 off the line (squared error 0.0081 < 0.01): 13
+  // inliers, MSAC score 12 * 0.0081 + 10 * 0.01 = 0.197. Slope 3: 10 exact points, 10 inliers,
+  // score 13 * 0.01 = 0.13. MSAC takes slope 3, the inlier count slope 1.
+  SlopeEstimator estimator;
+  estimator.points.emplace_back(100, 100);
+  for (int i = 1; i <= 12; ++i) estimator.points.emplace_back(i, i + (i % 2 == 0 ? 0.09 : -0.09));
+  for (int i = 1; i <= 10; ++i) estimator.points.emplace_back(i, 3.0 * i);
+  RansacOptions options;
+  options.min_iterations = 200;
+  const RansacResult<double> msac = Ransac(estimator, options);
+  options.scoring = RansacScoring::kInlierCount;
+  const RansacResult<double> count = Ransac(estimator, options);
+  ASSERT_TRUE(msac.success && count.success);
+  EXPECT_DOUBLE_EQ(msac.model, 3.0);
+  EXPECT_EQ(msac.stats.num_inliers, 10u);
+  EXPECT_DOUBLE_EQ(count.model, 1.0);
+  EXPECT_EQ(count.stats.num_inliers, 13u);
+}
+
+// With sample groups a minimal sample never holds two data of one group; fewer groups than a
+// sample means no sample at all.
+struct PairEstimator {
+  using Model = double;
+  static constexpr int kSampleSize = 2;
+  std::vector<uint32_t> groups;
+  mutable size_t samples = 0, samples_within_a_group = 0;
+  size_t num_data() const { return groups.size(); }
+  uint32_t SampleGroup(size_t i) const { return groups[i]; }
+  int GenerateModels(const size_t* sample, std::vector<Model>* models) const {
+    ++samples;
+    if (groups[sample[0]] == groups[sample[1]]) ++samples_within_a_group;
+    models->assign(1, 0.0);
+    return 1;
+  }
+  double ScoreModel(const Model&, size_t* num_inliers) const {
+    *num_inliers = 1;
+    return 1.0;
+  }
+  void InlierMask(const Model&, std::vector<char>* mask) const { mask->assign(groups.size(), 1); }
+  void Refine(Model*) const {}
+};
+
+TEST(RansacTest, SampleGroupsNeverShareASample) {
+  PairEstimator estimator;
+  // 40 data in group 7, one each in groups 1 and 2: most random pairs would be two of group 7.
+  estimator.groups.assign(40, 7);
+  estimator.groups.push_back(1);
+  estimator.groups.push_back(2);
+  RansacOptions options;
+  options.min_iterations = options.max_iterations = 300;
+  ASSERT_TRUE(Ransac(estimator, options).success);
+  EXPECT_EQ(estimator.samples, 300u);
+  EXPECT_EQ(estimator.samples_within_a_group, 0u);
+  // One group only: no valid sample exists, none is drawn.
+  PairEstimator one_group;
+  one_group.groups.assign(10, 3);
+  EXPECT_FALSE(Ransac(one_group, options).success);
+  EXPECT_EQ(one_group.samples, 0u);
+}
+
+TEST(RansacTest, PoseEstimatorsTakeSampleGroupsOfTheRightSize) {
+  const Correspondences c = MakeCorrespondences(24, 40, 0.0, 0.5);
+  std::vector<uint32_t> groups(c.points2d.size());
+  for (size_t i = 0; i < groups.size(); ++i) groups[i] = static_cast<uint32_t>(i / 2);
+  EXPECT_TRUE(EstimateAbsolutePose(c.points2d, c.points3d, 1000.0, RansacOptions(), 3.0, groups)->success);
+  groups.pop_back();
+  const auto wrong = EstimateAbsolutePose(c.points2d, c.points3d, 1000.0, RansacOptions(), 3.0, groups);
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_NE(wrong.status().message().find("sample_groups"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace cpfloc

@@ -7,6 +7,7 @@ cpfloc_add_test(pipeline_tests
     localizer_diagnostics_test.cc
     localizer_ablation_test.cc
     principal_focal_length_test.cc
+    final_pose_test.cc
     localize_cli_test.cc
   LIBS cpfloc_pipeline cpfloc_features cpfloc_build cpfloc_colmap GTest::gmock)
 # The CLI test runs the cpfloc binary.

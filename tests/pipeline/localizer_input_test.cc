@@ -163,6 +163,57 @@ TEST_F(LocalizerInputTest, KnownFocalWithoutIntrinsicsIsRejectedAndAutoFallsBack
   EXPECT_FALSE(result->pose.focal_known);
 }
 
+// Descriptors must be RootSIFT: an all-zero row is no descriptor, and plain L2-normalised SIFT
+// (COLMAP's other normalisation, the same norm) is refused rather than matched badly.
+TEST_F(LocalizerInputTest, DescriptorsThatAreNotRootSiftAreRefused) {
+  Query blank = Valid();
+  std::fill(blank.descriptors.begin(), blank.descriptors.end(), uint8_t{0});
+  ExpectInvalid(blank, {"descriptors are all zeros"});
+  // A few all-zero rows occur in real extractions (south_building query P1180175 has one): they
+  // are left out of matching and counted, the rest localizes.
+  Query blank_rows = Valid();
+  const std::vector<uint32_t> zero_rows = {0, 17, 1000};
+  for (uint32_t row : zero_rows) std::fill_n(blank_rows.descriptors.begin() + 128 * row, 128, uint8_t{0});
+  const auto with_blanks = localizer_->Localize(blank_rows.view());
+  ASSERT_TRUE(with_blanks.ok()) << with_blanks.status().ToString();
+  EXPECT_TRUE(with_blanks->success) << with_blanks->failure_reason;
+  EXPECT_EQ(with_blanks->cascade.num_zero_descriptors, 3u);
+  for (uint32_t row : zero_rows) {
+    EXPECT_EQ(std::count(with_blanks->inlier_query_indices.begin(),
+                         with_blanks->inlier_query_indices.end(), row), 0);
+  }
+  const auto without_blanks = localizer_->Localize(Valid().view());
+  ASSERT_TRUE(without_blanks.ok());
+  EXPECT_EQ(without_blanks->cascade.num_zero_descriptors, 0u);
+  EXPECT_LT(with_blanks->cascade.num_matches, without_blanks->cascade.num_matches);
+
+  Query sift = Valid();
+  for (size_t row = 0; row < sift.descriptors.size() / 128; ++row) {
+    double squared[128], norm = 0.0;  // RootSIFT back to L2-normalised SIFT
+    for (int i = 0; i < 128; ++i) {
+      const double v = sift.descriptors[row * 128 + i] / 512.0;
+      squared[i] = v * v;
+      norm += squared[i] * squared[i];
+    }
+    for (int i = 0; i < 128; ++i) {
+      sift.descriptors[row * 128 + i] =
+          static_cast<uint8_t>(std::min(255.0, std::round(512.0 * squared[i] / std::sqrt(norm))));
+    }
+  }
+  ExpectInvalid(sift, {"L2-normalised SIFT, not RootSIFT", "of 256 sampled rows", "7.6"});
+  // Zero rows do not count in the vote either way.
+  Query sift_with_blanks = sift;
+  std::fill_n(sift_with_blanks.descriptors.begin(), 128 * 600, uint8_t{0});
+  ExpectInvalid(sift_with_blanks, {"L2-normalised SIFT, not RootSIFT"});
+  // The same check guards the full-descriptor baseline's queries (one ValidateQuery).
+  EXPECT_FALSE(ValidateQuery(sift.view(), 100000, 100000).ok());
+  // Below 32 descriptors the kind is not voted on (too few rows for the vote).
+  Query few_sift = sift;
+  few_sift.keypoints_xy.resize(2 * 31);
+  few_sift.descriptors.resize(128 * 31);
+  EXPECT_TRUE(ValidateQuery(few_sift.view(), 100000, 100000).ok());
+}
+
 // Well-formed but hopeless queries are a successful call with success == false and a reason.
 TEST_F(LocalizerInputTest, DegenerateQueriesFailGracefully) {
   const Query valid = Valid();
@@ -174,15 +225,13 @@ TEST_F(LocalizerInputTest, DegenerateQueriesFailGracefully) {
     one_spot.keypoints_xy[i] = 800.0f;
     one_spot.keypoints_xy[i + 1] = 500.0f;
   }
-  Query blank = valid;  // all-zero descriptors
-  std::fill(blank.descriptors.begin(), blank.descriptors.end(), uint8_t{0});
   Query shuffled = valid;  // descriptors of other keypoints: matches without geometry
   std::rotate(shuffled.descriptors.begin(), shuffled.descriptors.begin() + 128 * 1000,
               shuffled.descriptors.end());
   for (const FocalMode mode : {FocalMode::kKnown, FocalMode::kUnknown}) {
     LocalizerOptions options = localizer_->options();
     options.focal_mode = mode;
-    for (const Query* query : {&few, &one_spot, &blank, &shuffled}) {
+    for (const Query* query : {&few, &one_spot, &shuffled}) {
       const auto result = localizer_->Localize(query->view(), options);
       ASSERT_TRUE(result.ok()) << result.status().ToString();
       EXPECT_FALSE(result->success);
