@@ -1,8 +1,11 @@
-// Timings of the minimal solvers and of RANSAC on 100 correspondences with 50% outliers.
+// Timings of the minimal solvers (ours, and OpenGV's P3P beside ours; P4Pf by both quadric
+// methods) and of RANSAC on 100 correspondences with 50% outliers.
 #include <random>
 #include <vector>
 
 #include <benchmark/benchmark.h>
+#include <opengv/absolute_pose/CentralAbsoluteAdapter.hpp>
+#include <opengv/absolute_pose/methods.hpp>
 
 #include "geometry/absolute_pose_estimators.h"
 #include "geometry/solvers/p3p.h"
@@ -38,6 +41,35 @@ void BM_P3P(benchmark::State& state) {
 }
 BENCHMARK(BM_P3P);
 
+// OpenGV's P3P solvers on the same problems (solutions include non-solving ones, see
+// tests/geometry/opengv_oracle_test.cc).
+template <bool kGao>
+void BM_P3P_OpenGv(benchmark::State& state) {
+  std::mt19937_64 rng(1);
+  std::vector<opengv::absolute_pose::CentralAbsoluteAdapter> adapters;
+  std::vector<opengv::bearingVectors_t> bearings(kNumProblems);
+  std::vector<opengv::points_t> points(kNumProblems);
+  for (int p = 0; p < kNumProblems; ++p) {
+    const CameraPose truth = RandomPose(rng);
+    for (int i = 0; i < 3; ++i) {
+      points[p].push_back(RandomVisiblePoint(truth, 0.6, rng));
+      bearings[p].push_back(truth.Transform(points[p].back()).normalized());
+    }
+  }
+  for (int p = 0; p < kNumProblems; ++p) adapters.emplace_back(bearings[p], points[p]);
+  int p = 0;
+  for (auto _ : state) {
+    if constexpr (kGao) {
+      benchmark::DoNotOptimize(opengv::absolute_pose::p3p_gao(adapters[p]));
+    } else {
+      benchmark::DoNotOptimize(opengv::absolute_pose::p3p_kneip(adapters[p]));
+    }
+    p = (p + 1) % kNumProblems;
+  }
+}
+BENCHMARK(BM_P3P_OpenGv<false>)->Name("BM_P3P_OpenGvKneip");
+BENCHMARK(BM_P3P_OpenGv<true>)->Name("BM_P3P_OpenGvGao");
+
 void BM_P4Pf(benchmark::State& state) {
   std::mt19937_64 rng(2);
   std::vector<std::array<Eigen::Vector2d, 4>> points2d(kNumProblems);
@@ -53,14 +85,16 @@ void BM_P4Pf(benchmark::State& state) {
   std::vector<double> focals;
   poses.reserve(8);
   focals.reserve(8);
-  const P4PfOptions options;
+  P4PfOptions options;
+  options.method = state.range(0) == 0 ? P4PfMethod::kHiddenVariable : P4PfMethod::kMacaulay;
+  state.SetLabel(state.range(0) == 0 ? "hidden variable" : "Macaulay");
   int p = 0;
   for (auto _ : state) {
     benchmark::DoNotOptimize(SolveP4Pf(points2d[p].data(), points3d[p].data(), options, &poses, &focals));
     p = (p + 1) % kNumProblems;
   }
 }
-BENCHMARK(BM_P4Pf);
+BENCHMARK(BM_P4Pf)->Arg(0)->Arg(1);
 
 struct Data {
   std::vector<Eigen::Vector2d> points2d;

@@ -55,10 +55,13 @@ std::pair<double, double> BestError(const Problem& problem, const std::vector<Ca
   return {best_pose, best_focal};
 }
 
-TEST(P4PfTest, RecoversTruePoseAndFocalOnRandomExactProblems) {
+class P4PfMethodTest : public ::testing::TestWithParam<P4PfMethod> {};
+
+TEST_P(P4PfMethodTest, RecoversTruePoseAndFocalOnRandomExactProblems) {
   std::mt19937_64 rng(1234);
   constexpr int kTrials = 2000;
   P4PfOptions options;
+  options.method = GetParam();
   std::vector<CameraPose> poses;
   std::vector<double> focals;
   int found = 0;
@@ -82,10 +85,11 @@ TEST(P4PfTest, RecoversTruePoseAndFocalOnRandomExactProblems) {
   EXPECT_GE(found, kTrials * 999 / 1000) << "worst miss " << worst;
 }
 
-TEST(P4PfTest, HandlesPlanarScenes) {
+TEST_P(P4PfMethodTest, HandlesPlanarScenes) {
   std::mt19937_64 rng(99);
   constexpr int kTrials = 500;
   P4PfOptions options;
+  options.method = GetParam();
   std::vector<CameraPose> poses;
   std::vector<double> focals;
   int found = 0;
@@ -108,8 +112,9 @@ TEST(P4PfTest, HandlesPlanarScenes) {
   EXPECT_GE(found, kTrials * 99 / 100);
 }
 
-TEST(P4PfTest, ErrorGrowsSmoothlyWithPixelNoise) {
+TEST_P(P4PfMethodTest, ErrorGrowsSmoothlyWithPixelNoise) {
   P4PfOptions options;
+  options.method = GetParam();
   std::vector<CameraPose> poses;
   std::vector<double> focals;
   const double noise_levels[] = {0.0, 0.1, 0.5, 1.0, 2.0};
@@ -146,8 +151,9 @@ TEST(P4PfTest, ErrorGrowsSmoothlyWithPixelNoise) {
   EXPECT_LT(median_focal_errors.back(), 0.1);
 }
 
-TEST(P4PfTest, DegenerateSamplesGiveNoSolutions) {
+TEST_P(P4PfMethodTest, DegenerateSamplesGiveNoSolutions) {
   P4PfOptions options;
+  options.method = GetParam();
   std::vector<CameraPose> poses;
   std::vector<double> focals;
   std::mt19937_64 rng(3);
@@ -181,17 +187,44 @@ TEST(P4PfTest, DegenerateSamplesGiveNoSolutions) {
 
 TEST(P4PfTest, FocalRangeFiltersSolutions) {
   std::mt19937_64 rng(11);
-  const Problem problem = RandomProblem(rng);
   std::vector<CameraPose> poses;
   std::vector<double> focals;
-  P4PfOptions options;
-  options.min_focal = problem.focal * 1.5;
-  options.max_focal = problem.focal * 3.0;
-  SolveP4Pf(problem.points2d, problem.points3d, options, &poses, &focals);
-  for (const double f : focals) {
-    EXPECT_GE(f, options.min_focal);
-    EXPECT_LE(f, options.max_focal);
+  int problems_with_others = 0;
+  for (int trial = 0; trial < 50; ++trial) {
+    const Problem problem = RandomProblem(rng);
+    // Unrestricted: the truth and possibly other solutions.
+    std::vector<CameraPose> all_poses;
+    std::vector<double> all_focals;
+    ASSERT_GE(SolveP4Pf(problem.points2d, problem.points3d, P4PfOptions(), &all_poses, &all_focals), 1);
+    ASSERT_LE(BestError(problem, all_poses, all_focals).second, 1e-6);
+    // A range around the truth keeps it: something must come back.
+    P4PfOptions around;
+    around.min_focal = problem.focal * 0.9;
+    around.max_focal = problem.focal * 1.1;
+    SolveP4Pf(problem.points2d, problem.points3d, around, &poses, &focals);
+    ASSERT_FALSE(focals.empty()) << "trial " << trial;
+    for (const double f : focals) {
+      EXPECT_GE(f, around.min_focal);
+      EXPECT_LE(f, around.max_focal);
+    }
+    EXPECT_LE(BestError(problem, poses, focals).second, 1e-6);
+    // A range that excludes the truth returns exactly the unrestricted solutions inside it.
+    P4PfOptions beside;
+    beside.min_focal = problem.focal * 1.5;
+    beside.max_focal = problem.focal * 100.0;
+    SolveP4Pf(problem.points2d, problem.points3d, beside, &poses, &focals);
+    size_t inside = 0;
+    for (const double f : all_focals) inside += f >= beside.min_focal && f <= beside.max_focal;
+    EXPECT_EQ(focals.size(), inside);
+    for (const double f : focals) {
+      EXPECT_GE(f, beside.min_focal);
+      EXPECT_LE(f, beside.max_focal);
+      EXPECT_GT(std::abs(f - problem.focal), 0.4 * problem.focal);
+    }
+    problems_with_others += inside > 0;
   }
+  std::printf("P4Pf: %d / 50 problems have a solution with focal in [1.5, 100] x the truth\n",
+              problems_with_others);
   P4PfOptions bad;
   bad.min_focal = -1.0;
   EXPECT_FALSE(bad.Validate().ok());
@@ -201,6 +234,13 @@ TEST(P4PfTest, FocalRangeFiltersSolutions) {
   EXPECT_FALSE(bad.Validate().ok());
   EXPECT_TRUE(P4PfOptions().Validate().ok());
 }
+
+INSTANTIATE_TEST_SUITE_P(Methods, P4PfMethodTest,
+                         ::testing::Values(P4PfMethod::kHiddenVariable, P4PfMethod::kMacaulay),
+                         [](const ::testing::TestParamInfo<P4PfMethod>& info) {
+                           return info.param == P4PfMethod::kHiddenVariable ? "HiddenVariable"
+                                                                            : "Macaulay";
+                         });
 
 }  // namespace
 }  // namespace cpfloc

@@ -143,6 +143,233 @@ bool SolvePlanar(const Eigen::Vector2d x[4], const Eigen::Vector2d q[4], const P
   return true;
 }
 
+// The three orthogonality quadrics f_k(a) = h^T G_k h, h = (a1, a2, a3, 1), share up to 8
+// solutions. Two ways to find them; each writes its (real) solutions to `solutions` and returns
+// their count, before the Newton polish both share.
+
+// Degree-4 Macaulay matrix (30 x 35): its kernel holds the solutions' monomial vectors, and the
+// multiplication by a linear form on it is an 8 x 8 eigenproblem.
+int SolveQuadricsMacaulay(const Eigen::Matrix4d* const forms[3], Eigen::Vector3d solutions[8]) {
+  const MonomialTable& table = Monomials();
+  Eigen::Matrix<double, MonomialTable::kCount, 30> macaulay_transposed =
+      Eigen::Matrix<double, MonomialTable::kCount, 30>::Zero();
+  for (int q = 0; q < 3; ++q) {
+    const std::array<double, kNumQuadratic> coefficients = QuadricCoefficients(*forms[q]);
+    for (int m = 0; m < kNumQuadratic; ++m) {
+      const auto& em = table.exponents[m];
+      for (int t = 0; t < kNumQuadratic; ++t) {
+        const auto& et = table.exponents[t];
+        macaulay_transposed(table.Of(em[0] + et[0], em[1] + et[1], em[2] + et[2]),
+                            q * kNumQuadratic + m) = coefficients[t];
+      }
+    }
+  }
+  const Eigen::ColPivHouseholderQR<Eigen::Matrix<double, MonomialTable::kCount, 30>> macaulay_qr(
+      macaulay_transposed);
+  const auto& macaulay_r = macaulay_qr.matrixR();
+  // Three syzygies (f_i f_j = f_j f_i) make the rank 27; less means a degenerate system.
+  if (!(std::abs(macaulay_r(26, 26)) > 1e-11 * std::abs(macaulay_r(0, 0)))) return 0;
+  // Last 8 columns of Q: apply the reflectors to [0; I] instead of forming Q.
+  Eigen::Matrix<double, MonomialTable::kCount, kNumSolutions> kernel =
+      Eigen::Matrix<double, MonomialTable::kCount, kNumSolutions>::Zero();
+  kernel.bottomRows<kNumSolutions>().setIdentity();
+  kernel.applyOnTheLeft(macaulay_qr.householderQ());
+
+  // kernel = V T^-1 with V the monomial vectors of the solutions. Multiplication by
+  // l = c . a maps the degree <= 3 rows to degree <= 4 rows: V_{lS} = V_S diag(l(solutions)).
+  const double shift[3] = {0.5773502691896258, 0.4082482904638630, 0.7071067811865476};
+  Eigen::Matrix<double, kNumCubic, kNumSolutions> kernel_low;
+  Eigen::Matrix<double, kNumCubic, kNumSolutions> kernel_shifted =
+      Eigen::Matrix<double, kNumCubic, kNumSolutions>::Zero();
+  for (int s = 0; s < kNumCubic; ++s) {
+    const auto& e = table.exponents[s];
+    kernel_low.row(s) = kernel.row(s);
+    kernel_shifted.row(s) += shift[0] * kernel.row(table.Of(e[0] + 1, e[1], e[2]));
+    kernel_shifted.row(s) += shift[1] * kernel.row(table.Of(e[0], e[1] + 1, e[2]));
+    kernel_shifted.row(s) += shift[2] * kernel.row(table.Of(e[0], e[1], e[2] + 1));
+  }
+  const Eigen::HouseholderQR<Eigen::Matrix<double, kNumCubic, kNumSolutions>> low_qr(kernel_low);
+  const Eigen::Matrix<double, kNumSolutions, kNumSolutions> action = low_qr.solve(kernel_shifted);
+  if (!action.allFinite()) return 0;
+  const Eigen::EigenSolver<Eigen::Matrix<double, kNumSolutions, kNumSolutions>> eigen(action);
+  if (eigen.info() != Eigen::Success) return 0;
+
+  const int index_a1 = table.Of(1, 0, 0), index_a2 = table.Of(0, 1, 0), index_a3 = table.Of(0, 0, 1);
+  int count = 0;
+  for (int sol = 0; sol < kNumSolutions; ++sol) {
+    const std::complex<double> lambda = eigen.eigenvalues()[sol];
+    if (std::abs(lambda.imag()) > 1e-6 * std::max(1.0, std::abs(lambda.real()))) continue;
+    const Eigen::Matrix<double, kNumSolutions, 1> t = eigen.eigenvectors().col(sol).real();
+    const Eigen::Matrix<double, kNumCubic, 1> monomials = kernel_low * t;
+    const double constant = monomials[0];
+    if (!(std::abs(constant) > 1e-12 * monomials.norm())) continue;  // solution at infinity
+    solutions[count++] = Eigen::Vector3d(monomials[index_a1] / constant,
+                                         monomials[index_a2] / constant,
+                                         monomials[index_a3] / constant);
+  }
+  return count;
+}
+
+// Polynomials in one variable, lowest degree first, degree <= 8.
+using Poly = std::array<double, 9>;
+
+Poly PolyMul(const Poly& a, int degree_a, const Poly& b, int degree_b) {
+  Poly out{};
+  for (int i = 0; i <= degree_a; ++i) {
+    for (int j = 0; j <= degree_b; ++j) out[i + j] += a[i] * b[j];
+  }
+  return out;
+}
+
+Poly operator+(const Poly& a, const Poly& b) {
+  Poly out;
+  for (int i = 0; i < 9; ++i) out[i] = a[i] + b[i];
+  return out;
+}
+
+Poly operator-(const Poly& a, const Poly& b) {
+  Poly out;
+  for (int i = 0; i < 9; ++i) out[i] = a[i] - b[i];
+  return out;
+}
+
+double PolyValue(const Poly& p, int degree, double x) {
+  double v = p[degree];
+  for (int i = degree - 1; i >= 0; --i) v = v * x + p[i];
+  return v;
+}
+
+// Hidden-variable resultant (the idea of Kukelova et al., "Efficient intersection of three
+// quadrics", CVPR 2016; our own derivation). With v one unknown and p, q the other two, the
+// three quadrics are linear in their p^2, q^2, pq terms, whose coefficients do not involve v:
+// solving that 3 x 3 system gives
+//   p^2 = a0 + b0 p + c0 q,  q^2 = a1 + b1 p + c1 q,  pq = a2 + b2 p + c2 q,
+// with a_r quadratic and b_r, c_r linear in v. The identities p (pq) = q (p^2), q (pq) = p (q^2)
+// and (p^2)(q^2) = (pq)^2, reduced by the same three relations, are three equations linear in
+// (1, p, q): M(v) (1, p, q)^T = 0 with polynomial entries of degrees (3, 2, 2), (3, 2, 2),
+// (4, 3, 3), so det M(v) has degree 8, vanishing at the v of the 8 solutions; each real root
+// gives (1, p, q) as M(v)'s null vector. Unknown v is the one whose 3 x 3 system is best
+// conditioned.
+int SolveQuadricsHiddenVariable(const Eigen::Matrix4d* const forms[3], Eigen::Vector3d solutions[8]) {
+  // Per hidden variable v: (v, p, q); the system's conditioning by Hadamard's ratio.
+  constexpr int kOrder[3][3] = {{0, 1, 2}, {1, 0, 2}, {2, 0, 1}};
+  double best_ratio = -1.0;
+  int best = 0;
+  Eigen::Matrix3d best_system;
+  for (int choice = 0; choice < 3; ++choice) {
+    const int p = kOrder[choice][1], q = kOrder[choice][2];
+    Eigen::Matrix3d system;
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Matrix4d& g = *forms[k];
+      system.row(k) << g(p, p), g(q, q), 2.0 * g(p, q);
+    }
+    const double norms = system.col(0).norm() * system.col(1).norm() * system.col(2).norm();
+    const double ratio = norms > 0.0 ? std::abs(system.determinant()) / norms : 0.0;
+    if (ratio > best_ratio) {
+      best_ratio = ratio;
+      best = choice;
+      best_system = system;
+    }
+  }
+  if (!(best_ratio > 1e-12)) return 0;
+  const int v = kOrder[best][0], p = kOrder[best][1], q = kOrder[best][2];
+  // The rest of each quadric, on (v^2, vp, vq, v, p, q, 1).
+  Eigen::Matrix<double, 3, 7> rest;
+  for (int k = 0; k < 3; ++k) {
+    const Eigen::Matrix4d& g = *forms[k];
+    rest.row(k) << g(v, v), 2.0 * g(v, p), 2.0 * g(v, q), 2.0 * g(v, 3), 2.0 * g(p, 3),
+        2.0 * g(q, 3), g(3, 3);
+  }
+  const Eigen::Matrix<double, 3, 7> reduced = -best_system.inverse() * rest;
+  if (!reduced.allFinite()) return 0;
+  Poly a[3], b[3], c[3];
+  for (int r = 0; r < 3; ++r) {
+    a[r] = Poly{reduced(r, 6), reduced(r, 3), reduced(r, 0)};
+    b[r] = Poly{reduced(r, 4), reduced(r, 1)};
+    c[r] = Poly{reduced(r, 5), reduced(r, 2)};
+  }
+  const auto mul = [](const Poly& x, int dx, const Poly& y, int dy) { return PolyMul(x, dx, y, dy); };
+  // p (pq) - q (p^2) = 0 and q (pq) - p (q^2) = 0.
+  const Poly m10 = mul(b[2], 1, a[0], 2) + mul(c[2], 1, a[2], 2) - mul(b[0], 1, a[2], 2) - mul(c[0], 1, a[1], 2);
+  const Poly m11 = a[2] + mul(c[2], 1, b[2], 1) - mul(c[0], 1, b[1], 1);
+  const Poly m12 = mul(b[2], 1, c[0], 1) + mul(c[2], 1, c[2], 1) - a[0] - mul(b[0], 1, c[2], 1) - mul(c[0], 1, c[1], 1);
+  const Poly m20 = mul(b[2], 1, a[2], 2) + mul(c[2], 1, a[1], 2) - mul(b[1], 1, a[0], 2) - mul(c[1], 1, a[2], 2);
+  const Poly m21 = mul(b[2], 1, b[2], 1) + mul(c[2], 1, b[1], 1) - a[1] - mul(b[1], 1, b[0], 1) - mul(c[1], 1, b[2], 1);
+  const Poly m22 = a[2] + mul(b[2], 1, c[2], 1) - mul(b[1], 1, c[0], 1);
+  // (p^2)(q^2) - (pq)^2 = 0, its p^2, pq, q^2 terms reduced.
+  const Poly e = mul(b[0], 1, b[1], 1) - mul(b[2], 1, b[2], 1);
+  const Poly g = mul(b[0], 1, c[1], 1) + mul(c[0], 1, b[1], 1) - mul(b[2], 1, c[2], 1) - mul(b[2], 1, c[2], 1);
+  const Poly h = mul(c[0], 1, c[1], 1) - mul(c[2], 1, c[2], 1);
+  const Poly m30 = mul(a[0], 2, a[1], 2) - mul(a[2], 2, a[2], 2) + mul(e, 2, a[0], 2) + mul(g, 2, a[2], 2) + mul(h, 2, a[1], 2);
+  const Poly m31 = mul(a[0], 2, b[1], 1) + mul(a[1], 2, b[0], 1) - mul(a[2], 2, b[2], 1) - mul(a[2], 2, b[2], 1) +
+                   mul(e, 2, b[0], 1) + mul(g, 2, b[2], 1) + mul(h, 2, b[1], 1);
+  const Poly m32 = mul(a[0], 2, c[1], 1) + mul(a[1], 2, c[0], 1) - mul(a[2], 2, c[2], 1) - mul(a[2], 2, c[2], 1) +
+                   mul(e, 2, c[0], 1) + mul(g, 2, c[2], 1) + mul(h, 2, c[1], 1);
+  // det M(v) by the first row.
+  const Poly minor0 = mul(m21, 2, m32, 3) - mul(m22, 2, m31, 3);
+  const Poly minor1 = mul(m20, 3, m32, 3) - mul(m22, 2, m30, 4);
+  const Poly minor2 = mul(m20, 3, m31, 3) - mul(m21, 2, m30, 4);
+  const Poly det = mul(m10, 3, minor0, 5) - mul(m11, 2, minor1, 6) + mul(m12, 2, minor2, 6);
+
+  // Real roots from the companion matrix of the polynomial scaled to v = s w (balanced
+  // coefficients), with the leading coefficients that vanish dropped.
+  double max_coefficient = 0.0;
+  for (double x : det) max_coefficient = std::max(max_coefficient, std::abs(x));
+  if (!(max_coefficient > 0.0) || !std::isfinite(max_coefficient)) return 0;
+  int degree = 8;
+  while (degree > 0 && std::abs(det[degree]) <= 1e-14 * max_coefficient) --degree;
+  if (degree == 0) return 0;
+  int lowest = 0;  // v = 0 roots of multiplicity `lowest`
+  while (lowest < degree && std::abs(det[lowest]) <= 1e-14 * max_coefficient) ++lowest;
+  const double scale =
+      lowest < degree ? std::pow(std::abs(det[lowest] / det[degree]), 1.0 / (degree - lowest)) : 1.0;
+  Poly scaled{};
+  for (int i = 0; i <= degree; ++i) scaled[i] = det[i] * std::pow(scale, i) / (det[degree] * std::pow(scale, degree));
+  double roots[8];
+  int num_roots = 0;
+  for (int i = 0; i < lowest; ++i) roots[num_roots++] = 0.0;
+  const int reduced_degree = degree - lowest;
+  if (reduced_degree > 0) {
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 8, 8> companion =
+        Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 8, 8>::Zero(reduced_degree, reduced_degree);
+    for (int i = 1; i < reduced_degree; ++i) companion(i, i - 1) = 1.0;
+    for (int i = 0; i < reduced_degree; ++i) companion(i, reduced_degree - 1) = -scaled[lowest + i];
+    const Eigen::EigenSolver<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 8, 8>> eigen(
+        companion, /*computeEigenvectors=*/false);
+    if (eigen.info() != Eigen::Success) return 0;
+    for (int i = 0; i < reduced_degree; ++i) {
+      const std::complex<double> w = eigen.eigenvalues()[i];
+      if (std::abs(w.imag()) > 1e-6 * std::max(1.0, std::abs(w.real()))) continue;
+      roots[num_roots++] = w.real() * scale;
+    }
+  }
+
+  int count = 0;
+  for (int r = 0; r < num_roots; ++r) {
+    const double x = roots[r];
+    const int degrees[3][3] = {{3, 2, 2}, {3, 2, 2}, {4, 3, 3}};
+    const Poly* entries[3][3] = {{&m10, &m11, &m12}, {&m20, &m21, &m22}, {&m30, &m31, &m32}};
+    Eigen::Matrix3d m;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) m(i, j) = PolyValue(*entries[i][j], degrees[i][j], x);
+    }
+    // (1, p, q) spans M's null space: the cross product of the two rows that are most
+    // independent.
+    Eigen::Vector3d null = m.row(0).cross(m.row(1));
+    for (const auto& [i, j] : {std::pair{0, 2}, std::pair{1, 2}}) {
+      const Eigen::Vector3d candidate = m.row(i).cross(m.row(j));
+      if (candidate.squaredNorm() > null.squaredNorm()) null = candidate;
+    }
+    if (!(std::abs(null[0]) > 1e-12 * null.norm())) continue;  // at infinity
+    Eigen::Vector3d solution;
+    solution[v] = x;
+    solution[p] = null[1] / null[0];
+    solution[q] = null[2] / null[0];
+    if (solution.allFinite()) solutions[count++] = solution;
+  }
+  return count;
+}
+
 }  // namespace
 
 Status P4PfOptions::Validate() const {
@@ -260,61 +487,12 @@ int SolveP4Pf(const Eigen::Vector2d points2d[4], const Eigen::Vector3d points3d[
   const Eigen::Matrix4d form23 = RowDotForm(basis, 1, 2);
   const Eigen::Matrix4d* forms[3] = {&form12, &form13, &form23};
 
-  // Macaulay matrix of degree 4 (transposed: one column per multiple m * f_q).
-  const MonomialTable& table = Monomials();
-  Eigen::Matrix<double, MonomialTable::kCount, 30> macaulay_transposed =
-      Eigen::Matrix<double, MonomialTable::kCount, 30>::Zero();
-  for (int q = 0; q < 3; ++q) {
-    const std::array<double, kNumQuadratic> coefficients = QuadricCoefficients(*forms[q]);
-    for (int m = 0; m < kNumQuadratic; ++m) {
-      const auto& em = table.exponents[m];
-      for (int t = 0; t < kNumQuadratic; ++t) {
-        const auto& et = table.exponents[t];
-        macaulay_transposed(table.Of(em[0] + et[0], em[1] + et[1], em[2] + et[2]),
-                            q * kNumQuadratic + m) = coefficients[t];
-      }
-    }
-  }
-  const Eigen::ColPivHouseholderQR<Eigen::Matrix<double, MonomialTable::kCount, 30>> macaulay_qr(
-      macaulay_transposed);
-  const auto& macaulay_r = macaulay_qr.matrixR();
-  // Three syzygies (f_i f_j = f_j f_i) make the rank 27; less means a degenerate system.
-  if (!(std::abs(macaulay_r(26, 26)) > 1e-11 * std::abs(macaulay_r(0, 0)))) return 0;
-  // Last 8 columns of Q: apply the reflectors to [0; I] instead of forming Q.
-  Eigen::Matrix<double, MonomialTable::kCount, kNumSolutions> kernel =
-      Eigen::Matrix<double, MonomialTable::kCount, kNumSolutions>::Zero();
-  kernel.bottomRows<kNumSolutions>().setIdentity();
-  kernel.applyOnTheLeft(macaulay_qr.householderQ());
-
-  // kernel = V T^-1 with V the monomial vectors of the solutions. Multiplication by
-  // l = c . a maps the degree <= 3 rows to degree <= 4 rows: V_{lS} = V_S diag(l(solutions)).
-  const double shift[3] = {0.5773502691896258, 0.4082482904638630, 0.7071067811865476};
-  Eigen::Matrix<double, kNumCubic, kNumSolutions> kernel_low;
-  Eigen::Matrix<double, kNumCubic, kNumSolutions> kernel_shifted =
-      Eigen::Matrix<double, kNumCubic, kNumSolutions>::Zero();
-  for (int s = 0; s < kNumCubic; ++s) {
-    const auto& e = table.exponents[s];
-    kernel_low.row(s) = kernel.row(s);
-    kernel_shifted.row(s) += shift[0] * kernel.row(table.Of(e[0] + 1, e[1], e[2]));
-    kernel_shifted.row(s) += shift[1] * kernel.row(table.Of(e[0], e[1] + 1, e[2]));
-    kernel_shifted.row(s) += shift[2] * kernel.row(table.Of(e[0], e[1], e[2] + 1));
-  }
-  const Eigen::HouseholderQR<Eigen::Matrix<double, kNumCubic, kNumSolutions>> low_qr(kernel_low);
-  const Eigen::Matrix<double, kNumSolutions, kNumSolutions> action = low_qr.solve(kernel_shifted);
-  if (!action.allFinite()) return 0;
-  const Eigen::EigenSolver<Eigen::Matrix<double, kNumSolutions, kNumSolutions>> eigen(action);
-  if (eigen.info() != Eigen::Success) return 0;
-
-  const int index_a1 = table.Of(1, 0, 0), index_a2 = table.Of(0, 1, 0), index_a3 = table.Of(0, 0, 1);
-  for (int sol = 0; sol < kNumSolutions; ++sol) {
-    const std::complex<double> lambda = eigen.eigenvalues()[sol];
-    if (std::abs(lambda.imag()) > 1e-6 * std::max(1.0, std::abs(lambda.real()))) continue;
-    const Eigen::Matrix<double, kNumSolutions, 1> t = eigen.eigenvectors().col(sol).real();
-    const Eigen::Matrix<double, kNumCubic, 1> monomials = kernel_low * t;
-    const double constant = monomials[0];
-    if (!(std::abs(constant) > 1e-12 * monomials.norm())) continue;  // solution at infinity
-    Eigen::Vector3d a(monomials[index_a1] / constant, monomials[index_a2] / constant,
-                      monomials[index_a3] / constant);
+  Eigen::Vector3d candidates[kNumSolutions];
+  const int num_candidates = options.method == P4PfMethod::kMacaulay
+                                 ? SolveQuadricsMacaulay(forms, candidates)
+                                 : SolveQuadricsHiddenVariable(forms, candidates);
+  for (int sol = 0; sol < num_candidates; ++sol) {
+    Eigen::Vector3d a = candidates[sol];
     // Newton on the three orthogonality quadrics.
     for (int iteration = 0; iteration < 3; ++iteration) {
       const Eigen::Vector3d residual(EvaluateForm(form12, a), EvaluateForm(form13, a),
