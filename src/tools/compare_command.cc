@@ -274,27 +274,25 @@ int RunCompareCommand(const CompareCommandOptions& o) {
   return 0;
 }
 
-StatusOr<std::vector<eval::EvaluationReport>> RunAblation(const CompareCommandOptions& o) {
-  CPFLOC_ASSIGN_OR_RETURN(const auto work, MakeWorkDir(o.out_dir));
-  CPFLOC_ASSIGN_OR_RETURN(const std::shared_ptr<const Model> model, OpenOrBuildModel(o, *work));
-  CPFLOC_ASSIGN_OR_RETURN(const QuerySet set, LoadQueries(o));
-  const std::string out_dir = work->temporary ? std::string() : work->path;
-  struct Variant {
-    const char* label;
-    const char* slug;
-    void (*apply)(LocalizeCommandOptions&);
-  };
-  const Variant variants[] = {
-      {"baseline voting", "ablation_baseline_voting", [](LocalizeCommandOptions& s) { s.baseline_voting = true; }},
-      {"without QSR", "ablation_no_qsr", [](LocalizeCommandOptions& s) { s.no_qsr = true; }},
-      {"without PFL", "ablation_no_pfl", [](LocalizeCommandOptions& s) { s.no_pfl = true; }},
-      {"full method", "ablation_full", [](LocalizeCommandOptions&) {}},
-  };
+namespace {
+
+// Each variant through its own localizer (coarse_probes is fixed at creation) on the same
+// queries: the command's preset (or the variant's), its focal mode, then the overrides.
+StatusOr<std::vector<eval::EvaluationReport>> RunVariants(const CompareCommandOptions& o,
+                                                          const std::string& focal,
+                                                          std::span<const OptionVariant> variants,
+                                                          const std::shared_ptr<const Model>& model,
+                                                          const QuerySet& set,
+                                                          const std::string& out_dir) {
   std::vector<eval::EvaluationReport> reports;
-  for (const Variant& v : variants) {
+  for (const OptionVariant& v : variants) {
     LocalizeCommandOptions switches = SwitchesFrom(o);
-    v.apply(switches);
-    CPFLOC_ASSIGN_OR_RETURN(const LocalizerOptions options, MakeLocalizerOptions(switches));
+    switches.focal = focal;
+    if (!v.preset.empty()) switches.preset = v.preset;
+    switches.parameters = v.overrides;
+    const StatusOr<LocalizerOptions> resolved = MakeLocalizerOptions(switches);
+    if (!resolved.ok()) return resolved.status().WithContext(v.label);
+    const LocalizerOptions& options = *resolved;
     CPFLOC_ASSIGN_OR_RETURN(const auto localizer, Localizer::Create(model, options));
     CPFLOC_ASSIGN_OR_RETURN(
         eval::EvaluationReport report,
@@ -303,6 +301,98 @@ StatusOr<std::vector<eval::EvaluationReport>> RunAblation(const CompareCommandOp
     reports.push_back(std::move(report));
   }
   return reports;
+}
+
+}  // namespace
+
+StatusOr<std::vector<eval::EvaluationReport>> RunAblation(const CompareCommandOptions& o) {
+  CPFLOC_ASSIGN_OR_RETURN(const auto work, MakeWorkDir(o.out_dir));
+  CPFLOC_ASSIGN_OR_RETURN(const std::shared_ptr<const Model> model, OpenOrBuildModel(o, *work));
+  CPFLOC_ASSIGN_OR_RETURN(const QuerySet set, LoadQueries(o));
+  const OptionVariant variants[] = {
+      {"baseline voting", "ablation_baseline_voting", "", {"baseline_voting=true"}},
+      {"without QSR", "ablation_no_qsr", "", {"spatial_reconfiguration=false"}},
+      {"without PFL", "ablation_no_pfl", "", {"principal_focal_length=false"}},
+      {"full method", "ablation_full", "", {}},
+  };
+  return RunVariants(o, o.focal, variants, model, set, work->temporary ? std::string() : work->path);
+}
+
+std::vector<OptionVariant> PaperDeviationVariants() {
+  // Each deviation of our default from the paper, switched back to the paper alone; the names
+  // are those of the method file of scripts/hard_benchmarks.sh (configs/hard_benchmark_methods.txt).
+  return {
+      {"ours (default)", "ours", "", {}},
+      {"paper preset", "paper", "paper", {}},
+      {"paper ratio test (no +1)", "paper_ratio_test", "", {"ratio_test_offset=false"}},
+      {"no early stopping", "no_early_stopping", "", {"ransac_confidence=1"}},
+      {"most inliers, not MSAC", "most_inliers", "", {"msac_scoring=false"}},
+      {"no de-duplication", "no_deduplication", "", {"deduplicate_hypotheses=false"}},
+      {"no refinement", "no_refinement", "", {"refine_final_pose=false"}},
+      {"query probes 4 (map's)", "query_probes_4", "", {"coarse_probes=4"}},
+      {"lower median (authors)", "lower_median", "", {"pfl_lower_median=true"}},
+      {"image distance 24 (authors)", "image_distance_24", "", {"image_distance_threshold=24"}},
+      {"paper + our refinement", "paper_refined", "paper", {"refine_final_pose=true"}},
+  };
+}
+
+StatusOr<std::vector<DeviationReport>> RunDeviations(const CompareCommandOptions& o) {
+  std::vector<std::string> focals;
+  if (o.focal == "both") {
+    focals = {"known", "unknown"};
+  } else {
+    focals = {o.focal};
+  }
+  CPFLOC_ASSIGN_OR_RETURN(const auto work, MakeWorkDir(o.out_dir));
+  CPFLOC_ASSIGN_OR_RETURN(const std::shared_ptr<const Model> model, OpenOrBuildModel(o, *work));
+  CPFLOC_ASSIGN_OR_RETURN(const QuerySet set, LoadQueries(o));
+  const std::vector<OptionVariant> variants = PaperDeviationVariants();
+  std::vector<DeviationReport> reports;
+  for (const std::string& focal : focals) {
+    std::string out_dir;
+    if (!work->temporary) {
+      out_dir = work->path + "/" + focal;
+      std::error_code ec;
+      std::filesystem::create_directories(out_dir, ec);
+      if (ec) return FailedPreconditionError("cannot create folder '" + out_dir + "': " + ec.message());
+    }
+    DeviationReport report;
+    report.focal = focal;
+    CPFLOC_ASSIGN_OR_RETURN(report.variants, RunVariants(o, focal, variants, model, set, out_dir));
+    reports.push_back(std::move(report));
+  }
+  return reports;
+}
+
+int RunDeviationsCommand(const CompareCommandOptions& o) {
+  const auto reports = RunDeviations(o);
+  if (!reports.ok()) return Fail("deviations", reports.status());
+  if (o.json) {
+    nlohmann::json j = nlohmann::json::array();
+    for (const DeviationReport& d : *reports) {
+      nlohmann::json variants = nlohmann::json::array();
+      for (const auto& r : d.variants) variants.push_back(eval::RenderEvaluationJson(r));
+      j.push_back({{"focal", d.focal}, {"variants", variants}});
+    }
+    std::printf("%s\n", nlohmann::json{{"preset", o.preset}, {"focal_modes", j}}.dump(2).c_str());
+    return 0;
+  }
+  for (const DeviationReport& d : *reports) {
+    std::printf("deviations from the paper (focal %s, preset %s):\n", d.focal.c_str(), o.preset.c_str());
+    std::printf("  %-30s %9s %10s   %-26s %9s %10s\n", "variant", "localized", "(.25m,2d)",
+                "position q25 / q50 / q75", "rot q50", "median ms");
+    for (const auto& r : d.variants) {
+      const size_t within = r.within_counts.empty() ? 0 : r.within_counts.front();
+      std::printf("  %-30s %4zu / %-3zu %4zu / %-3zu   %8s %8s %8s %9s %10.1f\n", r.label.c_str(),
+                  r.num_localized, r.num_queries, within, r.num_queries,
+                  eval::FormatMetres(r.position_m.q25).c_str(),
+                  eval::FormatMetres(r.position_m.q50).c_str(),
+                  eval::FormatMetres(r.position_m.q75).c_str(),
+                  eval::FormatDegrees(r.rotation_deg.q50).c_str(), r.median_total_ms);
+    }
+    std::printf("\n");
+  }
+  return 0;
 }
 
 int RunAblationCommand(const CompareCommandOptions& o) {

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -51,5 +52,27 @@ int RunCompareCommand(const CompareCommandOptions& options);
 // focal; --out-dir for result files). The baseline's ratio is unused.
 StatusOr<std::vector<eval::EvaluationReport>> RunAblation(const CompareCommandOptions& options);
 int RunAblationCommand(const CompareCommandOptions& options);
+
+// One option set of a comparison: the command's preset (or `preset` when not empty), then
+// NAME=VALUE overrides (pipeline/option_overrides.h) — a line of the hard benchmarks' method file.
+struct OptionVariant {
+  std::string label;
+  std::string slug;    // file names under --out-dir
+  std::string preset;  // empty: the command's --preset
+  std::vector<std::string> overrides;
+};
+
+// `cpfloc deviations`: our default, the `paper` preset, and each deviation of the default from
+// the paper switched back alone (ratio +1, early stopping, MSAC, de-duplication, refinement,
+// query probes, the authors' lower median and image distance rule), in each focal mode of
+// --focal ("both": known then unknown), in one process. docs/BENCHMARKS.md, "Deviations from
+// the paper, measured".
+std::vector<OptionVariant> PaperDeviationVariants();
+struct DeviationReport {
+  std::string focal;
+  std::vector<eval::EvaluationReport> variants;  // in PaperDeviationVariants() order
+};
+StatusOr<std::vector<DeviationReport>> RunDeviations(const CompareCommandOptions& options);
+int RunDeviationsCommand(const CompareCommandOptions& options);
 
 }  // namespace cpfloc

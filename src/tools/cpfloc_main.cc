@@ -136,7 +136,7 @@ void AddEvalCommand(CLI::App& app, cpfloc::EvalCommandOptions& o) {
   cmd->add_option("--images", o.images_dir, "Overlay: folder of the query images");
 }
 
-void AddCompareOptions(CLI::App* cmd, cpfloc::CompareCommandOptions& o) {
+void AddCompareOptions(CLI::App* cmd, cpfloc::CompareCommandOptions& o, bool both_focal_modes = false) {
   cmd->add_option("--model", o.model_path, "Prebuilt compact model (else built from --sparse/--database)");
   cmd->add_option("--sparse", o.sparse_dir, "COLMAP sparse model folder");
   cmd->add_option("--database", o.database_path, "COLMAP database of the map images");
@@ -145,7 +145,12 @@ void AddCompareOptions(CLI::App* cmd, cpfloc::CompareCommandOptions& o) {
   cmd->add_option("--reference", o.reference_path, "Reference poses of the queries")->required();
   cmd->add_option("--out-dir", o.out_dir, "Keep the model, results and diagnostics of every method here");
   cmd->add_option("--preset", o.preset, "Parameter preset: dubrovnik, robotcar, aachen, sf0, paper (the paper exactly, docs/LOCALIZER.md)");
-  cmd->add_option("--focal", o.focal, "known, unknown or auto")->check(CLI::IsMember({"known", "unknown", "auto"}));
+  if (both_focal_modes) {
+    cmd->add_option("--focal", o.focal, "both (known, then unknown), known, unknown or auto")
+        ->check(CLI::IsMember({"both", "known", "unknown", "auto"}));
+  } else {
+    cmd->add_option("--focal", o.focal, "known, unknown or auto")->check(CLI::IsMember({"known", "unknown", "auto"}));
+  }
   cmd->add_option("--words", o.num_words, "Vocabulary size when building (0: automatic)");
   cmd->add_flag("--json", o.json, "Machine-readable output");
 }
@@ -201,6 +206,13 @@ int main(int argc, char** argv) {
       "ablation", "Baseline voting, without QSR, without PFL and the full method on the same queries");
   AddCompareOptions(ablation, ablation_options);
 
+  cpfloc::CompareCommandOptions deviations_options;
+  deviations_options.focal = "both";
+  auto* deviations = app.add_subcommand(
+      "deviations", "Each deviation of the default from the paper switched back alone, and the paper preset, "
+                    "on the same queries in both focal modes");
+  AddCompareOptions(deviations, deviations_options, /*both_focal_modes=*/true);
+
   cpfloc::ImportCommandOptions import_options;
   AddImportCommand(app, import_options);
 
@@ -214,6 +226,7 @@ int main(int argc, char** argv) {
   if (app.got_subcommand("eval")) return cpfloc::RunEvalCommand(eval_options);
   if (app.got_subcommand("compare")) return cpfloc::RunCompareCommand(compare_options);
   if (app.got_subcommand("ablation")) return cpfloc::RunAblationCommand(ablation_options);
+  if (app.got_subcommand("deviations")) return cpfloc::RunDeviationsCommand(deviations_options);
   if (app.got_subcommand("import")) return cpfloc::RunImportCommand(import_options);
   if (app.got_subcommand("synth")) return cpfloc::RunSynthCommand(synth_options, synth_out);
   return 2;

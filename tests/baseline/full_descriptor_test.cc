@@ -199,5 +199,43 @@ TEST_F(FullDescriptorCastleTest, AblationRunsTheFourVariants) {
   EXPECT_EQ(j["variants"][3]["num_localized"], 6);
 }
 
+// `cpfloc deviations`: our default, the paper preset and each deviation switched back alone, in
+// both focal modes of one process (docs/BENCHMARKS.md, "Deviations from the paper, measured").
+TEST_F(FullDescriptorCastleTest, DeviationsRunsEveryVariantInBothFocalModes) {
+  int exit_code = -1;
+  const std::string output =
+      RunCommand(std::string(CPFLOC_BINARY) + " -q deviations --focal both" + CommonArguments(*data_), &exit_code);
+  ASSERT_EQ(exit_code, 0) << output;
+  const nlohmann::json j = nlohmann::json::parse(output, nullptr, false);
+  ASSERT_FALSE(j.is_discarded()) << output;
+  ASSERT_EQ(j["focal_modes"].size(), 2u);
+  EXPECT_EQ(j["focal_modes"][0]["focal"], "known");
+  EXPECT_EQ(j["focal_modes"][1]["focal"], "unknown");
+  // PaperDeviationVariants() order (src/tools/compare_command.cc).
+  const std::vector<std::string> labels = {
+      "ours (default)", "paper preset", "paper ratio test (no +1)", "no early stopping",
+      "most inliers, not MSAC", "no de-duplication", "no refinement", "query probes 4 (map's)",
+      "lower median (authors)", "image distance 24 (authors)", "paper + our refinement"};
+  for (const auto& mode : j["focal_modes"]) {
+    ASSERT_EQ(mode["variants"].size(), labels.size());
+    for (size_t i = 0; i < labels.size(); ++i) {
+      EXPECT_EQ(mode["variants"][i]["label"], labels[i]);
+      EXPECT_EQ(mode["variants"][i]["num_queries"], 6);
+      EXPECT_EQ(mode["variants"][i]["num_localized"], 6) << labels[i];
+    }
+    // The refinement is what separates ours from the paper: without it the median position
+    // error grows (castle, measured: 0.8 -> 14.7 cm known, 3.0 -> 13.7 cm unknown focal).
+    const double ours = mode["variants"][0]["position_error_m"]["q50"].get<double>();
+    const double unrefined = mode["variants"][6]["position_error_m"]["q50"].get<double>();
+    EXPECT_GT(unrefined, 2.0 * ours) << mode["focal"];
+  }
+  // A bad --focal names the value.
+  const std::string bad = RunCommand(std::string(CPFLOC_BINARY) + " -q deviations --focal sideways" +
+                                         CommonArguments(*data_) + " 2>&1",
+                                     &exit_code);
+  EXPECT_NE(exit_code, 0);
+  EXPECT_NE(bad.find("sideways"), std::string::npos) << bad;
+}
+
 }  // namespace
 }  // namespace cpfloc
