@@ -2,6 +2,7 @@ cpfloc_add_test(pipeline_tests
   SOURCES
     castle_test_data.cc
     localizer_castle_test.cc
+    localizer_paper_preset_test.cc
     localizer_input_test.cc
     localizer_threads_test.cc
     localizer_diagnostics_test.cc

@@ -17,22 +17,25 @@ namespace cpfloc::testing {
 namespace {
 
 // The model file is cached in CPFLOC_TEST_CACHE_DIR (a folder of the build tree), keyed by the
-// dataset path and this test binary's size and mtime: ctest runs every test in its own process,
+// dataset paths and this test binary's size and mtime: ctest runs every test in its own process,
 // and building once per binary instead of once per test keeps the suite fast. The builder is
 // linked into the binary, so a changed builder means a new key. Without the cache dir, the model
 // goes to a temp dir removed at exit.
-struct CastleModelHolder {
+struct MapModelHolder {
   std::string temp_dir;
-  CastleModel castle;
+  MapModel map;
   bool ok = false;
-  ~CastleModelHolder() {
-    castle.model.reset();
+  MapModelHolder() = default;
+  MapModelHolder(const MapModelHolder&) = delete;
+  MapModelHolder& operator=(const MapModelHolder&) = delete;
+  ~MapModelHolder() {
+    map.model.reset();
     std::error_code ec;
     if (!temp_dir.empty()) std::filesystem::remove_all(temp_dir, ec);
   }
 };
 
-std::string CacheKey(const std::string& castle_dir) {
+std::string CacheKey(const std::string& name, const std::vector<std::string>& dataset_dirs) {
   std::error_code ec;
   const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
   if (ec) return "";
@@ -40,11 +43,13 @@ std::string CacheKey(const std::string& castle_dir) {
   if (ec) return "";
   const auto mtime = std::filesystem::last_write_time(exe, ec).time_since_epoch().count();
   if (ec) return "";
-  const size_t hash = std::hash<std::string>()(castle_dir + "|" + exe.string() + "|" +
-                                               std::to_string(size) + "|" + std::to_string(mtime));
-  char name[64];
-  std::snprintf(name, sizeof(name), "castle-%016zx.cpfm", hash);
-  return name;
+  std::string dirs;
+  for (const auto& dir : dataset_dirs) dirs += dir + "|";
+  const size_t hash = std::hash<std::string>()(dirs + exe.string() + "|" + std::to_string(size) +
+                                               "|" + std::to_string(mtime));
+  char suffix[32];
+  std::snprintf(suffix, sizeof(suffix), "-%016zx.cpfm", hash);
+  return name + suffix;
 }
 
 std::shared_ptr<const Model> OpenModel(const std::string& path, bool verify_checksums) {
@@ -54,44 +59,48 @@ std::shared_ptr<const Model> OpenModel(const std::string& path, bool verify_chec
   return model.ok() ? std::move(model).value() : nullptr;
 }
 
-CastleModelHolder BuildCastleModel(const std::string& castle_dir) {
-  CastleModelHolder holder;
+void BuildMapModel(const std::string& name, const std::vector<std::string>& dataset_dirs,
+                   MapModelHolder* holder) {
   namespace fs = std::filesystem;
 #ifdef CPFLOC_TEST_CACHE_DIR
   const std::string cache_dir = CPFLOC_TEST_CACHE_DIR;
 #else
   const std::string cache_dir;
 #endif
-  const std::string key = cache_dir.empty() ? "" : CacheKey(castle_dir);
+  const std::string key = cache_dir.empty() ? "" : CacheKey(name, dataset_dirs);
   std::error_code ec;
   std::string final_path;
   if (!key.empty() && (fs::create_directories(cache_dir, ec), fs::is_directory(cache_dir, ec))) {
     final_path = (fs::path(cache_dir) / key).string();
     if (auto cached = OpenModel(final_path, /*verify_checksums=*/true)) {
-      holder.castle = {final_path, std::move(cached)};
-      holder.ok = true;
-      return holder;
+      holder->map = {final_path, std::move(cached)};
+      holder->ok = true;
+      return;
     }
   }
-  holder.temp_dir = MakeTempDir("cpfloc-pipeline-castle");
+  holder->temp_dir = MakeTempDir("cpfloc-pipeline-" + name);
   BuildOptions options;
-  options.sparse_dir = castle_dir + "/map";
-  options.database_path = castle_dir + "/map/database.db";
-  options.out_path = holder.temp_dir + "/castle.cpfm";
+  options.sparse_dir = dataset_dirs.at(0) + "/map";
+  options.database_path = dataset_dirs.at(0) + "/map/database.db";
+  if (dataset_dirs.size() != 1) {  // merged maps come with the builder's more_reconstructions
+    ADD_FAILURE() << "the " << name << " model: one reconstruction expected, " << dataset_dirs.size() << " given";
+    return;
+  }
+  options.out_path = holder->temp_dir + "/" + name + ".cpfm";
   const auto report = BuildModel(options);
   if (!report.ok()) {
-    ADD_FAILURE() << "building the castle model: " << report.status().ToString();
-    return holder;
+    ADD_FAILURE() << "building the " << name << " model: " << report.status().ToString();
+    return;
   }
   std::string path = options.out_path;
   if (!final_path.empty()) {
     // Drop the models of older binaries, then publish ours atomically (a concurrent process
     // building the same key writes the same bytes).
     for (const auto& old : fs::directory_iterator(cache_dir, ec)) {
-      const std::string name = old.path().filename().string();
-      if (name.rfind("castle-", 0) == 0 && name != key) fs::remove(old.path(), ec);
+      const std::string file = old.path().filename().string();
+      if (file.rfind(name + "-", 0) == 0 && file != key) fs::remove(old.path(), ec);
     }
-    const std::string staged = final_path + "." + fs::path(holder.temp_dir).filename().string();
+    const std::string staged = final_path + "." + fs::path(holder->temp_dir).filename().string();
     fs::copy_file(options.out_path, staged, fs::copy_options::overwrite_existing, ec);
     if (!ec) fs::rename(staged, final_path, ec);
     if (!ec) path = final_path;
@@ -99,19 +108,24 @@ CastleModelHolder BuildCastleModel(const std::string& castle_dir) {
   }
   auto model = OpenModel(path, /*verify_checksums=*/false);
   if (model == nullptr) {
-    ADD_FAILURE() << "cannot open the castle model " << path;
-    return holder;
+    ADD_FAILURE() << "cannot open the " << name << " model " << path;
+    return;
   }
-  holder.castle = {path, std::move(model)};
-  holder.ok = true;
-  return holder;
+  holder->map = {path, std::move(model)};
+  holder->ok = true;
 }
 
 }  // namespace
 
+const MapModel* GetMapModel(const std::string& name, const std::vector<std::string>& dataset_dirs) {
+  static std::map<std::string, MapModelHolder> holders;
+  const auto [it, inserted] = holders.try_emplace(name);
+  if (inserted) BuildMapModel(name, dataset_dirs, &it->second);
+  return it->second.ok ? &it->second.map : nullptr;
+}
+
 const CastleModel* GetCastleModel(const std::string& castle_dir) {
-  static CastleModelHolder holder = BuildCastleModel(castle_dir);
-  return holder.ok ? &holder.castle : nullptr;
+  return GetMapModel("castle", {castle_dir});
 }
 
 std::vector<NamedQuery> LoadQuerySet(const std::string& dataset_dir,

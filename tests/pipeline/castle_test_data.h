@@ -21,14 +21,21 @@ namespace cpfloc::testing {
 
 inline constexpr const char* kCastleDataset = "strecha_castle_p30";
 inline constexpr const char* kCastleP19Dataset = "strecha_castle_p19_on_p30";
+inline constexpr const char* kFountainDataset = "strecha_fountain_p11";
+inline constexpr const char* kSouthBuildingDataset = "south_building";
 
-// The castle-P30 model, built on first use into a temp dir that is removed at exit. Fails the
+// A model built on first use (cached per test binary, see castle_test_data.cc). Fails the
 // calling test (ADD_FAILURE) and returns nullptr when the build or the open fails.
-struct CastleModel {
+struct MapModel {
   std::string path;  // the model file
   std::shared_ptr<const Model> model;
 };
+using CastleModel = MapModel;
+// The castle-P30 model.
 const CastleModel* GetCastleModel(const std::string& castle_dir);
+// The model of the `map/` folders of `dataset_dirs`, one reconstruction each (the first keeps
+// its frame, default scene gap), under the cache name `name`.
+const MapModel* GetMapModel(const std::string& name, const std::vector<std::string>& dataset_dirs);
 
 // One query of a set: its list entry and its features loaded through QuerySource.
 struct NamedQuery {

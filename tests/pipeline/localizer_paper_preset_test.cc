@@ -1,0 +1,103 @@
+// The `paper` preset (LocalizerOptions::PaperPreset: the paper as published, no refinement, fixed
+// RANSAC iterations, most-inlier hypotheses) end to end on every shared real set, in both focal
+// modes: every query localized (>= 12 final inliers), the share within (0.25 m, 2 deg) and the
+// median position error against bars of its own, measured (docs/BENCHMARKS.md, "Deviations from
+// the paper, measured"; the default's bars are in localizer_castle_test.cc).
+//
+// With a known focal the preset reaches the default's bar, every query within (0.25 m, 2 deg).
+// With an unknown focal it does not: without the final refinement the PFL focal's error becomes
+// a depth error (castle 0002.jpg: 0.50 m at 0.10 deg), so castle, castle-P19 and south_building
+// each keep one or two queries outside; those shares are the measured ones, stated as such.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <ostream>
+
+#include "pipeline/castle_test_data.h"
+#include "test_support/datasets.h"
+
+namespace cpfloc::testing {
+namespace {
+
+struct PaperCase {
+  const char* name;
+  const char* map_dataset;    // the map's folder
+  const char* query_dataset;  // the queries' folder (castle-P19 queries on the castle map)
+  FocalMode focal;
+  size_t num_queries;
+  size_t min_within;          // queries within (0.25 m, 2 deg), measured
+  double max_median_m;        // measured median x ~1.4, rounded up to the cm
+  double max_focal_relative;  // unknown focal: |f - list f| / list f, worst measured x ~1.5
+};
+
+// Measured on 2026-12-16 (scripts/paper_deviations.sh, `paper preset` rows): within / median.
+const PaperCase kCases[] = {
+    // castle 6/6, 5.4 cm; unknown 5/6 (0002.jpg 0.50 m), 8.6 cm, focal <= 1.42 %.
+    {"castle_known", kCastleDataset, kCastleDataset, FocalMode::kKnown, 6, 6, 0.08, 0},
+    {"castle_unknown", kCastleDataset, kCastleDataset, FocalMode::kUnknown, 6, 5, 0.12, 0.022},
+    // castle-P19 on the castle map: 9/9, 5.8 cm; unknown 8/9, 6.4 cm, focal <= 1.99 %.
+    {"castle_p19_known", kCastleDataset, kCastleP19Dataset, FocalMode::kKnown, 9, 9, 0.08, 0},
+    {"castle_p19_unknown", kCastleDataset, kCastleP19Dataset, FocalMode::kUnknown, 9, 8, 0.09, 0.03},
+    // fountain 2/2, 1.8 cm; unknown 2/2, 4.8 cm, focal <= 0.74 %.
+    {"fountain_known", kFountainDataset, kFountainDataset, FocalMode::kKnown, 2, 2, 0.03, 0},
+    {"fountain_unknown", kFountainDataset, kFountainDataset, FocalMode::kUnknown, 2, 2, 0.07, 0.011},
+    // south_building 32/32, 2.3 cm; unknown 30/32, 7.9 cm, focal <= 2.25 %.
+    {"south_building_known", kSouthBuildingDataset, kSouthBuildingDataset, FocalMode::kKnown, 32, 32, 0.04, 0},
+    {"south_building_unknown", kSouthBuildingDataset, kSouthBuildingDataset, FocalMode::kUnknown, 32, 30, 0.11, 0.034},
+};
+
+void PrintTo(const PaperCase& c, std::ostream* os) { *os << c.name; }
+
+class PaperPresetTest : public ::testing::TestWithParam<PaperCase> {};
+
+TEST_P(PaperPresetTest, LocalizesEveryQueryWithinItsMeasuredShareAndMedian) {
+  const PaperCase& c = GetParam();
+  CPFLOC_REQUIRE_DATASET(map_dir, c.map_dataset);
+  CPFLOC_REQUIRE_DATASET(query_dir, c.query_dataset);
+  const MapModel* map = GetMapModel(c.map_dataset == kCastleDataset ? "castle" : c.map_dataset, {map_dir});
+  ASSERT_NE(map, nullptr);
+  LocalizerOptions options = LocalizerOptions::PaperPreset();
+  options.focal_mode = c.focal;
+  auto localizer = Localizer::Create(map->model, options);
+  ASSERT_TRUE(localizer.ok()) << localizer.status().ToString();
+  const std::vector<NamedQuery> queries = LoadQuerySet(query_dir);
+  ASSERT_EQ(queries.size(), c.num_queries);
+  const auto references = LoadReferencePoses(query_dir);
+  const auto results = LocalizeAll(**localizer, queries, options);
+  const auto errors = EvaluateAndPrint(std::string("paper preset, ") + c.name, queries, results, references);
+  ASSERT_EQ(results.size(), queries.size());
+  size_t within = 0;
+  std::vector<double> positions;
+  double worst_focal = 0.0;
+  for (size_t i = 0; i < queries.size(); ++i) {
+    SCOPED_TRACE(queries[i].entry.name);
+    EXPECT_TRUE(results[i].success) << results[i].failure_reason;
+    EXPECT_GE(results[i].num_inliers, options.pose.min_inliers);
+    // The preset: no refinement, the paper's fixed 1000 iterations in both stages.
+    EXPECT_FALSE(results[i].pose.refined);
+    EXPECT_EQ(results[i].pose.final_iterations, 1000u);
+    EXPECT_EQ(results[i].pose.auxiliary_iterations, 1000u);
+    within += errors[i].position_m <= 0.25 && errors[i].rotation_deg <= 2.0 ? 1 : 0;
+    positions.push_back(errors[i].position_m);
+    if (c.focal == FocalMode::kUnknown) {
+      ASSERT_TRUE(queries[i].query.intrinsics.has_value());
+      const double list_focal = queries[i].query.intrinsics->params.at(0);
+      EXPECT_FALSE(results[i].pose.focal_known);
+      EXPECT_NEAR(results[i].focal_length, list_focal, c.max_focal_relative * list_focal);
+      worst_focal = std::max(worst_focal, std::abs(results[i].focal_length - list_focal) / list_focal);
+    }
+  }
+  std::printf("  within (0.25 m, 2 deg): %zu / %zu (bar %zu); worst focal error %.2f %%\n", within,
+              queries.size(), c.min_within, 100.0 * worst_focal);
+  EXPECT_GE(within, c.min_within);
+  EXPECT_LE(Median(positions), c.max_median_m);
+}
+
+std::string CaseName(const ::testing::TestParamInfo<PaperCase>& info) { return info.param.name; }
+
+INSTANTIATE_TEST_SUITE_P(RealSets, PaperPresetTest, ::testing::ValuesIn(kCases), CaseName);
+
+}  // namespace
+}  // namespace cpfloc::testing
