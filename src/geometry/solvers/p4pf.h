@@ -13,8 +13,9 @@
 //   - kHiddenVariable (default): a hidden-variable resultant, the approach of Z. Kukelova et al.,
 //     "Efficient intersection of three quadrics and applications in computer vision", CVPR 2016
 //     (our derivation, p4pf.cc): a degree-8 polynomial in one unknown whose real roots give the
-//     other two as the null vector of a 3 x 3 polynomial matrix. 3.1x faster than kMacaulay
-//     with the same success rates (tests/geometry/solver_stress_test.cc, docs/BENCHMARKS.md).
+//     other two as the null vector of a 3 x 3 polynomial matrix. 2.8x faster than kMacaulay (CPU
+//     time, 11.2 vs 31.4 us) with the same success rates (tests/geometry/solver_stress_test.cc,
+//     docs/BENCHMARKS.md).
 //   - kMacaulay: a degree-4 Macaulay matrix (30 x 35) whose null space holds the monomial
 //     vectors of the 8 solutions; the multiplication by a linear form on it is an 8 x 8
 //     eigenproblem.
