@@ -6,14 +6,19 @@
 
 namespace cpfloc {
 
-RansacOptions AuxiliaryRansacOptions(const PoseStageOptions& options) {
+RansacOptions PoseStageRansacOptions(const PoseStageOptions& options, uint32_t iterations) {
   RansacOptions ransac;
-  ransac.max_iterations = options.auxiliary_ransac_iterations;
+  ransac.max_iterations = iterations;
   ransac.confidence = std::min(options.ransac_confidence, 1.0 - 1e-12);
-  if (options.ransac_confidence >= 1.0) ransac.min_iterations = options.auxiliary_ransac_iterations;
+  if (options.ransac_confidence >= 1.0) ransac.min_iterations = iterations;
   ransac.seed = options.ransac_seed;
   ransac.enable_local_optimization = options.local_optimization;
   ransac.scoring = options.msac_scoring ? RansacScoring::kMsac : RansacScoring::kInlierCount;
+  return ransac;
+}
+
+RansacOptions AuxiliaryRansacOptions(const PoseStageOptions& options) {
+  RansacOptions ransac = PoseStageRansacOptions(options, options.auxiliary_ransac_iterations);
   ransac.deduplicate_hypotheses = options.deduplicate_hypotheses;
   return ransac;
 }

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <optional>
 #include <span>
 #include <string>
@@ -29,6 +30,10 @@ struct AuxiliaryPose {
   // Unknown focal with PFL: the hypotheses PFL chose from, most inliers first.
   std::vector<PoseHypothesis> hypotheses;
 };
+
+// What both RANSAC stages (steps 9 and 11) share: `iterations`, early stopping (or the paper's
+// fixed count at ransac_confidence 1), seed, LO and scoring.
+RansacOptions PoseStageRansacOptions(const PoseStageOptions& options, uint32_t iterations);
 
 // The RANSAC options of step 9 (without the PFL additions, which depend on the focal mode).
 RansacOptions AuxiliaryRansacOptions(const PoseStageOptions& options);

@@ -1,21 +1,14 @@
 #include "pipeline/final_pose.h"
 
-#include <algorithm>
 
 #include "geometry/absolute_pose_estimators.h"
+#include "pipeline/auxiliary_pose.h"
 #include "pipeline/pose_finalization.h"
 
 namespace cpfloc {
 
 RansacOptions FinalRansacOptions(const PoseStageOptions& options) {
-  RansacOptions ransac;
-  ransac.max_iterations = options.final_ransac_iterations;
-  ransac.confidence = std::min(options.ransac_confidence, 1.0 - 1e-12);
-  if (options.ransac_confidence >= 1.0) ransac.min_iterations = options.final_ransac_iterations;
-  ransac.seed = options.ransac_seed;
-  ransac.enable_local_optimization = options.local_optimization;
-  ransac.scoring = options.msac_scoring ? RansacScoring::kMsac : RansacScoring::kInlierCount;
-  return ransac;
+  return PoseStageRansacOptions(options, options.final_ransac_iterations);
 }
 
 StatusOr<FinalPose> EstimateFinalPose(std::span<const Eigen::Vector2d> points2d,
