@@ -1,5 +1,6 @@
 // Timings of the minimal solvers (ours, and OpenGV's P3P beside ours; P4Pf by both quadric
 // methods) and of RANSAC on 100 correspondences with 50% outliers.
+#include <algorithm>
 #include <random>
 #include <vector>
 
@@ -69,6 +70,61 @@ void BM_P3P_OpenGv(benchmark::State& state) {
 }
 BENCHMARK(BM_P3P_OpenGv<false>)->Name("BM_P3P_OpenGvKneip");
 BENCHMARK(BM_P3P_OpenGv<true>)->Name("BM_P3P_OpenGvGao");
+
+// What a P3P solver costs RANSAC per sample: solve, then score every returned pose on 100
+// correspondences (reprojection error < 4 px at f = 1000). OpenGV's Kneip returns poses that do
+// not solve the sample (tests/geometry/opengv_oracle_test.cc); RANSAC cannot tell and scores them.
+template <bool kKneip>
+void BM_P3PSolveAndScore(benchmark::State& state) {
+  constexpr int kPoints = 100;
+  std::mt19937_64 rng(4);
+  std::vector<std::vector<Eigen::Vector3d>> points(kNumProblems);
+  std::vector<std::vector<Eigen::Vector2d>> pixels(kNumProblems);
+  std::vector<opengv::bearingVectors_t> bearings(kNumProblems);
+  for (int p = 0; p < kNumProblems; ++p) {
+    const CameraPose truth = RandomPose(rng);
+    for (int i = 0; i < kPoints; ++i) {
+      points[p].push_back(RandomVisiblePoint(truth, 0.6, rng));
+      pixels[p].push_back(Project(truth, 1000.0, points[p].back()));
+      if (i < 3) bearings[p].push_back(truth.Transform(points[p].back()).normalized());
+    }
+  }
+  std::vector<opengv::points_t> samples(kNumProblems);
+  std::vector<opengv::absolute_pose::CentralAbsoluteAdapter> adapters;
+  for (int p = 0; p < kNumProblems; ++p) samples[p].assign(points[p].begin(), points[p].begin() + 3);
+  for (int p = 0; p < kNumProblems; ++p) adapters.emplace_back(bearings[p], samples[p]);
+  std::vector<CameraPose> poses;
+  poses.reserve(8);
+  size_t num_poses = 0, num_solves = 0;
+  int p = 0;
+  for (auto _ : state) {
+    poses.clear();
+    if constexpr (kKneip) {
+      for (const auto& t : opengv::absolute_pose::p3p_kneip(adapters[p])) {
+        CameraPose pose;
+        pose.rotation = t.block<3, 3>(0, 0).transpose();
+        pose.translation = -pose.rotation * t.col(3);
+        poses.push_back(pose);
+      }
+    } else {
+      SolveP3P(bearings[p].data(), samples[p].data(), &poses);
+    }
+    int inliers = 0;
+    for (const CameraPose& pose : poses) {
+      for (int i = 0; i < kPoints; ++i) {
+        const Eigen::Vector3d x = pose.Transform(points[p][i]);
+        inliers += x.z() > 0.0 && (1000.0 * x.head<2>() / x.z() - pixels[p][i]).squaredNorm() < 16.0;
+      }
+    }
+    benchmark::DoNotOptimize(inliers);
+    num_poses += poses.size();
+    ++num_solves;
+    p = (p + 1) % kNumProblems;
+  }
+  state.counters["poses_per_sample"] = static_cast<double>(num_poses) / std::max<size_t>(1, num_solves);
+}
+BENCHMARK(BM_P3PSolveAndScore<false>)->Name("BM_P3PSolveAndScore_Ours");
+BENCHMARK(BM_P3PSolveAndScore<true>)->Name("BM_P3PSolveAndScore_OpenGvKneip");
 
 void BM_P4Pf(benchmark::State& state) {
   std::mt19937_64 rng(2);
