@@ -6,6 +6,26 @@
 
 namespace cpfloc {
 
+namespace {
+
+// The aux pose of one RANSAC run; false (and `failure` recorded) when it found none.
+bool TakeRansacResult(const AbsolutePoseResult& aux, double focal, const char* failure,
+                      AuxiliaryPose* result) {
+  result->iterations = aux.stats.iterations;
+  result->lo_runs = aux.stats.num_lo_runs;
+  if (!aux.success) {
+    result->failure_reason = failure;
+    return false;
+  }
+  result->success = true;
+  result->cam_from_local = aux.cam_from_world;
+  result->focal = focal;
+  result->num_inliers = aux.num_inliers;
+  return true;
+}
+
+}  // namespace
+
 RansacOptions PoseStageRansacOptions(const PoseStageOptions& options, uint32_t iterations) {
   RansacOptions ransac;
   ransac.max_iterations = iterations;
@@ -42,16 +62,7 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
                             EstimateAbsolutePose(points2d, points3d, *known_focal, ransac,
                                                  options.auxiliary_inlier_threshold_px,
                                                  keypoint_ids));
-    result.iterations = aux.stats.iterations;
-    result.lo_runs = aux.stats.num_lo_runs;
-    if (!aux.success) {
-      result.failure_reason = "auxiliary pose: RANSAC found no pose with inliers";
-      return result;
-    }
-    result.success = true;
-    result.cam_from_local = aux.cam_from_world;
-    result.focal = *known_focal;
-    result.num_inliers = aux.num_inliers;
+    TakeRansacResult(aux, *known_focal, "auxiliary pose: RANSAC found no pose with inliers", &result);
     return result;
   }
 
@@ -68,16 +79,9 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
                           EstimateAbsolutePoseUnknownFocal(points2d, points3d, p4pf, ransac,
                                                            options.auxiliary_inlier_threshold_px,
                                                            keypoint_ids));
-  result.iterations = aux.stats.iterations;
-  result.lo_runs = aux.stats.num_lo_runs;
-  if (!aux.success) {
-    result.failure_reason = "auxiliary pose: P4Pf RANSAC found no pose with inliers";
+  if (!TakeRansacResult(aux, aux.focal, "auxiliary pose: P4Pf RANSAC found no pose with inliers", &result)) {
     return result;
   }
-  result.success = true;
-  result.cam_from_local = aux.cam_from_world;
-  result.focal = aux.focal;
-  result.num_inliers = aux.num_inliers;
   if (options.principal_focal_length) {
     const PoseHypothesis* principal = PrincipalFocalHypothesis(
         aux.hypotheses, options.pfl_inlier_ratio, options.pfl_num_hypotheses,
