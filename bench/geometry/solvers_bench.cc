@@ -1,9 +1,12 @@
-// Timings of the minimal solvers and of RANSAC on 100 correspondences with 50% outliers, and of
-// the final pose refinement.
+// Timings of the minimal solvers (ours, and OpenGV's P3P beside ours; P4Pf by both quadric
+// methods), of RANSAC on 100 correspondences with 50% outliers, and of the final pose refinement.
+#include <algorithm>
 #include <random>
 #include <vector>
 
 #include <benchmark/benchmark.h>
+#include <opengv/absolute_pose/CentralAbsoluteAdapter.hpp>
+#include <opengv/absolute_pose/methods.hpp>
 
 #include "geometry/absolute_pose_estimators.h"
 #include "geometry/pose_refinement.h"
@@ -40,6 +43,90 @@ void BM_P3P(benchmark::State& state) {
 }
 BENCHMARK(BM_P3P);
 
+// OpenGV's P3P solvers on the same problems (solutions include non-solving ones, see
+// tests/geometry/opengv_oracle_test.cc).
+template <bool kGao>
+void BM_P3P_OpenGv(benchmark::State& state) {
+  std::mt19937_64 rng(1);
+  std::vector<opengv::absolute_pose::CentralAbsoluteAdapter> adapters;
+  std::vector<opengv::bearingVectors_t> bearings(kNumProblems);
+  std::vector<opengv::points_t> points(kNumProblems);
+  for (int p = 0; p < kNumProblems; ++p) {
+    const CameraPose truth = RandomPose(rng);
+    for (int i = 0; i < 3; ++i) {
+      points[p].push_back(RandomVisiblePoint(truth, 0.6, rng));
+      bearings[p].push_back(truth.Transform(points[p].back()).normalized());
+    }
+  }
+  for (int p = 0; p < kNumProblems; ++p) adapters.emplace_back(bearings[p], points[p]);
+  int p = 0;
+  for (auto _ : state) {
+    if constexpr (kGao) {
+      benchmark::DoNotOptimize(opengv::absolute_pose::p3p_gao(adapters[p]));
+    } else {
+      benchmark::DoNotOptimize(opengv::absolute_pose::p3p_kneip(adapters[p]));
+    }
+    p = (p + 1) % kNumProblems;
+  }
+}
+BENCHMARK(BM_P3P_OpenGv<false>)->Name("BM_P3P_OpenGvKneip");
+BENCHMARK(BM_P3P_OpenGv<true>)->Name("BM_P3P_OpenGvGao");
+
+// What a P3P solver costs RANSAC per sample: solve, then score every returned pose on 100
+// correspondences (reprojection error < 4 px at f = 1000). OpenGV's Kneip returns poses that do
+// not solve the sample (tests/geometry/opengv_oracle_test.cc); RANSAC cannot tell and scores them.
+template <bool kKneip>
+void BM_P3PSolveAndScore(benchmark::State& state) {
+  constexpr int kPoints = 100;
+  std::mt19937_64 rng(4);
+  std::vector<std::vector<Eigen::Vector3d>> points(kNumProblems);
+  std::vector<std::vector<Eigen::Vector2d>> pixels(kNumProblems);
+  std::vector<opengv::bearingVectors_t> bearings(kNumProblems);
+  for (int p = 0; p < kNumProblems; ++p) {
+    const CameraPose truth = RandomPose(rng);
+    for (int i = 0; i < kPoints; ++i) {
+      points[p].push_back(RandomVisiblePoint(truth, 0.6, rng));
+      pixels[p].push_back(Project(truth, 1000.0, points[p].back()));
+      if (i < 3) bearings[p].push_back(truth.Transform(points[p].back()).normalized());
+    }
+  }
+  std::vector<opengv::points_t> samples(kNumProblems);
+  std::vector<opengv::absolute_pose::CentralAbsoluteAdapter> adapters;
+  for (int p = 0; p < kNumProblems; ++p) samples[p].assign(points[p].begin(), points[p].begin() + 3);
+  for (int p = 0; p < kNumProblems; ++p) adapters.emplace_back(bearings[p], samples[p]);
+  std::vector<CameraPose> poses;
+  poses.reserve(8);
+  size_t num_poses = 0, num_solves = 0;
+  int p = 0;
+  for (auto _ : state) {
+    poses.clear();
+    if constexpr (kKneip) {
+      for (const auto& t : opengv::absolute_pose::p3p_kneip(adapters[p])) {
+        CameraPose pose;
+        pose.rotation = t.block<3, 3>(0, 0).transpose();
+        pose.translation = -pose.rotation * t.col(3);
+        poses.push_back(pose);
+      }
+    } else {
+      SolveP3P(bearings[p].data(), samples[p].data(), &poses);
+    }
+    int inliers = 0;
+    for (const CameraPose& pose : poses) {
+      for (int i = 0; i < kPoints; ++i) {
+        const Eigen::Vector3d x = pose.Transform(points[p][i]);
+        inliers += x.z() > 0.0 && (1000.0 * x.head<2>() / x.z() - pixels[p][i]).squaredNorm() < 16.0;
+      }
+    }
+    benchmark::DoNotOptimize(inliers);
+    num_poses += poses.size();
+    ++num_solves;
+    p = (p + 1) % kNumProblems;
+  }
+  state.counters["poses_per_sample"] = static_cast<double>(num_poses) / std::max<size_t>(1, num_solves);
+}
+BENCHMARK(BM_P3PSolveAndScore<false>)->Name("BM_P3PSolveAndScore_Ours");
+BENCHMARK(BM_P3PSolveAndScore<true>)->Name("BM_P3PSolveAndScore_OpenGvKneip");
+
 void BM_P4Pf(benchmark::State& state) {
   std::mt19937_64 rng(2);
   std::vector<std::array<Eigen::Vector2d, 4>> points2d(kNumProblems);
@@ -55,14 +142,16 @@ void BM_P4Pf(benchmark::State& state) {
   std::vector<double> focals;
   poses.reserve(8);
   focals.reserve(8);
-  const P4PfOptions options;
+  P4PfOptions options;
+  options.method = state.range(0) == 0 ? P4PfMethod::kHiddenVariable : P4PfMethod::kMacaulay;
+  state.SetLabel(state.range(0) == 0 ? "hidden variable" : "Macaulay");
   int p = 0;
   for (auto _ : state) {
     benchmark::DoNotOptimize(SolveP4Pf(points2d[p].data(), points3d[p].data(), options, &poses, &focals));
     p = (p + 1) % kNumProblems;
   }
 }
-BENCHMARK(BM_P4Pf);
+BENCHMARK(BM_P4Pf)->Arg(0)->Arg(1);
 
 struct Data {
   std::vector<Eigen::Vector2d> points2d;

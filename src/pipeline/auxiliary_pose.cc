@@ -6,18 +6,46 @@
 
 namespace cpfloc {
 
-RansacOptions AuxiliaryRansacOptions(const PoseStageOptions& options) {
+namespace {
+
+// The aux pose of one RANSAC run; false (and `failure` recorded) when it found none.
+bool TakeRansacResult(const AbsolutePoseResult& aux, double focal, const char* failure,
+                      AuxiliaryPose* result) {
+  result->iterations = aux.stats.iterations;
+  result->lo_runs = aux.stats.num_lo_runs;
+  if (!aux.success) {
+    result->failure_reason = failure;
+    return false;
+  }
+  result->success = true;
+  result->cam_from_local = aux.cam_from_world;
+  result->focal = focal;
+  result->num_inliers = aux.num_inliers;
+  return true;
+}
+
+}  // namespace
+
+RansacOptions PoseStageRansacOptions(const PoseStageOptions& options, uint32_t iterations) {
   RansacOptions ransac;
-  ransac.max_iterations = options.auxiliary_ransac_iterations;
+  ransac.max_iterations = iterations;
   ransac.confidence = std::min(options.ransac_confidence, 1.0 - 1e-12);
-  if (options.ransac_confidence >= 1.0) ransac.min_iterations = options.auxiliary_ransac_iterations;
+  if (options.ransac_confidence >= 1.0) ransac.min_iterations = iterations;
   ransac.seed = options.ransac_seed;
   ransac.enable_local_optimization = options.local_optimization;
+  ransac.scoring = options.msac_scoring ? RansacScoring::kMsac : RansacScoring::kInlierCount;
+  return ransac;
+}
+
+RansacOptions AuxiliaryRansacOptions(const PoseStageOptions& options) {
+  RansacOptions ransac = PoseStageRansacOptions(options, options.auxiliary_ransac_iterations);
+  ransac.deduplicate_hypotheses = options.deduplicate_hypotheses;
   return ransac;
 }
 
 StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> points2d,
                                               std::span<const Eigen::Vector3d> points3d,
+                                              std::span<const uint32_t> keypoint_ids,
                                               std::optional<double> known_focal,
                                               double max_image_dimension,
                                               const PoseStageOptions& options) {
@@ -32,16 +60,9 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
   if (known_focal) {
     CPFLOC_ASSIGN_OR_RETURN(const AbsolutePoseResult aux,
                             EstimateAbsolutePose(points2d, points3d, *known_focal, ransac,
-                                                 options.auxiliary_inlier_threshold_px));
-    result.iterations = aux.stats.iterations;
-    if (!aux.success) {
-      result.failure_reason = "auxiliary pose: RANSAC found no pose with inliers";
-      return result;
-    }
-    result.success = true;
-    result.cam_from_local = aux.cam_from_world;
-    result.focal = *known_focal;
-    result.num_inliers = aux.num_inliers;
+                                                 options.auxiliary_inlier_threshold_px,
+                                                 keypoint_ids));
+    TakeRansacResult(aux, *known_focal, "auxiliary pose: RANSAC found no pose with inliers", &result);
     return result;
   }
 
@@ -57,19 +78,15 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
   }
   CPFLOC_ASSIGN_OR_RETURN(AbsolutePoseResult aux,
                           EstimateAbsolutePoseUnknownFocal(points2d, points3d, p4pf, ransac,
-                                                           options.auxiliary_inlier_threshold_px));
-  result.iterations = aux.stats.iterations;
-  if (!aux.success) {
-    result.failure_reason = "auxiliary pose: P4Pf RANSAC found no pose with inliers";
+                                                           options.auxiliary_inlier_threshold_px,
+                                                           keypoint_ids));
+  if (!TakeRansacResult(aux, aux.focal, "auxiliary pose: P4Pf RANSAC found no pose with inliers", &result)) {
     return result;
   }
-  result.success = true;
-  result.cam_from_local = aux.cam_from_world;
-  result.focal = aux.focal;
-  result.num_inliers = aux.num_inliers;
   if (options.principal_focal_length) {
     const PoseHypothesis* principal = PrincipalFocalHypothesis(
-        aux.hypotheses, options.pfl_inlier_ratio, options.pfl_num_hypotheses);
+        aux.hypotheses, options.pfl_inlier_ratio, options.pfl_num_hypotheses,
+        options.pfl_lower_median ? EvenMedian::kLower : EvenMedian::kMoreInliers);
     if (principal != nullptr) {
       result.cam_from_local = principal->cam_from_world;
       result.focal = principal->focal;

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <optional>
 #include <span>
 #include <string>
@@ -25,19 +26,26 @@ struct AuxiliaryPose {
   double focal = 0.0;          // the known focal, or f: the principal focal length
   size_t num_inliers = 0;      // of the chosen hypothesis
   size_t iterations = 0;       // RANSAC samples drawn
+  size_t lo_runs = 0;          // LO-RANSAC refinements
   // Unknown focal with PFL: the hypotheses PFL chose from, most inliers first.
   std::vector<PoseHypothesis> hypotheses;
 };
+
+// What both RANSAC stages (steps 9 and 11) share: `iterations`, early stopping (or the paper's
+// fixed count at ransac_confidence 1), seed, LO and scoring.
+RansacOptions PoseStageRansacOptions(const PoseStageOptions& options, uint32_t iterations);
 
 // The RANSAC options of step 9 (without the PFL additions, which depend on the focal mode).
 RansacOptions AuxiliaryRansacOptions(const PoseStageOptions& options);
 
 // points2d: centred pixels (undistorted when the camera is known); points3d: the same matches'
-// points in the local frame. `known_focal`: P3P with it; none: P4Pf with a focal in
-// options.FocalRangePx(max_image_dimension), then PFL when enabled.
-// A query that yields no pose is success == false; errors are invalid inputs only.
+// points in the local frame; keypoint_ids: each match's query keypoint (a keypoint matched to
+// several points is never sampled twice in one minimal sample), or empty. `known_focal`: P3P
+// with it; none: P4Pf with a focal in options.FocalRangePx(max_image_dimension), then PFL when
+// enabled. A query that yields no pose is success == false; errors are invalid inputs only.
 StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> points2d,
                                               std::span<const Eigen::Vector3d> points3d,
+                                              std::span<const uint32_t> keypoint_ids,
                                               std::optional<double> known_focal,
                                               double max_image_dimension,
                                               const PoseStageOptions& options);

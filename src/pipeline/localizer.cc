@@ -27,8 +27,10 @@ struct LocalizerScratch {
   std::vector<uint32_t> needed_keypoints;          // the query indices the pose stages read
   std::vector<Eigen::Vector2d> points2d;           // a stage's correspondences
   std::vector<Eigen::Vector3d> points3d;
+  std::vector<uint32_t> keypoint_ids;              // their query keypoints
   std::vector<Eigen::Vector2d> pool2d;             // the visibility pool's correspondences
   std::vector<Eigen::Vector3d> pool3d;
+  std::vector<uint32_t> pool_keypoint_ids;
 };
 
 LocalizerScratch& ThreadScratch() {
@@ -114,21 +116,25 @@ Status UndistortWithEstimatedFocal(const QueryView& query, double focal, Localiz
   return Status::Ok();
 }
 
-// The correspondences of `match_indices` (indices into cascade.matches): centred keypoints and
-// local-frame points.
+// The correspondences of `match_indices` (indices into cascade.matches): centred keypoints,
+// local-frame points and the keypoints' indices.
 void GatherCorrespondences(const CascadeResult& cascade, std::span<const uint32_t> match_indices,
                            const PointsView& points,
                            const std::vector<Eigen::Vector2d>& centred_keypoints,
                            std::vector<Eigen::Vector2d>* points2d,
-                           std::vector<Eigen::Vector3d>* points3d) {
+                           std::vector<Eigen::Vector3d>* points3d,
+                           std::vector<uint32_t>* keypoint_ids) {
   points2d->clear();
   points3d->clear();
+  keypoint_ids->clear();
   for (uint32_t m : match_indices) {
-    const Eigen::Vector2d& keypoint = centred_keypoints[cascade.matches[m].query_index];
+    const Match& match = cascade.matches[m];
+    const Eigen::Vector2d& keypoint = centred_keypoints[match.query_index];
     if (!keypoint.allFinite()) continue;  // undistortion failed: rejected (the geometry filter's
                                           // projection test drops such keypoints by itself)
     points2d->push_back(keypoint);
-    points3d->push_back(LocalPoint(points, cascade.matches[m].point_id));
+    points3d->push_back(LocalPoint(points, match.point_id));
+    keypoint_ids->push_back(match.query_index);
   }
 }
 
@@ -161,13 +167,6 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
                                 std::to_string(options.cascade.signature_bits) +
                                 "; the model has " + std::to_string(model_->signature_bits()));
   }
-  // The quantizer (and its copy of the centroids) is built once per localizer.
-  if (options.coarse_probes != options_.coarse_probes) {
-    return InvalidArgumentError("coarse_probes is " + std::to_string(options.coarse_probes) +
-                                "; this localizer quantizes with " +
-                                std::to_string(options_.coarse_probes) +
-                                " (fixed when the model is loaded)");
-  }
   CPFLOC_RETURN_IF_ERROR(ValidateQuery(query, options.max_features, options.max_image_dimension));
 
   // The request's camera, validated once; the pose stages use its focal unless the focal is
@@ -196,11 +195,22 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   Timer step;
   scratch.words.resize(n);
   scratch.signatures.resize(n * embedder_.words_per_signature());
-  CPFLOC_RETURN_IF_ERROR(quantizer_.AssignBatch(query.descriptors, n, scratch.words, &scratch.quantizer));
+  // The quantizer (and its copy of the centroids) is built once per localizer; the probes are
+  // the request's.
+  CPFLOC_RETURN_IF_ERROR(quantizer_.AssignBatch(query.descriptors, n, scratch.words,
+                                                &scratch.quantizer, options.coarse_probes));
   result.pose.quantization_ms = step.ElapsedMs();
   step.Restart();
   CPFLOC_RETURN_IF_ERROR(embedder_.ComputeSignatures(scratch.words, query.descriptors, n, scratch.signatures));
   result.pose.embedding_ms = step.ElapsedMs();
+  // An all-zero row is no descriptor (ValidateQuery allows a few): it matches nothing.
+  size_t num_zero_descriptors = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (IsZeroDescriptor(query.descriptors.data() + i * 128)) {
+      scratch.words[i] = kNoWord;
+      ++num_zero_descriptors;
+    }
+  }
 
   // Steps 2-8.
   const CascadeQuery cascade_query{scratch.words, scratch.signatures, query.keypoints_xy,
@@ -209,6 +219,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   CPFLOC_RETURN_IF_ERROR(RunFilterCascade(model_->inverted_file(), model_->visibility(),
                                           cascade_query, options.cascade, scratch.cascade, cascade));
   result.cascade = cascade.diagnostics;
+  result.cascade.num_zero_descriptors = num_zero_descriptors;
 
   // Steps 9-11 and the refinement, each its own function (pipeline/auxiliary_pose.h,
   // geometry_filter.h, final_pose.h); this function only moves data between them.
@@ -229,14 +240,16 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   // Step 9: auxiliary pose on the QSR selection, with the principal focal length.
   step.Restart();
   GatherCorrespondences(cascade, cascade.selection, points, scratch.centred_keypoints,
-                        &scratch.points2d, &scratch.points3d);
+                        &scratch.points2d, &scratch.points3d, &scratch.keypoint_ids);
   std::optional<double> known_focal;
   if (camera) known_focal = camera->mean_focal();
   const double max_dimension = std::max(query.image_width, query.image_height);
   CPFLOC_ASSIGN_OR_RETURN(const AuxiliaryPose aux,
-                          EstimateAuxiliaryPose(scratch.points2d, scratch.points3d, known_focal,
-                                                max_dimension, po));
+                          EstimateAuxiliaryPose(scratch.points2d, scratch.points3d,
+                                                scratch.keypoint_ids, known_focal, max_dimension,
+                                                po));
   result.pose.auxiliary_iterations = aux.iterations;
+  result.pose.auxiliary_lo_runs = aux.lo_runs;
   if (!aux.success) return fail(aux.failure_reason);
   result.pose.auxiliary_inliers = aux.num_inliers;
   for (const auto& h : aux.hypotheses) {
@@ -257,7 +270,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   // Step 10: geometry-wise filter of the visibility pool under the aux pose.
   step.Restart();
   GatherCorrespondences(cascade, cascade.visibility_pool, points, scratch.centred_keypoints,
-                        &scratch.pool2d, &scratch.pool3d);
+                        &scratch.pool2d, &scratch.pool3d, &scratch.pool_keypoint_ids);
   const GeometryFilterResult filtered =
       FilterByGeometry(aux.cam_from_local, focal, scratch.pool2d, scratch.pool3d, po);
   result.pose.num_geometry_filtered = filtered.kept.size();
@@ -268,21 +281,29 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   step.Restart();
   scratch.points2d.clear();
   scratch.points3d.clear();
+  scratch.keypoint_ids.clear();
   for (uint32_t k : filtered.kept) {
     scratch.points2d.push_back(scratch.pool2d[k]);
     scratch.points3d.push_back(scratch.pool3d[k]);
+    scratch.keypoint_ids.push_back(scratch.pool_keypoint_ids[k]);
   }
   CPFLOC_ASSIGN_OR_RETURN(FinalPose final_pose,
-                          EstimateFinalPose(scratch.points2d, scratch.points3d, focal, po));
+                          EstimateFinalPose(scratch.points2d, scratch.points3d,
+                                            scratch.keypoint_ids, focal, po));
   result.pose.final_iterations = final_pose.iterations;
+  result.pose.final_lo_runs = final_pose.lo_runs;
   result.pose.final_pose_ms = step.ElapsedMs();
   if (!final_pose.success) return fail(final_pose.failure_reason);
 
   // Beyond the paper: refinement of the final pose (and of f when it was estimated).
   if (po.refine_final_pose) {
     step.Restart();
-    RefineFinalPose(scratch.points2d, scratch.points3d, po.refine_focal && !camera, po,
-                    &final_pose);
+    CPFLOC_ASSIGN_OR_RETURN(
+        const RefinementResult refinement,
+        RefineFinalPose(scratch.points2d, scratch.points3d, po.refine_focal && !camera,
+                        max_dimension, po, &final_pose));
+    result.pose.refined = refinement.kept;
+    result.pose.refinement_rejection = refinement.rejection;
     result.pose.refinement_ms = step.ElapsedMs();
   }
   result.pose.final_inliers = final_pose.inliers.size();

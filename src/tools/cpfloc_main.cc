@@ -111,11 +111,12 @@ void AddLocalizeCommand(CLI::App& app, cpfloc::LocalizeCommandOptions& o) {
                   "COLMAP-schema database of query features, or a folder of images")->required();
   cmd->add_option("--out", o.out_path, "Results: name qw qx qy qz tx ty tz (world->camera)")->required();
   cmd->add_option("--diagnostics", o.diagnostics_path, "Per-query diagnostics as JSON lines");
-  cmd->add_option("--preset", o.preset, "Parameter preset: dubrovnik, robotcar, aachen, sf0");
+  cmd->add_option("--preset", o.preset, "Parameter preset: dubrovnik, robotcar, aachen, sf0, paper (the paper exactly, docs/LOCALIZER.md)");
   cmd->add_option("--focal", o.focal, "known: the list's intrinsics; unknown: P4Pf + PFL; auto")
       ->check(CLI::IsMember({"known", "unknown", "auto"}));
   cmd->add_option("--threads", o.threads, "Queries localized in parallel");
-  cmd->add_option("--coarse-probes", o.coarse_probes, "Coarse vocabulary cells searched per descriptor");
+  cmd->add_option("--coarse-probes", o.coarse_probes,
+                  "Coarse vocabulary cells searched per descriptor (0: the preset's, 2; paper 4)");
   cmd->add_flag("!--no-verify-checksums", o.verify_checksums,
                 "Skip the CRC-32C pass over the model at load (structure is still validated)");
   cmd->add_option("--param", o.parameters,
@@ -157,7 +158,7 @@ void AddEvalCommand(CLI::App& app, cpfloc::EvalCommandOptions& o) {
   cmd->add_option("--images", o.images_dir, "Overlay: folder of the query images");
 }
 
-void AddCompareOptions(CLI::App* cmd, cpfloc::CompareCommandOptions& o) {
+void AddCompareOptions(CLI::App* cmd, cpfloc::CompareCommandOptions& o, bool both_focal_modes = false) {
   cmd->add_option("--model", o.model_path, "Prebuilt compact model (else built from --sparse/--database)");
   cmd->add_option("--sparse", o.sparse_dir, "COLMAP sparse model folder");
   cmd->add_option("--database", o.database_path, "COLMAP database of the map images");
@@ -165,8 +166,13 @@ void AddCompareOptions(CLI::App* cmd, cpfloc::CompareCommandOptions& o) {
   cmd->add_option("--features", o.features_path, "Query features database or image folder")->required();
   cmd->add_option("--reference", o.reference_path, "Reference poses of the queries")->required();
   cmd->add_option("--out-dir", o.out_dir, "Keep the model, results and diagnostics of every method here");
-  cmd->add_option("--preset", o.preset, "Parameter preset: dubrovnik, robotcar, aachen, sf0");
-  cmd->add_option("--focal", o.focal, "known, unknown or auto")->check(CLI::IsMember({"known", "unknown", "auto"}));
+  cmd->add_option("--preset", o.preset, "Parameter preset: dubrovnik, robotcar, aachen, sf0, paper (the paper exactly, docs/LOCALIZER.md)");
+  if (both_focal_modes) {
+    cmd->add_option("--focal", o.focal, "both (known, then unknown), known, unknown or auto")
+        ->check(CLI::IsMember({"both", "known", "unknown", "auto"}));
+  } else {
+    cmd->add_option("--focal", o.focal, "known, unknown or auto")->check(CLI::IsMember({"known", "unknown", "auto"}));
+  }
   cmd->add_option("--words", o.num_words, "Vocabulary size when building (0: automatic)");
   cmd->add_flag("--json", o.json, "Machine-readable output");
 }
@@ -221,6 +227,13 @@ int main(int argc, char** argv) {
       "ablation", "Baseline voting, without QSR, without PFL and the full method on the same queries");
   AddCompareOptions(ablation, ablation_options);
 
+  cpfloc::CompareCommandOptions deviations_options;
+  deviations_options.focal = "both";
+  auto* deviations = app.add_subcommand(
+      "deviations", "Each deviation of the default from the paper switched back alone, and the paper preset, "
+                    "on the same queries in both focal modes");
+  AddCompareOptions(deviations, deviations_options, /*both_focal_modes=*/true);
+
   cpfloc::ImportCommandOptions import_options;
   AddImportCommand(app, import_options);
 
@@ -239,6 +252,7 @@ int main(int argc, char** argv) {
   if (app.got_subcommand("eval")) return cpfloc::RunEvalCommand(eval_options);
   if (app.got_subcommand("compare")) return cpfloc::RunCompareCommand(compare_options);
   if (app.got_subcommand("ablation")) return cpfloc::RunAblationCommand(ablation_options);
+  if (app.got_subcommand("deviations")) return cpfloc::RunDeviationsCommand(deviations_options);
   if (app.got_subcommand("import")) return cpfloc::RunImportCommand(import_options);
   if (app.got_subcommand("synth")) return cpfloc::RunSynthCommand(synth_options, synth_out);
   return 2;

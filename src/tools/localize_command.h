@@ -30,7 +30,7 @@ struct LocalizeCommandOptions {
   double focal_prior_relative_sigma = 0.0;
   double min_focal_px = 0.0;
   double max_focal_px = 0.0;
-  uint32_t coarse_probes = 2;
+  uint32_t coarse_probes = 0;  // 0: the preset's
   std::vector<std::string> parameters;  // NAME=VALUE overrides, applied after the preset
 };
 

@@ -4,10 +4,13 @@ cpfloc_add_test(pipeline_tests
     localizer_castle_test.cc
     localizer_south_building_test.cc
     localizer_merged_map_test.cc
+    localizer_paper_preset_test.cc
     localizer_input_test.cc
     localizer_threads_test.cc
     localizer_diagnostics_test.cc
     localizer_ablation_test.cc
+    principal_focal_length_test.cc
+    final_pose_test.cc
     localize_cli_test.cc
   LIBS cpfloc_pipeline cpfloc_features cpfloc_build cpfloc_colmap GTest::gmock)
 # The CLI test runs the cpfloc binary.
