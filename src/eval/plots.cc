@@ -12,7 +12,8 @@ namespace {
 
 // Distinguishable line colours (BGR), cycled.
 const cv::Scalar kPalette[] = {{200, 80, 20},  {30, 30, 220}, {40, 160, 40},  {160, 40, 160},
-                               {0, 140, 230},  {120, 120, 0}, {90, 90, 90}};
+                               {0, 140, 230},  {120, 120, 0}, {90, 90, 90},  {180, 180, 40},
+                               {60, 60, 140},  {20, 200, 200}};
 
 Status WritePng(const cv::Mat& image, const std::string& png_path) {
   bool written = false;
@@ -105,6 +106,182 @@ Status WriteCumulativeErrorPlot(const std::vector<ErrorCurve>& curves,
                                                     [](double e) { return std::isfinite(e); })),
                   errors.size());
     cv::putText(image, label, {left + 50, ly}, font, 0.5, black, 1, cv::LINE_AA);
+  }
+  return WritePng(image, png_path);
+}
+
+namespace {
+
+// A "nice" tick step (1, 2 or 5 times a power of ten) giving about `count` ticks over `range`.
+double NiceStep(double range, int count) {
+  const double raw = range / std::max(1, count);
+  const double power = std::pow(10.0, std::floor(std::log10(raw)));
+  for (double factor : {1.0, 2.0, 5.0}) {
+    if (factor * power >= raw) return factor * power;
+  }
+  return 10.0 * power;
+}
+
+// Marker number `kind` (cycled) centred at p.
+void DrawMarker(cv::Mat& image, cv::Point p, int kind, const cv::Scalar& colour) {
+  const int r = 5;
+  switch (kind % 6) {
+    case 0: cv::circle(image, p, r, colour, cv::FILLED, cv::LINE_AA); break;
+    case 1: cv::rectangle(image, {p.x - r, p.y - r}, {p.x + r, p.y + r}, colour, cv::FILLED); break;
+    case 2: {
+      const std::vector<cv::Point> triangle = {{p.x, p.y - r - 1}, {p.x - r, p.y + r}, {p.x + r, p.y + r}};
+      cv::fillConvexPoly(image, triangle, colour, cv::LINE_AA);
+      break;
+    }
+    case 3: {
+      const std::vector<cv::Point> diamond = {{p.x, p.y - r - 1}, {p.x + r + 1, p.y}, {p.x, p.y + r + 1}, {p.x - r - 1, p.y}};
+      cv::fillConvexPoly(image, diamond, colour, cv::LINE_AA);
+      break;
+    }
+    case 4:
+      cv::line(image, {p.x - r, p.y - r}, {p.x + r, p.y + r}, colour, 2, cv::LINE_AA);
+      cv::line(image, {p.x - r, p.y + r}, {p.x + r, p.y - r}, colour, 2, cv::LINE_AA);
+      break;
+    default:
+      cv::circle(image, p, r, colour, 2, cv::LINE_AA);
+      break;
+  }
+}
+
+}  // namespace
+
+Status WriteLinePlot(const std::vector<LinePanel>& panels, const LinePlotOptions& o,
+                     const std::string& png_path) {
+  if (panels.empty()) return InvalidArgumentError("line plot: no panels");
+  if (!(o.y_max > o.y_min) || !std::isfinite(o.y_min) || !std::isfinite(o.y_max)) {
+    return InvalidArgumentError("line plot: y range [" + std::to_string(o.y_min) + ", " +
+                                std::to_string(o.y_max) + "] is not increasing");
+  }
+  if (o.panel_width < 300 || o.height < 300) {
+    return InvalidArgumentError("line plot: panel size " + std::to_string(o.panel_width) + "x" +
+                                std::to_string(o.height) + " is below 300x300");
+  }
+  // Every label gets one colour and marker across panels; x values shared by all panels.
+  std::vector<std::string> labels;
+  std::vector<double> xs;
+  for (const LinePanel& panel : panels) {
+    if (panel.series.empty()) return InvalidArgumentError("line plot: panel '" + panel.title + "' has no series");
+    for (const LineSeries& series : panel.series) {
+      if (series.x.size() != series.y.size()) {
+        return InvalidArgumentError("line plot: series '" + series.label + "' has " +
+                                    std::to_string(series.x.size()) + " x and " +
+                                    std::to_string(series.y.size()) + " y values");
+      }
+      if (std::find(labels.begin(), labels.end(), series.label) == labels.end()) labels.push_back(series.label);
+      for (double x : series.x) {
+        if (!std::isfinite(x) || (o.x_scale == AxisScale::kLog && x <= 0)) {
+          return InvalidArgumentError("line plot: series '" + series.label + "' has x = " +
+                                      std::to_string(x) + ", not allowed on this axis");
+        }
+        xs.push_back(x);
+      }
+    }
+  }
+  if (xs.empty()) return InvalidArgumentError("line plot: no points");
+  std::sort(xs.begin(), xs.end());
+  xs.erase(std::unique(xs.begin(), xs.end()), xs.end());
+
+  const int legend_columns = 3, legend_row_height = 24;
+  const int legend_rows = static_cast<int>((labels.size() + legend_columns - 1) / legend_columns);
+  const int header = 45, legend_height = 20 + legend_rows * legend_row_height;
+  const int width = o.panel_width * static_cast<int>(panels.size());
+  const int height = o.height + header + legend_height;
+  cv::Mat image(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  const cv::Scalar grid(225, 225, 225), black(0, 0, 0);
+  const int font = cv::FONT_HERSHEY_SIMPLEX;
+  cv::putText(image, o.title, {20, 30}, font, 0.7, black, 2, cv::LINE_AA);
+
+  // x -> [0, 1] on the axis.
+  double lo = xs.front(), hi = xs.back();
+  if (o.x_scale == AxisScale::kLog) { lo = std::log10(lo); hi = std::log10(hi); }
+  if (hi <= lo) { lo -= 0.5; hi += 0.5; }
+  auto axis_position = [&](double x) {
+    if (o.x_scale == AxisScale::kCategorical) {
+      const size_t i = static_cast<size_t>(std::lower_bound(xs.begin(), xs.end(), x) - xs.begin());
+      return (static_cast<double>(i) + 0.5) / static_cast<double>(xs.size());
+    }
+    const double v = o.x_scale == AxisScale::kLog ? std::log10(x) : x;
+    return 0.04 + 0.92 * (v - lo) / (hi - lo);
+  };
+  // Tick positions and labels.
+  std::vector<std::pair<double, std::string>> ticks;
+  if (o.x_scale == AxisScale::kCategorical) {
+    for (double x : xs) ticks.emplace_back(x, TickLabel(x));
+  } else if (o.x_scale == AxisScale::kLog) {
+    for (double decade = std::pow(10.0, std::ceil(lo - 1e-9)); std::log10(decade) <= hi + 1e-9; decade *= 10.0) {
+      ticks.emplace_back(decade, TickLabel(decade));
+    }
+    if (ticks.size() < 2) ticks = {{xs.front(), TickLabel(xs.front())}, {xs.back(), TickLabel(xs.back())}};
+  } else {
+    const double step = NiceStep(hi - lo, 6);
+    for (double t = std::ceil(lo / step - 1e-9) * step; t <= hi + 1e-9 * step; t += step) {
+      ticks.emplace_back(std::abs(t) < 1e-12 * step ? 0.0 : t, TickLabel(std::abs(t) < 1e-12 * step ? 0.0 : t));
+    }
+  }
+
+  for (size_t p = 0; p < panels.size(); ++p) {
+    const int x0 = static_cast<int>(p) * o.panel_width;
+    const int left = x0 + 70, right = x0 + o.panel_width - 25, top = header + 35, bottom = header + o.height - 60;
+    auto px = [&](double x) { return static_cast<int>(std::lround(left + axis_position(x) * (right - left))); };
+    auto py = [&](double y) {
+      const double t = (std::clamp(y, o.y_min, o.y_max) - o.y_min) / (o.y_max - o.y_min);
+      return static_cast<int>(std::lround(bottom - t * (bottom - top)));
+    };
+    for (const auto& [x, label] : ticks) {
+      cv::line(image, {px(x), top}, {px(x), bottom}, grid, 1);
+      cv::putText(image, label, {px(x) - 4 * static_cast<int>(label.size()), bottom + 20}, font, 0.45,
+                  black, 1, cv::LINE_AA);
+    }
+    for (int k = 0; k <= 10; ++k) {
+      const double y = o.y_min + (o.y_max - o.y_min) * k / 10.0;
+      cv::line(image, {left, py(y)}, {right, py(y)}, grid, 1);
+      const std::string label = TickLabel(y);
+      cv::putText(image, label, {left - 10 - 9 * static_cast<int>(label.size()), py(y) + 5}, font, 0.45,
+                  black, 1, cv::LINE_AA);
+    }
+    cv::rectangle(image, {left, top}, {right, bottom}, black, 1);
+    cv::putText(image, panels[p].title, {left, top - 10}, font, 0.6, black, 1, cv::LINE_AA);
+    cv::putText(image, o.x_label, {(left + right) / 2 - 4 * static_cast<int>(o.x_label.size()), bottom + 45},
+                font, 0.5, black, 1, cv::LINE_AA);
+    cv::putText(image, o.y_label, {x0 + 8, top - 32}, font, 0.45, black, 1, cv::LINE_AA);
+    // Curves, the first drawn thickest so that curves lying on top of each other stay visible.
+    for (const LineSeries& series : panels[p].series) {
+      const size_t c = static_cast<size_t>(std::find(labels.begin(), labels.end(), series.label) - labels.begin());
+      const cv::Scalar colour = kPalette[c % std::size(kPalette)];
+      const int thickness = std::max(1, 2 + static_cast<int>(labels.size() - c) / 2);
+      std::vector<size_t> order(series.x.size());
+      for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+      std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return series.x[a] < series.x[b]; });
+      std::vector<cv::Point> run;
+      auto flush = [&]() {
+        if (run.size() >= 2) cv::polylines(image, run, false, colour, thickness, cv::LINE_AA);
+        run.clear();
+      };
+      for (size_t i : order) {
+        if (!std::isfinite(series.y[i])) { flush(); continue; }
+        run.push_back({px(series.x[i]), py(series.y[i])});
+      }
+      flush();
+      for (size_t i : order) {
+        if (std::isfinite(series.y[i])) DrawMarker(image, {px(series.x[i]), py(series.y[i])}, static_cast<int>(c), colour);
+      }
+    }
+  }
+  // Legend band under the panels.
+  const int legend_top = header + o.height + 5;
+  const int column_width = width / legend_columns;
+  for (size_t c = 0; c < labels.size(); ++c) {
+    const cv::Scalar colour = kPalette[c % std::size(kPalette)];
+    const int lx = 20 + static_cast<int>(c % legend_columns) * column_width;
+    const int ly = legend_top + 12 + static_cast<int>(c / legend_columns) * legend_row_height;
+    cv::line(image, {lx, ly}, {lx + 34, ly}, colour, 3, cv::LINE_AA);
+    DrawMarker(image, {lx + 17, ly}, static_cast<int>(c), colour);
+    cv::putText(image, labels[c], {lx + 44, ly + 5}, font, 0.5, black, 1, cv::LINE_AA);
   }
   return WritePng(image, png_path);
 }

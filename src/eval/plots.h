@@ -31,6 +31,42 @@ struct CumulativePlotOptions {
 Status WriteCumulativeErrorPlot(const std::vector<ErrorCurve>& curves,
                                 const CumulativePlotOptions& options, const std::string& png_path);
 
+// Line plots of y against x, one curve per series, in one or more side-by-side panels sharing
+// the axes' ranges and a legend (e.g. localized share against a difficulty knob, one curve per
+// method, one panel per focal mode).
+enum class AxisScale {
+  kLinear,
+  kLog,          // x > 0
+  kCategorical,  // the distinct x values, equally spaced and labelled (uneven sweeps)
+};
+
+struct LineSeries {
+  std::string label;
+  std::vector<double> x;
+  std::vector<double> y;  // same size as x; a non-finite y leaves a gap
+};
+
+struct LinePanel {
+  std::string title;
+  std::vector<LineSeries> series;  // the same labels in every panel get the same colour
+};
+
+struct LinePlotOptions {
+  int panel_width = 640;
+  int height = 620;
+  std::string title;
+  std::string x_label;
+  std::string y_label;
+  AxisScale x_scale = AxisScale::kLinear;
+  double y_min = 0.0;
+  double y_max = 100.0;
+};
+
+// Errors: no panel or no series, sizes that disagree, a non-positive x on a log axis, a y range
+// that is not increasing, the PNG cannot be written.
+Status WriteLinePlot(const std::vector<LinePanel>& panels, const LinePlotOptions& options,
+                     const std::string& png_path);
+
 // Keypoints (x y pairs, COLMAP pixel convention) over the image at `image_path`: the keypoints
 // listed in `inlier_indices` as green circles, every other keypoint as a red dot. Errors: the
 // image cannot be read, an inlier index >= the number of keypoints, the PNG cannot be written.

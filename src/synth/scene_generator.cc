@@ -106,10 +106,17 @@ void RandomOutlierShape(Rng& rng, double* scale, double* orientation) {
   *orientation = rng.Uniform(-kPi, kPi);
 }
 
-// Descriptor of a keypoint in no track: a fresh generated vector, or, with real descriptors, the
-// RootSIFT of the sum of two real SIFT histograms (a patch holding two structures), so that it
-// resembles real features without duplicating any point's prototype.
-void OutlierDescriptor(const DescriptorSource& source, uint64_t seed, Rng& rng, uint8_t* out) {
+// Descriptor of a keypoint in no track: a real descriptor of another scene when the scene has an
+// outlier source; else a fresh generated vector, or, with real descriptors, the RootSIFT of the
+// sum of two real SIFT histograms (a patch holding two structures), so that it resembles real
+// features without duplicating any point's prototype.
+void OutlierDescriptor(const SyntheticScene& scene, uint64_t seed, Rng& rng, uint8_t* out) {
+  if (scene.outlier_descriptor_source != nullptr) {
+    const DescriptorSource& other = *scene.outlier_descriptor_source;
+    other.Prototype(rng.UniformIndex(other.num_real_descriptors()), seed, out);  // unchanged
+    return;
+  }
+  const DescriptorSource& source = *scene.descriptor_source;
   if (!source.uses_real_descriptors()) {
     GenerateRootSiftLike(rng, out);
     return;
@@ -545,7 +552,6 @@ void Generator::MakeQueries() {
   if (num_queries == 0) return;
   BuildPointGrid();
   const SynthCamera& camera = scene_.camera;
-  const DescriptorSource& source = *scene_.descriptor_source;
   const uint32_t wanted = static_cast<uint32_t>(
       std::llround(options_.features_per_query * (1.0 - options_.outlier_fraction)));
   Progress progress("synth: queries", num_queries);
@@ -632,7 +638,7 @@ void Generator::MakeQueries() {
       const Eigen::Vector2d xy(features_rng.Uniform(0.5, camera.width - 0.5),
                                features_rng.Uniform(0.5, camera.height - 0.5));
       FillKeypointRow(xy, scale, orientation, query.keypoints.data.data() + slot[j] * 6);
-      OutlierDescriptor(source, options_.seed, features_rng,
+      OutlierDescriptor(scene_, options_.seed, features_rng,
                         query.descriptors.data.data() + slot[j] * 128);
     }
     std::sort(query.true_correspondences.begin(), query.true_correspondences.end(),
@@ -653,6 +659,11 @@ Status Generator::Run() {
       return source.status().WithContext("SynthOptions.descriptor_source_db");
     }
     scene_.descriptor_source = std::make_shared<DescriptorSource>(std::move(source).value());
+  }
+  if (!options_.outlier_descriptor_source_db.empty()) {
+    auto source = LoadDescriptorSource(options_.outlier_descriptor_source_db, options_.seed);
+    if (!source.ok()) return source.status().WithContext("SynthOptions.outlier_descriptor_source_db");
+    scene_.outlier_descriptor_source = std::make_shared<DescriptorSource>(std::move(source).value());
   }
   MakeLayoutAndCameras();
   CPFLOC_RETURN_IF_ERROR(MakePoints());
@@ -682,7 +693,6 @@ StatusOr<ImageFeatures> MapImageFeatures(const SyntheticScene& scene, uint32_t i
   }
   const colmap::Image& image = it->second;
   const SynthOptions& options = scene.options;
-  const DescriptorSource& source = *scene.descriptor_source;
   const uint64_t num_points = scene.prototypes.size() / 128;
   const Eigen::Matrix3d rotation = image.cam_from_world_rotation.toRotationMatrix();
   const size_t total = image.points2D.size();
@@ -716,7 +726,7 @@ StatusOr<ImageFeatures> MapImageFeatures(const SyntheticScene& scene, uint32_t i
       double scale, orientation;
       RandomOutlierShape(rng, &scale, &orientation);
       FillKeypointRow(point2D.xy, scale, orientation, row);
-      OutlierDescriptor(source, options.seed, rng, descriptor);
+      OutlierDescriptor(scene, options.seed, rng, descriptor);
     }
   }
   return features;

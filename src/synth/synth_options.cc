@@ -104,8 +104,10 @@ std::string SynthOptionsToJson(const SynthOptions& o) {
   j["cameras_per_facade_metre"] = o.cameras_per_facade_metre;
   j["max_view_distance_m"] = o.max_view_distance_m;
   j["descriptor_source_db"] = o.descriptor_source_db;
+  j["outlier_descriptor_source_db"] = o.outlier_descriptor_source_db;
   j["seed"] = o.seed;
   j["binary"] = o.binary;
+  j["queries_only"] = o.queries_only;
   return j.dump(2) + "\n";
 }
 

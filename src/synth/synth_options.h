@@ -59,9 +59,20 @@ struct SynthOptions {
   // (and 90-degree rotated / mirrored variants of them) seed the prototypes, so that filtering
   // meets real descriptor statistics. Empty: generate RootSIFT-like vectors.
   std::string descriptor_source_db;
+  // Optional real COLMAP database of another scene whose descriptors, unchanged, are the
+  // descriptors of the keypoints in no track (queries and map images): clutter that is real but
+  // in no map. Empty: each is RootSIFT(a + b) of two source histograms (real source) or a
+  // generated vector. Measured on a castle-seeded 100k-point scene: blends add 0.07 step-2
+  // matches per outlier keypoint, real descriptors of another scene 0.10-0.13 (south_building,
+  // fountain), so blends are the easier clutter (docs/BENCHMARKS.md, hard benchmarks).
+  std::string outlier_descriptor_source_db;
 
   uint64_t seed = 1;
   bool binary = false;       // write the model as .bin instead of .txt
+  // Write only queries/ (and the options): new queries for a map written before with the same
+  // options except num_queries, features_per_query and outlier_fraction, which change neither
+  // the points nor their descriptor prototypes (so the map's model stays valid for them).
+  bool queries_only = false;
   uint32_t num_threads = 0;  // 0: hardware concurrency; the result does not depend on it
 
   // Names the first bad field, its value and the allowed range.

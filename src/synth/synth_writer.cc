@@ -169,6 +169,10 @@ std::string SynthReadme(const SyntheticScene& scene, const SynthOptions& options
         "prototypes: "
      << (options.descriptor_source_db.empty() ? std::string("generated RootSIFT-like vectors")
                                               : "real descriptors of " + options.descriptor_source_db)
+     << ". Keypoints in no track: "
+     << (options.outlier_descriptor_source_db.empty()
+             ? std::string("descriptors derived from the prototype source")
+             : "real descriptors of " + options.outlier_descriptor_source_db)
      << ".\n";
   return md.str();
 }
@@ -184,18 +188,22 @@ Status WriteAll(const SyntheticScene& scene, const SynthOptions& options, const 
   DatasetCounts counts;
   for (const auto& [id, point] : scene.reconstruction.points3D) counts.observations += point.track.size();
   const std::string map_dir = (root / "map").string();
-  {
-    Progress progress("synth: map model", 1);
-    CPFLOC_RETURN_IF_ERROR(options.binary
-                               ? colmap::WriteReconstructionBinary(scene.reconstruction, map_dir)
-                               : colmap::WriteReconstructionText(scene.reconstruction, map_dir));
-    progress.Advance();
+  if (options.queries_only) {
+    fs::remove(root / "map", ec);
+  } else {
+    {
+      Progress progress("synth: map model", 1);
+      CPFLOC_RETURN_IF_ERROR(options.binary
+                                 ? colmap::WriteReconstructionBinary(scene.reconstruction, map_dir)
+                                 : colmap::WriteReconstructionText(scene.reconstruction, map_dir));
+      progress.Advance();
+    }
+    std::string image_list;
+    for (const auto& [id, image] : scene.reconstruction.images) image_list += image.name + "\n";
+    CPFLOC_RETURN_IF_ERROR(WriteTextFile(root / "map" / "map_image_list.txt", image_list));
+    CPFLOC_RETURN_IF_ERROR(WriteMapDatabase(scene, options, root / "map" / "database.db", &counts));
+    counts.database_bytes = fs::file_size(root / "map" / "database.db", ec);
   }
-  std::string image_list;
-  for (const auto& [id, image] : scene.reconstruction.images) image_list += image.name + "\n";
-  CPFLOC_RETURN_IF_ERROR(WriteTextFile(root / "map" / "map_image_list.txt", image_list));
-  CPFLOC_RETURN_IF_ERROR(WriteMapDatabase(scene, options, root / "map" / "database.db", &counts));
-  counts.database_bytes = fs::file_size(root / "map" / "database.db", ec);
   CPFLOC_RETURN_IF_ERROR(WriteQueries(scene, root / "queries", &counts));
   *write_seconds = timer.ElapsedSeconds();
   CPFLOC_RETURN_IF_ERROR(WriteTextFile(root / "synth_options.json", SynthOptionsToJson(options)));

@@ -3,7 +3,8 @@
 //   order), map/map_image_list.txt,
 //   OUT/queries/{query_list.txt, queries_with_intrinsics.txt, reference_poses.txt,
 //   query_features.db, true_correspondences.txt},
-//   OUT/SYNTH.md and OUT/synth_options.json (options, seed, counts).
+//   OUT/SYNTH.md and OUT/synth_options.json (options, seed, counts). With
+//   SynthOptions::queries_only, no map/.
 #pragma once
 
 #include <string>

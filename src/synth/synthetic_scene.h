@@ -44,6 +44,9 @@ struct SyntheticScene {
   // Per point: 128 uint8 RootSIFT prototype, row point3D_id - 1.
   std::vector<uint8_t> prototypes;
   std::shared_ptr<const DescriptorSource> descriptor_source;
+  // Real descriptors of the keypoints in no track (SynthOptions::outlier_descriptor_source_db);
+  // null: outliers are derived from descriptor_source.
+  std::shared_ptr<const DescriptorSource> outlier_descriptor_source;
   std::vector<Block> blocks;
   std::vector<SyntheticQuery> queries;
   // Points whose prototype belongs to a repeated-structure group: [0, num_grouped_points).

@@ -5,26 +5,14 @@
 
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
-#include <functional>
-#include <iomanip>
 
-#include "baseline/full_descriptor_localizer.h"
 #include "build/model_builder.h"
-#include "colmap/pose_file.h"
-#include "colmap/query_list.h"
-#include "features/query_source.h"
+#include "comparison/method_runner.h"
 #include "model/inspect.h"
 #include "model/model.h"
-#include "model/model_writer.h"
-#include "pipeline/localizer.h"
-#include "pipeline/result_json.h"
-#include "tools/localize_command.h"
 
 namespace cpfloc {
 namespace {
-
-using LocalizeFn = std::function<StatusOr<LocalizationResult>(const QueryView&)>;
 
 // A folder removed when the comparison ends, unless it is the user's --out-dir.
 struct WorkDir {
@@ -79,91 +67,35 @@ StatusOr<std::shared_ptr<const Model>> OpenOrBuildModel(const CompareCommandOpti
   return Model::Open(path, open_options);
 }
 
-struct QuerySet {
-  std::vector<colmap::QueryEntry> entries;
-  std::vector<Query> queries;
-  std::vector<colmap::NamedPose> references;
-};
-
-StatusOr<QuerySet> LoadQueries(const CompareCommandOptions& o) {
-  QuerySet set;
-  CPFLOC_ASSIGN_OR_RETURN(set.entries, colmap::ReadQueryList(o.queries_path));
-  CPFLOC_ASSIGN_OR_RETURN(set.references, colmap::ReadPoseFile(o.reference_path));
-  CPFLOC_ASSIGN_OR_RETURN(const auto source, QuerySource::Open(o.features_path));
-  for (const auto& entry : set.entries) {
-    CPFLOC_ASSIGN_OR_RETURN(Query query, source->Load(entry));
-    set.queries.push_back(std::move(query));
+// Runs `variants` (in `o.focal`) on the queries, labels the reports and, with an out dir, writes
+// each method's results and diagnostics as `<slug>.txt` / `<slug>.jsonl`.
+StatusOr<std::vector<eval::EvaluationReport>> RunVariants(
+    const CompareCommandOptions& o, const std::vector<MethodVariant>& variants,
+    const std::vector<std::string>& labels, const std::vector<std::string>& slugs,
+    std::shared_ptr<const Model> model, std::shared_ptr<const FullDescriptorModel> baseline,
+    const std::string& out_dir) {
+  CPFLOC_ASSIGN_OR_RETURN(const FocalMode focal, ParseFocalMode(o.focal));
+  std::vector<std::unique_ptr<MethodLocalizer>> methods;
+  std::vector<const MethodLocalizer*> method_pointers;
+  for (const MethodVariant& variant : variants) {
+    CPFLOC_ASSIGN_OR_RETURN(auto method, MethodLocalizer::Create(variant, focal, model, baseline));
+    method_pointers.push_back(method.get());
+    methods.push_back(std::move(method));
   }
-  return set;
-}
-
-// Localizes every query, evaluates, and (with an out dir) writes `<slug>.txt` results and
-// `<slug>.jsonl` diagnostics in the format of `cpfloc localize`.
-StatusOr<eval::EvaluationReport> LocalizeAndEvaluate(const QuerySet& set, const LocalizeFn& localize,
-                                                     const std::string& label,
-                                                     const std::string& slug,
-                                                     const std::string& out_dir) {
-  std::vector<eval::ResultEntry> results;
-  std::map<std::string, eval::QueryDiagnostics> diagnostics;
-  std::ofstream results_file, diagnostics_file;
-  if (!out_dir.empty()) {
-    results_file.open(out_dir + "/" + slug + ".txt");
-    diagnostics_file.open(out_dir + "/" + slug + ".jsonl");
-    if (!results_file || !diagnostics_file) {
-      return FailedPreconditionError("cannot write results into '" + out_dir + "'");
-    }
-    results_file << std::setprecision(17);
+  CPFLOC_ASSIGN_OR_RETURN(const QuerySet set, LoadQuerySet(o.queries_path, o.features_path, o.reference_path));
+  CPFLOC_ASSIGN_OR_RETURN(std::vector<MethodOutcome> outcomes, RunMethods(method_pointers, set));
+  std::vector<eval::EvaluationReport> reports;
+  for (size_t m = 0; m < outcomes.size(); ++m) {
+    if (!out_dir.empty()) CPFLOC_RETURN_IF_ERROR(WriteMethodOutputs(set, outcomes[m], out_dir, slugs[m]));
+    outcomes[m].report.label = labels[m];
+    reports.push_back(std::move(outcomes[m].report));
   }
-  for (size_t i = 0; i < set.entries.size(); ++i) {
-    const std::string& name = set.entries[i].name;
-    CPFLOC_ASSIGN_OR_RETURN(const LocalizationResult r, localize(set.queries[i].view()));
-    eval::ResultEntry entry;
-    entry.name = name;
-    entry.localized = r.success;
-    entry.failure_reason = r.failure_reason;
-    entry.cam_from_world_rotation = r.cam_from_world_rotation;
-    entry.cam_from_world_translation = r.cam_from_world_translation;
-    results.push_back(entry);
-    eval::QueryDiagnostics d;
-    d.name = name;
-    d.success = r.success;
-    d.num_inliers = r.num_inliers;
-    d.total_ms = r.pose.total_ms;
-    diagnostics[name] = d;
-    if (results_file.is_open()) {
-      const auto& q = r.cam_from_world_rotation;
-      const auto& t = r.cam_from_world_translation;
-      if (r.success) {
-        results_file << name << " " << q.w() << " " << q.x() << " " << q.y() << " " << q.z()
-                     << " " << t.x() << " " << t.y() << " " << t.z() << "\n";
-      } else {
-        results_file << "# FAILED " << name << ": " << r.failure_reason << "\n";
-      }
-      nlohmann::json j;
-      j["name"] = name;
-      j.update(LocalizationResultToJson(r, true));
-      diagnostics_file << j.dump() << "\n";
-    }
-  }
-  std::vector<std::string> names;
-  for (const auto& e : set.entries) names.push_back(e.name);
-  CPFLOC_ASSIGN_OR_RETURN(eval::EvaluationReport report,
-                          eval::Evaluate(results, set.references, &diagnostics, names,
-                                         eval::EvaluationOptions{}, label));
-  report.label = label;
-  return report;
+  return reports;
 }
 
 int Fail(const char* command, const Status& status) {
   std::fprintf(stderr, "cpfloc %s: %s\n", command, status.ToString().c_str());
   return 1;
-}
-
-LocalizeCommandOptions SwitchesFrom(const CompareCommandOptions& o) {
-  LocalizeCommandOptions switches;
-  switches.preset = o.preset;
-  switches.focal = o.focal;
-  return switches;
 }
 
 std::string Percent(double part, double whole) {
@@ -187,15 +119,13 @@ StatusOr<ComparisonReport> RunComparison(const CompareCommandOptions& o) {
                           BuildFullDescriptorModel(MakeBuildOptions(o, ""), content));
   auto baseline_shared = std::make_shared<const FullDescriptorModel>(std::move(baseline_model));
 
-  CPFLOC_ASSIGN_OR_RETURN(const LocalizerOptions localizer_options, MakeLocalizerOptions(SwitchesFrom(o)));
-  CPFLOC_ASSIGN_OR_RETURN(const auto localizer, Localizer::Create(model, localizer_options));
-  FullDescriptorOptions baseline_options;
-  baseline_options.ratio = o.ratio;
-  baseline_options.localizer = localizer_options;
-  CPFLOC_ASSIGN_OR_RETURN(const auto baseline,
-                          FullDescriptorLocalizer::Create(baseline_shared, baseline_options));
-  CPFLOC_ASSIGN_OR_RETURN(const QuerySet set, LoadQueries(o));
   const std::string out_dir = work->temporary ? std::string() : work->path;
+  const MethodVariant cpf{"cpf", MethodEngine::kCpf, o.preset, {}};
+  const MethodVariant full{"full_descriptors", MethodEngine::kFullDescriptors, o.preset,
+                           {"baseline_ratio=" + std::to_string(o.ratio)}};
+  CPFLOC_ASSIGN_OR_RETURN(std::vector<eval::EvaluationReport> reports,
+                          RunVariants(o, {cpf, full}, {"CPF (compact model)", "full descriptors (baseline)"},
+                                      {"cpf", "full_descriptors"}, model, baseline_shared, out_dir));
 
   ComparisonReport report;
   report.model_path = o.model_path.empty() ? (work->temporary ? "(temporary)" : work->path + "/model.cpfm")
@@ -215,14 +145,8 @@ StatusOr<ComparisonReport> RunComparison(const CompareCommandOptions& o) {
                                         report.baseline_memory.entry_point_id_bytes +
                                         report.baseline_memory.word_offset_bytes;
   report.num_points = model->num_points();
-  CPFLOC_ASSIGN_OR_RETURN(
-      report.compact,
-      LocalizeAndEvaluate(set, [&](const QueryView& q) { return localizer->Localize(q); },
-                          "CPF (compact model)", "cpf", out_dir));
-  CPFLOC_ASSIGN_OR_RETURN(
-      report.baseline,
-      LocalizeAndEvaluate(set, [&](const QueryView& q) { return baseline->Localize(q); },
-                          "full descriptors (baseline)", "full_descriptors", out_dir));
+  report.compact = std::move(reports[0]);
+  report.baseline = std::move(reports[1]);
   report.compact.model_bytes = report.compact_bytes;
   report.baseline.model_bytes = report.baseline_memory.total_bytes();
   return report;
@@ -277,32 +201,12 @@ int RunCompareCommand(const CompareCommandOptions& o) {
 StatusOr<std::vector<eval::EvaluationReport>> RunAblation(const CompareCommandOptions& o) {
   CPFLOC_ASSIGN_OR_RETURN(const auto work, MakeWorkDir(o.out_dir));
   CPFLOC_ASSIGN_OR_RETURN(const std::shared_ptr<const Model> model, OpenOrBuildModel(o, *work));
-  CPFLOC_ASSIGN_OR_RETURN(const QuerySet set, LoadQueries(o));
   const std::string out_dir = work->temporary ? std::string() : work->path;
-  struct Variant {
-    const char* label;
-    const char* slug;
-    void (*apply)(LocalizeCommandOptions&);
-  };
-  const Variant variants[] = {
-      {"baseline voting", "ablation_baseline_voting", [](LocalizeCommandOptions& s) { s.baseline_voting = true; }},
-      {"without QSR", "ablation_no_qsr", [](LocalizeCommandOptions& s) { s.no_qsr = true; }},
-      {"without PFL", "ablation_no_pfl", [](LocalizeCommandOptions& s) { s.no_pfl = true; }},
-      {"full method", "ablation_full", [](LocalizeCommandOptions&) {}},
-  };
-  std::vector<eval::EvaluationReport> reports;
-  for (const Variant& v : variants) {
-    LocalizeCommandOptions switches = SwitchesFrom(o);
-    v.apply(switches);
-    CPFLOC_ASSIGN_OR_RETURN(const LocalizerOptions options, MakeLocalizerOptions(switches));
-    CPFLOC_ASSIGN_OR_RETURN(const auto localizer, Localizer::Create(model, options));
-    CPFLOC_ASSIGN_OR_RETURN(
-        eval::EvaluationReport report,
-        LocalizeAndEvaluate(set, [&](const QueryView& q) { return localizer->Localize(q); },
-                            v.label, v.slug, out_dir));
-    reports.push_back(std::move(report));
-  }
-  return reports;
+  std::vector<MethodVariant> variants = Table6Variants();
+  for (MethodVariant& variant : variants) variant.preset = o.preset;
+  return RunVariants(o, variants, {"baseline voting", "without QSR", "without PFL", "full method"},
+                     {"ablation_baseline_voting", "ablation_no_qsr", "ablation_no_pfl", "ablation_full"},
+                     model, nullptr, out_dir);
 }
 
 int RunAblationCommand(const CompareCommandOptions& o) {

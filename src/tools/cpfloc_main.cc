@@ -11,6 +11,7 @@
 #include "tools/eval_command.h"
 #include "tools/import_command.h"
 #include "tools/localize_command.h"
+#include "tools/methods_command.h"
 #include "util/progress.h"
 
 namespace {
@@ -83,8 +84,13 @@ void AddSynthCommand(CLI::App& app, cpfloc::synth::SynthOptions& o, std::string&
   cmd->add_option("--outlier-fraction", o.outlier_fraction, "Fraction of keypoints in no track");
   cmd->add_option("--descriptor-source", o.descriptor_source_db,
                   "Real COLMAP database whose descriptors seed the prototypes");
+  cmd->add_option("--outlier-descriptor-source", o.outlier_descriptor_source_db,
+                  "Real COLMAP database (another scene) whose descriptors the keypoints in no track take");
   cmd->add_option("--seed", o.seed, "Random seed (the output is deterministic by seed)");
   cmd->add_flag("--binary", o.binary, "Write the COLMAP model as .bin instead of .txt");
+  cmd->add_flag("--queries-only", o.queries_only,
+                "Write only queries/: new queries (--queries, --features-per-query, --outlier-fraction) "
+                "for a map written with otherwise the same options");
   cmd->add_option("--threads", o.num_threads, "Threads (0: all cores; output does not depend on it)");
 }
 
@@ -149,6 +155,43 @@ void AddCompareOptions(CLI::App* cmd, cpfloc::CompareCommandOptions& o) {
   cmd->add_flag("--json", o.json, "Machine-readable output");
 }
 
+void AddMethodsCommand(CLI::App& app, cpfloc::MethodsCommandOptions& o) {
+  auto* cmd = app.add_subcommand(
+      "methods", "Several method variants on the same queries, per setting: curve records and tables");
+  cmd->add_option("--methods", o.method_files,
+                  "File of method lines: name cpf|full_descriptors preset [NAME=VALUE ...] (repeatable)");
+  cmd->add_option("--method", o.method_lines, "One method line (repeatable)");
+  cmd->add_option("--model", o.model_path, "Compact model")->required();
+  cmd->add_option("--sparse", o.sparse_dir, "Map reconstruction (for full_descriptors methods)");
+  cmd->add_option("--database", o.database_path, "Map database (for full_descriptors methods)");
+  cmd->add_option("--query-dir", o.query_dirs,
+                  "Folder with queries_with_intrinsics.txt, query_features.db, reference_poses.txt (repeatable)");
+  cmd->add_option("--queries", o.queries_path, "Query list (instead of --query-dir)");
+  cmd->add_option("--features", o.features_path, "Query features (instead of --query-dir)");
+  cmd->add_option("--reference", o.reference_path, "Reference poses (instead of --query-dir)");
+  cmd->add_option("--focal", o.focal_modes, "Focal modes, e.g. --focal known unknown")
+      ->check(CLI::IsMember({"known", "unknown", "auto"}));
+  cmd->add_option("--scene", o.scene, "Scene label of the records");
+  cmd->add_option("--knob", o.knob, "Knob label of the records");
+  cmd->add_option("--values", o.values, "Knob value per --query-dir, or per degradation");
+  cmd->add_option("--degrade", o.degrade, "Degrade one query set: keep_fraction or added_per_keypoint")
+      ->check(CLI::IsMember({"keep_fraction", "added_per_keypoint"}));
+  cmd->add_option("--distractors", o.distractors_path, "Database whose descriptors the added keypoints take");
+  cmd->add_option("--degradation-seed", o.degradation_seed, "Seed of the degradations");
+  cmd->add_flag("--stage-analysis", o.stage_analysis,
+                "Count the correct matches (by the reference pose) at every stage of the CPF methods");
+  cmd->add_option("--correct-threshold", o.correct_threshold_px,
+                  "Stage analysis: a match is correct within this many pixels of the reference projection");
+  cmd->add_option("--records", o.records_path, "Append the curve records here (JSON lines)");
+  cmd->add_option("--out-dir", o.out_dir, "Write every method's results and diagnostics here");
+}
+
+void AddCurvesCommand(CLI::App& app, cpfloc::CurvesCommandOptions& o) {
+  auto* cmd = app.add_subcommand("curves", "Breaking-point curves from curve records: PNG per knob, tables, TSV");
+  cmd->add_option("--records", o.records_paths, "Curve records of `cpfloc methods` (repeatable)")->required();
+  cmd->add_option("--out-dir", o.out_dir, "Folder for the PNGs, curves.md and curves.tsv")->required();
+}
+
 void AddImportCommand(CLI::App& app, cpfloc::ImportCommandOptions& o) {
   auto* cmd = app.add_subcommand("import", "Convert a Bundler or NVM reconstruction to COLMAP text + database");
   auto* bundler = cmd->add_option("--bundler", o.bundler_dir, "Folder with bundle.out (or bundle/bundle.out), list.txt, Lowe .key files");
@@ -203,6 +246,11 @@ int main(int argc, char** argv) {
   cpfloc::ImportCommandOptions import_options;
   AddImportCommand(app, import_options);
 
+  cpfloc::MethodsCommandOptions methods_options;
+  AddMethodsCommand(app, methods_options);
+  cpfloc::CurvesCommandOptions curves_options;
+  AddCurvesCommand(app, curves_options);
+
   CLI11_PARSE(app, argc, argv);
   spdlog::set_level(verbose ? spdlog::level::debug : quiet ? spdlog::level::warn : spdlog::level::info);
   if (quiet) cpfloc::Progress::SetQuiet(true);
@@ -214,6 +262,8 @@ int main(int argc, char** argv) {
   if (app.got_subcommand("compare")) return cpfloc::RunCompareCommand(compare_options);
   if (app.got_subcommand("ablation")) return cpfloc::RunAblationCommand(ablation_options);
   if (app.got_subcommand("import")) return cpfloc::RunImportCommand(import_options);
+  if (app.got_subcommand("methods")) return cpfloc::RunMethodsCommand(methods_options);
+  if (app.got_subcommand("curves")) return cpfloc::RunCurvesCommand(curves_options);
   if (app.got_subcommand("synth")) return cpfloc::RunSynthCommand(synth_options, synth_out);
   return 2;
 }

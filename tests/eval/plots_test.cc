@@ -50,6 +50,40 @@ TEST_F(PlotsTest, CumulativeCurveRejectsBadOptions) {
   EXPECT_FALSE(WriteCumulativeErrorPlot({}, {}, dir_ + "/x.png").ok());
 }
 
+TEST_F(PlotsTest, LinePlotDrawsEveryCurveInEveryPanel) {
+  const std::string path = dir_ + "/lines.png";
+  LinePlotOptions options;
+  options.x_scale = AxisScale::kCategorical;
+  const LineSeries a{"full", {0.01, 0.02, 0.05}, {100, 90, 40}};
+  const LineSeries b{"baseline", {0.01, 0.02, 0.05}, {100, 60, 10}};
+  ASSERT_TRUE(WriteLinePlot({{"known", {a, b}}, {"unknown", {b}}}, options, path).ok());
+  const cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
+  ASSERT_FALSE(image.empty());
+  EXPECT_EQ(image.cols, 2 * options.panel_width);
+  EXPECT_GT(image.rows, options.height);  // the title and the legend band
+  // "baseline" keeps the second palette colour in the right panel, where it is the only curve.
+  const cv::Mat left = image(cv::Rect(0, 0, options.panel_width, image.rows));
+  const cv::Mat right = image(cv::Rect(options.panel_width, 0, options.panel_width, image.rows));
+  EXPECT_GT(CountColour(left, {200, 80, 20}), 100);
+  EXPECT_GT(CountColour(left, {30, 30, 220}), 100);
+  EXPECT_GT(CountColour(right, {30, 30, 220}), 100);
+  EXPECT_EQ(CountColour(right, {200, 80, 20}), 0);
+}
+
+TEST_F(PlotsTest, LinePlotRejectsBadInput) {
+  LinePlotOptions options;
+  EXPECT_FALSE(WriteLinePlot({}, options, dir_ + "/x.png").ok());
+  EXPECT_FALSE(WriteLinePlot({{"p", {}}}, options, dir_ + "/x.png").ok());
+  EXPECT_FALSE(WriteLinePlot({{"p", {{"s", {1, 2}, {3}}}}}, options, dir_ + "/x.png").ok());
+  options.x_scale = AxisScale::kLog;
+  const Status log_of_zero = WriteLinePlot({{"p", {{"s", {0, 2}, {3, 4}}}}}, options, dir_ + "/x.png");
+  ASSERT_FALSE(log_of_zero.ok());
+  EXPECT_NE(log_of_zero.message().find("x = 0"), std::string::npos) << log_of_zero.ToString();
+  options.x_scale = AxisScale::kLinear;
+  options.y_max = options.y_min;
+  EXPECT_FALSE(WriteLinePlot({{"p", {{"s", {1, 2}, {3, 4}}}}}, options, dir_ + "/x.png").ok());
+}
+
 TEST_F(PlotsTest, OverlayMarksInliersGreenAndOthersRed) {
   const std::string image_path = dir_ + "/query.png";
   cv::imwrite(image_path, cv::Mat(200, 300, CV_8UC3, cv::Scalar(128, 128, 128)));

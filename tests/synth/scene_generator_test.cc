@@ -2,12 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <set>
 
 #include <gtest/gtest.h>
 
 #include "colmap/database.h"
 #include "colmap/reconstruction_io.h"
+#include "synth/descriptor_source.h"
+#include "synth/random.h"
 #include "test_support/datasets.h"
 #include "util/descriptor.h"
 #include "util/progress.h"
@@ -270,6 +273,121 @@ TEST_F(SceneGeneratorTest, RepeatedStructureMembersShareAPrototype) {
   // Members stand side by side on one façade.
   const auto& points = scene->reconstruction.points3D;
   EXPECT_LT((points.at(1).xyz - points.at(2).xyz).norm(), 10.0);
+}
+
+// `cpfloc synth --queries-only` pairs new queries with a map written before: the query knobs must
+// not move the points or change their descriptor prototypes.
+TEST_F(SceneGeneratorTest, QueryKnobsLeaveThePointsAndPrototypesUnchanged) {
+  SynthOptions options = SmallOptions();
+  auto base = GenerateScene(options);
+  options.outlier_fraction = 0.9;
+  options.features_per_query = 700;
+  options.num_queries = 5;
+  auto changed = GenerateScene(options);
+  ASSERT_TRUE(base.ok() && changed.ok());
+  EXPECT_EQ(base->prototypes, changed->prototypes);
+  ASSERT_EQ(base->reconstruction.points3D.size(), changed->reconstruction.points3D.size());
+  for (const auto& [id, point] : base->reconstruction.points3D) {
+    ASSERT_EQ(point.xyz, changed->reconstruction.points3D.at(id).xyz) << id;
+  }
+  for (const SyntheticQuery& query : changed->queries) {
+    EXPECT_EQ(query.keypoints.num_keypoints, 700u);
+    EXPECT_NEAR(double(query.true_correspondences.size()) / 700, 0.1, 0.01);
+  }
+}
+
+// The knob makes confusable descriptors: a query's observation of a group member is about as close
+// to the other members' prototypes as to its own, while an ungrouped point's observation is far
+// closer to its own prototype than to any other point's.
+TEST_F(SceneGeneratorTest, RepeatedStructureObservationsAreConfusable) {
+  SynthOptions options = SmallOptions();
+  options.repeated_structure_fraction = 0.5;
+  options.repeated_group_size = 4;
+  auto scene = GenerateScene(options);
+  ASSERT_TRUE(scene.ok());
+  const uint8_t* prototypes = scene->prototypes.data();
+  const uint64_t num_points = scene->prototypes.size() / 128;
+  double grouped_own = 0, grouped_other = 0, single_own = 0, single_other = 0;
+  int grouped = 0, single = 0;
+  for (const SyntheticQuery& query : scene->queries) {
+    for (size_t c = 0; c < query.true_correspondences.size(); c += 5) {  // a sample
+      const TrueCorrespondence& t = query.true_correspondences[c];
+      const uint64_t p = t.point3D_id - 1;
+      const uint8_t* observation = query.descriptors.data.data() + 128ull * t.keypoint_idx;
+      const double own = MeanL2(observation, prototypes + 128 * p);
+      double nearest_other = 1e9;
+      if (p < scene->num_grouped_points) {
+        const uint64_t first = p / 4 * 4;
+        for (uint64_t m = first; m < first + 4; ++m) {
+          if (m != p) nearest_other = std::min(nearest_other, MeanL2(observation, prototypes + 128 * m));
+        }
+        grouped_own += own;
+        grouped_other += nearest_other;
+        ++grouped;
+      } else if (single < 60) {
+        for (uint64_t m = 0; m < num_points; ++m) {
+          if (m != p) nearest_other = std::min(nearest_other, MeanL2(observation, prototypes + 128 * m));
+        }
+        single_own += own;
+        single_other += nearest_other;
+        ++single;
+      }
+    }
+  }
+  ASSERT_GT(grouped, 50);
+  ASSERT_GT(single, 50);
+  EXPECT_LT(grouped_other / grouped, 1.3 * grouped_own / grouped);
+  EXPECT_GT(single_other / single, 2.0 * single_own / single);
+}
+
+// Keypoints in no track take real descriptors of the outlier source, unchanged; tracked ones do not.
+TEST_F(SceneGeneratorTest, OutlierKeypointsTakeTheOutlierSourceDescriptors) {
+  const std::string dir = testing::MakeTempDir("cpfloc-synth-outliers");
+  const std::string db_path = dir + "/other.db";
+  std::set<std::string> rows;  // the 128 bytes of each row
+  {
+    auto database = colmap::FeatureDatabase::Create(db_path);
+    ASSERT_TRUE(database.ok()) << database.status().ToString();
+    colmap::Descriptors descriptors;
+    descriptors.num_descriptors = 40;
+    descriptors.data.resize(40 * 128);
+    Rng rng(99);
+    for (int i = 0; i < 40; ++i) {
+      GenerateRootSiftLike(rng, descriptors.data.data() + 128 * i);
+      rows.insert(std::string(descriptors.data.begin() + 128 * i, descriptors.data.begin() + 128 * (i + 1)));
+    }
+    ASSERT_TRUE((*database)->WriteImage({1, "other.jpg", 1}).ok());
+    ASSERT_TRUE((*database)->WriteDescriptors(1, descriptors).ok());
+  }
+  SynthOptions options = SmallOptions();
+  options.outlier_descriptor_source_db = db_path;
+  auto scene = GenerateScene(options);
+  ASSERT_TRUE(scene.ok()) << scene.status().ToString();
+  auto row_of = [](const std::vector<uint8_t>& data, size_t i) {
+    return std::string(data.begin() + 128 * i, data.begin() + 128 * (i + 1));
+  };
+  size_t outliers = 0;
+  for (const SyntheticQuery& query : scene->queries) {
+    std::set<uint32_t> tracked;
+    for (const TrueCorrespondence& t : query.true_correspondences) tracked.insert(t.keypoint_idx);
+    for (uint32_t k = 0; k < query.keypoints.num_keypoints; ++k) {
+      const bool from_source = rows.count(row_of(query.descriptors.data, k)) > 0;
+      EXPECT_EQ(from_source, tracked.count(k) == 0) << query.name << " keypoint " << k;
+      outliers += !tracked.count(k);
+    }
+  }
+  EXPECT_GT(outliers, 1000u);
+  auto features = MapImageFeatures(*scene, 3);
+  ASSERT_TRUE(features.ok());
+  const colmap::Image& image = scene->reconstruction.images.at(3);
+  for (size_t j = 0; j < image.points2D.size(); ++j) {
+    EXPECT_EQ(rows.count(row_of(features->descriptors.data, j)) > 0, image.points2D[j].point3D_id < 0) << j;
+  }
+  options.outlier_descriptor_source_db = dir + "/missing.db";
+  auto missing = GenerateScene(options);
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.status().message().find("outlier_descriptor_source_db"), std::string::npos);
+  std::filesystem::remove_all(dir);
 }
 
 TEST_F(SceneGeneratorTest, InvalidOptionsAreRejected) {

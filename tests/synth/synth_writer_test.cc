@@ -128,6 +128,26 @@ TEST_F(SynthWriterTest, WritesABinaryModelIntoAnEmptyExistingDirectory) {
   ExpectReadableDataset(*scene, out, colmap::ModelFormat::kBinary);
 }
 
+TEST_F(SynthWriterTest, QueriesOnlyWritesNoMap) {
+  SynthOptions options = TinyOptions();
+  options.queries_only = true;
+  options.features_per_query = 500;
+  const std::string out = root_ + "/queries_only";
+  ASSERT_TRUE(RunSynth(options, out).ok());
+  EXPECT_FALSE(fs::exists(out + "/map"));
+  auto poses = colmap::ReadPoseFile(out + "/queries/reference_poses.txt");
+  ASSERT_TRUE(poses.ok()) << poses.status().ToString();
+  EXPECT_EQ(poses->size(), options.num_queries);
+  auto database = colmap::FeatureDatabase::OpenReadOnly(out + "/queries/query_features.db");
+  ASSERT_TRUE(database.ok());
+  auto images = (*database)->ReadImages();
+  ASSERT_TRUE(images.ok());
+  ASSERT_EQ(images->size(), options.num_queries);
+  auto keypoints = (*database)->ReadKeypoints(images->front().image_id);
+  ASSERT_TRUE(keypoints.ok());
+  EXPECT_EQ(keypoints->num_keypoints, 500u);
+}
+
 TEST_F(SynthWriterTest, RefusesANonEmptyDirectoryAndLeavesItAlone) {
   const std::string out = root_ + "/busy";
   fs::create_directories(out);
