@@ -79,18 +79,20 @@ StatusOr<std::vector<MethodOutcome>> RunMethods(const std::vector<const MethodLo
   std::vector<MethodOutcome> outcomes(methods.size());
   for (size_t m = 0; m < methods.size(); ++m) {
     outcomes[m].method = methods[m];
-    outcomes[m].results.reserve(set.queries.size());
+    outcomes[m].results.resize(set.queries.size());
   }
   Progress progress("localizing (" + std::to_string(methods.size()) + " methods)",
                     set.queries.size() * methods.size());
   for (size_t i = 0; i < set.queries.size(); ++i) {
-    for (size_t m = 0; m < methods.size(); ++m) {
+    // The first method on a query pays for its cold caches: rotate who goes first.
+    for (size_t k = 0; k < methods.size(); ++k) {
+      const size_t m = (i + k) % methods.size();
       auto result = methods[m]->Localize(set.queries[i].view());
       if (!result.ok()) {
         return result.status().WithContext("query " + set.entries[i].name + ", method " +
                                            methods[m]->variant().name);
       }
-      outcomes[m].results.push_back(std::move(result).value());
+      outcomes[m].results[i] = std::move(result).value();
       progress.Advance();
     }
   }

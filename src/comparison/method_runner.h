@@ -69,7 +69,8 @@ struct MethodOutcome {
 };
 
 // Localizes every query with every method (query-major: all methods on query 0, then query 1,
-// ...), then evaluates each method. A malformed query is an error naming it and the method.
+// ..., the method going first rotating from query to query, so that latencies compare alike),
+// then evaluates each method. A malformed query is an error naming it and the method.
 StatusOr<std::vector<MethodOutcome>> RunMethods(const std::vector<const MethodLocalizer*>& methods,
                                                 const QuerySet& set);
 

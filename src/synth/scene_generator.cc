@@ -329,7 +329,12 @@ Status Generator::MakePoints() {
     if (failed.load(std::memory_order_relaxed)) return;
     Rng rng(StreamSeed(options_.seed, kTagPointUnit, unit));
     Status status;
-    if (unit < num_groups_) {
+    if (unit < num_groups_ && options_.repeated_layout == RepeatedLayout::kScattered) {
+      for (uint32_t k = 0; k < group_size && status.ok(); ++k) {
+        const uint64_t index = unit * group_size + k;
+        status = PlacePoint(index, rng, -1, 0, Eigen::Vector2d::Zero(), &samples_[index]);
+      }
+    } else if (unit < num_groups_) {
       const SynthCamera& camera = scene_.camera;
       const uint32_t reference = static_cast<uint32_t>(rng.UniformIndex(options_.num_images));
       const double usable = camera.width - 2 * margin_px_;
@@ -553,7 +558,7 @@ void Generator::MakeQueries() {
   BuildPointGrid();
   const SynthCamera& camera = scene_.camera;
   const uint32_t wanted = static_cast<uint32_t>(
-      std::llround(options_.features_per_query * (1.0 - options_.outlier_fraction)));
+      std::llround(options_.features_per_query * (1.0 - options_.EffectiveQueryOutlierFraction())));
   Progress progress("synth: queries", num_queries);
   ParallelFor(num_queries, threads_, &progress, [&](uint64_t q) {
     Rng rng(StreamSeed(options_.seed, kTagQuery, q));

@@ -28,6 +28,10 @@ const char* SynthCameraModelName(SynthCameraModel model) {
   return model == SynthCameraModel::kPinhole ? "PINHOLE" : "SIMPLE_RADIAL";
 }
 
+const char* RepeatedLayoutName(RepeatedLayout layout) {
+  return layout == RepeatedLayout::kScattered ? "scattered" : "side-by-side";
+}
+
 Status SynthOptions::Validate() const {
   // Limits keep the generator within memory (about 1 KB per point all told) and the geometry
   // meaningful; they are far above Dubrovnik's 1.89 M points / 6,044 images.
@@ -70,6 +74,9 @@ Status SynthOptions::Validate() const {
   if (!InRange(outlier_fraction, 0.0, 0.95)) {
     return RangeError("outlier_fraction", outlier_fraction, 0.0, 0.95);
   }
+  if (query_outlier_fraction >= 0.0 && !InRange(query_outlier_fraction, 0.0, 0.999)) {
+    return RangeError("query_outlier_fraction", query_outlier_fraction, 0.0, 0.999);
+  }
   if (!InRange(features_per_query, 1, 1000000)) {
     return RangeError("features_per_query", features_per_query, 1, 1000000);
   }
@@ -99,7 +106,9 @@ std::string SynthOptionsToJson(const SynthOptions& o) {
   j["repeated_structure_fraction"] = o.repeated_structure_fraction;
   j["repeated_group_size"] = o.repeated_group_size;
   j["repeated_prototype_noise"] = o.repeated_prototype_noise;
+  j["repeated_layout"] = RepeatedLayoutName(o.repeated_layout);
   j["outlier_fraction"] = o.outlier_fraction;
+  j["query_outlier_fraction"] = o.EffectiveQueryOutlierFraction();
   j["features_per_query"] = o.features_per_query;
   j["cameras_per_facade_metre"] = o.cameras_per_facade_metre;
   j["max_view_distance_m"] = o.max_view_distance_m;

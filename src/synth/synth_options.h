@@ -13,6 +13,14 @@ namespace cpfloc::synth {
 
 enum class SynthCameraModel { kSimpleRadial, kPinhole };
 
+// Where the members of a repeated-structure group stand.
+enum class RepeatedLayout {
+  kSideBySide,  // in one image row of one camera, on one façade: a row of identical windows
+  // Each member anywhere in the city, like singles: the same façade element on different
+  // buildings, so that a descriptor's lookalikes are seen by other images than its own point.
+  kScattered,
+};
+
 struct SynthOptions {
   // --- Size ---
   uint64_t num_points = 20000;     // 3D points, each observed by >= 2 map images
@@ -40,14 +48,19 @@ struct SynthOptions {
 
   // --- Ambiguity ---
   // Fraction of points in groups sharing nearly the same descriptor prototype (repetitive
-  // façades: a row of identical windows). Members of a group lie side by side on one façade.
+  // façades: a row of identical windows). Members stand as repeated_layout says.
   double repeated_structure_fraction = 0.1;
   uint32_t repeated_group_size = 6;  // points per group (>= 2)
+  RepeatedLayout repeated_layout = RepeatedLayout::kSideBySide;
   // Spread of the members' prototypes around the group's one; below descriptor_noise, so a
   // member's observations are about as close to the other members as to their own track.
   double repeated_prototype_noise = 0.006;
   // Fraction of each image's keypoints (map and queries) that are in no track (castle: 0.61).
   double outlier_fraction = 0.5;
+  // The queries' own fraction when >= 0 (up to 0.999: a query with 4,000 keypoints and 4 true
+  // ones); < 0: outlier_fraction. The map's fraction is bounded (0.95) because every map image
+  // would carry f / (1 - f) outliers per observation, which the model never reads.
+  double query_outlier_fraction = -1.0;
   uint32_t features_per_query = 4000;  // keypoints per query (true correspondences + outliers)
 
   // --- Scene layout: a grid of building blocks, cameras in the streets facing the façades ---
@@ -70,16 +83,20 @@ struct SynthOptions {
   uint64_t seed = 1;
   bool binary = false;       // write the model as .bin instead of .txt
   // Write only queries/ (and the options): new queries for a map written before with the same
-  // options except num_queries, features_per_query and outlier_fraction, which change neither
+  // options except num_queries, features_per_query and the outlier fractions, which change neither
   // the points nor their descriptor prototypes (so the map's model stays valid for them).
   bool queries_only = false;
   uint32_t num_threads = 0;  // 0: hardware concurrency; the result does not depend on it
 
   // Names the first bad field, its value and the allowed range.
   Status Validate() const;
+  double EffectiveQueryOutlierFraction() const {
+    return query_outlier_fraction >= 0.0 ? query_outlier_fraction : outlier_fraction;
+  }
 };
 
 const char* SynthCameraModelName(SynthCameraModel model);
+const char* RepeatedLayoutName(RepeatedLayout layout);  // "side-by-side", "scattered"
 
 // The options as a JSON object (written to synth_options.json).
 std::string SynthOptionsToJson(const SynthOptions& options);

@@ -81,7 +81,17 @@ void AddSynthCommand(CLI::App& app, cpfloc::synth::SynthOptions& o, std::string&
   cmd->add_option("--repeated-fraction", o.repeated_structure_fraction,
                   "Fraction of points in repeated-structure groups");
   cmd->add_option("--repeated-group-size", o.repeated_group_size, "Points per repeated group");
+  cmd->add_option_function<std::string>(
+         "--repeated-layout",
+         [&o](const std::string& v) {
+           o.repeated_layout = v == "scattered" ? cpfloc::synth::RepeatedLayout::kScattered
+                                                : cpfloc::synth::RepeatedLayout::kSideBySide;
+         },
+         "Repeated groups side-by-side (one façade, a row of windows) or scattered over the city")
+      ->check(CLI::IsMember({"side-by-side", "scattered"}));
   cmd->add_option("--outlier-fraction", o.outlier_fraction, "Fraction of keypoints in no track");
+  cmd->add_option("--query-outlier-fraction", o.query_outlier_fraction,
+                  "The queries' own fraction of keypoints in no track (up to 0.999; default: --outlier-fraction)");
   cmd->add_option("--descriptor-source", o.descriptor_source_db,
                   "Real COLMAP database whose descriptors seed the prototypes");
   cmd->add_option("--outlier-descriptor-source", o.outlier_descriptor_source_db,

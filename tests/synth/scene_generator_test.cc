@@ -275,6 +275,31 @@ TEST_F(SceneGeneratorTest, RepeatedStructureMembersShareAPrototype) {
   EXPECT_LT((points.at(1).xyz - points.at(2).xyz).norm(), 10.0);
 }
 
+// Scattered groups: the same prototypes, members spread over the city instead of one façade.
+TEST_F(SceneGeneratorTest, ScatteredRepeatedStructureSpreadsTheMembers) {
+  SynthOptions options = SmallOptions();
+  options.repeated_structure_fraction = 0.3;
+  options.repeated_group_size = 5;
+  auto side_by_side = GenerateScene(options);
+  options.repeated_layout = RepeatedLayout::kScattered;
+  auto scattered = GenerateScene(options);
+  ASSERT_TRUE(side_by_side.ok() && scattered.ok());
+  EXPECT_EQ(side_by_side->prototypes, scattered->prototypes);
+  // Member 1 to member 2 of each group, or (offset 5) a point of one group to one of the next.
+  auto median_distance = [](const SyntheticScene& scene, uint64_t offset) {
+    std::vector<double> distances;
+    const auto& points = scene.reconstruction.points3D;
+    for (uint64_t g = 0; g + 1 < scene.num_grouped_points / 5; ++g) {
+      distances.push_back((points.at(g * 5 + 1).xyz - points.at(g * 5 + 1 + offset).xyz).norm());
+    }
+    std::sort(distances.begin(), distances.end());
+    return distances[distances.size() / 2];
+  };
+  const double unrelated = median_distance(*scattered, 5);
+  EXPECT_LT(median_distance(*side_by_side, 1), 0.2 * unrelated);
+  EXPECT_NEAR(median_distance(*scattered, 1), unrelated, 0.3 * unrelated);
+}
+
 // `cpfloc synth --queries-only` pairs new queries with a map written before: the query knobs must
 // not move the points or change their descriptor prototypes.
 TEST_F(SceneGeneratorTest, QueryKnobsLeaveThePointsAndPrototypesUnchanged) {
@@ -294,6 +319,23 @@ TEST_F(SceneGeneratorTest, QueryKnobsLeaveThePointsAndPrototypesUnchanged) {
     EXPECT_EQ(query.keypoints.num_keypoints, 700u);
     EXPECT_NEAR(double(query.true_correspondences.size()) / 700, 0.1, 0.01);
   }
+  // The queries' own fraction goes beyond the map's limit and leaves the map as it was.
+  options = SmallOptions();
+  options.query_outlier_fraction = 0.99;
+  options.features_per_query = 4000;
+  auto cluttered = GenerateScene(options);
+  ASSERT_TRUE(cluttered.ok()) << cluttered.status().ToString();
+  EXPECT_EQ(base->prototypes, cluttered->prototypes);
+  for (const auto& [id, image] : base->reconstruction.images) {
+    EXPECT_EQ(image.points2D.size(), cluttered->reconstruction.images.at(id).points2D.size()) << id;
+  }
+  for (const SyntheticQuery& query : cluttered->queries) {
+    EXPECT_EQ(query.true_correspondences.size(), 40u) << query.name;
+  }
+  options.query_outlier_fraction = 0.9995;
+  auto too_many = GenerateScene(options);
+  ASSERT_FALSE(too_many.ok());
+  EXPECT_NE(too_many.status().message().find("query_outlier_fraction"), std::string::npos);
 }
 
 // The knob makes confusable descriptors: a query's observation of a group member is about as close

@@ -1,0 +1,121 @@
+#!/usr/bin/env bash
+# Breaking-point curves (docs/BENCHMARKS.md, "Hard benchmarks: breaking-point curves"): every
+# method of configs/hard_benchmark_methods.txt on the same queries in one process (`cpfloc
+# methods`), in both focal modes, one knob at a time from easy to failing:
+#   synthetic (100k points, 300 images, 100 queries, descriptors seeded from the castle):
+#     scene knobs (a scene and a model per value): descriptor noise, repeated-structure fraction
+#     and group size (scattered over the city), track length (at descriptor noise 0.11);
+#     query knobs (new queries for the base map, `cpfloc synth --queries-only`): outlier keypoint
+#     fraction (real descriptors of the fountain scene), keypoints per query;
+#   south_building (real): dropping keypoints, adding keypoints with real castle descriptors.
+# Then `cpfloc curves`: one PNG per knob, curves.md (tables), curves.tsv, in $out/curves.
+# Not run in CI. Running time: see docs/BENCHMARKS.md (about 2 h on the shared 2-core machine).
+# Usage: bash scripts/hard_benchmarks.sh [all|synth|south|report]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+what=${1:-all}
+build=${CPFLOC_BUILD_DIR:-build}
+data=${CPFLOC_DATASETS:-../shared/datasets}
+out=${CPFLOC_HARD_DIR:-out/hard_benchmarks}
+methods=${CPFLOC_METHODS:-configs/hard_benchmark_methods.txt}
+cpfloc="$build/src/tools/cpfloc"
+castle_db="$data/strecha_castle_p30/map/database.db"
+fountain_db="$data/strecha_fountain_p11/map/database.db"
+south="$data/south_building"
+mkdir -p "$out"
+SECONDS=0
+log() { echo "== [$(date +%T), ${SECONDS} s] $*" >&2; }
+
+# The medium synthetic scene every synthetic curve starts from: prototypes from the castle's
+# real descriptors, keypoints in no track with the fountain's real descriptors (clutter of
+# another scene), 4,000 keypoints per query (half of them in no track) unless a knob says.
+synth_size=(--points 100000 --images 300 --queries 100 --descriptor-source "$castle_db"
+            --outlier-descriptor-source "$fountain_db" --threads 2)
+keypoints() { [ "$1" = --features-per-query ] || echo "--features-per-query 4000"; }
+
+methods_run() {  # records_file, then `cpfloc methods` arguments
+  local records=$1; shift
+  "$cpfloc" -q methods --methods "$methods" --focal known unknown --stage-analysis \
+    --records "$records" "$@" >> "$out/methods.log"
+}
+
+# One scene and one model per value of a scene knob (about 260 MB each, deleted after use).
+scene_knob() {  # knob flag "fixed synth args" values...
+  local knob=$1 flag=$2 fixed=$3; shift 3
+  local dir="$out/scene"
+  for value in "$@"; do
+    rm -rf "$dir" "$dir.cpfm"
+    log "synth: $knob = $value"
+    # shellcheck disable=SC2086
+    "$cpfloc" -q synth --out "$dir" "${synth_size[@]}" $(keypoints "$flag") $fixed "$flag" "$value" > /dev/null
+    "$cpfloc" -q build --sparse "$dir/map" --database "$dir/map/database.db" --out "$dir.cpfm" \
+      --threads 2 > /dev/null
+    methods_run "$out/records_synth.jsonl" --model "$dir.cpfm" --sparse "$dir/map" \
+      --database "$dir/map/database.db" --query-dir "$dir/queries" --scene synth \
+      --knob "$knob" --values "$value"
+    rm -rf "$dir" "$dir.cpfm"
+  done
+}
+
+# New query sets for the base map, all localized in one process (one model, one baseline).
+query_knob() {  # knob flag "fixed synth args" values...
+  local knob=$1 flag=$2 fixed=$3; shift 3
+  local dirs=()
+  for value in "$@"; do
+    local dir="$out/queries_${knob}_$value"
+    rm -rf "$dir"
+    # shellcheck disable=SC2086
+    "$cpfloc" -q synth --out "$dir" "${synth_size[@]}" $(keypoints "$flag") $fixed "$flag" "$value" \
+      --queries-only > /dev/null
+    dirs+=(--query-dir "$dir/queries")
+  done
+  log "synth: $knob = $*"
+  methods_run "$out/records_synth.jsonl" --model "$out/base.cpfm" --sparse "$out/base/map" \
+    --database "$out/base/map/database.db" "${dirs[@]}" --scene synth --knob "$knob" --values "$@"
+  for value in "$@"; do rm -rf "$out/queries_${knob}_$value"; done
+}
+
+if [ "$what" = all ] || [ "$what" = synth ]; then
+  rm -f "$out/records_synth.jsonl"
+  rm -rf "$out/base" "$out/base.cpfm"
+  log "synth: base scene"
+  "$cpfloc" -q synth --out "$out/base" "${synth_size[@]}" $(keypoints none) > /dev/null
+  "$cpfloc" -q build --sparse "$out/base/map" --database "$out/base/map/database.db" \
+    --out "$out/base.cpfm" --threads 2 > /dev/null
+  query_knob query_outlier_fraction --query-outlier-fraction "" \
+    0.5 0.9 0.97 0.99 0.993 0.995 0.997 0.998
+  query_knob features_per_query --features-per-query "" 4000 1000 300 120 80 60 40 30
+  rm -rf "$out/base" "$out/base.cpfm"
+  scene_knob descriptor_noise --descriptor-noise "" 0.014 0.04 0.07 0.09 0.1 0.11 0.12 0.13 0.14 0.16
+  scene_knob repeated_structure_fraction --repeated-fraction "--repeated-layout scattered" \
+    0 0.5 0.8 0.9 0.95 1
+  scene_knob repeated_group_size --repeated-group-size \
+    "--repeated-layout scattered --repeated-fraction 1" 2 4 8 16 32
+  # At the default noise no track length breaks anything; near CPF's breaking noise it shows
+  # what longer tracks buy.
+  scene_knob mean_track_length --track-length "--descriptor-noise 0.11" 2 3 5 8
+  log "synth: done"
+fi
+
+if [ "$what" = all ] || [ "$what" = south ]; then
+  rm -f "$out/records_south.jsonl"
+  log "south_building: model"
+  "$cpfloc" -q build --sparse "$south/map" --database "$south/map/database.db" \
+    --out "$out/south_building.cpfm" > /dev/null
+  common=(--model "$out/south_building.cpfm" --sparse "$south/map" --database "$south/map/database.db"
+          --query-dir "$south/queries" --scene south_building)
+  log "south_building: keep_fraction"
+  methods_run "$out/records_south.jsonl" "${common[@]}" --knob keep_fraction \
+    --degrade keep_fraction --values 1 0.5 0.25 0.12 0.06 0.03 0.015
+  log "south_building: added_per_keypoint (castle descriptors)"
+  methods_run "$out/records_south.jsonl" "${common[@]}" --knob added_per_keypoint \
+    --degrade added_per_keypoint --distractors "$castle_db" --values 0 1 2 4 8 16 32
+  log "south_building: done"
+fi
+
+records=()
+for f in "$out"/records_synth.jsonl "$out"/records_south.jsonl; do
+  [ -f "$f" ] && records+=(--records "$f")
+done
+"$cpfloc" -q curves "${records[@]}" --out-dir "$out/curves" > /dev/null
+log "curves, tables and TSV in $out/curves (total ${SECONDS} s)"
