@@ -3,8 +3,8 @@
 # method of configs/hard_benchmark_methods.txt on the same queries in one process (`cpfloc
 # methods`), in both focal modes, one knob at a time from easy to failing:
 #   synthetic (100k points, 300 images, 100 queries, descriptors seeded from the castle):
-#     scene knobs (a scene and a model per value): descriptor noise, repeated-structure fraction
-#     and group size (scattered over the city), track length (at descriptor noise 0.11);
+#     scene knobs (a scene and a model per value): descriptor noise, repeated-structure fraction,
+#     group size and likeness (scattered over the city), track length (at descriptor noise 0.11);
 #     query knobs (new queries for the base map, `cpfloc synth --queries-only`): outlier keypoint
 #     fraction (real descriptors of the fountain scene), keypoints per query;
 #   south_building (real): dropping keypoints, adding keypoints with real castle descriptors.
@@ -91,6 +91,9 @@ if [ "$what" = all ] || [ "$what" = synth ]; then
     0 0.5 0.8 0.9 0.95 1
   scene_knob repeated_group_size --repeated-group-size \
     "--repeated-layout scattered --repeated-fraction 1" 2 4 8 16 32
+  # How alike a group's members are (0: identical lookalikes scattered over the city).
+  scene_knob repeated_prototype_noise --repeated-prototype-noise \
+    "--repeated-layout scattered --repeated-fraction 1 --repeated-group-size 8" 0.006 0.003 0.0015 0
   # At the default noise no track length breaks anything; near CPF's breaking noise it shows
   # what longer tracks buy.
   scene_knob mean_track_length --track-length "--descriptor-noise 0.11" 2 3 5 8

@@ -49,16 +49,24 @@ std::vector<double> Values(const std::vector<CurveRecord>& group) {
   return {values.begin(), values.end()};
 }
 
-// The value where the best method localizes the fewest queries (the hard end of the curve).
+// The hard end of a curve: the value where the best method localizes the fewest queries, then
+// where the methods' mean share is lowest; on a tie the larger value.
 double HardestValue(const std::vector<CurveRecord>& group, const std::string& focal) {
-  double hardest = group.front().setting.value, lowest_best = 2.0;
+  double hardest = group.front().setting.value;
+  std::pair<double, double> lowest{2.0, 2.0};
   for (double value : Values(group)) {
-    double best = -1.0;
+    double best = -1.0, sum = 0.0;
+    int count = 0;
     for (const CurveRecord& r : group) {
-      if (r.setting.value == value && r.focal == focal) best = std::max(best, r.localized_share());
+      if (r.setting.value != value || r.focal != focal) continue;
+      best = std::max(best, r.localized_share());
+      sum += r.localized_share();
+      ++count;
     }
-    if (best >= 0.0 && best < lowest_best) {
-      lowest_best = best;
+    if (count == 0) continue;
+    const std::pair<double, double> hardness{best, sum / count};
+    if (hardness <= lowest) {
+      lowest = hardness;
       hardest = value;
     }
   }

@@ -18,7 +18,8 @@ const cv::Scalar kPalette[] = {{200, 80, 20},  {30, 30, 220}, {40, 160, 40},  {1
 Status WritePng(const cv::Mat& image, const std::string& png_path) {
   bool written = false;
   try {
-    written = cv::imwrite(png_path, image);
+    // Maximum zlib compression: plots are flat colours, and some are kept in docs/.
+    written = cv::imwrite(png_path, image, {cv::IMWRITE_PNG_COMPRESSION, 9});
   } catch (const cv::Exception& e) {
     return FailedPreconditionError("cannot write PNG '" + png_path + "': " + e.what());
   }

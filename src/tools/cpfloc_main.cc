@@ -81,6 +81,8 @@ void AddSynthCommand(CLI::App& app, cpfloc::synth::SynthOptions& o, std::string&
   cmd->add_option("--repeated-fraction", o.repeated_structure_fraction,
                   "Fraction of points in repeated-structure groups");
   cmd->add_option("--repeated-group-size", o.repeated_group_size, "Points per repeated group");
+  cmd->add_option("--repeated-prototype-noise", o.repeated_prototype_noise,
+                  "Spread of a group's members around its prototype (0: identical lookalikes)");
   cmd->add_option_function<std::string>(
          "--repeated-layout",
          [&o](const std::string& v) {

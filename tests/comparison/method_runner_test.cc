@@ -238,6 +238,24 @@ TEST_F(MethodRunnerTest, FewerKeypointsLocalizeLess) {
   EXPECT_LT((*hard)[0].report.num_localized, (*hard)[0].report.num_queries) << "30 keypoints still localize all";
 }
 
+// coarse_probes is fixed per Localizer: a variant that changes it gets its own and quantizes
+// differently (issue 11's "probes 2 vs 4" is such a variant).
+TEST_F(MethodRunnerTest, CoarseProbesVariantGetsItsOwnLocalizer) {
+  auto two = MethodLocalizer::Create({"probes2", MethodEngine::kCpf, "dubrovnik", {}}, FocalMode::kKnown,
+                                     scene_->model, nullptr);
+  auto four = MethodLocalizer::Create({"probes4", MethodEngine::kCpf, "dubrovnik", {"coarse_probes=4"}},
+                                      FocalMode::kKnown, scene_->model, nullptr);
+  ASSERT_TRUE(two.ok() && four.ok());
+  EXPECT_EQ((*four)->options().coarse_probes, 4u);
+  auto outcomes = RunMethods({two->get(), four->get()}, scene_->queries);
+  ASSERT_TRUE(outcomes.ok()) << outcomes.status().ToString();
+  size_t differ = 0;
+  for (size_t i = 0; i < scene_->queries.queries.size(); ++i) {
+    differ += (*outcomes)[0].results[i].cascade.num_matches != (*outcomes)[1].results[i].cascade.num_matches;
+  }
+  EXPECT_GT(differ, 0u);
+}
+
 TEST_F(MethodRunnerTest, FullDescriptorsNeedTheBaselineModel) {
   const MethodVariant full{"fd", MethodEngine::kFullDescriptors, "dubrovnik", {}};
   auto method = MethodLocalizer::Create(full, FocalMode::kKnown, scene_->model, nullptr);
