@@ -10,10 +10,14 @@
 #   south_building (real): dropping keypoints, adding keypoints with real castle descriptors.
 # Then `cpfloc curves`: one PNG per knob, curves.md (tables), curves.tsv, in $out/curves.
 # Not run in CI. Running time: see docs/BENCHMARKS.md (about 2 h on the shared 2-core machine).
-# Usage: bash scripts/hard_benchmarks.sh [all|synth|south|report]
+# Usage: bash scripts/hard_benchmarks.sh [all|synth|south|report] [KNOB ...]
+#   KNOB ...: run only these knobs (e.g. repeated_prototype_noise); their records replace the
+#   knob's old ones in $out/records_*.jsonl, the other knobs' records are kept.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 what=${1:-all}
+shift || true
+only=("$@")
 build=${CPFLOC_BUILD_DIR:-build}
 data=${CPFLOC_DATASETS:-../shared/datasets}
 out=${CPFLOC_HARD_DIR:-out/hard_benchmarks}
@@ -25,6 +29,19 @@ south="$data/south_building"
 mkdir -p "$out"
 SECONDS=0
 log() { echo "== [$(date +%T), ${SECONDS} s] $*" >&2; }
+wanted() {  # knob: is it in the KNOB filter (or is there none)?
+  [ ${#only[@]} -eq 0 ] && return 0
+  local k; for k in "${only[@]}"; do [ "$k" = "$1" ] && return 0; done; return 1
+}
+# Start a records file: empty it, or (with a KNOB filter) drop only the filtered knobs' records.
+start_records() {
+  if [ ${#only[@]} -eq 0 ]; then rm -f "$1"; return; fi
+  [ -f "$1" ] || return 0
+  local k pattern=""
+  for k in "${only[@]}"; do pattern+="${pattern:+|}\"knob\":\"$k\""; done
+  grep -Ev "$pattern" "$1" > "$1.tmp" || true
+  mv "$1.tmp" "$1"
+}
 
 # The medium synthetic scene every synthetic curve starts from: prototypes from the castle's
 # real descriptors, keypoints in no track with the fountain's real descriptors (clutter of
@@ -42,6 +59,7 @@ methods_run() {  # records_file, then `cpfloc methods` arguments
 # One scene and one model per value of a scene knob (about 260 MB each, deleted after use).
 scene_knob() {  # knob flag "fixed synth args" values...
   local knob=$1 flag=$2 fixed=$3; shift 3
+  wanted "$knob" || return 0
   local dir="$out/scene"
   for value in "$@"; do
     rm -rf "$dir" "$dir.cpfm"
@@ -60,6 +78,7 @@ scene_knob() {  # knob flag "fixed synth args" values...
 # New query sets for the base map, all localized in one process (one model, one baseline).
 query_knob() {  # knob flag "fixed synth args" values...
   local knob=$1 flag=$2 fixed=$3; shift 3
+  wanted "$knob" || return 0
   local dirs=()
   for value in "$@"; do
     local dir="$out/queries_${knob}_$value"
@@ -76,12 +95,14 @@ query_knob() {  # knob flag "fixed synth args" values...
 }
 
 if [ "$what" = all ] || [ "$what" = synth ]; then
-  rm -f "$out/records_synth.jsonl"
-  rm -rf "$out/base" "$out/base.cpfm"
-  log "synth: base scene"
-  "$cpfloc" -q synth --out "$out/base" "${synth_size[@]}" $(keypoints none) > /dev/null
-  "$cpfloc" -q build --sparse "$out/base/map" --database "$out/base/map/database.db" \
-    --out "$out/base.cpfm" --threads 2 > /dev/null
+  start_records "$out/records_synth.jsonl"
+  if wanted query_outlier_fraction || wanted features_per_query; then
+    rm -rf "$out/base" "$out/base.cpfm"
+    log "synth: base scene"
+    "$cpfloc" -q synth --out "$out/base" "${synth_size[@]}" $(keypoints none) > /dev/null
+    "$cpfloc" -q build --sparse "$out/base/map" --database "$out/base/map/database.db" \
+      --out "$out/base.cpfm" --threads 2 > /dev/null
+  fi
   query_knob query_outlier_fraction --query-outlier-fraction "" \
     0.5 0.9 0.97 0.99 0.993 0.995 0.997 0.998
   query_knob features_per_query --features-per-query "" 4000 1000 300 120 80 60 40 30
@@ -101,18 +122,31 @@ if [ "$what" = all ] || [ "$what" = synth ]; then
 fi
 
 if [ "$what" = all ] || [ "$what" = south ]; then
-  rm -f "$out/records_south.jsonl"
+  start_records "$out/records_south.jsonl"
   log "south_building: model"
   "$cpfloc" -q build --sparse "$south/map" --database "$south/map/database.db" \
     --out "$out/south_building.cpfm" > /dev/null
   common=(--model "$out/south_building.cpfm" --sparse "$south/map" --database "$south/map/database.db"
           --query-dir "$south/queries" --scene south_building)
-  log "south_building: keep_fraction"
-  methods_run "$out/records_south.jsonl" "${common[@]}" --knob keep_fraction \
-    --degrade keep_fraction --values 1 0.5 0.25 0.12 0.06 0.03 0.015
-  log "south_building: added_per_keypoint (castle descriptors)"
-  methods_run "$out/records_south.jsonl" "${common[@]}" --knob added_per_keypoint \
-    --degrade added_per_keypoint --distractors "$castle_db" --values 0 1 2 4 8 16 32
+  if wanted keep_fraction; then
+    log "south_building: keep_fraction"
+    methods_run "$out/records_south.jsonl" "${common[@]}" --knob keep_fraction \
+      --degrade keep_fraction --values 1 0.5 0.25 0.12 0.06 0.03 0.015
+  fi
+  # 23 is the most the request limit allows (max_features 100,000; the largest south_building
+  # query has 4,051 keypoints, x 24 = 97,224).
+  if wanted added_per_keypoint; then
+    log "south_building: added_per_keypoint (castle descriptors)"
+    methods_run "$out/records_south.jsonl" "${common[@]}" --knob added_per_keypoint \
+      --degrade added_per_keypoint --distractors "$castle_db" --values 0 1 2 4 8 16 23
+  fi
+  # The same on a query that kept 6 % of its keypoints (about 200): distractors alone never break
+  # the full query (23 per keypoint is 96 % clutter), a sparse one reaches 99.7 %.
+  if wanted added_per_keypoint_keep6; then
+    log "south_building: added_per_keypoint_keep6 (castle descriptors, 6 % of the keypoints kept)"
+    methods_run "$out/records_south.jsonl" "${common[@]}" --knob added_per_keypoint_keep6 \
+      --keep-fraction 0.06 --degrade added_per_keypoint --distractors "$castle_db" --values 0 1 2 4 8 16 23
+  fi
   log "south_building: done"
 fi
 
@@ -121,4 +155,8 @@ for f in "$out"/records_synth.jsonl "$out"/records_south.jsonl; do
   [ -f "$f" ] && records+=(--records "$f")
 done
 "$cpfloc" -q curves "${records[@]}" --out-dir "$out/curves" > /dev/null
+# The figures in docs/images are these PNGs reduced to a palette (about a third of the bytes).
+if command -v pngquant > /dev/null; then
+  pngquant --quality 60-90 --speed 1 --strip --force --ext .png "$out"/curves/*.png
+fi
 log "curves, tables and TSV in $out/curves (total ${SECONDS} s)"

@@ -188,6 +188,12 @@ void AddMethodsCommand(CLI::App& app, cpfloc::MethodsCommandOptions& o) {
   cmd->add_option("--values", o.values, "Knob value per --query-dir, or per degradation");
   cmd->add_option("--degrade", o.degrade, "Degrade one query set: keep_fraction or added_per_keypoint")
       ->check(CLI::IsMember({"keep_fraction", "added_per_keypoint"}));
+  cmd->add_option("--keep-fraction", o.fixed_keep_fraction,
+                  "Fixed share of keypoints kept while --degrade added_per_keypoint sweeps")
+      ->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--added-per-keypoint", o.fixed_added_per_keypoint,
+                  "Fixed distractors per keypoint while --degrade keep_fraction sweeps")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--distractors", o.distractors_path, "Database whose descriptors the added keypoints take");
   cmd->add_option("--degradation-seed", o.degradation_seed, "Seed of the degradations");
   cmd->add_flag("--stage-analysis", o.stage_analysis,

@@ -78,10 +78,17 @@ StatusOr<std::vector<Setting>> LoadSettings(const MethodsCommandOptions& o) {
       return InvalidArgumentError("--degrade is '" + o.degrade + "'; use keep_fraction or added_per_keypoint");
     }
     if (o.values.empty()) return InvalidArgumentError("--degrade needs --values");
+    if (o.degrade == "keep_fraction" && o.fixed_keep_fraction != 1.0) {
+      return InvalidArgumentError("--keep-fraction is fixed while --degrade keep_fraction sweeps it; give one");
+    }
+    if (o.degrade == "added_per_keypoint" && o.fixed_added_per_keypoint != 0.0) {
+      return InvalidArgumentError(
+          "--added-per-keypoint is fixed while --degrade added_per_keypoint sweeps it; give one");
+    }
     std::unique_ptr<synth::DescriptorSource> distractors;
-    if (o.degrade == "added_per_keypoint") {
+    if (o.degrade == "added_per_keypoint" || o.fixed_added_per_keypoint != 0.0) {
       if (o.distractors_path.empty()) {
-        return InvalidArgumentError("--degrade added_per_keypoint needs --distractors DATABASE");
+        return InvalidArgumentError("added keypoints (--degrade added_per_keypoint or --added-per-keypoint) need --distractors DATABASE");
       }
       CPFLOC_ASSIGN_OR_RETURN(synth::DescriptorSource source,
                               synth::LoadDescriptorSource(o.distractors_path, o.degradation_seed));
@@ -92,6 +99,8 @@ StatusOr<std::vector<Setting>> LoadSettings(const MethodsCommandOptions& o) {
     for (double value : o.values) {
       QueryDegradation degradation;
       degradation.seed = o.degradation_seed;
+      degradation.keep_fraction = o.fixed_keep_fraction;
+      degradation.added_per_keypoint = o.fixed_added_per_keypoint;
       (o.degrade == "keep_fraction" ? degradation.keep_fraction : degradation.added_per_keypoint) = value;
       CPFLOC_RETURN_IF_ERROR(degradation.Validate().WithContext("--values"));
       Setting setting;

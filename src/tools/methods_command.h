@@ -29,6 +29,10 @@ struct MethodsCommandOptions {
   // Degradations of one query set: "keep_fraction" or "added_per_keypoint" (values = the
   // parameter; distractor descriptors from --distractors DB).
   std::string degrade;
+  // The other degradation, held fixed while --degrade sweeps one (e.g. keep 6 % of the keypoints
+  // and sweep the added distractors): 1 and 0 leave it off.
+  double fixed_keep_fraction = 1.0;
+  double fixed_added_per_keypoint = 0.0;
   std::string distractors_path;
   uint64_t degradation_seed = 1;
   bool stage_analysis = false;      // per-stage correct-match counts of the CPF methods

@@ -89,6 +89,24 @@ TEST(QueryDegradationTest, AddsDistractorsWithRealDescriptorsInsideTheImage) {
   EXPECT_LT(added_in_first_half, 650u);
 }
 
+// Both at once (cpfloc methods --keep-fraction with --degrade added_per_keypoint): the distractors
+// are counted on the original query, so the share of true keypoints falls with both knobs.
+TEST(QueryDegradationTest, KeepAndAddTogetherCountDistractorsOnTheOriginalQuery) {
+  const Query query = NumberedQuery(1000);
+  const synth::DescriptorSource distractors = Distractors();
+  QueryDegradation degradation;
+  degradation.keep_fraction = 0.1;
+  degradation.added_per_keypoint = 4.0;
+  auto degraded = DegradeQuery(query, degradation, &distractors, 3);
+  ASSERT_TRUE(degraded.ok()) << degraded.status().ToString();
+  size_t original = 0, added = 0;
+  for (size_t j = 0; j < degraded->keypoints_xy.size() / 2; ++j) {
+    (degraded->descriptors[128 * j] >= 230 ? added : original) += 1;
+  }
+  EXPECT_EQ(original, 100u);
+  EXPECT_EQ(added, 4000u);
+}
+
 TEST(QueryDegradationTest, DeterministicPerSeedAndQuery) {
   const Query query = NumberedQuery(300);
   const synth::DescriptorSource distractors = Distractors();
