@@ -115,6 +115,10 @@ if [ "$what" = all ] || [ "$what" = synth ]; then
   # How alike a group's members are (0: identical lookalikes scattered over the city).
   scene_knob repeated_prototype_noise --repeated-prototype-noise \
     "--repeated-layout scattered --repeated-fraction 1 --repeated-group-size 8" 0.006 0.003 0.0015 0
+  # Identical lookalikes in ever larger groups: every member of a group matches every query
+  # descriptor of any member, so the candidates per descriptor grow with the group.
+  scene_knob repeated_group_size_identical --repeated-group-size \
+    "--repeated-layout scattered --repeated-fraction 1 --repeated-prototype-noise 0" 8 32 128 512
   # At the default noise no track length breaks anything; near CPF's breaking noise it shows
   # what longer tracks buy.
   scene_knob mean_track_length --track-length "--descriptor-noise 0.11" 2 3 5 8
@@ -131,7 +135,7 @@ if [ "$what" = all ] || [ "$what" = south ]; then
   if wanted keep_fraction; then
     log "south_building: keep_fraction"
     methods_run "$out/records_south.jsonl" "${common[@]}" --knob keep_fraction \
-      --degrade keep_fraction --values 1 0.5 0.25 0.12 0.06 0.03 0.015
+      --degrade keep_fraction --values 1 0.5 0.25 0.12 0.06 0.03 0.015 0.008
   fi
   # 23 is the most the request limit allows (max_features 100,000; the largest south_building
   # query has 4,051 keypoints, x 24 = 97,224).
