@@ -118,10 +118,12 @@ if [ "$what" = all ] || [ "$what" = synth ]; then
   # Identical lookalikes in ever larger groups: every member of a group matches every query
   # descriptor of any member, so the candidates per descriptor grow with the group.
   scene_knob repeated_group_size_identical --repeated-group-size \
-    "--repeated-layout scattered --repeated-fraction 1 --repeated-prototype-noise 0" 8 32 128 512
+    "--repeated-layout scattered --repeated-fraction 1 --repeated-prototype-noise 0" 8 12 16 24 32
   # At the default noise no track length breaks anything; near CPF's breaking noise it shows
   # what longer tracks buy.
   scene_knob mean_track_length --track-length "--descriptor-noise 0.11" 2 3 5 8
+  # The same near the baseline's breaking noise (0.14): where short tracks break the baseline.
+  scene_knob mean_track_length_noise014 --track-length "--descriptor-noise 0.14" 2 3 5 8
   log "synth: done"
 fi
 
