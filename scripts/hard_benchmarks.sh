@@ -1,15 +1,20 @@
 #!/usr/bin/env bash
-# Breaking-point curves (docs/BENCHMARKS.md, "Hard benchmarks: breaking-point curves"): every
+# Breaking-point curves (docs/BENCHMARKS.md, "Breaking-point curves (issue 10)"): every
 # method of configs/hard_benchmark_methods.txt on the same queries in one process (`cpfloc
 # methods`), in both focal modes, one knob at a time from easy to failing:
 #   synthetic (100k points, 300 images, 100 queries, descriptors seeded from the castle):
 #     scene knobs (a scene and a model per value): descriptor noise, repeated-structure fraction,
-#     group size and likeness (scattered over the city), track length (at descriptor noise 0.11);
+#     group size and likeness (scattered over the city; identical lookalikes in groups of 8-32),
+#     track length (at descriptor noise 0.11 and 0.14);
 #     query knobs (new queries for the base map, `cpfloc synth --queries-only`): outlier keypoint
-#     fraction (real descriptors of the fountain scene), keypoints per query;
-#   south_building (real): dropping keypoints, adding keypoints with real castle descriptors.
+#     fraction (real descriptors of the fountain scene), keypoints per query (down to 30);
+#   south_building (real, 32 queries): keeping a share of the keypoints, adding keypoints with real
+#     castle descriptors (to the full query, and to one that kept 6 % of its keypoints).
 # Then `cpfloc curves`: one PNG per knob, curves.md (tables), curves.tsv, in $out/curves.
-# Not run in CI. Running time: see docs/BENCHMARKS.md (about 2 h on the shared 2-core machine).
+# Not run in CI. Running time at these sizes on the shared 2-core machine under nice -n 10
+# (load 2-8): about 1 h 50 min, 1 h 42 min of it synthetic (6,097 s; a scene knob value takes
+# 1-4 min), south_building 8 min (481 s) — docs/BENCHMARKS.md "Breaking-point curves". Disk:
+# one 260 MB scene at a time.
 # Usage: bash scripts/hard_benchmarks.sh [all|synth|south|report] [KNOB ...]
 #   KNOB ...: run only these knobs (e.g. repeated_prototype_noise); their records replace the
 #   knob's old ones in $out/records_*.jsonl, the other knobs' records are kept.
