@@ -1,159 +1,177 @@
 #!/usr/bin/env bash
-# Breaking-point curves: benchmarks that push one difficulty knob until the localizer degrades.
-# Outputs under ${CPFLOC_BENCH_DIR:-out/hard_benchmarks}; tables and PNG curves quoted in
-# docs/BENCHMARKS.md. Run by hand (minutes, not CI).
-# Usage: bash scripts/hard_benchmarks.sh [all|focal|crops|before_after]   (default: all = focal +
-# crops; before_after needs CPFLOC_BASE_BUILD)
+# Breaking-point curves (docs/BENCHMARKS.md, "Breaking-point curves (issue 10)"): every
+# method of configs/hard_benchmark_methods.txt on the same queries in one process (`cpfloc
+# methods`), in both focal modes, one knob at a time from easy to failing:
+#   synthetic (100k points, 300 images, 100 queries, descriptors seeded from the castle):
+#     scene knobs (a scene and a model per value): descriptor noise, repeated-structure fraction,
+#     group size and likeness (scattered over the city; identical lookalikes in groups of 8-32),
+#     track length (at descriptor noise 0.11 and 0.14);
+#     query knobs (new queries for the base map, `cpfloc synth --queries-only`): outlier keypoint
+#     fraction (real descriptors of the fountain scene), keypoints per query (down to 30);
+#   south_building (real, 32 queries): keeping a share of the keypoints, adding keypoints with real
+#     castle descriptors (to the full query, and to one that kept 6 % of its keypoints).
+# Then `cpfloc curves`: one PNG per knob, curves.md (tables), curves.tsv, in $out/curves.
+# Not run in CI. Running time at these sizes on the shared 2-core machine under nice -n 10
+# (load 2-8): about 1 h 50 min, 1 h 42 min of it synthetic (6,097 s; a scene knob value takes
+# 1-4 min), south_building 8 min (481 s) — docs/BENCHMARKS.md "Breaking-point curves". Disk:
+# one 260 MB scene at a time.
+# Usage: bash scripts/hard_benchmarks.sh [all|synth|south|report] [KNOB ...]  (or focal|crops|before_after)
+#   KNOB ...: run only these knobs (e.g. repeated_prototype_noise); their records replace the
+#   knob's old ones in $out/records_*.jsonl, the other knobs' records are kept.
+#   focal|crops|before_after: the unknown-focal field-of-view curves (scripts/focal_benchmarks.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-section=${1:-all}
-build=${CPFLOC_BUILD_DIR:-build}
-out=${CPFLOC_BENCH_DIR:-out/hard_benchmarks}
-mkdir -p "$out"
-cpfloc="$build/src/tools/cpfloc"
-log() { echo "== $*" >&2; }
-
-# --- Unknown focal against the field of view (issue 17) -------------------------------------
-# Synthetic queries at focal lengths from 0.7x to 8x the image width (71 deg down to 7 deg
-# horizontal FOV), at 300 and 5,000 features per query and 0.5 / 1.5 px keypoint noise. The
-# map keeps its 1,400 px camera; a query with a longer focal is moved back along its optical
-# axis so that it sees the same footprint (synth --query-focal), so every FOV keeps about as
-# many inliers and only the geometry changes. Known focal, unknown focal and unknown focal with
-# a +-5 % prior run in one process per scene, interleaved per query (focal_sweep).
-# FOCAL_SWEEP_QUERIES (default 40) queries per scene; FOCAL_SWEEP_BIN overrides the sweep binary;
-# FOCAL_SWEEP_BASE_BIN also runs another revision's sweep on every scene (rows_base.tsv), for
-# before / after curves on the same scenes in the same run.
-focal_sweep() {
-  local sweep=${FOCAL_SWEEP_BIN:-$build/bench/pipeline/focal_sweep}
-  local queries=${FOCAL_SWEEP_QUERIES:-40}
-  local width=1600 dir="$out/focal_sweep"
-  local rows=${FOCAL_SWEEP_ROWS:-$dir/rows.tsv}
-  mkdir -p "$dir"
-  rm -f "$rows" "$dir/rows_base.tsv"
-  for noise in 0.5 1.5; do
-    local model="$dir/map_noise$noise.cpfm" map_points=""
-    for features in 300 5000; do
-      for factor in 0.7 1 1.5 2 3 4 5.2 8; do
-        local focal fov scene="$dir/scene"
-        focal=$(awk -v k="$factor" -v w="$width" 'BEGIN { printf "%.1f", k * w }')
-        fov=$(awk -v k="$factor" 'BEGIN { printf "%.1f", 2 * atan2(1, 2 * k) * 180 / 3.14159265358979 }')
-        log "focal sweep: noise $noise px, $features features, query focal $focal px ($fov deg)"
-        rm -rf "$scene"
-        "$cpfloc" -q synth --out "$scene" --queries "$queries" --features-per-query "$features" \
-          --keypoint-noise "$noise" --query-focal "$focal" > /dev/null
-        # The map does not depend on the queries: build it once per noise level, and check.
-        local points
-        points=$(md5sum < "$scene/map/points3D.txt")
-        if [[ ! -f "$model" ]]; then
-          "$cpfloc" -q build --sparse "$scene/map" --database "$scene/map/database.db" \
-            --out "$model" > "$dir/build_noise$noise.txt" 2>&1
-          map_points=$points
-        elif [[ -n "$map_points" && "$points" != "$map_points" ]]; then
-          echo "focal sweep: the map changed with the query options" >&2
-          exit 1
-        fi
-        map_points=$points
-        nice -n 10 "$sweep" run --model "$model" --queries "$scene/queries/queries_with_intrinsics.txt" \
-          --features "$scene/queries/query_features.db" \
-          --reference "$scene/queries/reference_poses.txt" --rows "$rows" --fov-deg "$fov" \
-          --features-per-query "$features" --noise "$noise" --prior 0.05
-        if [[ -n "${FOCAL_SWEEP_BASE_BIN:-}" ]]; then  # the other revision, same scene, same run
-          nice -n 10 "$FOCAL_SWEEP_BASE_BIN" run --model "$model" \
-            --queries "$scene/queries/queries_with_intrinsics.txt" \
-            --features "$scene/queries/query_features.db" \
-            --reference "$scene/queries/reference_poses.txt" --rows "$dir/rows_base.tsv" \
-            --fov-deg "$fov" --features-per-query "$features" --noise "$noise" --prior 0.05
-        fi
-      done
-    done
-    rm -f "$model"
-  done
-  rm -rf "$dir/scene"
-  "$sweep" plot --rows "$rows" --out "$dir" > "$dir/table.md"
-  if [[ -f "$dir/rows_base.tsv" ]]; then
-    mkdir -p "$dir/base"
-    "$sweep" plot --rows "$dir/rows_base.tsv" --out "$dir/base" > "$dir/base/table.md"
-  fi
-  log "focal sweep: $dir/table.md, $dir/focal_sweep_*.png"
-}
-
-# --- Unknown focal on real photographs at narrow fields of view (issue 17) -------------------
-# Every query of castle, castle_p19, fountain and south_building becomes 8 virtual telephoto
-# views (focal_sweep --crop-fov: the camera turned towards a 4 x 2 grid of window centres, the
-# keypoints undistorted and turned, a pinhole camera with the query's focal and a narrower
-# image), at 30, 20, 15, 11.4 and 8 degrees horizontal field of view.
-real_crops() {
-  local sweep=${FOCAL_SWEEP_BIN:-$build/bench/pipeline/focal_sweep}
-  local data=${CPFLOC_DATASETS:-../shared/datasets} dir="$out/focal_crops"
-  local rows=${FOCAL_CROPS_ROWS:-$dir/rows.tsv}
-  mkdir -p "$dir"
-  rm -f "$rows"
-  for entry in castle:strecha_castle_p30:strecha_castle_p30 castle_p19:strecha_castle_p30:strecha_castle_p19_on_p30 \
-               fountain:strecha_fountain_p11:strecha_fountain_p11 south_building:south_building:south_building; do
-    IFS=: read -r name map_set query_set <<< "$entry"
-    local map="$data/$map_set/map" queries="$data/$query_set/queries" model="$dir/$map_set.cpfm"
-    [[ -f "$model" ]] || "$cpfloc" -q build --sparse "$map" --database "$map/database.db" --out "$model" \
-      > "$dir/$map_set.build.txt" 2>&1
-    for fov in 30 20 15 11.4 8; do
-      log "real crops: $name at $fov deg"
-      nice -n 10 "$sweep" run --model "$model" --queries "$queries/queries_with_intrinsics.txt" \
-        --features "$queries/query_features.db" --reference "$queries/reference_poses.txt" \
-        --rows "$rows" --fov-deg "$fov" --features-per-query 0 --noise 0 --prior 0.05 \
-        --crop-fov "$fov" --crops 8
-    done
-  done
-  rm -f "$dir"/*.cpfm
-  "$sweep" plot --rows "$rows" --out "$dir" > "$dir/table.md"
-  log "real crops: $dir/table.md, $dir/focal_sweep_*.png"
-}
-
-# --- Before / after at the normal field of view (issue 17) ----------------------------------
-# CPFLOC_BASE_BUILD: the build directory of the revision to compare with (e.g. the fork point:
-# `git archive <rev> | tar -x -C out/base` and a Release build in out/base/build). Both
-# revisions' localize_bench run on the same models, alternating, known and unknown focal.
-before_after() {
-  local base=${CPFLOC_BASE_BUILD:?set CPFLOC_BASE_BUILD to the build directory of the other revision}
-  local data=${CPFLOC_DATASETS:-../shared/datasets} dir="$out/before_after"
-  mkdir -p "$dir"
-  rm -rf "$dir/synth_small"
-  "$cpfloc" -q synth --out "$dir/synth_small" > /dev/null
-  echo "| data | focal | before: localized, position median / max, focal range | after |"
-  echo "|---|---|---|---|"
-  for entry in castle:$data/strecha_castle_p30/map:$data/strecha_castle_p30/queries \
-               castle_p19:$data/strecha_castle_p30/map:$data/strecha_castle_p19_on_p30/queries \
-               fountain:$data/strecha_fountain_p11/map:$data/strecha_fountain_p11/queries \
-               south_building:$data/south_building/map:$data/south_building/queries \
-               synth_small:$dir/synth_small/map:$dir/synth_small/queries; do
-    IFS=: read -r name map queries <<< "$entry"
-    local model="$dir/$(basename "$(dirname "$map")").cpfm"
-    [[ -f "$model" ]] || "$cpfloc" -q build --sparse "$map" --database "$map/database.db" --out "$model" \
-      > "$dir/$name.build.txt" 2>&1
-    for focal in unknown known; do
-      local row="| $name | $focal |"
-      for revision in before after; do
-        local bench=$build/bench/pipeline/localize_bench
-        [[ $revision == before ]] && bench=$base/bench/pipeline/localize_bench
-        log "before / after: $name, $focal focal, $revision"
-        "$bench" --model "$model" --queries "$queries/queries_with_intrinsics.txt" \
-          --features "$queries/query_features.db" --reference "$queries/reference_poses.txt" \
-          --focal "$focal" --repeats 1 > "$dir/$name.$focal.$revision.txt"
-        local line focal_line
-        line=$(grep -A1 "== cpfloc default" "$dir/$name.$focal.$revision.txt" | head -1)
-        focal_line=$(grep -A1 "== cpfloc default" "$dir/$name.$focal.$revision.txt" | tail -1)
-        row="$row $(sed -E 's/.*localized ([0-9]+\/[0-9]+).*position error median ([0-9.]+) cm \/ max ([0-9.]+) cm.*/\1, \2 \/ \3 cm/' <<< "$line"),"
-        row="$row $(sed -E 's/.*focal median ([0-9.]+) px, min ([0-9.]+), max ([0-9.]+).*/f \2-\3/' <<< "$focal_line") |"
-      done
-      echo "$row"
-    done
-  done | tee "$dir/table.md"
-  rm -f "$dir"/*.cpfm
-  rm -rf "$dir/synth_small"
-}
-
-case "$section" in
-  all) focal_sweep; real_crops ;;
-  focal) focal_sweep ;;
-  crops) real_crops ;;
-  before_after) before_after ;;
-  *) echo "usage: $0 [all|focal|crops|before_after]" >&2; exit 2 ;;
+case "${1:-}" in
+  focal|crops|before_after) exec bash scripts/focal_benchmarks.sh "$@" ;;
 esac
+what=${1:-all}
+shift || true
+only=("$@")
+build=${CPFLOC_BUILD_DIR:-build}
+data=${CPFLOC_DATASETS:-../shared/datasets}
+out=${CPFLOC_HARD_DIR:-out/hard_benchmarks}
+methods=${CPFLOC_METHODS:-configs/hard_benchmark_methods.txt}
+cpfloc="$build/src/tools/cpfloc"
+castle_db="$data/strecha_castle_p30/map/database.db"
+fountain_db="$data/strecha_fountain_p11/map/database.db"
+south="$data/south_building"
+mkdir -p "$out"
+SECONDS=0
+log() { echo "== [$(date +%T), ${SECONDS} s] $*" >&2; }
+wanted() {  # knob: is it in the KNOB filter (or is there none)?
+  [ ${#only[@]} -eq 0 ] && return 0
+  local k; for k in "${only[@]}"; do [ "$k" = "$1" ] && return 0; done; return 1
+}
+# Start a records file: empty it, or (with a KNOB filter) drop only the filtered knobs' records.
+start_records() {
+  if [ ${#only[@]} -eq 0 ]; then rm -f "$1"; return; fi
+  [ -f "$1" ] || return 0
+  local k pattern=""
+  for k in "${only[@]}"; do pattern+="${pattern:+|}\"knob\":\"$k\""; done
+  grep -Ev "$pattern" "$1" > "$1.tmp" || true
+  mv "$1.tmp" "$1"
+}
+
+# The medium synthetic scene every synthetic curve starts from: prototypes from the castle's
+# real descriptors, keypoints in no track with the fountain's real descriptors (clutter of
+# another scene), 4,000 keypoints per query (half of them in no track) unless a knob says.
+synth_size=(--points 100000 --images 300 --queries 100 --descriptor-source "$castle_db"
+            --outlier-descriptor-source "$fountain_db" --threads 2)
+keypoints() { [ "$1" = --features-per-query ] || echo "--features-per-query 4000"; }
+
+methods_run() {  # records_file, then `cpfloc methods` arguments
+  local records=$1; shift
+  "$cpfloc" -q methods --methods "$methods" --focal known unknown --stage-analysis \
+    --records "$records" "$@" >> "$out/methods.log"
+}
+
+# One scene and one model per value of a scene knob (about 260 MB each, deleted after use).
+scene_knob() {  # knob flag "fixed synth args" values...
+  local knob=$1 flag=$2 fixed=$3; shift 3
+  wanted "$knob" || return 0
+  local dir="$out/scene"
+  for value in "$@"; do
+    rm -rf "$dir" "$dir.cpfm"
+    log "synth: $knob = $value"
+    # shellcheck disable=SC2086
+    "$cpfloc" -q synth --out "$dir" "${synth_size[@]}" $(keypoints "$flag") $fixed "$flag" "$value" > /dev/null
+    "$cpfloc" -q build --sparse "$dir/map" --database "$dir/map/database.db" --out "$dir.cpfm" \
+      --threads 2 > /dev/null
+    methods_run "$out/records_synth.jsonl" --model "$dir.cpfm" --sparse "$dir/map" \
+      --database "$dir/map/database.db" --query-dir "$dir/queries" --scene synth \
+      --knob "$knob" --values "$value"
+    rm -rf "$dir" "$dir.cpfm"
+  done
+}
+
+# New query sets for the base map, all localized in one process (one model, one baseline).
+query_knob() {  # knob flag "fixed synth args" values...
+  local knob=$1 flag=$2 fixed=$3; shift 3
+  wanted "$knob" || return 0
+  local dirs=()
+  for value in "$@"; do
+    local dir="$out/queries_${knob}_$value"
+    rm -rf "$dir"
+    # shellcheck disable=SC2086
+    "$cpfloc" -q synth --out "$dir" "${synth_size[@]}" $(keypoints "$flag") $fixed "$flag" "$value" \
+      --queries-only > /dev/null
+    dirs+=(--query-dir "$dir/queries")
+  done
+  log "synth: $knob = $*"
+  methods_run "$out/records_synth.jsonl" --model "$out/base.cpfm" --sparse "$out/base/map" \
+    --database "$out/base/map/database.db" "${dirs[@]}" --scene synth --knob "$knob" --values "$@"
+  for value in "$@"; do rm -rf "$out/queries_${knob}_$value"; done
+}
+
+if [ "$what" = all ] || [ "$what" = synth ]; then
+  start_records "$out/records_synth.jsonl"
+  if wanted query_outlier_fraction || wanted features_per_query; then
+    rm -rf "$out/base" "$out/base.cpfm"
+    log "synth: base scene"
+    "$cpfloc" -q synth --out "$out/base" "${synth_size[@]}" $(keypoints none) > /dev/null
+    "$cpfloc" -q build --sparse "$out/base/map" --database "$out/base/map/database.db" \
+      --out "$out/base.cpfm" --threads 2 > /dev/null
+  fi
+  query_knob query_outlier_fraction --query-outlier-fraction "" \
+    0.5 0.9 0.97 0.99 0.993 0.995 0.997 0.998
+  query_knob features_per_query --features-per-query "" 4000 1000 300 120 80 60 40 30
+  rm -rf "$out/base" "$out/base.cpfm"
+  scene_knob descriptor_noise --descriptor-noise "" 0.014 0.04 0.07 0.09 0.1 0.11 0.12 0.13 0.14 0.16
+  scene_knob repeated_structure_fraction --repeated-fraction "--repeated-layout scattered" \
+    0 0.5 0.8 0.9 0.95 1
+  scene_knob repeated_group_size --repeated-group-size \
+    "--repeated-layout scattered --repeated-fraction 1" 2 4 8 16 32
+  # How alike a group's members are (0: identical lookalikes scattered over the city).
+  scene_knob repeated_prototype_noise --repeated-prototype-noise \
+    "--repeated-layout scattered --repeated-fraction 1 --repeated-group-size 8" 0.006 0.003 0.0015 0
+  # Identical lookalikes in ever larger groups: every member of a group matches every query
+  # descriptor of any member, so the candidates per descriptor grow with the group.
+  scene_knob repeated_group_size_identical --repeated-group-size \
+    "--repeated-layout scattered --repeated-fraction 1 --repeated-prototype-noise 0" 8 12 16 24 32
+  # At the default noise no track length breaks anything; near CPF's breaking noise it shows
+  # what longer tracks buy.
+  scene_knob mean_track_length --track-length "--descriptor-noise 0.11" 2 3 5 8
+  # The same near the baseline's breaking noise (0.14): where short tracks break the baseline.
+  scene_knob mean_track_length_noise014 --track-length "--descriptor-noise 0.14" 2 3 5 8
+  log "synth: done"
+fi
+
+if [ "$what" = all ] || [ "$what" = south ]; then
+  start_records "$out/records_south.jsonl"
+  log "south_building: model"
+  "$cpfloc" -q build --sparse "$south/map" --database "$south/map/database.db" \
+    --out "$out/south_building.cpfm" > /dev/null
+  common=(--model "$out/south_building.cpfm" --sparse "$south/map" --database "$south/map/database.db"
+          --query-dir "$south/queries" --scene south_building)
+  if wanted keep_fraction; then
+    log "south_building: keep_fraction"
+    methods_run "$out/records_south.jsonl" "${common[@]}" --knob keep_fraction \
+      --degrade keep_fraction --values 1 0.5 0.25 0.12 0.06 0.03 0.015 0.008
+  fi
+  # 23 is the most the request limit allows (max_features 100,000; the largest south_building
+  # query has 4,051 keypoints, x 24 = 97,224).
+  if wanted added_per_keypoint; then
+    log "south_building: added_per_keypoint (castle descriptors)"
+    methods_run "$out/records_south.jsonl" "${common[@]}" --knob added_per_keypoint \
+      --degrade added_per_keypoint --distractors "$castle_db" --values 0 1 2 4 8 16 23
+  fi
+  # The same on a query that kept 6 % of its keypoints (about 200): distractors alone never break
+  # the full query (23 per keypoint is 96 % clutter), a sparse one reaches 99.7 %.
+  if wanted added_per_keypoint_keep6; then
+    log "south_building: added_per_keypoint_keep6 (castle descriptors, 6 % of the keypoints kept)"
+    methods_run "$out/records_south.jsonl" "${common[@]}" --knob added_per_keypoint_keep6 \
+      --keep-fraction 0.06 --degrade added_per_keypoint --distractors "$castle_db" --values 0 1 2 4 8 16 23
+  fi
+  log "south_building: done"
+fi
+
+records=()
+for f in "$out"/records_synth.jsonl "$out"/records_south.jsonl; do
+  [ -f "$f" ] && records+=(--records "$f")
+done
+"$cpfloc" -q curves "${records[@]}" --out-dir "$out/curves" > /dev/null
+# The figures in docs/images are these PNGs reduced to a palette (about a third of the bytes).
+if command -v pngquant > /dev/null; then
+  pngquant --quality 60-90 --speed 1 --strip --force --ext .png "$out"/curves/*.png
+fi
+log "curves, tables and TSV in $out/curves (total ${SECONDS} s)"

@@ -32,11 +32,11 @@ Status WriteCumulativeErrorPlot(const std::vector<ErrorCurve>& curves,
                                 const CumulativePlotOptions& options, const std::string& png_path);
 
 // Line plots of y against x, one curve per series, in one or more side-by-side panels sharing
-// the axes' ranges and a legend (e.g. localized share against map size, one curve per measure,
-// one panel per focal mode).
+// the axes' ranges and a legend (e.g. localized share against a difficulty knob or the map size,
+// one curve per method, one panel per focal mode).
 enum class AxisScale {
   kLinear,
-  kLog,          // x > 0; decade ticks labelled with k / M / G
+  kLog,          // x > 0
   kCategorical,  // the distinct x values, equally spaced and labelled (uneven sweeps)
 };
 
