@@ -42,10 +42,10 @@ TEST(FinalPoseTest, RefinedFocalInsideTheRangeIsKept) {
   auto pose = EstimateFinalPose(scene.points2d, scene.points3d, {}, 990.0, options);
   ASSERT_TRUE(pose.ok() && pose->success);
   EXPECT_EQ(pose->focal, 990.0);
-  const RefinementResult refinement =
-      RefineFinalPose(scene.points2d, scene.points3d, true, 1000.0, options, &*pose);
-  EXPECT_TRUE(refinement.kept);
-  EXPECT_TRUE(refinement.rejection.empty());
+  const auto refinement = RefineFinalPose(scene.points2d, scene.points3d, true, 1000.0, options, &*pose);
+  ASSERT_TRUE(refinement.ok()) << refinement.status().ToString();
+  EXPECT_TRUE(refinement->kept);
+  EXPECT_TRUE(refinement->rejection.empty());
   EXPECT_NEAR(pose->focal, 1000.0, 5.0);
   EXPECT_GT(pose->inliers.size(), 190u);
 }
@@ -57,20 +57,38 @@ TEST(FinalPoseTest, RefinedFocalOutsideTheRangeKeepsTheRansacPose) {
   auto pose = EstimateFinalPose(scene.points2d, scene.points3d, {}, 990.0, options);
   ASSERT_TRUE(pose.ok() && pose->success);
   const FinalPose ransac = *pose;
-  const RefinementResult refinement =
-      RefineFinalPose(scene.points2d, scene.points3d, true, 1000.0, options, &*pose);
-  EXPECT_FALSE(refinement.kept);
-  EXPECT_NE(refinement.rejection.find("outside the focal range"), std::string::npos)
-      << refinement.rejection;
+  const auto refinement = RefineFinalPose(scene.points2d, scene.points3d, true, 1000.0, options, &*pose);
+  ASSERT_TRUE(refinement.ok()) << refinement.status().ToString();
+  EXPECT_FALSE(refinement->kept);
+  EXPECT_NE(refinement->rejection.find("outside the focal range"), std::string::npos)
+      << refinement->rejection;
   EXPECT_EQ(pose->focal, 990.0);
   EXPECT_EQ(pose->cam_from_local.rotation, ransac.cam_from_local.rotation);
   EXPECT_EQ(pose->cam_from_local.translation, ransac.cam_from_local.translation);
   EXPECT_EQ(pose->inliers, ransac.inliers);
   // Without focal refinement the range does not apply: the pose is refined at 990 px.
-  const RefinementResult fixed_focal =
-      RefineFinalPose(scene.points2d, scene.points3d, false, 1000.0, options, &*pose);
-  EXPECT_TRUE(fixed_focal.kept);
+  const auto fixed_focal = RefineFinalPose(scene.points2d, scene.points3d, false, 1000.0, options, &*pose);
+  ASSERT_TRUE(fixed_focal.ok()) << fixed_focal.status().ToString();
+  EXPECT_TRUE(fixed_focal->kept);
   EXPECT_EQ(pose->focal, 990.0);
+}
+
+// The focal range in pixels (min_focal_px / max_focal_px, issue 17) bounds the refined focal as
+// the factors do (issue 11), and an empty range is an error, not a silent pass.
+TEST(FinalPoseTest, RefinedFocalOutsideThePixelRangeKeepsTheRansacPose) {
+  const Scene scene = MakeScene();
+  PoseStageOptions options;
+  options.min_focal_px = 900.0;
+  options.max_focal_px = 995.0;  // the true 1000 px is outside
+  auto pose = EstimateFinalPose(scene.points2d, scene.points3d, {}, 990.0, options);
+  ASSERT_TRUE(pose.ok() && pose->success);
+  const auto refinement = RefineFinalPose(scene.points2d, scene.points3d, true, 1000.0, options, &*pose);
+  ASSERT_TRUE(refinement.ok()) << refinement.status().ToString();
+  EXPECT_FALSE(refinement->kept);
+  EXPECT_NE(refinement->rejection.find("995"), std::string::npos) << refinement->rejection;
+  EXPECT_EQ(pose->focal, 990.0);
+  options.max_focal_px = 800.0;  // below min_focal_px
+  EXPECT_FALSE(RefineFinalPose(scene.points2d, scene.points3d, true, 1000.0, options, &*pose).ok());
 }
 
 TEST(FinalPoseTest, KeypointIdsOfTheWrongSizeAreAnError) {
