@@ -124,8 +124,9 @@ int RunLoadTool(const LoadToolOptions& o) {
   const size_t num_queries = queries->size();
 
   auto worker = [&] {
-    // --stream: this slot's LocalizeStream, opened on first use and again after an error ended it.
-    std::unique_ptr<LocalizationStream> stream;
+    // --stream: this slot's LocalizeStream per model (a stream is routed by its model), opened on
+    // first use and again after an error ended it.
+    std::vector<std::unique_ptr<LocalizationStream>> streams(num_models);
     // Unreachable server: this slot waits (the retry policy's back-off, growing with the failures
     // in a row) before its next request, instead of failing as fast as the channel refuses.
     uint32_t failures_in_a_row = 0;
@@ -140,10 +141,12 @@ int RunLoadTool(const LoadToolOptions& o) {
       }
       recorder.RecordBackoff(SecondsBetween(started, Clock::now()));
     };
-    auto localize = [&](const PreparedRequest& request, const std::string& id) -> StatusOr<RemoteResult> {
+    auto localize = [&](size_t model, const PreparedRequest& request, const std::string& id) -> StatusOr<RemoteResult> {
       if (!o.stream) return (*client)->Localize(request, id, &stop);
+      std::unique_ptr<LocalizationStream>& stream = streams[model];
       if (stream == nullptr) {
-        CPFLOC_ASSIGN_OR_RETURN(stream, (*client)->OpenStream(o.duration_seconds + o.connection.deadline_seconds));
+        CPFLOC_ASSIGN_OR_RETURN(stream, (*client)->OpenStream(o.models[model],
+                                                              o.duration_seconds + o.connection.deadline_seconds));
       }
       auto result = stream->Localize(request, id);
       if (!result.ok()) stream.reset();
@@ -159,7 +162,7 @@ int RunLoadTool(const LoadToolOptions& o) {
       const bool late = open_loop && sent - scheduled > std::chrono::milliseconds(10);
       const size_t model = k % num_models;
       const size_t query = (k / num_models) % num_queries;
-      auto result = localize(requests[model][query], "load-" + std::to_string(k));
+      auto result = localize(model, requests[model][query], "load-" + std::to_string(k));
       // Open loop measures from the slot, so a slow server cannot hide its backlog (no
       // coordinated omission); closed loop from the send.
       const double latency_ms = std::chrono::duration<double, std::milli>(Clock::now() - scheduled).count();
@@ -176,7 +179,9 @@ int RunLoadTool(const LoadToolOptions& o) {
         recorder.RecordError(model, GrpcCodeName(code), 1, late);
       }
     }
-    if (stream != nullptr) (void)stream->Close();
+    for (auto& stream : streams) {
+      if (stream != nullptr) (void)stream->Close();
+    }
   };
 
   std::vector<std::thread> workers;

@@ -154,9 +154,11 @@ struct LocalizationClient::Impl {
   std::unique_ptr<v1::ModelAdmin::Stub> admin_stub;
   std::unique_ptr<grpc::GenericStub> generic_stub;  // Localize with pre-serialized requests
 
-  // The credentials of every call.
-  void AddCredentials(grpc::ClientContext* context) const {
+  // The credentials of every call, and the model a Localization call is about: a proxy routes
+  // the call by it (transport::kModelMetadataKey) to a replica serving that model.
+  void AddMetadata(grpc::ClientContext* context, const std::string& model = "") const {
     if (!token.empty()) context->AddMetadata("authorization", "Bearer " + token);
+    if (!model.empty()) context->AddMetadata(transport::kModelMetadataKey, model);
   }
 
   // Runs `call(context)` once, with the deadline and the credentials (ModelAdmin calls).
@@ -164,7 +166,7 @@ struct LocalizationClient::Impl {
   grpc::Status Once(Call&& call) const {
     grpc::ClientContext context;
     context.set_deadline(DeadlineFromNow(options.deadline_seconds));
-    AddCredentials(&context);
+    AddMetadata(&context);
     return call(&context);
   }
 
@@ -200,15 +202,16 @@ struct LocalizationClient::Impl {
     return status;
   }
 
-  // Runs `call(context)` with a fresh context and deadline per attempt, retrying transient codes.
+  // Runs `call(context)` with a fresh context and deadline per attempt, retrying transient codes;
+  // `model` (empty: none) goes with every attempt as the routing metadata.
   template <typename Call>
-  grpc::Status WithRetries(Call&& call, uint32_t* attempts, double* latency_ms,
+  grpc::Status WithRetries(const std::string& model, Call&& call, uint32_t* attempts, double* latency_ms,
                            const std::atomic<bool>* stop) const {
     grpc::Status status;
     for (uint32_t attempt = 1;; ++attempt) {
       grpc::ClientContext context;
       context.set_deadline(DeadlineFromNow(options.deadline_seconds));
-      AddCredentials(&context);
+      AddMetadata(&context, model);
       const auto start = Clock::now();
       status = call(&context);
       if (latency_ms != nullptr) *latency_ms = MillisecondsSince(start);
@@ -289,6 +292,7 @@ StatusOr<RemoteResult> LocalizationClient::Localize(const PreparedRequest& prepa
   uint32_t attempts = 0;
   double latency_ms = 0.0;
   const grpc::Status status = impl_->WithRetries(
+      prepared.model(),
       [&](grpc::ClientContext* context) {
         response.Clear();
         return impl_->LocalizeBytes(context, request, &response);
@@ -385,14 +389,16 @@ Status LocalizationStream::Close() {
   return impl_->Finish("LocalizeStream");
 }
 
-StatusOr<std::unique_ptr<LocalizationStream>> LocalizationClient::OpenStream(double stream_seconds) const {
+StatusOr<std::unique_ptr<LocalizationStream>> LocalizationClient::OpenStream(const std::string& model,
+                                                                             double stream_seconds) const {
   if (!(stream_seconds > 0.0)) {
     return InvalidArgumentError("stream deadline is " + std::to_string(stream_seconds) + " s; must be > 0");
   }
+  if (model.empty()) return InvalidArgumentError("OpenStream: the stream's model is empty; name a served model");
   auto impl = std::make_unique<LocalizationStream::Impl>();
   impl->options = impl_->options;
   impl->context.set_deadline(DeadlineFromNow(stream_seconds));
-  impl_->AddCredentials(&impl->context);
+  impl_->AddMetadata(&impl->context, model);
   impl->call = impl_->generic_stub->PrepareCall(&impl->context, kLocalizeStreamMethod, &impl->queue);
   int tag = 0;
   impl->call->StartCall(&tag);
@@ -410,6 +416,7 @@ StatusOr<ModelInfo> LocalizationClient::GetModelStatus(const std::string& model)
   v1::ModelStatus response;
   uint32_t attempts = 0;
   const grpc::Status status = impl_->WithRetries(
+      model,
       [&](grpc::ClientContext* context) { return impl_->stub->GetModelStatus(context, request, &response); },
       &attempts, nullptr, nullptr);
   if (!status.ok()) return FromGrpc(status, "GetModelStatus of model '" + model + "'", impl_->options, attempts);
@@ -421,6 +428,7 @@ StatusOr<std::vector<ModelInfo>> LocalizationClient::ListModels() const {
   v1::ListModelsResponse response;
   uint32_t attempts = 0;
   const grpc::Status status = impl_->WithRetries(
+      "",
       [&](grpc::ClientContext* context) {
         return impl_->options.admin ? impl_->admin_stub->ListModels(context, request, &response)
                                     : impl_->stub->ListModels(context, request, &response);

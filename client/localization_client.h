@@ -1,5 +1,6 @@
 // A connection to cpfloc-server: unary Localize with a deadline per attempt and retries with
-// backoff for UNAVAILABLE / RESOURCE_EXHAUSTED, plus the model-status calls. Thread-safe: one
+// backoff for UNAVAILABLE / RESOURCE_EXHAUSTED, plus the model-status calls. Every call about a
+// model carries it as x-cpfloc-model metadata, so that a proxy can route it (docs/DEPLOY.md). Thread-safe: one
 // client serves all the threads of a load run. The gRPC types stay inside the .cc file.
 #pragma once
 
@@ -75,9 +76,11 @@ class LocalizationClient {
   StatusOr<RemoteResult> Localize(const QueryView& query, const RequestSettings& settings,
                                   const std::string& request_id) const;
 
-  // Opens a LocalizeStream whose deadline is `stream_seconds` from now (the whole stream).
+  // Opens a LocalizeStream for frames of `model` (sent as the call's x-cpfloc-model metadata,
+  // on which a proxy routes the whole stream; the server refuses a frame of another model with
+  // INVALID_ARGUMENT), whose deadline is `stream_seconds` from now (the whole stream).
   // Connection failures surface on the first Localize.
-  StatusOr<std::unique_ptr<LocalizationStream>> OpenStream(double stream_seconds) const;
+  StatusOr<std::unique_ptr<LocalizationStream>> OpenStream(const std::string& model, double stream_seconds) const;
 
   // NOT_FOUND when the server does not host `model`.
   StatusOr<ModelInfo> GetModelStatus(const std::string& model) const;

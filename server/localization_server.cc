@@ -10,6 +10,7 @@
 #include <sys/resource.h>
 
 #include <algorithm>
+#include <cctype>
 #include <thread>
 
 #include "cpfloc/transport.h"
@@ -215,7 +216,7 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
     const AccessControl* access = server->access_.get();
     auto metrics = MetricsHttpServer::Start(
         config.metrics_listen_address, [self] { return self->RenderMetrics(); },
-        [self] { return !self->listener_stalled(); },
+        [self] { return self->NotLiveReason(); }, [self] { return self->NotReadyReason(); },
         [access](std::string_view authorization) { return access->AuthorizeScrape(authorization); });
     if (!metrics.ok()) {
       server->Shutdown(std::chrono::milliseconds(0));
@@ -260,6 +261,29 @@ std::string LocalizationServer::RenderMetrics() const {
   gauges.listener_stalled = listener_stalled();
   gauges.models = models_->List();
   return metrics_.Render(gauges);
+}
+
+std::string LocalizationServer::NotLiveReason() const {
+  return listener_stalled() ? "the gRPC listener stopped accepting" : "";
+}
+
+std::string LocalizationServer::NotReadyReason() const {
+  if (std::string live = NotLiveReason(); !live.empty()) return live;
+  if (localization_service_ && localization_service_->draining()) return "shutting down";
+  std::string reason;
+  size_t configured = 0;
+  for (const ModelStatusInfo& info : models_->List()) {
+    if (info.state == ModelState::kUnloading) continue;
+    ++configured;
+    if (info.state == ModelState::kReady) continue;
+    if (!reason.empty()) reason += "; ";
+    std::string state = ModelStateName(info.state);  // as the API names it: LOADING, FAILED
+    for (char& c : state) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+    reason += "model '" + info.spec.name + "' is " + state;
+    if (!info.error.empty()) reason += ": " + info.error;
+  }
+  if (configured == 0) return "no model is configured";
+  return reason;
 }
 
 Status LocalizationServer::ApplyConfig(const ServerConfig& config) {

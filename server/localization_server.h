@@ -67,6 +67,12 @@ class LocalizationServer {
   // cpfloc-server exits with code 3).
   bool listener_stalled() const { return listener_stalled_.load(); }
 
+  // The probes of the metrics port (and of load balancers): "" when healthy, else the reason.
+  // Live (/healthz): the gRPC listener accepts. Ready (/readyz): live, not draining, and every
+  // configured model READY (a model being unloaded is no longer configured).
+  std::string NotLiveReason() const;
+  std::string NotReadyReason() const;
+
  private:
   LocalizationServer() = default;
 

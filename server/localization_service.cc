@@ -4,6 +4,7 @@
 
 #include <optional>
 
+#include "cpfloc/transport.h"
 #include "server/grpc_status.h"
 #include "util/timer.h"
 #include "util/untrusted_text.h"
@@ -102,7 +103,7 @@ class LocalizeStreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuf
       return;
     }
     ticket_ = std::move(ticket).value();
-    model_ = service_->AcquireModel(request_);
+    model_ = service_->AcquireModel(*context_, request_);
     if (!service_->state().workers->TrySubmit([this] { Run(); })) {
       model_.reset();
       ticket_.reset();
@@ -261,7 +262,7 @@ grpc::ServerUnaryReactor* LocalizationService::Localize(grpc::CallbackServerCont
     return reactor;
   }
   call->ticket = std::move(ticket).value();
-  call->model = AcquireModel(call->request);
+  call->model = AcquireModel(*context, call->request);
   CallStarted();
   const bool submitted = state_.workers->TrySubmit([=, this] {
     grpc::Status status = Process(context, call->request, std::move(call->model), &call->response, accepted);
@@ -319,10 +320,26 @@ void LocalizationService::RecordRejected(const grpc::Status& status, const std::
   spdlog::warn("{} refused: status={} error={}", what, CodeName(status.error_code()), status.error_message());
 }
 
+Status CheckRoutedModel(const grpc::ServerContextBase& context, std::string_view model) {
+  const auto& metadata = context.client_metadata();
+  const auto [first, last] = metadata.equal_range(transport::kModelMetadataKey);
+  for (auto it = first; it != last; ++it) {
+    const std::string_view routed(it->second.data(), it->second.size());
+    if (routed != model) {
+      return InvalidArgumentError(std::string("the call's ") + transport::kModelMetadataKey + " metadata is '" +
+                                  EchoUntrusted(routed) + "' but the request's model is '" +
+                                  EchoUntrusted(model) +
+                                  "'; a proxy routes by the metadata, so they must name the same model");
+    }
+  }
+  return Status::Ok();
+}
+
 StatusOr<ModelManager::Handle> LocalizationService::AcquireModel(
-    const v1::LocalizeRequest& request) const {
+    const grpc::CallbackServerContext& context, const v1::LocalizeRequest& request) const {
   if (request.model().empty()) return InvalidArgumentError("model is empty; name a served model");
   CPFLOC_RETURN_IF_ERROR(CheckModelName("model", request.model()));
+  CPFLOC_RETURN_IF_ERROR(CheckRoutedModel(context, request.model()));
   if (!request.model_version().empty()) {
     CPFLOC_RETURN_IF_ERROR(CheckVersionLabel("model_version", request.model_version()));
   }
@@ -434,6 +451,7 @@ grpc::ServerUnaryReactor* LocalizationService::GetModelStatus(
   const Status status = [&]() -> Status {
     CPFLOC_ASSIGN_OR_RETURN(const Caller caller, Authorize(*context, "Localization.GetModelStatus"));
     CPFLOC_RETURN_IF_ERROR(CheckModelName("model", request->model()));
+    CPFLOC_RETURN_IF_ERROR(CheckRoutedModel(*context, request->model()));
     CPFLOC_ASSIGN_OR_RETURN(const ModelStatusInfo info, state_.models->Get(request->model()));
     FillModelStatus(info, caller.is_admin(), response);
     return Status::Ok();

@@ -51,8 +51,10 @@ class LocalizationService final : public LocalizationServiceBase {
   StatusOr<Caller> Authorize(const grpc::CallbackServerContext& context, std::string_view call) const;
   // The model is acquired when a request is accepted, so that a queued request also holds its
   // version: an unload or reload waits for it instead of failing it. The request's model name,
-  // version and request id are checked first (length and characters: they are echoed).
-  StatusOr<ModelManager::Handle> AcquireModel(const v1::LocalizeRequest& request) const;
+  // version and request id are checked first (length and characters: they are echoed), and the
+  // model against the call's x-cpfloc-model metadata (CheckRoutedModel).
+  StatusOr<ModelManager::Handle> AcquireModel(const grpc::CallbackServerContext& context,
+                                              const v1::LocalizeRequest& request) const;
 
   // One request, on a worker: checks deadline and cancellation, validates, localizes, fills
   // the response, records metrics and the log line. `model` is released when it returns.
@@ -96,6 +98,12 @@ class LocalizationService final : public LocalizationServiceBase {
   std::mutex streams_mutex_;
   std::set<LocalizeStreamReactor*> streams_;
 };
+
+// A proxy routes a call by its x-cpfloc-model metadata (transport.h), not by the request's
+// field: when the call carries the metadata, `model` must equal it (every frame of a stream, the
+// stream's metadata), or the call reached this replica for another map. InvalidArgument naming
+// both; Ok without the metadata.
+Status CheckRoutedModel(const grpc::ServerContextBase& context, std::string_view model);
 
 // The status of calls that reach a server that is shutting down.
 grpc::Status ShuttingDownStatus();

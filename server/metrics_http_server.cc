@@ -45,10 +45,10 @@ namespace {
 class Connection : public std::enable_shared_from_this<Connection> {
  public:
   Connection(tcp::socket socket, const MetricsHttpServer::Renderer& render,
-             const MetricsHttpServer::ReadyCheck& ready, const MetricsHttpServer::Authorizer& authorize,
-             std::atomic<size_t>& open)
-      : socket_(std::move(socket)), timer_(socket_.get_executor()), render_(render), ready_(ready),
-        authorize_(authorize), open_(open), request_(8192) {
+             const MetricsHttpServer::HealthCheck& live, const MetricsHttpServer::HealthCheck& ready,
+             const MetricsHttpServer::Authorizer& authorize, std::atomic<size_t>& open)
+      : socket_(std::move(socket)), timer_(socket_.get_executor()), render_(render), live_(live),
+        ready_(ready), authorize_(authorize), open_(open), request_(8192) {
     ++open_;
   }
   ~Connection() { --open_; }
@@ -103,14 +103,15 @@ class Connection : public std::enable_shared_from_this<Connection> {
       if (allowed != 403) extra = "WWW-Authenticate: Bearer realm=\"cpfloc-metrics\"\r\n";
     } else if (metrics) {
       body = render_();
-    } else if (target == "/healthz") {
-      const bool ready = !ready_ || ready_();
-      if (!ready) status = "503 Service Unavailable";
-      body = ready ? "ok\n" : "not ready: the gRPC listener stopped accepting\n";
+    } else if (target == "/healthz" || target == "/readyz") {
+      const MetricsHttpServer::HealthCheck& check = target == "/healthz" ? live_ : ready_;
+      const std::string reason = check ? check() : std::string();
+      if (!reason.empty()) status = "503 Service Unavailable";
+      body = reason.empty() ? "ok\n" : "not ready: " + reason + "\n";
       type = "text/plain";
     } else {
       status = "404 Not Found";
-      body = "try /metrics\n";
+      body = "try /metrics, /healthz or /readyz\n";
       type = "text/plain";
     }
     response_ = "HTTP/1.0 " + status + "\r\nContent-Type: " + type +
@@ -129,7 +130,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
   tcp::socket socket_;
   asio::steady_timer timer_;
   const MetricsHttpServer::Renderer& render_;
-  const MetricsHttpServer::ReadyCheck& ready_;
+  const MetricsHttpServer::HealthCheck& live_;
+  const MetricsHttpServer::HealthCheck& ready_;
   const MetricsHttpServer::Authorizer& authorize_;
   std::atomic<size_t>& open_;
   asio::streambuf request_;
@@ -141,7 +143,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
 struct MetricsHttpServer::Impl {
   // Declared before `io`: the connections that `io` still holds at destruction refer to them.
   Renderer render;
-  ReadyCheck ready;
+  HealthCheck live;
+  HealthCheck ready;
   Authorizer authorize;
   std::atomic<size_t> open{0};
   std::atomic<uint64_t> accept_errors{0};
@@ -169,7 +172,7 @@ struct MetricsHttpServer::Impl {
         return;
       }
       backoff_ms = 0;
-      std::make_shared<Connection>(std::move(socket), render, ready, authorize, open)->Start();
+      std::make_shared<Connection>(std::move(socket), render, live, ready, authorize, open)->Start();
       Accept();
     });
   }
@@ -183,8 +186,8 @@ struct MetricsHttpServer::Impl {
 };
 
 StatusOr<std::unique_ptr<MetricsHttpServer>> MetricsHttpServer::Start(const std::string& address,
-                                                                       Renderer render, ReadyCheck ready,
-                                                                       Authorizer authorize) {
+                                                                       Renderer render, HealthCheck live,
+                                                                       HealthCheck ready, Authorizer authorize) {
   std::string host;
   int port = 0;
   CPFLOC_RETURN_IF_ERROR(SplitHostPort(address, "metrics_listen", &host, &port));
@@ -192,6 +195,7 @@ StatusOr<std::unique_ptr<MetricsHttpServer>> MetricsHttpServer::Start(const std:
   server->impl_ = std::make_unique<Impl>();
   Impl& impl = *server->impl_;
   impl.render = std::move(render);
+  impl.live = std::move(live);
   impl.ready = std::move(ready);
   impl.authorize = std::move(authorize);
   boost::system::error_code error;

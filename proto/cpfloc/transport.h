@@ -18,6 +18,11 @@ namespace cpfloc::transport {
 // WINDOW_UPDATE in the middle of one.
 inline constexpr int kStreamWindowBytes = 8 << 20;
 
+// Call metadata naming the request's model. A proxy routes on it to a replica that serves the
+// model without parsing protobuf (deploy/haproxy/haproxy.cfg); the clients always send it and the
+// server refuses a request whose model differs from it (docs/DEPLOY.md).
+inline constexpr const char* kModelMetadataKey = "x-cpfloc-model";
+
 void ApplyServerSettings(grpc::ServerBuilder* builder, size_t max_message_bytes);
 void ApplyClientSettings(grpc::ChannelArguments* args, size_t max_receive_bytes);
 

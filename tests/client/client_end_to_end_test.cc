@@ -446,7 +446,7 @@ TEST_F(ClientEndToEnd, StreamAnswersInOrderAndEndsOnAnError) {
     ASSERT_TRUE(request.ok()) << request.status().ToString();
     prepared.push_back(std::move(request).value());
   }
-  auto stream = remote->OpenStream(60.0);
+  auto stream = remote->OpenStream("castle", 60.0);
   ASSERT_TRUE(stream.ok()) << stream.status().ToString();
   for (size_t i = 0; i < prepared.size(); ++i) {
     auto result = (*stream)->Localize(prepared[i], "frame-" + std::to_string(i));
@@ -462,14 +462,26 @@ TEST_F(ClientEndToEnd, StreamAnswersInOrderAndEndsOnAnError) {
   ASSERT_TRUE(query.ok());
   auto bad = client::LocalizationClient::Prepare(query->view(), unknown);
   ASSERT_TRUE(bad.ok());
+  // A frame of another model than the stream's (its x-cpfloc-model metadata, on which a proxy
+  // routed it) is refused, never answered from this replica's map.
   auto refused = (*stream)->Localize(*bad, "bad");
   ASSERT_FALSE(refused.ok());
-  EXPECT_EQ(refused.status().code(), StatusCode::kNotFound) << refused.status().ToString();
-  EXPECT_NE(refused.status().message().find("no-such-model"), std::string::npos) << refused.status().message();
+  EXPECT_EQ(refused.status().code(), StatusCode::kInvalidArgument) << refused.status().ToString();
+  EXPECT_NE(refused.status().message().find("x-cpfloc-model metadata is 'castle' but the request's model is "
+                                            "'no-such-model'"),
+            std::string::npos)
+      << refused.status().message();
   auto after = (*stream)->Localize(prepared[0], "after");
   EXPECT_FALSE(after.ok());
-  EXPECT_EQ(after.status().code(), StatusCode::kNotFound);
-  auto again = remote->OpenStream(60.0);
+  EXPECT_EQ(after.status().code(), StatusCode::kInvalidArgument);
+  // A stream of an unknown model: NOT_FOUND naming it.
+  auto unknown_stream = remote->OpenStream("no-such-model", 60.0);
+  ASSERT_TRUE(unknown_stream.ok()) << unknown_stream.status().ToString();
+  auto not_found = (*unknown_stream)->Localize(*bad, "bad");
+  ASSERT_FALSE(not_found.ok());
+  EXPECT_EQ(not_found.status().code(), StatusCode::kNotFound) << not_found.status().ToString();
+  EXPECT_NE(not_found.status().message().find("no-such-model"), std::string::npos) << not_found.status().message();
+  auto again = remote->OpenStream("castle", 60.0);
   ASSERT_TRUE(again.ok()) << again.status().ToString();
   auto fresh = (*again)->Localize(prepared[0], "fresh");
   ASSERT_TRUE(fresh.ok()) << fresh.status().ToString();

@@ -77,6 +77,13 @@ def bearer(token):
     return (("authorization", "Bearer " + token),)
 
 
+def routed(model, metadata=()):
+    """Call metadata naming the request's model (x-cpfloc-model): a proxy routes the call by it to
+    a replica serving that model, and the server refuses a request of another model. Send it with
+    every Localization call: metadata=routed(request.model)."""
+    return tuple(metadata) + (("x-cpfloc-model", model),)
+
+
 def token_line(name, role, token):
     """A tokens-file line: the server stores only the token's SHA-256."""
     return "%s %s sha256:%s\n" % (name, role, hashlib.sha256(token.encode()).hexdigest())
@@ -143,10 +150,12 @@ def security_checks(args, work, model, pb, pb_grpc, request):
                 grpc.insecure_channel(admin_address) as admin_channel:
             stub = pb_grpc.LocalizationStub(channel)
             admin = pb_grpc.ModelAdminStub(admin_channel)
-            expect_code(lambda: stub.Localize(request, timeout=20), grpc.StatusCode.UNAUTHENTICATED, "no token")
-            expect_code(lambda: stub.Localize(request, timeout=20, metadata=bearer("nope")),
+            expect_code(lambda: stub.Localize(request, timeout=20, metadata=routed("castle")),
+                        grpc.StatusCode.UNAUTHENTICATED, "no token")
+            expect_code(lambda: stub.Localize(request, timeout=20, metadata=routed("castle", bearer("nope"))),
                         grpc.StatusCode.UNAUTHENTICATED, "a wrong token")
-            response = stub.Localize(request, timeout=20, metadata=bearer(read_token(token_file)))
+            response = stub.Localize(request, timeout=20,
+                                     metadata=routed("castle", bearer(read_token(token_file))))
             if not response.success:
                 fail("not localized with a token: " + response.failure_reason)
             listed = stub.ListModels(pb.ListModelsRequest(), timeout=5, metadata=bearer("py-fleet-secret"))
@@ -231,14 +240,15 @@ def main():
             request_id="python-" + name, return_inliers=True)
         with grpc.insecure_channel(address, options=[("grpc.max_send_message_length", 64 << 20)]) as channel:
             stub = pb_grpc.LocalizationStub(channel)
-            response = stub.Localize(request, timeout=20)
+            response = stub.Localize(request, timeout=20, metadata=routed(request.model))
             models = stub.ListModels(pb.ListModelsRequest(), timeout=5)
-            try:
-                stub.Localize(pb.LocalizeRequest(model="atlantis"), timeout=5)
-                fail("an unknown model was accepted")
-            except grpc.RpcError as error:
-                if error.code() != grpc.StatusCode.NOT_FOUND:
-                    fail("unknown model gave %s" % error.code())
+            expect_code(lambda: stub.Localize(pb.LocalizeRequest(model="atlantis"), timeout=5,
+                                              metadata=routed("atlantis")),
+                        grpc.StatusCode.NOT_FOUND, "an unknown model")
+            mismatch = expect_code(lambda: stub.Localize(request, timeout=20, metadata=routed("fountain")),
+                                   grpc.StatusCode.INVALID_ARGUMENT, "a request routed as another model")
+            if "x-cpfloc-model" not in mismatch:
+                fail("the mismatch does not name the metadata: " + mismatch)
 
         if not response.success:
             fail("not localized: " + response.failure_reason)

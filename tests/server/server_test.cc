@@ -681,5 +681,96 @@ TEST_F(ServerTest, ModelFileWrittenInPlaceIsRefusedThenRevalidated) {
   std::filesystem::remove(path);
 }
 
+// Issue 14: a proxy routes by the call's x-cpfloc-model metadata; a request whose model differs
+// from it is refused (it reached this replica for another map), unary, status and every frame of
+// a stream. Without the metadata nothing changes.
+TEST_F(ServerTest, RoutingMetadataMustNameTheRequestsModel) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  const auto request = testing::MakeLocalizeRequest(castle_->loaded_queries[0], "castle", "routed");
+  auto localize_routed = [&](const std::string& routed, v1::LocalizeResponse* response) {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(20));
+    context.AddMetadata("x-cpfloc-model", routed);
+    return stub_->Localize(&context, request, response);
+  };
+  v1::LocalizeResponse response;
+  ASSERT_TRUE(localize_routed("castle", &response).ok());
+  EXPECT_EQ(response.model(), "castle");
+  const grpc::Status mismatched = localize_routed("castle_alt", &response);
+  EXPECT_EQ(mismatched.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(mismatched.error_message().find("x-cpfloc-model metadata is 'castle_alt' but the request's model is "
+                                            "'castle'"),
+            std::string::npos)
+      << mismatched.error_message();
+  {
+    grpc::ClientContext context;
+    context.AddMetadata("x-cpfloc-model", "castle_alt");
+    v1::GetModelStatusRequest status_request;
+    status_request.set_model("castle");
+    v1::ModelStatus status;
+    EXPECT_EQ(stub_->GetModelStatus(&context, status_request, &status).error_code(),
+              grpc::StatusCode::INVALID_ARGUMENT);
+  }
+  // A stream routed as castle: its castle frame is answered, a castle_alt frame ends it.
+  grpc::ClientContext stream_context;
+  stream_context.AddMetadata("x-cpfloc-model", "castle");
+  auto stream = stub_->LocalizeStream(&stream_context);
+  ASSERT_TRUE(stream->Write(request));
+  ASSERT_TRUE(stream->Read(&response));
+  EXPECT_EQ(response.model(), "castle");
+  auto other = request;
+  other.set_model("castle_alt");
+  stream->Write(other);
+  stream->WritesDone();
+  EXPECT_FALSE(stream->Read(&response));
+  const grpc::Status ended = stream->Finish();
+  EXPECT_EQ(ended.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(ended.error_message().find("'castle_alt'"), std::string::npos) << ended.error_message();
+}
+
+// /healthz: the process serves. /readyz: every configured model READY (503 naming the ones that
+// are not), no longer once the server drains; a model being unloaded is not configured.
+TEST_F(ServerTest, ReadyzNeedsEveryConfiguredModelReady) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  const std::string& metrics = server_->metrics_address();
+  EXPECT_NE(testing::HttpGet(metrics, "/readyz").find("200 OK"), std::string::npos);
+  EXPECT_NE(testing::HttpGet(metrics, "/healthz").find("200 OK"), std::string::npos);
+  // A config model whose file is damaged is FAILED: not ready, naming it and its error.
+  const std::string broken = castle_->directory + "/readyz-broken.cpfm";
+  {
+    std::ofstream out(broken, std::ios::binary);
+    out << "not a model";
+  }
+  ServerConfig config = BaseConfig(*castle_);
+  config.models.push_back({"broken", "1", broken});
+  ASSERT_FALSE(server_->ApplyConfig(config).ok());
+  std::string ready = testing::HttpGet(metrics, "/readyz");
+  EXPECT_NE(ready.find("503 Service Unavailable"), std::string::npos) << ready;
+  EXPECT_NE(ready.find("model 'broken' is FAILED: "), std::string::npos) << "[" << ready << "]";
+  EXPECT_NE(testing::HttpGet(metrics, "/healthz").find("200 OK"), std::string::npos);
+  // Removed from the config again: ready.
+  ASSERT_TRUE(server_->ApplyConfig(BaseConfig(*castle_)).ok());
+  EXPECT_NE(testing::HttpGet(metrics, "/readyz").find("200 OK"), std::string::npos);
+  std::filesystem::remove(broken);
+  // No model at all: not ready.
+  config.models.clear();
+  ASSERT_TRUE(server_->ApplyConfig(config).ok());
+  ready = testing::HttpGet(metrics, "/readyz");
+  EXPECT_NE(ready.find("503"), std::string::npos) << ready;
+  EXPECT_NE(ready.find("no model is configured"), std::string::npos) << ready;
+  ASSERT_TRUE(server_->ApplyConfig(BaseConfig(*castle_)).ok());
+  // Draining (SIGTERM): not ready while the drain waits for calls to stop arriving (>= 500 ms).
+  std::thread stopper([&] { server_->Shutdown(std::chrono::seconds(5)); });
+  bool saw_draining = false;
+  for (int i = 0; i < 500 && !saw_draining; ++i) {
+    const std::string answer = testing::HttpGet(metrics, "/readyz");
+    if (answer.empty()) break;  // the metrics listener has stopped
+    saw_draining = answer.find("503") != std::string::npos && answer.find("shutting down") != std::string::npos;
+    if (!saw_draining) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  stopper.join();
+  EXPECT_TRUE(saw_draining);
+}
+
 }  // namespace
 }  // namespace cpfloc::server
