@@ -140,6 +140,14 @@ class Replica:
         self.process.send_signal(signal.SIGTERM)
         return self.process.wait(timeout=30)
 
+    def memory(self):
+        """(resident bytes, mapped model bytes) of the process."""
+        with open("/proc/%d/status" % self.process.pid) as f:
+            rss = next(int(line.split()[1]) * 1024 for line in f if line.startswith("VmRSS:"))
+        mapped = sum(float(line.split()[-1]) for line in http_get(self.metrics, "/metrics")[1].splitlines()
+                     if line.startswith("cpfloc_model_mapped_bytes{"))
+        return rss, int(mapped)
+
     def requests(self, model):
         return requests_by_status(http_get(self.metrics, "/metrics")[1], model)
 
@@ -159,7 +167,7 @@ class Proxy:
             os.remove(self.socket)
         self.log_path = os.path.join(work, name + ".log")
         self.process = subprocess.Popen(["haproxy", "-db", "-f", config], env=env,
-                                        stdout=open(self.log_path, "a"), stderr=subprocess.STDOUT)
+                                        stdout=open(self.log_path, "w"), stderr=subprocess.STDOUT)
         PROCESSES.append(self.process)
         for _ in range(500):
             if os.path.exists(self.socket) or self.process.poll() is not None:
@@ -199,6 +207,25 @@ class Proxy:
             time.sleep(0.05)
         fail("haproxy: %s/%s is %s, not %s after %d s" % (backend, server, self.states().get((backend, server)),
                                                           wanted, seconds))
+
+    def logged_calls(self):
+        """HAProxy's log lines of calls that were not normal (option dontlog-normal): how many it
+        redispatched to another replica (retries field "+N") and how many failed, by status."""
+        out = {"redispatched": 0, "failed_by_status": {}}
+        with open(self.log_path, errors="replace") as f:
+            for line in f:
+                words = line.split()
+                # httplog: ... backend/server Tq/Tw/Tc/Tr/Ta STATUS BYTES - - FLAGS conns/.../RETRIES ...
+                for i, word in enumerate(words[:-6]):
+                    if word.count("/") == 4 and words[i + 1].lstrip("-").isdigit():
+                        status, flags, retries = words[i + 1], words[i + 5], words[i + 6].split("/")[-1]
+                        if retries.startswith("+"):
+                            out["redispatched"] += 1
+                        if status != "200" or flags != "----":
+                            key = status + " " + flags
+                            out["failed_by_status"][key] = out["failed_by_status"].get(key, 0) + 1
+                        break
+        return out
 
     def set_state(self, backend, server, state):
         self.command("set server %s/%s state %s" % (backend, server, state))
@@ -503,13 +530,22 @@ def main():
                  "castle-2": castle_2.requests("castle").get("OK", 0) - before["castle-2"]}
         log("castle answered per replica: castle-1 %d since its restart (%d before the kill), castle-2 %d" % (
             after["castle-1"], before["castle-1"], after["castle-2"]))
+        proxy_calls = proxy.logged_calls()
+        log("HAProxy: %d calls redispatched to another replica (connection refused by the dead castle-1 before "
+            "its checks marked it DOWN), failed calls by status and flags: %s" % (
+                proxy_calls["redispatched"], proxy_calls["failed_by_status"] or "none"))
+        memory = {rep.name: rep.memory() for rep in (castle_1, castle_2, small)}
+        for name, (rss, mapped) in memory.items():
+            log("%s: RSS %.1f MiB, mapped model bytes %.1f MiB, constant %.1f MiB" % (
+                name, rss / 2**20, mapped / 2**20, (rss - mapped) / 2**20))
         failed = sum(r["errors"] for r in reports.values())
         retries = sum(r["retries"] for r in reports.values())
         figures = {"kill_restart": {m: {k: r[k] for k in ("requests", "ok", "errors", "retries", "errors_by_status",
                                                             "throughput_rps")} | {"p50_ms": r["latency_ms"]["p50"],
                                                                                  "p99_ms": r["latency_ms"]["p99"]}
                                     for m, r in reports.items()},
-                   "castle_1_answered_after_restart": after["castle-1"]}
+                   "castle_1_answered_after_restart": after["castle-1"], "proxy_logged_calls": proxy_calls,
+                   "memory": {name: {"rss_bytes": rss, "mapped_bytes": mapped} for name, (rss, mapped) in memory.items()}}
         if failed:
             fail("%d requests failed while castle-1 was killed and restarted (%d retries)" % (failed, retries))
         if after["castle-1"] == 0:

@@ -27,7 +27,9 @@ data:
         mode http
         log global
         option httplog
+        # Only failed calls are logged (at "err", above the notice filter of the log line).
         option dontlog-normal
+        option log-separate-errors
         timeout connect 1s
         # Inactivity limits; a LocalizeStream is idle between frames, a unary call while it computes.
         timeout client 120s
@@ -59,6 +61,7 @@ data:
         log global
         option httplog
         option dontlog-normal
+        option log-separate-errors
         timeout connect 1s
         timeout client 120s
         timeout server 120s
