@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <mutex>
 #include <random>
 #include <set>
 #include <thread>
@@ -115,6 +116,8 @@ int RunLoadTool(const LoadToolOptions& o) {
   }
 
   LoadRecorder recorder(o.models);
+  std::mutex first_errors_mutex;
+  std::set<int> first_errors;  // gRPC codes whose first message was printed
   const bool open_loop = o.rate > 0.0;
   std::atomic<uint64_t> next{0};
   std::atomic<bool> stop{false};
@@ -177,6 +180,12 @@ int RunLoadTool(const LoadToolOptions& o) {
         failures_in_a_row = 0;
         const int code = static_cast<int>(result.status().code());
         recorder.RecordError(model, GrpcCodeName(code), 1, late);
+        // The report counts errors by status; the first message of each status says why.
+        std::lock_guard lock(first_errors_mutex);
+        if (first_errors.insert(code).second) {
+          std::fprintf(stderr, "cpfloc-client load: first %s: %s\n", GrpcCodeName(code).c_str(),
+                       result.status().message().c_str());
+        }
       }
     }
     for (auto& stream : streams) {

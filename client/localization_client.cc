@@ -216,12 +216,13 @@ struct LocalizationClient::Impl {
       status = call(&context);
       if (latency_ms != nullptr) *latency_ms = MillisecondsSince(start);
       *attempts = attempt;
-      if (status.ok() || !IsRetryable(static_cast<StatusCode>(status.error_code())) ||
-          attempt >= options.max_attempts) {
+      const auto code = static_cast<StatusCode>(status.error_code());
+      const bool broken = IsBrokenStream(code, status.error_message());
+      if (status.ok() || !(IsRetryable(code) || broken) || attempt >= options.max_attempts) {
         return status;
       }
       const double backoff = BackoffSeconds(options, attempt, UnitRandom());
-      if (status.error_code() == grpc::StatusCode::UNAVAILABLE) {
+      if (status.error_code() == grpc::StatusCode::UNAVAILABLE || broken) {
         // A channel in TRANSIENT_FAILURE fails calls at once without reconnecting; ask it to
         // connect and spend the backoff waiting for it (returns early once it is READY).
         channel->GetState(/*try_to_connect=*/true);

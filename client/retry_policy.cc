@@ -9,6 +9,10 @@ bool IsRetryable(StatusCode code) {
   return code == StatusCode::kUnavailable || code == StatusCode::kResourceExhausted;
 }
 
+bool IsBrokenStream(StatusCode code, std::string_view message) {
+  return code == StatusCode::kUnknown && message == "Stream removed";
+}
+
 double BackoffSeconds(const ConnectionOptions& options, uint32_t retry, double unit_random) {
   if (retry == 0) return 0.0;
   const double exponent = static_cast<double>(retry - 1);

@@ -39,6 +39,7 @@ SKIP = 77
 SOURCE = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 DATASETS = {"castle": "strecha_castle_p30", "fountain": "strecha_fountain_p11", "south_building": "south_building"}
 PROCESSES = []  # everything started, stopped at exit
+HAPROXY_CONFIG = [os.path.join(SOURCE, "deploy", "haproxy", "haproxy.cfg")]  # --haproxy-config
 
 
 def log(message):
@@ -162,7 +163,7 @@ class Proxy:
         env = dict(os.environ, CPFLOC_PROXY_LISTEN=self.address, CPFLOC_PROXY_ADMIN_SOCKET=self.socket,
                    CPFLOC_PROXY_DIR=os.path.join(SOURCE, "deploy", "haproxy"))
         env.update(env_servers)
-        config = os.path.join(SOURCE, "deploy", "haproxy", "haproxy.cfg")
+        config = HAPROXY_CONFIG[0]
         if os.path.exists(self.socket):
             os.remove(self.socket)
         self.log_path = os.path.join(work, name + ".log")
@@ -310,6 +311,9 @@ class Cluster:
 
 def finish_load(process, what):
     out, err = process.communicate(timeout=600)
+    for line in err.splitlines():
+        if line.startswith("cpfloc-client load: first "):
+            log("%s: %s" % (what, line[len("cpfloc-client load: "):]))
     try:
         return json.loads(out)
     except json.JSONDecodeError:
@@ -470,7 +474,9 @@ def main():
     parser.add_argument("--seconds", type=float, default=8, help="per benchmark run (full demo)")
     parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of each benchmark (full demo)")
     parser.add_argument("--report", default="", help="write the figures as JSON here")
+    parser.add_argument("--haproxy-config", default=HAPROXY_CONFIG[0], help="another proxy configuration to try")
     args = parser.parse_args()
+    HAPROXY_CONFIG[0] = os.path.abspath(args.haproxy_config)
     args.build_dir = os.path.abspath(args.build_dir)
     if shutil.which("haproxy") is None:
         skip_or_fail("haproxy is not installed (scripts/install_deps.sh installs it)")
@@ -528,7 +534,7 @@ def main():
         print_load_table(reports)
         after = {"castle-1": castle_1.requests("castle").get("OK", 0),
                  "castle-2": castle_2.requests("castle").get("OK", 0) - before["castle-2"]}
-        log("castle answered per replica: castle-1 %d since its restart (%d before the kill), castle-2 %d" % (
+        log("castle answered per replica during the run: castle-1 %d since its restart (%d before the run), castle-2 %d" % (
             after["castle-1"], before["castle-1"], after["castle-2"]))
         proxy_calls = proxy.logged_calls()
         log("HAProxy: %d calls redispatched to another replica (connection refused by the dead castle-1 before "

@@ -7,14 +7,28 @@ metadata:
   labels: {app.kubernetes.io/name: cpfloc-proxy}
 data:
   haproxy.cfg: |
-    # deploy/haproxy/haproxy.cfg for Kubernetes: the same defaults, frontend and shard defaults
-    # (deploy_tests.manifests checks they are identical), the replicas found through each shard's
+    # deploy/haproxy/haproxy.cfg for Kubernetes: the same global, defaults, frontend and shard
+    # defaults (deploy_tests.manifests checks they are identical), the replicas found through each shard's
     # headless Service (server-template: up to 20 pods per shard, re-resolved every 2 s).
     global
-        maxconn 4096
+        # Buffers of 1 MB: a whole Localize request (~0.8-1 MB) fits in one, so it crosses the proxy
+        # in one piece. With the default 16 KB buffers every request took ~50 buffer cycles and the
+        # proxy added 4-5 ms to a round trip; with 1 MB buffers and one thread, 0.4-0.5 ms
+        # (docs/BENCHMARKS.md "Scale-out"). Memory: up to 2 buffers per call in flight, at most
+        # tune.buffers.limit buffers (1 GiB) in all; calls beyond wait for a free buffer.
+        tune.bufsize 1048576
+        tune.buffers.limit 1024
+        maxconn 1024
+        # One thread: on a small proxy, handing a stream between threads cost more than it saved
+        # (and made the latency jumpy). Scale the proxy out instead, or raise it on a big host.
+        nbthread "${CPFLOC_PROXY_THREADS-1}"
+        # The gRPC replies of the proxy itself (unknown model, no metadata).
         lua-load "${CPFLOC_PROXY_DIR-/etc/haproxy/cpfloc}/grpc_status.lua"
-        log stderr format raw local0 notice
-        stats socket /tmp/cpfloc-haproxy.sock mode 600 level admin
+        log stderr format raw local0 "${CPFLOC_PROXY_LOG_LEVEL-notice}"
+        # The runtime API (show servers state, set server ... state maint): for scripts, not a network.
+        stats socket "${CPFLOC_PROXY_ADMIN_SOCKET-/tmp/cpfloc-haproxy.sock}" mode 600 level admin
+        # cpfloc requests are ~1 MB: a larger HTTP/2 window than the 64 KB default lets a client send
+        # one without waiting for WINDOW_UPDATEs (the server's own window is 8 MB, transport.h).
         tune.h2.initial-window-size 1048576
 
     resolvers kubernetes
@@ -164,8 +178,9 @@ spec:
             tcpSocket: {port: grpc}
             periodSeconds: 10
           resources:
-            requests: {cpu: 500m, memory: 64Mi}
-            limits: {memory: 256Mi}
+            # One thread (nbthread 1); buffers of 1 MB, at most tune.buffers.limit (1024) of them.
+            requests: {cpu: "1", memory: 256Mi}
+            limits: {memory: 1280Mi}
           volumeMounts:
             - {name: config, mountPath: /usr/local/etc/haproxy, readOnly: true}
       volumes:

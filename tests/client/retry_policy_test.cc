@@ -14,6 +14,16 @@ TEST(RetryPolicy, OnlyTransientCodesAreRetried) {
   }
 }
 
+// A stream that ended without the server's status (gRPC's own UNKNOWN "Stream removed") is
+// retried; an UNKNOWN with any other message came from a server and is not.
+TEST(RetryPolicy, OnlyGrpcsOwnBrokenStreamIsRetriedAmongUnknowns) {
+  EXPECT_TRUE(IsBrokenStream(StatusCode::kUnknown, "Stream removed"));
+  EXPECT_FALSE(IsBrokenStream(StatusCode::kUnknown, "the handler threw"));
+  EXPECT_FALSE(IsBrokenStream(StatusCode::kUnknown, ""));
+  EXPECT_FALSE(IsBrokenStream(StatusCode::kInternal, "Stream removed"));
+  EXPECT_FALSE(IsBrokenStream(StatusCode::kCancelled, "Stream removed"));
+}
+
 TEST(RetryPolicy, BackoffGrowsExponentiallyUpToTheCap) {
   ConnectionOptions options;
   options.initial_backoff_seconds = 0.1;

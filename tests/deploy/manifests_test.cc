@@ -247,12 +247,19 @@ TEST_F(Manifests, ServicesBudgetsAndAutoscalersMatchTheirDeployments) {
   }
 }
 
-// The part of haproxy.cfg shared by the local and the Kubernetes proxy: from the first
-// `defaults` to the first shard backend.
+// The part of haproxy.cfg shared by the local and the Kubernetes proxy: from `global` to the
+// first shard backend, without the `resolvers` section (DNS discovery, Kubernetes only).
 std::string SharedRouting(const std::string& config) {
-  const size_t start = config.find("\ndefaults\n");
+  const size_t start = config.find("\nglobal\n");
   const size_t end = config.find("\nbackend shard_");
-  return start == std::string::npos || end == std::string::npos ? "" : config.substr(start, end - start);
+  if (start == std::string::npos || end == std::string::npos) return "";
+  std::string shared = config.substr(start, end - start);
+  const size_t resolvers = shared.find("\nresolvers ");
+  if (resolvers != std::string::npos) {
+    const size_t next = shared.find("\n\n", resolvers + 1);
+    shared.erase(resolvers, next == std::string::npos ? std::string::npos : next + 1 - resolvers);
+  }
+  return shared;
 }
 
 std::map<std::string, std::string> ReadModelsMap(const std::string& text) {
