@@ -209,6 +209,11 @@ class Proxy:
         fail("haproxy: %s/%s is %s, not %s after %d s" % (backend, server, self.states().get((backend, server)),
                                                           wanted, seconds))
 
+    def cpu_seconds(self):
+        with open("/proc/%d/stat" % self.process.pid) as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
     def logged_calls(self):
         """HAProxy's log lines of calls that were not normal (option dontlog-normal): how many it
         redispatched to another replica (retries field "+N") and how many failed, by status."""
@@ -383,39 +388,38 @@ def interleaved(rounds, variants):
     return out
 
 
-def measure(c, proxy, castle_1, castle_2, seconds, rounds):
-    figures = {}
-
+def overhead_and_scaling(c, proxy, direct_target, seconds, rounds, prefix=""):
+    """Sequential castle p50 direct vs through the proxy (castle-2 out of rotation), and the
+    throughput (4 in flight) through the proxy with 1 and 2 castle replicas; every A/B
+    interleaved over `rounds`. Keys are prefixed with `prefix`."""
     def sequential(target):
-        return finish_load(c.load(target, "castle", 1, seconds), "sequential")["latency_ms"]["p50"]
-
-    proxy.set_state("shard_castle", "castle-2", "maint")  # one replica behind the proxy
-    overhead = interleaved(rounds, {"direct": lambda: sequential(castle_1.address),
-                                    "proxy": lambda: sequential(proxy.address)})
-    figures["p50_direct_ms"] = overhead["direct"]
-    figures["p50_proxy_ms"] = overhead["proxy"]
-    figures["proxy_overhead_ms"] = [p - d for p, d in zip(overhead["proxy"], overhead["direct"])]
-    proxy.set_state("shard_castle", "castle-2", "ready")
-    proxy.wait_for("shard_castle", "castle-2", "UP")
+        return finish_load(c.load(target, "castle", 1, seconds), prefix + "sequential")["latency_ms"]["p50"]
 
     def throughput(replicas):
         proxy.set_state("shard_castle", "castle-2", "ready" if replicas == 2 else "maint")
         if replicas == 2:
             proxy.wait_for("shard_castle", "castle-2", "UP")
-        r = finish_load(c.load(proxy.address, "castle", 4, seconds), "throughput")
+        r = finish_load(c.load(proxy.address, "castle", 4, seconds), prefix + "throughput")
         if r["errors"]:
             fail("throughput run with %d replicas: %d errors %s" % (replicas, r["errors"], r["errors_by_status"]))
         return r["throughput_rps"]
 
+    proxy.set_state("shard_castle", "castle-2", "maint")  # one replica behind the proxy
+    idle = proxy.cpu_seconds()
+    time.sleep(2)
+    log("%sproxy CPU while idle: %.0f %%" % (prefix, 50 * (proxy.cpu_seconds() - idle)))
+    overhead = interleaved(rounds, {"direct": lambda: sequential(direct_target),
+                                    "proxy": lambda: sequential(proxy.address)})
     scaling = interleaved(rounds, {"one": lambda: throughput(1), "two": lambda: throughput(2)})
-    figures["rps_one_replica"], figures["rps_two_replicas"] = scaling["one"], scaling["two"]
-    figures["scaling"] = [b / a for a, b in zip(scaling["one"], scaling["two"])]
-    return figures
+    return {prefix + "p50_direct_ms": overhead["direct"], prefix + "p50_proxy_ms": overhead["proxy"],
+            prefix + "proxy_overhead_ms": [p - d for p, d in zip(overhead["proxy"], overhead["direct"])],
+            prefix + "rps_one_replica": scaling["one"], prefix + "rps_two_replicas": scaling["two"],
+            prefix + "scaling": [b / a for a, b in zip(scaling["one"], scaling["two"])]}
 
 
 def measure_floor(c, work_ms, castle_1, castle_2, seconds, rounds):
     """The same proxy and client in front of transport_bench --serve replicas that only stay busy
-    work_ms per request: how far 2 replicas can scale on this machine at all."""
+    work_ms per request: what any gRPC server would show here (proxy overhead, 2-replica scaling)."""
     bench = os.path.join(c.args.build_dir, "bench", "server", "transport_bench")
     floors = []
     for i in (1, 2):
@@ -439,19 +443,11 @@ def measure_floor(c, work_ms, castle_1, castle_2, seconds, rounds):
         name="haproxy-floor")
     proxy.wait_for("shard_castle", "castle-1", "UP")
     proxy.wait_for("shard_castle", "castle-2", "UP")
-
-    def throughput(replicas):
-        proxy.set_state("shard_castle", "castle-2", "ready" if replicas == 2 else "maint")
-        if replicas == 2:
-            proxy.wait_for("shard_castle", "castle-2", "UP")
-        return finish_load(c.load(proxy.address, "castle", 4, seconds), "floor")["throughput_rps"]
-
-    scaling = interleaved(rounds, {"one": lambda: throughput(1), "two": lambda: throughput(2)})
+    figures = overhead_and_scaling(c, proxy, floors[0][1], seconds, rounds, prefix="floor_")
     for p in [proxy.process] + [p for p, _ in floors]:
         p.send_signal(signal.SIGTERM)
         p.wait(timeout=20)
-    return {"floor_rps_one": scaling["one"], "floor_rps_two": scaling["two"],
-            "floor_scaling": [b / a for a, b in zip(scaling["one"], scaling["two"])]}
+    return figures
 
 
 def median_compute_ms(log_paths):
@@ -559,7 +555,8 @@ def main():
         log("kill and restart under load: 0 failed requests, %d retried attempts" % retries)
 
         if not args.quick:
-            figures.update(measure(c, proxy, castle_1, castle_2, args.seconds, args.rounds))
+            figures.update(overhead_and_scaling(c, proxy, castle_1.address, args.seconds, args.rounds))
+            proxy.set_state("shard_castle", "castle-2", "ready")
             work_ms = median_compute_ms([os.path.join(c.work, n + ".log") for n in ("castle-1", "castle-2")])
             figures["floor_work_ms"] = work_ms
             figures.update(measure_floor(c, work_ms, castle_1, castle_2, args.seconds, args.rounds))
@@ -571,9 +568,12 @@ def main():
             print("throughput through HAProxy, castle, 4 in flight: 1 replica %.1f req/s, 2 replicas %.1f req/s, "
                   "x%.2f (rounds %s)" % (med["rps_one_replica"], med["rps_two_replicas"], med["scaling"],
                                          ", ".join("%.2f" % v for v in figures["scaling"])))
-            print("transport floor (replicas busy %.2f ms per request, same proxy and client): 1 replica %.1f, "
+            print("transport floor (replicas busy %.2f ms per request, same proxy and client): sequential p50 "
+                  "direct %.2f ms, through HAProxy %.2f ms, overhead %.2f ms (rounds %s); 1 replica %.1f, "
                   "2 replicas %.1f req/s, x%.2f (rounds %s)" % (
-                      work_ms, med["floor_rps_one"], med["floor_rps_two"], med["floor_scaling"],
+                      work_ms, med["floor_p50_direct_ms"], med["floor_p50_proxy_ms"], med["floor_proxy_overhead_ms"],
+                      ", ".join("%.2f" % v for v in figures["floor_proxy_overhead_ms"]), med["floor_rps_one_replica"],
+                      med["floor_rps_two_replicas"], med["floor_scaling"],
                       ", ".join("%.2f" % v for v in figures["floor_scaling"])))
             figures["medians"] = med
         if args.report:

@@ -13,8 +13,8 @@ data:
     global
         # Buffers of 1 MB: a whole Localize request (~0.8-1 MB) fits in one, so it crosses the proxy
         # in one piece. With the default 16 KB buffers every request took ~50 buffer cycles and the
-        # proxy added 4-5 ms to a round trip; with 1 MB buffers and one thread, 0.4-0.5 ms
-        # (docs/BENCHMARKS.md "Scale-out"). Memory: up to 2 buffers per call in flight, at most
+        # proxy added 4-5 ms to a round trip; with 1 MB buffers and one thread, 0.44-0.70 ms
+        # (pure transport, docs/BENCHMARKS.md "Scale-out"). Memory: up to 2 buffers per call in flight, at most
         # tune.buffers.limit buffers (1 GiB) in all; calls beyond wait for a free buffer.
         tune.bufsize 1048576
         tune.buffers.limit 1024
