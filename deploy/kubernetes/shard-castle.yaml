@@ -48,7 +48,8 @@ spec:
             preStop:
               exec: {command: ["sleep", "5"]}
           resources:
-            # Measured (docs/DEPLOY.md): RSS = mapped model bytes + ~40 MiB; castle maps 13 MiB.
+            # Measured (docs/BENCHMARKS.md "Scale-out"): RSS = mapped model bytes + 27-45 MiB after
+            # load; castle maps 1.5 MiB. A city tile of a few hundred MB: request = its file + 48Mi.
             # The limit adds retain_freed_memory_mb (256) and a reload's second mapping.
             requests: {cpu: "2", memory: 64Mi}
             limits: {memory: 352Mi}

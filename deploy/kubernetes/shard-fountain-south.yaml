@@ -48,7 +48,8 @@ spec:
             preStop:
               exec: {command: ["sleep", "5"]}
           resources:
-            # Measured (docs/DEPLOY.md): RSS = mapped model bytes + ~40 MiB; fountain + south_building map 60 MiB.
+            # Measured (docs/BENCHMARKS.md "Scale-out"): RSS = mapped model bytes + 27-45 MiB after
+            # load; fountain + south_building map 3.6 MiB.
             # The limit adds retain_freed_memory_mb (256) and a reload's second mapping.
             requests: {cpu: "2", memory: 64Mi}
             limits: {memory: 352Mi}
