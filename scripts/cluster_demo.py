@@ -163,6 +163,9 @@ class Proxy:
         env = dict(os.environ, CPFLOC_PROXY_LISTEN=self.address, CPFLOC_PROXY_ADMIN_SOCKET=self.socket,
                    CPFLOC_PROXY_DIR=os.path.join(SOURCE, "deploy", "haproxy"))
         env.update(env_servers)
+        # glibc must keep HAProxy's freed 1 MB buffers (see haproxy.cfg): read at its first malloc.
+        env.setdefault("MALLOC_TRIM_THRESHOLD_", "268435456")
+        env.setdefault("MALLOC_MMAP_THRESHOLD_", "33554432")
         config = HAPROXY_CONFIG[0]
         if os.path.exists(self.socket):
             os.remove(self.socket)

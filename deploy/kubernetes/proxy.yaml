@@ -169,6 +169,9 @@ spec:
           env:
             - {name: CPFLOC_PROXY_LISTEN, value: ":50051"}
             - {name: CPFLOC_PROXY_DIR, value: /usr/local/etc/haproxy}
+            # Keep freed 1 MB buffers (deploy/haproxy/haproxy.cfg): 3-4 ms of proxy CPU per call otherwise.
+            - {name: MALLOC_TRIM_THRESHOLD_, value: "268435456"}
+            - {name: MALLOC_MMAP_THRESHOLD_, value: "33554432"}
           ports:
             - {name: grpc, containerPort: 50051}
           readinessProbe:

@@ -283,6 +283,14 @@ TEST_F(Manifests, TheProxyRoutesEveryModelToTheShardThatMountsIt) {
   ASSERT_FALSE(SharedRouting(tested).empty());
   EXPECT_EQ(SharedRouting(config), SharedRouting(tested)) << "the Kubernetes proxy must route like the tested one";
   EXPECT_EQ(models_map, ReadText(kHaproxy / "models.map"));
+  // The proxy keeps its freed 1 MB buffers (haproxy.cfg: glibc's variables, read at start).
+  const Manifest* deployment = Find("Deployment", "cpfloc-proxy");
+  ASSERT_NE(deployment, nullptr);
+  std::set<std::string> env;
+  for (const auto& var : deployment->node["spec"]["template"]["spec"]["containers"][0]["env"]) {
+    env.insert(var["name"].as<std::string>());
+  }
+  EXPECT_TRUE(env.count("MALLOC_TRIM_THRESHOLD_") && env.count("MALLOC_MMAP_THRESHOLD_"));
   const std::string lua = proxy->node["data"]["grpc_status.lua"].as<std::string>();
   EXPECT_EQ(lua, ReadText(kHaproxy / "grpc_status.lua"));
 
