@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <mutex>
 #include <random>
 #include <set>
 #include <thread>
@@ -115,6 +116,8 @@ int RunLoadTool(const LoadToolOptions& o) {
   }
 
   LoadRecorder recorder(o.models);
+  std::mutex first_errors_mutex;
+  std::set<int> first_errors;  // gRPC codes whose first message was printed
   const bool open_loop = o.rate > 0.0;
   std::atomic<uint64_t> next{0};
   std::atomic<bool> stop{false};
@@ -124,8 +127,9 @@ int RunLoadTool(const LoadToolOptions& o) {
   const size_t num_queries = queries->size();
 
   auto worker = [&] {
-    // --stream: this slot's LocalizeStream, opened on first use and again after an error ended it.
-    std::unique_ptr<LocalizationStream> stream;
+    // --stream: this slot's LocalizeStream per model (a stream is routed by its model), opened on
+    // first use and again after an error ended it.
+    std::vector<std::unique_ptr<LocalizationStream>> streams(num_models);
     // Unreachable server: this slot waits (the retry policy's back-off, growing with the failures
     // in a row) before its next request, instead of failing as fast as the channel refuses.
     uint32_t failures_in_a_row = 0;
@@ -140,10 +144,12 @@ int RunLoadTool(const LoadToolOptions& o) {
       }
       recorder.RecordBackoff(SecondsBetween(started, Clock::now()));
     };
-    auto localize = [&](const PreparedRequest& request, const std::string& id) -> StatusOr<RemoteResult> {
+    auto localize = [&](size_t model, const PreparedRequest& request, const std::string& id) -> StatusOr<RemoteResult> {
       if (!o.stream) return (*client)->Localize(request, id, &stop);
+      std::unique_ptr<LocalizationStream>& stream = streams[model];
       if (stream == nullptr) {
-        CPFLOC_ASSIGN_OR_RETURN(stream, (*client)->OpenStream(o.duration_seconds + o.connection.deadline_seconds));
+        CPFLOC_ASSIGN_OR_RETURN(stream, (*client)->OpenStream(o.models[model],
+                                                              o.duration_seconds + o.connection.deadline_seconds));
       }
       auto result = stream->Localize(request, id);
       if (!result.ok()) stream.reset();
@@ -159,7 +165,7 @@ int RunLoadTool(const LoadToolOptions& o) {
       const bool late = open_loop && sent - scheduled > std::chrono::milliseconds(10);
       const size_t model = k % num_models;
       const size_t query = (k / num_models) % num_queries;
-      auto result = localize(requests[model][query], "load-" + std::to_string(k));
+      auto result = localize(model, requests[model][query], "load-" + std::to_string(k));
       // Open loop measures from the slot, so a slow server cannot hide its backlog (no
       // coordinated omission); closed loop from the send.
       const double latency_ms = std::chrono::duration<double, std::milli>(Clock::now() - scheduled).count();
@@ -174,9 +180,17 @@ int RunLoadTool(const LoadToolOptions& o) {
         failures_in_a_row = 0;
         const int code = static_cast<int>(result.status().code());
         recorder.RecordError(model, GrpcCodeName(code), 1, late);
+        // The report counts errors by status; the first message of each status says why.
+        std::lock_guard lock(first_errors_mutex);
+        if (first_errors.insert(code).second) {
+          std::fprintf(stderr, "cpfloc-client load: first %s: %s\n", GrpcCodeName(code).c_str(),
+                       result.status().message().c_str());
+        }
       }
     }
-    if (stream != nullptr) (void)stream->Close();
+    for (auto& stream : streams) {
+      if (stream != nullptr) (void)stream->Close();
+    }
   };
 
   std::vector<std::thread> workers;
