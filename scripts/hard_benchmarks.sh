@@ -18,6 +18,10 @@
 # Usage: bash scripts/hard_benchmarks.sh [all|synth|south|report] [KNOB ...]  (or focal|crops|before_after)
 #   KNOB ...: run only these knobs (e.g. repeated_prototype_noise); their records replace the
 #   knob's old ones in $out/records_*.jsonl, the other knobs' records are kept.
+#   CPFLOC_VALUES_<KNOB>="v1 v2 ...": sweep only these values of KNOB (e.g. the hard end:
+#   CPFLOC_VALUES_query_outlier_fraction="0.993 0.995"); the other knobs keep their full range.
+#   CPFLOC_METHODS=FILE: another methods file (configs/paper_deviation_methods.txt: issue 11's
+#   deviations from the paper).
 #   focal|crops|before_after: the unknown-focal field-of-view curves (scripts/focal_benchmarks.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -38,6 +42,11 @@ south="$data/south_building"
 mkdir -p "$out"
 SECONDS=0
 log() { echo "== [$(date +%T), ${SECONDS} s] $*" >&2; }
+# The values to sweep of a knob: $CPFLOC_VALUES_<knob> when set, else the defaults given.
+knob_values() {  # knob default_values...
+  local override="CPFLOC_VALUES_$1"; shift
+  if [ -n "${!override:-}" ]; then echo "${!override}"; else echo "$*"; fi
+}
 wanted() {  # knob: is it in the KNOB filter (or is there none)?
   [ ${#only[@]} -eq 0 ] && return 0
   local k; for k in "${only[@]}"; do [ "$k" = "$1" ] && return 0; done; return 1
@@ -69,6 +78,8 @@ methods_run() {  # records_file, then `cpfloc methods` arguments
 scene_knob() {  # knob flag "fixed synth args" values...
   local knob=$1 flag=$2 fixed=$3; shift 3
   wanted "$knob" || return 0
+  # shellcheck disable=SC2046
+  set -- $(knob_values "$knob" "$@")
   local dir="$out/scene"
   for value in "$@"; do
     rm -rf "$dir" "$dir.cpfm"
@@ -88,6 +99,8 @@ scene_knob() {  # knob flag "fixed synth args" values...
 query_knob() {  # knob flag "fixed synth args" values...
   local knob=$1 flag=$2 fixed=$3; shift 3
   wanted "$knob" || return 0
+  # shellcheck disable=SC2046
+  set -- $(knob_values "$knob" "$@")
   local dirs=()
   for value in "$@"; do
     local dir="$out/queries_${knob}_$value"
@@ -145,22 +158,27 @@ if [ "$what" = all ] || [ "$what" = south ]; then
           --query-dir "$south/queries" --scene south_building)
   if wanted keep_fraction; then
     log "south_building: keep_fraction"
+    # shellcheck disable=SC2046
     methods_run "$out/records_south.jsonl" "${common[@]}" --knob keep_fraction \
-      --degrade keep_fraction --values 1 0.5 0.25 0.12 0.06 0.03 0.015 0.008
+      --degrade keep_fraction --values $(knob_values keep_fraction 1 0.5 0.25 0.12 0.06 0.03 0.015 0.008)
   fi
   # 23 is the most the request limit allows (max_features 100,000; the largest south_building
   # query has 4,051 keypoints, x 24 = 97,224).
   if wanted added_per_keypoint; then
     log "south_building: added_per_keypoint (castle descriptors)"
+    # shellcheck disable=SC2046
     methods_run "$out/records_south.jsonl" "${common[@]}" --knob added_per_keypoint \
-      --degrade added_per_keypoint --distractors "$castle_db" --values 0 1 2 4 8 16 23
+      --degrade added_per_keypoint --distractors "$castle_db" \
+      --values $(knob_values added_per_keypoint 0 1 2 4 8 16 23)
   fi
   # The same on a query that kept 6 % of its keypoints (about 200): distractors alone never break
   # the full query (23 per keypoint is 96 % clutter), a sparse one reaches 99.7 %.
   if wanted added_per_keypoint_keep6; then
     log "south_building: added_per_keypoint_keep6 (castle descriptors, 6 % of the keypoints kept)"
+    # shellcheck disable=SC2046
     methods_run "$out/records_south.jsonl" "${common[@]}" --knob added_per_keypoint_keep6 \
-      --keep-fraction 0.06 --degrade added_per_keypoint --distractors "$castle_db" --values 0 1 2 4 8 16 23
+      --keep-fraction 0.06 --degrade added_per_keypoint --distractors "$castle_db" \
+      --values $(knob_values added_per_keypoint_keep6 0 1 2 4 8 16 23)
   fi
   log "south_building: done"
 fi
