@@ -64,7 +64,7 @@ StatusOr<StageAnalysis> StageAnalyzer::Analyze(const QueryView& query,
   // Step 2 alone (the cascade keeps only the pool).
   const CascadeOptions& cascade = options_.cascade;
   CPFLOC_RETURN_IF_ERROR(MatchAgainstInvertedFile(model_->inverted_file(), words_, signatures_,
-                                                  cascade.hamming_threshold, matching_scratch_,
+                                                  cascade.effective_hamming_threshold(), matching_scratch_,
                                                   all_matches_));
   std::unordered_set<uint32_t> keypoints_with_correct_match;
   for (const Match& m : all_matches_) {

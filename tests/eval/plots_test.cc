@@ -140,7 +140,7 @@ TEST_F(PlotsTest, LinePlotErrorsNameTheProblem) {
   const std::string path = dir_ + "/x.png";
   EXPECT_FALSE(WriteLinePlot({}, options, path).ok());
   EXPECT_FALSE(WriteLinePlot({{"empty", {}}}, options, path).ok());
-  EXPECT_NE(WriteLinePlot({{"p", {{"a", {1, 2}, {1}}}}}, options, path).message().find("2 x values but 1 y"),
+  EXPECT_NE(WriteLinePlot({{"p", {{"a", {1, 2}, {1}}}}}, options, path).message().find("2 x and 1 y values"),
             std::string::npos);
   options.x_scale = AxisScale::kLog;
   EXPECT_NE(WriteLinePlot({{"p", {{"a", {0, 2}, {1, 2}}}}}, options, path).message().find("x = 0"),

@@ -108,7 +108,7 @@ void ExpectReadableDataset(const SyntheticScene& scene, const std::string& out, 
 TEST_F(SynthWriterTest, WritesAReadableTextDataset) {
   const SynthOptions options = TinyOptions();
   auto scene = GenerateScene(options);
-  ASSERT_TRUE(scene.ok());
+  ASSERT_TRUE(scene.ok()) << scene.status().ToString();
   const std::string out = root_ + "/out";
   ASSERT_TRUE(WriteSyntheticDataset(*scene, options, out).ok());
   EXPECT_TRUE(fs::exists(out + "/map/points3D.txt"));
