@@ -9,12 +9,13 @@ bash scripts/install_deps.sh
 bash scripts/build.sh
 build_dir=${CPFLOC_BUILD_DIR:-build}
 ctest --test-dir "$build_dir" --output-on-failure -j2 --timeout 600
-# Under ASan + UBSan in CI: the suites that take outside input or run the service (parsers,
-# model validation, camera models, server, client, tools, fuzz regressions); the numeric suites
-# (index, filtering, matching, pipeline, build, eval, ...) only by hand (scripts/sanitize.sh
-# address,undefined), to keep CI within its budget (docs/RELIABILITY.md).
+# Under ASan + UBSan in CI: the suites that parse outside input (COLMAP files, query lists,
+# pose files, SQLite, model validation) and the fuzz regressions; they need only the small
+# libraries, so the pass costs minutes. The service and the numeric suites (server, client,
+# tools, geometry, pipeline, ...) need an instrumented build of everything: by hand
+# (scripts/sanitize.sh address,undefined), to keep CI within its budget (docs/RELIABILITY.md).
 if [ "${CPFLOC_SKIP_SANITIZERS:-0}" != 1 ]; then
-  suites="util_tests colmap_tests model_tests geometry_tests server_tests client_tests tools_tests"
+  suites="util_tests colmap_tests model_tests"
   for replay in tests/fuzz/regressions/*/; do
     [ -d "$replay" ] && suites="$suites $(basename "$replay")_replay"
   done

@@ -7,6 +7,15 @@
 #include <malloc.h>
 #endif
 
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define CPFLOC_HAS_ADDRESS_SANITIZER 1
+#endif
+#endif
+#ifndef CPFLOC_HAS_ADDRESS_SANITIZER
+#define CPFLOC_HAS_ADDRESS_SANITIZER 0
+#endif
+
 namespace cpfloc {
 
 Status RetainFreedMemory(size_t retain_bytes) {
@@ -16,7 +25,11 @@ Status RetainFreedMemory(size_t retain_bytes) {
     return InvalidArgumentError("retained free memory is " + std::to_string(retain_bytes) +
                                 " bytes; the limit is " + std::to_string(kMaxRetain));
   }
-#if defined(__GLIBC__)
+#if defined(__SANITIZE_ADDRESS__) || CPFLOC_HAS_ADDRESS_SANITIZER
+  // AddressSanitizer replaces malloc (its own quarantine and reuse): glibc's thresholds do not
+  // apply, and its mallopt refuses them. Nothing to tune.
+  return Status::Ok();
+#elif defined(__GLIBC__)
   // 32 MB is the largest mmap threshold glibc accepts on 64-bit systems.
   const int mmap_threshold = static_cast<int>(std::min<size_t>(retain_bytes, size_t{32} << 20));
   if (mallopt(M_MMAP_THRESHOLD, mmap_threshold) != 1 ||

@@ -18,6 +18,13 @@ TEST(RetainFreedMemory, ZeroKeepsTheDefaultsAndTooMuchIsRefused) {
 }
 
 TEST(RetainFreedMemory, LargeBlocksComeFromTheHeapAndStayAfterFree) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "AddressSanitizer replaces glibc's malloc: its thresholds do not apply";
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+  GTEST_SKIP() << "AddressSanitizer replaces glibc's malloc: its thresholds do not apply";
+#endif
+#endif
   ASSERT_TRUE(RetainFreedMemory(size_t{64} << 20).ok());
   constexpr size_t kBlock = size_t{1} << 20;  // a request's size; glibc's default would mmap it
   const struct mallinfo2 before = mallinfo2();
