@@ -5,7 +5,16 @@
 // localize_bench --model M [--model M2 ...] [--label L ...] --queries LIST --features DB_OR_DIR
 //                [--reference POSES] [--focal known|unknown|known,unknown] [--repeats N]
 //                [--limit N] [--json FILE] [--plot PREFIX [--plot-title TEXT]]
+//                [--variant NAME=V[,NAME=V...] ...] [--keypoints N1,N2,...]
+//                [--baseline-sparse DIR --baseline-database DB]
 // localize_bench --replot SUMMARY.json --plot PREFIX [--plot-title TEXT]
+//
+// Also in the same loop: the floor of every query (work_floor.h: the least work of the method,
+// by the machine's fastest kernels), reported against cpfloc's stages; each --variant (option
+// overrides on top of the default, e.g. grouped_matching=0 for the code before a speed-up),
+// with a check that its poses equal the default's (within 1 mm and 0.001 deg); with
+// --baseline-*, the full-descriptor baseline (src/baseline) on the first model; with
+// --keypoints, every query cut to that many keypoints (a fixed random subset), one case each.
 //
 // Several models (e.g. one map at growing sizes, scripts/scale_benchmark.sh) are measured in the
 // same run: every repeat localizes every query in every model, focal mode and configuration in
@@ -21,6 +30,8 @@
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <numeric>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -30,7 +41,12 @@
 #include "eval/plots.h"
 #include "eval/pose_error.h"
 #include "features/query_source.h"
+#include "baseline/full_descriptor_localizer.h"
+#include "baseline/full_descriptor_model.h"
+#include "model/model.h"
 #include "pipeline/localizer.h"
+#include "pipeline/option_overrides.h"
+#include "work_floor.h"
 #include "util/allocator.h"
 #include "util/progress.h"
 
@@ -100,17 +116,82 @@ struct QueryOutcome {
   LocalizationResult result;     // first repeat (diagnostics)
 };
 
+enum class RunKind { kLocalizer, kBaseline, kFloor };
+
 struct Run {
   std::string label;  // the model's
   size_t model = 0;
+  size_t case_index = 0;
   std::string focal;
   std::string config;
+  RunKind kind = RunKind::kLocalizer;
   cpfloc::LocalizerOptions options;
   std::unique_ptr<cpfloc::Localizer> localizer;
+  std::unique_ptr<cpfloc::FullDescriptorLocalizer> baseline;
+  std::shared_ptr<cpfloc::bench::WorkFloor> floor;
+  std::vector<cpfloc::bench::FloorQuery> floor_queries;
   std::map<std::string, std::vector<double>> times;
   std::vector<std::string> stage_order;
   std::vector<QueryOutcome> queries;
 };
+
+// A model and its query set (all keypoints, or every query cut to `keypoints`).
+struct Case {
+  size_t model = 0;
+  size_t keypoints = 0;  // 0: as loaded
+  std::string label;
+  std::vector<cpfloc::Query> queries;
+};
+
+// The query with `keypoints` of its features (a fixed random subset, in their original order).
+cpfloc::Query CutKeypoints(const cpfloc::Query& q, size_t keypoints) {
+  const size_t n = q.keypoints_xy.size() / 2;
+  if (keypoints >= n) return q;
+  std::vector<uint32_t> order(n);
+  std::iota(order.begin(), order.end(), 0u);
+  std::mt19937 random(12345);
+  std::shuffle(order.begin(), order.end(), random);
+  order.resize(keypoints);
+  std::sort(order.begin(), order.end());
+  cpfloc::Query out = q;
+  out.keypoints_xy.clear();
+  out.descriptors.clear();
+  for (uint32_t i : order) {
+    out.keypoints_xy.insert(out.keypoints_xy.end(), q.keypoints_xy.begin() + 2 * i, q.keypoints_xy.begin() + 2 * i + 2);
+    out.descriptors.insert(out.descriptors.end(), q.descriptors.begin() + 128 * size_t{i},
+                           q.descriptors.begin() + 128 * size_t{i} + 128);
+  }
+  return out;
+}
+
+// Poses of `run` against `reference` (same case and focal), query by query: how many agree in
+// outcome and, for the localized, the largest position and rotation difference.
+struct PoseAgreement {
+  size_t same_outcome = 0;
+  size_t both_localized = 0;
+  double max_position_m = 0;
+  double max_rotation_deg = 0;
+  bool identical(double position_m, double rotation_deg) const {
+    return max_position_m <= position_m && max_rotation_deg <= rotation_deg;
+  }
+};
+
+PoseAgreement ComparePoses(const Run& run, const Run& reference) {
+  PoseAgreement a;
+  for (size_t i = 0; i < run.queries.size(); ++i) {
+    const LocalizationResult& x = run.queries[i].result;
+    const LocalizationResult& y = reference.queries[i].result;
+    if (x.success != y.success) continue;
+    ++a.same_outcome;
+    if (!x.success) continue;
+    ++a.both_localized;
+    const auto e = cpfloc::ComputePoseError(x.cam_from_world_rotation, x.cam_from_world_translation,
+                                            y.cam_from_world_rotation, y.cam_from_world_translation);
+    a.max_position_m = std::max(a.max_position_m, e.position_m);
+    a.max_rotation_deg = std::max(a.max_rotation_deg, e.rotation_deg);
+  }
+  return a;
+}
 
 struct LoadedModel {
   std::string path;
@@ -287,11 +368,17 @@ void PrintSummaryTable(const std::vector<nlohmann::json>& rows) {
   }
 }
 
-// One panel per focal mode: localized and within (0.25 m, 2 deg) shares; median and p99 latency.
+// One panel per focal mode: localized and within (0.25 m, 2 deg) shares; median and p99 latency
+// with the largest stages and the floor (log axes). x is the map's points, or the keypoints per
+// query when the rows are --keypoints cases.
 int WritePlots(const std::vector<nlohmann::json>& rows, const std::string& prefix,
                const std::string& queries_label) {
   std::vector<cpfloc::eval::LinePanel> shares, latencies;
-  double max_ms = 0;
+  bool by_keypoints = !rows.empty();
+  for (const auto& row : rows) by_keypoints = by_keypoints && row.value("keypoints", 0) > 0;
+  const char* const kPlotStages[] = {"quantization", "embedding", "matching", "voting",
+                                     "visibility (top-k)", "refinement"};
+  double max_ms = 0, min_ms = 1e9;
   for (const auto& row : rows) {
     const std::string title = row["focal"].get<std::string>() + " focal";
     auto panel = [&](std::vector<cpfloc::eval::LinePanel>& panels) -> cpfloc::eval::LinePanel& {
@@ -307,25 +394,37 @@ int WritePlots(const std::vector<nlohmann::json>& rows, const std::string& prefi
       p.series[s].x.push_back(x);
       p.series[s].y.push_back(y);
     };
-    const double points = row["points"].get<double>();
+    const double x = by_keypoints ? row["keypoints"].get<double>() : row["points"].get<double>();
     const double queries = std::max<double>(1, row["queries"].get<double>());
-    add(panel(shares), 0, "localized", points, 100.0 * row["localized"].get<double>() / queries);
-    add(panel(shares), 1, "within (0.25 m, 2 deg)", points,
+    add(panel(shares), 0, "localized", x, 100.0 * row["localized"].get<double>() / queries);
+    add(panel(shares), 1, "within (0.25 m, 2 deg)", x,
         100.0 * row["within_25cm_2deg"].get<double>() / queries);
-    add(panel(latencies), 0, "median", points, row["median_ms"].get<double>());
-    add(panel(latencies), 1, "p99", points, row["p99_ms"].get<double>());
+    add(panel(latencies), 0, "median", x, row["median_ms"].get<double>());
+    add(panel(latencies), 1, "p99", x, row["p99_ms"].get<double>());
+    size_t s = 2;
+    if (row.contains("floor")) add(panel(latencies), s++, "floor", x, row["floor"]["total"]["floor_ms"].get<double>());
+    if (row.contains("stage_median_ms")) {
+      for (const char* stage : kPlotStages) {
+        const double ms = std::max(1e-3, row["stage_median_ms"].value(stage, 0.0));
+        add(panel(latencies), s++, stage, x, ms);
+        min_ms = std::min(min_ms, ms);
+      }
+    }
     max_ms = std::max(max_ms, row["p99_ms"].get<double>());
+    min_ms = std::min(min_ms, row["median_ms"].get<double>());
   }
   cpfloc::eval::LinePlotOptions options;
   options.x_scale = cpfloc::eval::AxisScale::kLog;
-  options.x_label = "map points";
-  options.title = queries_label + ": localized share vs map size";
+  options.x_label = by_keypoints ? "keypoints per query" : "map points";
+  options.title = queries_label + (by_keypoints ? ": localized share vs keypoints" : ": localized share vs map size");
   options.y_label = "% of queries";
   auto status = cpfloc::eval::WriteLinePlot(shares, options, prefix + ".localized.png");
   if (!status.ok()) { std::fprintf(stderr, "%s\n", status.ToString().c_str()); return 1; }
-  options.title = queries_label + ": latency vs map size (one thread)";
-  options.y_label = "ms per query";
-  options.y_max = std::max(1.0, 10.0 * std::ceil(max_ms / 10.0));
+  options.title = queries_label + (by_keypoints ? ": latency vs keypoints (one thread)" : ": latency vs map size (one thread)");
+  options.y_label = "ms per query (median; stages: median)";
+  options.y_scale = cpfloc::eval::AxisScale::kLog;
+  options.y_min = std::pow(10.0, std::floor(std::log10(std::max(1e-3, min_ms))));
+  options.y_max = std::pow(10.0, std::ceil(std::log10(std::max(1.0, max_ms))));
   status = cpfloc::eval::WriteLinePlot(latencies, options, prefix + ".latency.png");
   if (!status.ok()) { std::fprintf(stderr, "%s\n", status.ToString().c_str()); return 1; }
   std::printf("plots: %s.localized.png, %s.latency.png\n", prefix.c_str(), prefix.c_str());
@@ -336,11 +435,12 @@ int WritePlots(const std::vector<nlohmann::json>& rows, const std::string& prefi
 
 int main(int argc, char** argv) {
   std::map<std::string, std::string> args{{"--focal", "known"}, {"--repeats", "3"}, {"--limit", "0"}};
-  std::vector<std::string> model_paths, labels;
+  std::vector<std::string> model_paths, labels, variants;
   if (argc % 2 == 0) return Usage();
   for (int i = 1; i + 1 < argc; i += 2) {
     if (std::strcmp(argv[i], "--model") == 0) model_paths.push_back(argv[i + 1]);
     else if (std::strcmp(argv[i], "--label") == 0) labels.push_back(argv[i + 1]);
+    else if (std::strcmp(argv[i], "--variant") == 0) variants.push_back(argv[i + 1]);
     else args[argv[i]] = argv[i + 1];
   }
   // Re-draw the plots of an earlier --json summary (no localization).
@@ -400,34 +500,118 @@ int main(int argc, char** argv) {
     if (!q.ok()) { std::fprintf(stderr, "%s\n", q.status().ToString().c_str()); return 1; }
     loaded.push_back(std::move(q).value());
   }
-
-  // Every (model, focal mode, configuration), measured in turn within each repeat.
-  std::vector<Run> runs;
+  std::vector<size_t> keypoint_counts{0};
+  if (args.count("--keypoints")) {
+    keypoint_counts.clear();
+    for (const auto& k : SplitCommas(args["--keypoints"])) keypoint_counts.push_back(std::stoul(k));
+  }
+  std::vector<Case> cases;
   for (size_t m = 0; m < models.size(); ++m) {
+    for (size_t k : keypoint_counts) {
+      Case c{m, k, models[m].label, {}};
+      if (k > 0) c.label += " @" + std::to_string(k) + " kp";
+      for (const auto& q : loaded) c.queries.push_back(k > 0 ? CutKeypoints(q, k) : q);
+      cases.push_back(std::move(c));
+    }
+  }
+
+  // The full-descriptor baseline of the first model, built from its reconstruction.
+  std::shared_ptr<const cpfloc::FullDescriptorModel> baseline_model;
+  if (args.count("--baseline-sparse") != args.count("--baseline-database")) {
+    std::fprintf(stderr, "--baseline-sparse and --baseline-database go together\n");
+    return 2;
+  }
+  if (args.count("--baseline-sparse")) {
+    auto content = cpfloc::ReadModelContent(*models[0].model);
+    if (!content.ok()) { std::fprintf(stderr, "%s\n", content.status().ToString().c_str()); return 1; }
+    cpfloc::BuildOptions build;
+    build.sparse_dir = args["--baseline-sparse"];
+    build.database_path = args["--baseline-database"];
+    auto full = cpfloc::BuildFullDescriptorModel(build, *content);
+    if (!full.ok()) { std::fprintf(stderr, "%s\n", full.status().ToString().c_str()); return 1; }
+    baseline_model = std::make_shared<const cpfloc::FullDescriptorModel>(std::move(full).value());
+  }
+
+  // Every (case, focal mode, configuration), measured in turn within each repeat.
+  std::vector<Run> runs;
+  std::vector<std::pair<size_t, size_t>> groups;  // [begin, end) of runs per (case, focal)
+  for (size_t c = 0; c < cases.size(); ++c) {
+    const size_t m = cases[c].model;
     for (const std::string& focal : focals) {
+      const size_t group_begin = runs.size();
       cpfloc::LocalizerOptions full;
       full.focal_mode = focal == "unknown" ? cpfloc::FocalMode::kUnknown : cpfloc::FocalMode::kKnown;
       cpfloc::LocalizerOptions paper = full;
       paper.pose.refine_final_pose = false;
-      for (auto& [name, options] : {std::pair{"paper (no refinement)", paper}, std::pair{"cpfloc default", full}}) {
-        Run run;
-        run.label = models[m].label;
+      std::vector<std::pair<std::string, cpfloc::LocalizerOptions>> configs{
+          {"paper (no refinement)", paper}, {"cpfloc default", full}};
+      for (const std::string& variant : variants) {
+        cpfloc::LocalizerOptions options = full;
+        for (const std::string& assignment : SplitCommas(variant)) {
+          const auto status = cpfloc::ApplyOptionOverride(assignment, &options);
+          if (!status.ok()) { std::fprintf(stderr, "--variant: %s\n", status.ToString().c_str()); return 2; }
+        }
+        configs.emplace_back("variant " + variant, options);
+      }
+      auto new_run = [&](const std::string& name, RunKind kind) -> Run& {
+        Run& run = runs.emplace_back();
+        run.label = cases[c].label;
         run.model = m;
+        run.case_index = c;
         run.focal = focal;
         run.config = name;
-        run.options = options;
+        run.kind = kind;
+        run.queries.resize(cases[c].queries.size());
+        return run;
+      };
+      for (auto& [name, options] : configs) {
         auto localizer = cpfloc::Localizer::Create(models[m].model, options);
         if (!localizer.ok()) { std::fprintf(stderr, "%s\n", localizer.status().ToString().c_str()); return 1; }
+        Run& run = new_run(name, RunKind::kLocalizer);
+        run.options = options;
         run.localizer = std::move(localizer).value();
-        run.queries.resize(loaded.size());
-        runs.push_back(std::move(run));
       }
+      if (baseline_model != nullptr && m == 0) {
+        cpfloc::FullDescriptorOptions options;
+        options.localizer = full;
+        auto localizer = cpfloc::FullDescriptorLocalizer::Create(baseline_model, options);
+        if (!localizer.ok()) { std::fprintf(stderr, "%s\n", localizer.status().ToString().c_str()); return 1; }
+        Run& run = new_run("full-descriptor baseline", RunKind::kBaseline);
+        run.options = full;
+        run.baseline = std::move(localizer).value();
+      }
+      auto floor = cpfloc::bench::WorkFloor::Create(*models[m].model, full.coarse_probes,
+                                                    full.cascade.effective_hamming_threshold());
+      if (!floor.ok()) { std::fprintf(stderr, "%s\n", floor.status().ToString().c_str()); return 1; }
+      Run& run = new_run("floor", RunKind::kFloor);
+      run.floor = std::make_shared<cpfloc::bench::WorkFloor>(std::move(floor).value());
+      for (const auto& q : cases[c].queries) {
+        auto prepared = run.floor->Prepare(q.view());
+        if (!prepared.ok()) { std::fprintf(stderr, "%s\n", prepared.status().ToString().c_str()); return 1; }
+        run.floor_queries.push_back(std::move(prepared).value());
+      }
+      groups.emplace_back(group_begin, runs.size());
     }
   }
   for (int rep = 0; rep < repeats; ++rep) {
     for (Run& run : runs) {
-      for (size_t i = 0; i < loaded.size(); ++i) {
-        auto result = run.localizer->Localize(loaded[i].view());
+      const std::vector<cpfloc::Query>& case_queries = cases[run.case_index].queries;
+      for (size_t i = 0; i < case_queries.size(); ++i) {
+        if (run.kind == RunKind::kFloor) {
+          const auto floor = run.floor->Measure(run.floor_queries[i]);
+          const std::pair<const char*, double> stages[] = {{"quantization", floor.quantization_ms},
+                                                           {"matching", floor.matching_ms},
+                                                           {"total", floor.quantization_ms + floor.matching_ms}};
+          for (const auto& [stage, ms] : stages) {
+            if (run.times[stage].empty() && rep == 0 && i == 0) run.stage_order.push_back(stage);
+            run.times[stage].push_back(ms);
+          }
+          run.queries[i].total_ms.push_back(floor.quantization_ms + floor.matching_ms);
+          run.queries[i].localized = floor.hits > 0;
+          continue;
+        }
+        auto result = run.kind == RunKind::kBaseline ? run.baseline->Localize(case_queries[i].view())
+                                                     : run.localizer->Localize(case_queries[i].view());
         if (!result.ok()) { std::fprintf(stderr, "%s\n", result.status().ToString().c_str()); return 1; }
         for (const auto& [stage, ms] : StageTimes(*result)) {
           if (run.times[stage].empty() && rep == 0 && i == 0) run.stage_order.push_back(stage);
@@ -453,14 +637,81 @@ int main(int argc, char** argv) {
   }
 
   std::vector<nlohmann::json> summary;
-  for (size_t r = 0; r < runs.size(); r += 2) {  // pairs: paper, then default
-    const LoadedModel& m = models[runs[r].model];
-    std::printf("%smodel %s: %u points, %u images, %u words; %zu queries x %d repeats, focal %s\n",
-                r == 0 ? "" : "\n", m.path.c_str(), m.model->num_points(), m.model->num_images(),
-                m.model->num_words(), loaded.size(), repeats, runs[r].focal.c_str());
-    const double paper_median = Percentile(runs[r].times.at("total"), 0.5);
-    for (size_t k = r; k < r + 2; ++k) PrintRun(runs[k], loaded.size(), !reference.empty(), paper_median);
-    summary.push_back(Summary(runs[r + 1], m, loaded.size()));
+  bool all_identical = true;
+  for (size_t g = 0; g < groups.size(); ++g) {
+    const auto [begin, end] = groups[g];
+    const Case& c = cases[runs[begin].case_index];
+    const LoadedModel& m = models[c.model];
+    const size_t num_queries = c.queries.size();
+    std::printf("%smodel %s: %u points, %u images, %u words; %zu queries x %d repeats, focal %s%s\n",
+                g == 0 ? "" : "\n", m.path.c_str(), m.model->num_points(), m.model->num_images(),
+                m.model->num_words(), num_queries, repeats, runs[begin].focal.c_str(),
+                c.keypoints > 0 ? (", " + std::to_string(c.keypoints) + " keypoints per query").c_str() : "");
+    const double paper_median = Percentile(runs[begin].times.at("total"), 0.5);
+    const Run& def = runs[begin + 1];
+    const Run* floor = nullptr;
+    const Run* baseline = nullptr;
+    for (size_t k = begin; k < end; ++k) {
+      if (runs[k].kind == RunKind::kFloor) { floor = &runs[k]; continue; }
+      if (runs[k].kind == RunKind::kBaseline) baseline = &runs[k];
+      PrintRun(runs[k], num_queries, !reference.empty(), paper_median);
+      if (k >= begin + 2 && runs[k].kind == RunKind::kLocalizer) {
+        const PoseAgreement a = ComparePoses(runs[k], def);
+        const bool identical = a.same_outcome == num_queries && a.identical(1e-3, 1e-3);
+        all_identical = all_identical && identical;
+        std::printf("   poses against cpfloc default: %s (same outcome %zu/%zu, both localized %zu, max "
+                    "difference %.4f mm / %.5f deg); total median / default median: %.3f\n",
+                    identical ? "IDENTICAL (within 1 mm, 0.001 deg)" : "DIFFERENT", a.same_outcome,
+                    num_queries, a.both_localized, 1000 * a.max_position_m, a.max_rotation_deg,
+                    Percentile(runs[k].times.at("total"), 0.5) / Percentile(def.times.at("total"), 0.5));
+      }
+    }
+    nlohmann::json row = Summary(def, m, num_queries);
+    row["label"] = c.label;
+    for (const auto& stage : def.stage_order) row["stage_median_ms"][stage] = Percentile(def.times.at(stage), 0.5);
+    row["keypoints"] = c.keypoints;
+    const double def_median = Percentile(def.times.at("total"), 0.5);
+    if (baseline != nullptr) {
+      const double b = Percentile(baseline->times.at("total"), 0.5);
+      std::printf("\n   cpfloc default / full-descriptor baseline, total medians: %.3f / %.3f ms = %.3f\n",
+                  def_median, b, def_median / b);
+      row["baseline_median_ms"] = b;
+    }
+    if (floor != nullptr) {
+      const auto& f = *floor->floor;
+      uint64_t entries = 0, pairs = 0;
+      std::vector<double> entries_per_query;
+      for (const auto& q : floor->floor_queries) {
+        entries += q.entries;
+        pairs += q.pairs;
+        entries_per_query.push_back(static_cast<double>(q.entries));
+      }
+      const double match_floor = Percentile(floor->times.at("matching"), 0.5);
+      const double gbps = Percentile(entries_per_query, 0.5) * f.signature_bytes() / (match_floor * 1e6);
+      std::printf("\n== floor (%s quantization: %u int8 dots of 128 per descriptor; %s matching: "
+                  "median %.0f distinct entries = %.2f MB streamed and %.0f pairs per query, "
+                  "%.1f GB/s at the median)\n",
+                  f.quantization_kernel(), f.dots_per_descriptor(), f.matching_kernel(),
+                  Percentile(entries_per_query, 0.5), Percentile(entries_per_query, 0.5) * f.signature_bytes() / 1e6,
+                  static_cast<double>(pairs) / std::max<size_t>(1, num_queries), gbps);
+      std::printf("   %-14s %10s %10s %8s\n", "stage", "floor ms", "cpfloc ms", "ratio");
+      nlohmann::json floor_row;
+      for (const std::string stage : {"quantization", "matching", "total"}) {
+        const double fm = Percentile(floor->times.at(stage), 0.5);
+        const double cm = stage == "matching"
+                              ? Percentile(def.times.at("matching"), 0.5)
+                              : Percentile(def.times.at(stage), 0.5);
+        std::printf("   %-14s %10.3f %10.3f %8.2f\n", stage.c_str(), fm, cm, cm / fm);
+        floor_row[stage] = {{"floor_ms", fm}, {"cpfloc_ms", cm}};
+      }
+      row["floor"] = floor_row;
+      (void)entries;
+    }
+    summary.push_back(std::move(row));
+  }
+  if (!variants.empty()) {
+    std::printf("\n== variant pose check: %s\n", all_identical ? "every variant IDENTICAL to the default"
+                                                               : "SOME VARIANT DIFFERS from the default");
   }
   if (summary.size() > 1) PrintSummaryTable(summary);
   if (args.count("--json")) {
@@ -473,5 +724,5 @@ int main(int argc, char** argv) {
     const std::string label = args.count("--plot-title") ? args["--plot-title"] : args["--queries"];
     if (WritePlots(summary, args["--plot"], label) != 0) return 1;
   }
-  return 0;
+  return all_identical ? 0 : 3;
 }

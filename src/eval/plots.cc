@@ -158,6 +158,13 @@ Status WriteLinePlot(const std::vector<LinePanel>& panels, const LinePlotOptions
     return InvalidArgumentError("line plot: y range [" + std::to_string(o.y_min) + ", " +
                                 std::to_string(o.y_max) + "] is not increasing");
   }
+  if (o.y_scale == AxisScale::kLog && !(o.y_min > 0)) {
+    return InvalidArgumentError("line plot: y_min = " + std::to_string(o.y_min) +
+                                " on a log y axis (must be > 0)");
+  }
+  if (o.y_scale == AxisScale::kCategorical) {
+    return InvalidArgumentError("line plot: a categorical y axis is not supported");
+  }
   if (o.panel_width < 300 || o.height < 300) {
     return InvalidArgumentError("line plot: panel size " + std::to_string(o.panel_width) + "x" +
                                 std::to_string(o.height) + " is below 300x300");
@@ -230,7 +237,10 @@ Status WriteLinePlot(const std::vector<LinePanel>& panels, const LinePlotOptions
     const int left = x0 + 70, right = x0 + o.panel_width - 25, top = header + 35, bottom = header + o.height - 60;
     auto px = [&](double x) { return static_cast<int>(std::lround(left + axis_position(x) * (right - left))); };
     auto py = [&](double y) {
-      const double t = (std::clamp(y, o.y_min, o.y_max) - o.y_min) / (o.y_max - o.y_min);
+      const double c = std::clamp(y, o.y_min, o.y_max);
+      const double t = o.y_scale == AxisScale::kLog
+                           ? (std::log10(c) - std::log10(o.y_min)) / (std::log10(o.y_max) - std::log10(o.y_min))
+                           : (c - o.y_min) / (o.y_max - o.y_min);
       return static_cast<int>(std::lround(bottom - t * (bottom - top)));
     };
     for (const auto& [x, label] : ticks) {
@@ -238,8 +248,17 @@ Status WriteLinePlot(const std::vector<LinePanel>& panels, const LinePlotOptions
       cv::putText(image, label, {px(x) - 4 * static_cast<int>(label.size()), bottom + 20}, font, 0.45,
                   black, 1, cv::LINE_AA);
     }
-    for (int k = 0; k <= 10; ++k) {
-      const double y = o.y_min + (o.y_max - o.y_min) * k / 10.0;
+    std::vector<double> y_ticks;
+    if (o.y_scale == AxisScale::kLog) {
+      for (double decade = std::pow(10.0, std::floor(std::log10(o.y_min))); decade <= o.y_max; decade *= 10.0) {
+        for (double m : {1.0, 2.0, 5.0}) {
+          if (m * decade >= o.y_min * (1 - 1e-9) && m * decade <= o.y_max * (1 + 1e-9)) y_ticks.push_back(m * decade);
+        }
+      }
+    } else {
+      for (int k = 0; k <= 10; ++k) y_ticks.push_back(o.y_min + (o.y_max - o.y_min) * k / 10.0);
+    }
+    for (const double y : y_ticks) {
       cv::line(image, {left, py(y)}, {right, py(y)}, grid, 1);
       const std::string label = TickLabel(y);
       cv::putText(image, label, {left - 10 - 9 * static_cast<int>(label.size()), py(y) + 5}, font, 0.45,

@@ -58,6 +58,8 @@ struct LinePlotOptions {
   std::string x_label;
   std::string y_label;
   AxisScale x_scale = AxisScale::kLinear;
+  // kLinear or kLog (then 0 < y_min < y_max; ticks at 1, 2 and 5 per decade).
+  AxisScale y_scale = AxisScale::kLinear;
   double y_min = 0.0;
   double y_max = 100.0;
 };

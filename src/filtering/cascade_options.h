@@ -42,6 +42,14 @@ struct CascadeOptions {
   // Ablation "without QSR" (paper Sec. 4.4): the same numbers of VFC / VFC-I matches as QSR
   // would select, taken by score alone.
   bool spatial_reconfiguration = true;
+  // Implementation only (the matches are the same either way; matching/inverted_file_matcher.h):
+  // scan each touched inverted list once for all query descriptors of its word (false: once per
+  // descriptor, the original loop), and use the AVX-512 VPOPCNTQ scan where the CPU has it.
+  bool grouped_matching = true;
+  bool matching_simd = true;
+  // Implementation only: software prefetch of the visibility lists in voting and the visibility
+  // selection (filtering/visibility_prefetch.h); same votes and pool either way.
+  bool visibility_prefetch = true;
 
   // InvalidArgument naming the first bad field, its value and the limit.
   Status Validate() const;

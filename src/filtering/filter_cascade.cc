@@ -30,7 +30,8 @@ Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityV
   Timer timer;
   CPFLOC_RETURN_IF_ERROR(MatchAgainstInvertedFile(inverted_file, query.words, query.signatures,
                                                   options.effective_hamming_threshold(), scratch.matching,
-                                                  result.matches));
+                                                  result.matches,
+                                                  {options.grouped_matching, options.matching_simd}));
   d.num_matches = result.matches.size();
   d.matching_ms = timer.ElapsedMs();
 
@@ -58,7 +59,7 @@ Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityV
   timer.Restart();
   const VotingCounts voting =
       VoteForImages(result.matches, visibility, options.confidence_threshold, options.min_votes,
-                    scratch.voting, scratch.ranked_images);
+                    scratch.voting, scratch.ranked_images, options.visibility_prefetch);
   d.num_images_voted = voting.num_images_voted;
   d.num_images_ranked = voting.num_images_ranked;
   d.voting_ms = timer.ElapsedMs();
@@ -67,7 +68,7 @@ Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityV
   VisibilitySelection& vis = scratch.visibility_selection;
   SelectVisibilityMatches(result.matches, visibility, scratch.ranked_images, options.top_k,
                           options.top_k1, options.image_distance_threshold, scratch.visibility,
-                          vis);
+                          vis, options.visibility_prefetch);
   d.top_k_images = vis.top_k_images;
   d.num_top_k_skipped = vis.num_top_k_skipped;
   d.num_visibility_confident = vis.confident.size();

@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "filtering/feature_scoring.h"
+#include "filtering/visibility_prefetch.h"
 
 namespace cpfloc {
 namespace {
@@ -13,7 +14,8 @@ constexpr uint32_t kNoQuery = std::numeric_limits<uint32_t>::max();
 
 VotingCounts VoteForImages(std::span<const Match> pool, const VisibilityView& visibility,
                            double confidence_threshold, uint32_t min_votes,
-                           VotingScratch& scratch, std::vector<ImageVote>& ranked_images) {
+                           VotingScratch& scratch, std::vector<ImageVote>& ranked_images,
+                           bool prefetch) {
   ranked_images.clear();
   VotingCounts counts;
 
@@ -43,8 +45,17 @@ VotingCounts VoteForImages(std::span<const Match> pool, const VisibilityView& vi
   }
   scratch.touched_images.clear();
 
-  for (uint32_t index : scratch.order) {
-    const Match& m = pool[index];
+  const size_t num_order = scratch.order.size();
+  for (size_t j = 0; j < num_order; ++j) {
+    if (prefetch) {
+      if (j + kVisibilityOffsetsAhead < num_order) {
+        PrefetchVisibilityOffsets(visibility, pool[scratch.order[j + kVisibilityOffsetsAhead]].point_id);
+      }
+      if (j + kVisibilityIdsAhead < num_order) {
+        PrefetchVisibilityIds(visibility, pool[scratch.order[j + kVisibilityIdsAhead]].point_id);
+      }
+    }
+    const Match& m = pool[scratch.order[j]];
     if (m.point_id >= visibility.num_points) continue;
     visibility.ForEachImage(m.point_id, [&](uint32_t image) {
       if (image >= num_images || scratch.image_last_query[image] == m.query_index) return;

@@ -42,9 +42,11 @@ struct VotingCounts {
 // lowest point id): the paper keeps the "first" such match and leaves the order open; the best one
 // makes the result independent of match order. Images with fewer than min_votes votes are dropped.
 // |P^d| = 0 (malformed model) is treated as 1. `ranked_images` (cleared first) is sorted by S(d)
-// descending, ties by image id ascending.
+// descending, ties by image id ascending. `prefetch` (speed only, same result): prefetch the
+// visibility lists of the matches a few votes ahead (filtering/visibility_prefetch.h).
 VotingCounts VoteForImages(std::span<const Match> pool, const VisibilityView& visibility,
                            double confidence_threshold, uint32_t min_votes,
-                           VotingScratch& scratch, std::vector<ImageVote>& ranked_images);
+                           VotingScratch& scratch, std::vector<ImageVote>& ranked_images,
+                           bool prefetch = true);
 
 }  // namespace cpfloc

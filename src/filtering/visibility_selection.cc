@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <limits>
 
+#include "filtering/visibility_prefetch.h"
+
 namespace cpfloc {
 namespace {
 constexpr uint32_t kUnranked = std::numeric_limits<uint32_t>::max();
@@ -11,7 +13,8 @@ constexpr uint32_t kUnranked = std::numeric_limits<uint32_t>::max();
 void SelectVisibilityMatches(std::span<const Match> pool, const VisibilityView& visibility,
                              std::span<const ImageVote> ranked_images, uint32_t top_k,
                              uint32_t top_k1, double image_distance_threshold,
-                             VisibilityScratch& scratch, VisibilitySelection& selection) {
+                             VisibilityScratch& scratch, VisibilitySelection& selection,
+                             bool prefetch) {
   top_k1 = std::max(top_k1, top_k);
   const size_t num_k = std::min<size_t>(top_k, ranked_images.size());
   const size_t num_k1 = std::min<size_t>(top_k1, ranked_images.size());
@@ -39,6 +42,12 @@ void SelectVisibilityMatches(std::span<const Match> pool, const VisibilityView& 
   }
 
   for (size_t i = 0; i < pool.size(); ++i) {
+    if (prefetch) {
+      if (i + kVisibilityOffsetsAhead < pool.size()) {
+        PrefetchVisibilityOffsets(visibility, pool[i + kVisibilityOffsetsAhead].point_id);
+      }
+      if (i + kVisibilityIdsAhead < pool.size()) PrefetchVisibilityIds(visibility, pool[i + kVisibilityIdsAhead].point_id);
+    }
     const uint32_t point = pool[i].point_id;
     if (point >= visibility.num_points) continue;
     uint32_t best_rank = kUnranked;

@@ -1,5 +1,7 @@
 #include "matching/inverted_file_matcher.h"
 
+#include <immintrin.h>
+
 #include <algorithm>
 #include <bit>
 #include <string>
@@ -45,13 +47,212 @@ uint32_t ScanWordGeneric(const uint64_t* signatures, uint32_t words_per_signatur
   return count;
 }
 
+// Descriptors of one word scanned together by the SIMD kernel (one pass over the list per batch).
+constexpr uint32_t kScanBatch = 8;
+// Cache lines of the next list prefetched while the current one is scanned.
+constexpr uint32_t kPrefetchLines = 4;
+
+// One pass over the 64-bit signatures [begin, end) for `count` (<= kScanBatch) descriptors:
+// 8 entries per step, VPOPCNTQ distances, the hits compressed into entries / distances of each
+// descriptor (slot d at d * stride; stride >= end - begin + 8). Same hits, same order as
+// ScanWordFixed<1> per descriptor.
+__attribute__((target("avx512f,avx512vl,avx512vpopcntdq"))) void ScanBatch64Avx512(
+    const uint64_t* signatures, uint32_t begin, uint32_t end, const uint64_t* const* queries,
+    uint32_t count, uint32_t hamming_threshold, uint32_t* entries, uint32_t* distances,
+    size_t stride, uint32_t* hit_counts) {
+  __m512i q[kScanBatch];
+  for (uint32_t d = 0; d < count; ++d) {
+    q[d] = _mm512_set1_epi64(static_cast<long long>(*queries[d]));
+    hit_counts[d] = 0;
+  }
+  const __m512i tau = _mm512_set1_epi64(hamming_threshold);
+  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  for (uint32_t e = begin; e < end; e += 8) {
+    const __mmask8 valid = end - e >= 8 ? static_cast<__mmask8>(0xFF)
+                                        : static_cast<__mmask8>((1u << (end - e)) - 1);
+    const __m512i s = _mm512_maskz_loadu_epi64(valid, signatures + e);
+    const __m256i index = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(e)), lane);
+    for (uint32_t d = 0; d < count; ++d) {
+      const __m512i h = _mm512_popcnt_epi64(_mm512_xor_si512(s, q[d]));
+      const __mmask8 hit = _mm512_mask_cmple_epu64_mask(valid, h, tau);
+      if (hit == 0) continue;
+      uint32_t* out_entries = entries + d * stride + hit_counts[d];
+      uint32_t* out_distances = distances + d * stride + hit_counts[d];
+      _mm256_mask_compressstoreu_epi32(out_entries, hit, index);
+      _mm256_mask_compressstoreu_epi32(out_distances, hit, _mm512_cvtepi64_epi32(h));
+      hit_counts[d] += static_cast<uint32_t>(std::popcount(static_cast<unsigned>(hit)));
+    }
+  }
+}
+
+bool CpuHasAvx512PopcountImpl() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+         __builtin_cpu_supports("avx512vpopcntdq");
+}
+
+// Scans the list of one word for one descriptor with the portable kernels.
+uint32_t ScanWord(const uint64_t* signatures, uint32_t words_per_signature, uint32_t begin,
+                  uint32_t end, const uint64_t* query_signature, uint32_t hamming_threshold,
+                  uint32_t* entries, uint32_t* distances) {
+  if (words_per_signature == 1) {
+    return ScanWordFixed<1>(signatures, begin, end, query_signature, hamming_threshold, entries,
+                            distances);
+  }
+  if (words_per_signature == 2) {
+    return ScanWordFixed<2>(signatures, begin, end, query_signature, hamming_threshold, entries,
+                            distances);
+  }
+  return ScanWordGeneric(signatures, words_per_signature, begin, end, query_signature,
+                         hamming_threshold, entries, distances);
+}
+
+// Appends the `count` hits of descriptor `query_index` to `out` as matches, ordered by point and
+// with a duplicated (q, p) kept once at its smaller distance.
+void AppendHits(const InvertedFileView& inverted_file, uint32_t query_index, const uint32_t* entries,
+                const uint32_t* distances, uint32_t count, std::vector<Match>& out) {
+  const size_t first = out.size();
+  for (uint32_t c = 0; c < count; ++c) {
+    Match m;
+    m.query_index = query_index;
+    m.point_id = inverted_file.entry_point_ids[entries[c]];
+    m.hamming_distance = distances[c];
+    out.push_back(m);
+  }
+  if (count > 1) {
+    // Order by point, then distance, so a duplicated (q, p) keeps its smaller distance.
+    auto run_begin = out.begin() + static_cast<std::ptrdiff_t>(first);
+    std::sort(run_begin, out.end(), [](const Match& a, const Match& b) {
+      return a.point_id != b.point_id ? a.point_id < b.point_id
+                                      : a.hamming_distance < b.hamming_distance;
+    });
+    auto unique_end = std::unique(run_begin, out.end(), [](const Match& a, const Match& b) {
+      return a.point_id == b.point_id;
+    });
+    out.erase(unique_end, out.end());
+  }
+}
+
+void EnsureCandidateSlots(size_t needed, MatchingScratch& scratch) {
+  if (scratch.candidate_entries.size() < needed) {
+    scratch.candidate_entries.resize(needed);
+    scratch.candidate_distances.resize(needed);
+  }
+}
+
+// The original loop: one scan per descriptor, in query order.
+void MatchPerDescriptor(const InvertedFileView& inverted_file, std::span<const uint32_t> query_words,
+                        std::span<const uint64_t> query_signatures, uint32_t hamming_threshold,
+                        MatchingScratch& scratch, std::vector<Match>& matches) {
+  const uint32_t words_per_signature = inverted_file.words_per_signature;
+  const uint64_t* signatures = inverted_file.entry_signatures.data();
+  for (size_t i = 0; i < query_words.size(); ++i) {
+    const uint32_t word = query_words[i];
+    if (word == kNoWord) continue;
+    const uint32_t begin = inverted_file.begin(word), end = inverted_file.end(word);
+    if (end <= begin) continue;
+    EnsureCandidateSlots(static_cast<size_t>(end - begin) + 1, scratch);
+    uint32_t* entries = scratch.candidate_entries.data();
+    uint32_t* distances = scratch.candidate_distances.data();
+    const uint32_t count = ScanWord(signatures, words_per_signature, begin, end,
+                                    query_signatures.data() + i * words_per_signature,
+                                    hamming_threshold, entries, distances);
+    if (count > 0) AppendHits(inverted_file, static_cast<uint32_t>(i), entries, distances, count, matches);
+  }
+}
+
+// Descriptors grouped by word (counting sort), lists visited in ascending word order with the
+// next one prefetched, each list read once per batch of its descriptors; the hits are then put
+// back in query order.
+void MatchGroupedByWord(const InvertedFileView& inverted_file, std::span<const uint32_t> query_words,
+                        std::span<const uint64_t> query_signatures, uint32_t hamming_threshold,
+                        bool simd, MatchingScratch& scratch, std::vector<Match>& matches) {
+  const uint32_t words_per_signature = inverted_file.words_per_signature;
+  const uint64_t* signatures = inverted_file.entry_signatures.data();
+  const size_t n = query_words.size();
+  std::vector<uint32_t>& counts = scratch.word_counts;
+  counts.assign(static_cast<size_t>(inverted_file.num_words) + 1, 0);
+  for (size_t i = 0; i < n; ++i) {
+    const uint32_t word = query_words[i];
+    if (word != kNoWord && inverted_file.end(word) > inverted_file.begin(word)) ++counts[word + 1];
+  }
+  for (size_t w = 1; w < counts.size(); ++w) counts[w] += counts[w - 1];
+  const uint32_t num_scanned = counts.back();
+  scratch.descriptors_by_word.resize(num_scanned);
+  for (size_t i = 0; i < n; ++i) {
+    const uint32_t word = query_words[i];
+    if (word != kNoWord && inverted_file.end(word) > inverted_file.begin(word)) {
+      scratch.descriptors_by_word[counts[word]++] = static_cast<uint32_t>(i);
+    }
+  }
+  scratch.descriptor_hit_begin.assign(n, 0);
+  scratch.descriptor_hit_count.assign(n, 0);
+  scratch.hits.clear();
+  const bool batch_simd = simd && words_per_signature == 1;
+
+  const uint32_t* order = scratch.descriptors_by_word.data();
+  for (uint32_t g = 0; g < num_scanned;) {
+    const uint32_t word = query_words[order[g]];
+    uint32_t g_end = g + 1;
+    while (g_end < num_scanned && query_words[order[g_end]] == word) ++g_end;
+    if (g_end < num_scanned) {
+      const uint64_t* next = inverted_file.signature(inverted_file.begin(query_words[order[g_end]]));
+      for (uint32_t line = 0; line < kPrefetchLines; ++line) __builtin_prefetch(next + 8 * line);
+    }
+    const uint32_t begin = inverted_file.begin(word), end = inverted_file.end(word);
+    const size_t stride = static_cast<size_t>(end - begin) + 8;
+    for (uint32_t b = g; b < g_end; b += kScanBatch) {
+      const uint32_t batch = std::min(kScanBatch, g_end - b);
+      EnsureCandidateSlots(stride * batch, scratch);
+      uint32_t* entries = scratch.candidate_entries.data();
+      uint32_t* distances = scratch.candidate_distances.data();
+      uint32_t hit_counts[kScanBatch];
+      if (batch_simd) {
+        const uint64_t* queries[kScanBatch];
+        for (uint32_t d = 0; d < batch; ++d) queries[d] = query_signatures.data() + order[b + d];
+        ScanBatch64Avx512(signatures, begin, end, queries, batch, hamming_threshold, entries,
+                          distances, stride, hit_counts);
+      } else {
+        for (uint32_t d = 0; d < batch; ++d) {
+          hit_counts[d] = ScanWord(signatures, words_per_signature, begin, end,
+                                   query_signatures.data() + size_t{order[b + d]} * words_per_signature,
+                                   hamming_threshold, entries + d * stride, distances + d * stride);
+        }
+      }
+      for (uint32_t d = 0; d < batch; ++d) {
+        const uint32_t i = order[b + d];
+        const size_t before = scratch.hits.size();
+        if (hit_counts[d] > 0) {
+          AppendHits(inverted_file, i, entries + d * stride, distances + d * stride, hit_counts[d],
+                     scratch.hits);
+        }
+        scratch.descriptor_hit_begin[i] = static_cast<uint32_t>(before);
+        scratch.descriptor_hit_count[i] = static_cast<uint32_t>(scratch.hits.size() - before);
+      }
+    }
+    g = g_end;
+  }
+  matches.reserve(scratch.hits.size());
+  for (size_t i = 0; i < n; ++i) {
+    const uint32_t count = scratch.descriptor_hit_count[i];
+    if (count == 0) continue;
+    const auto first = scratch.hits.begin() + scratch.descriptor_hit_begin[i];
+    matches.insert(matches.end(), first, first + count);
+  }
+}
+
 }  // namespace
+
+bool CpuHasAvx512Popcount() {
+  static const bool has = CpuHasAvx512PopcountImpl();
+  return has;
+}
 
 Status MatchAgainstInvertedFile(const InvertedFileView& inverted_file,
                                 std::span<const uint32_t> query_words,
                                 std::span<const uint64_t> query_signatures,
                                 uint32_t hamming_threshold, MatchingScratch& scratch,
-                                std::vector<Match>& matches) {
+                                std::vector<Match>& matches, const MatchingOptions& options) {
   matches.clear();
   const uint32_t words_per_signature = inverted_file.words_per_signature;
   if (words_per_signature == 0) {
@@ -71,55 +272,12 @@ Status MatchAgainstInvertedFile(const InvertedFileView& inverted_file,
                                   std::to_string(inverted_file.num_words));
     }
   }
-
-  const uint64_t* signatures = inverted_file.entry_signatures.data();
-  for (size_t i = 0; i < query_words.size(); ++i) {
-    const uint32_t word = query_words[i];
-    if (word == kNoWord) continue;
-    const uint32_t begin = inverted_file.begin(word), end = inverted_file.end(word);
-    if (end <= begin) continue;
-    const size_t needed = static_cast<size_t>(end - begin) + 1;
-    if (scratch.candidate_entries.size() < needed) {
-      scratch.candidate_entries.resize(needed);
-      scratch.candidate_distances.resize(needed);
-    }
-    uint32_t* entries = scratch.candidate_entries.data();
-    uint32_t* distances = scratch.candidate_distances.data();
-    const uint64_t* query_signature = query_signatures.data() + i * words_per_signature;
-    uint32_t count = 0;
-    if (words_per_signature == 1) {
-      count = ScanWordFixed<1>(signatures, begin, end, query_signature, hamming_threshold, entries,
-                               distances);
-    } else if (words_per_signature == 2) {
-      count = ScanWordFixed<2>(signatures, begin, end, query_signature, hamming_threshold, entries,
-                               distances);
-    } else {
-      count = ScanWordGeneric(signatures, words_per_signature, begin, end, query_signature,
-                              hamming_threshold, entries, distances);
-    }
-    if (count == 0) continue;
-
-    const size_t first = matches.size();
-    const uint32_t query_index = static_cast<uint32_t>(i);
-    for (uint32_t c = 0; c < count; ++c) {
-      Match m;
-      m.query_index = query_index;
-      m.point_id = inverted_file.entry_point_ids[entries[c]];
-      m.hamming_distance = distances[c];
-      matches.push_back(m);
-    }
-    if (count > 1) {
-      // Order by point, then distance, so a duplicated (q, p) keeps its smaller distance.
-      auto run_begin = matches.begin() + static_cast<std::ptrdiff_t>(first);
-      std::sort(run_begin, matches.end(), [](const Match& a, const Match& b) {
-        return a.point_id != b.point_id ? a.point_id < b.point_id
-                                        : a.hamming_distance < b.hamming_distance;
-      });
-      auto unique_end = std::unique(run_begin, matches.end(), [](const Match& a, const Match& b) {
-        return a.point_id == b.point_id;
-      });
-      matches.erase(unique_end, matches.end());
-    }
+  if (options.group_by_word) {
+    MatchGroupedByWord(inverted_file, query_words, query_signatures, hamming_threshold,
+                       options.allow_simd && CpuHasAvx512Popcount(), scratch, matches);
+  } else {
+    MatchPerDescriptor(inverted_file, query_words, query_signatures, hamming_threshold, scratch,
+                       matches);
   }
   return Status::Ok();
 }

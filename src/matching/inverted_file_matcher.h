@@ -15,10 +15,31 @@ namespace cpfloc {
 // which is no descriptor).
 inline constexpr uint32_t kNoWord = 0xFFFFFFFFu;
 
+// How the inverted lists are scanned; every choice gives the same matches in the same order.
+struct MatchingOptions {
+  // true: the query descriptors are grouped by word and each touched list is read once for all
+  // descriptors of its word (lists in ascending word order, the next one prefetched); false: one
+  // scan per descriptor, in query order (the original loop, kept for A/B runs).
+  bool group_by_word = true;
+  // false forces the portable scan (tests); true uses the AVX-512 VPOPCNTQ scan of 64-bit
+  // signatures when the CPU has it.
+  bool allow_simd = true;
+};
+
+// True when the CPU runs the AVX-512 VPOPCNTQ scan (avx512f + avx512vl + avx512vpopcntdq).
+bool CpuHasAvx512Popcount();
+
 // Reusable per-query buffers; after the first queries no call allocates. One per thread.
 struct MatchingScratch {
   std::vector<uint32_t> candidate_entries;
   std::vector<uint32_t> candidate_distances;
+  // Grouped scan: descriptors ordered by word (counting sort), and their hits before they are
+  // put back in query order.
+  std::vector<uint32_t> word_counts;        // num_words + 1
+  std::vector<uint32_t> descriptors_by_word;
+  std::vector<uint32_t> descriptor_hit_begin;  // per descriptor, into hits
+  std::vector<uint32_t> descriptor_hit_count;
+  std::vector<Match> hits;
 };
 
 // Appends to `matches` (cleared first) one match {q <-> p} for every entry of q's word whose
@@ -35,6 +56,6 @@ Status MatchAgainstInvertedFile(const InvertedFileView& inverted_file,
                                 std::span<const uint32_t> query_words,
                                 std::span<const uint64_t> query_signatures,
                                 uint32_t hamming_threshold, MatchingScratch& scratch,
-                                std::vector<Match>& matches);
+                                std::vector<Match>& matches, const MatchingOptions& options = {});
 
 }  // namespace cpfloc

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "matching/view_fixtures.h"
 
 namespace cpfloc {
@@ -110,6 +112,57 @@ TEST(MatchAgainstInvertedFile, RejectsBadInput) {
   broken.words_per_signature = 0;
   s = MatchAgainstInvertedFile(broken, {}, {}, 19, scratch, matches);
   EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+}
+
+// Random lists (some long, some empty, a duplicated point), many descriptors per word, kNoWord
+// rows and signatures near tau: every scan (per descriptor, grouped portable, grouped with the
+// AVX-512 kernel where the CPU has it) must return the same matches in the same order.
+TEST(MatchAgainstInvertedFile, EveryScanGivesTheSameMatches) {
+  for (const uint32_t words_per_signature : {1u, 2u, 3u}) {
+    std::mt19937_64 random(7 + words_per_signature);
+    const uint32_t num_words = 40;
+    std::vector<std::vector<InvertedFileFixture::Entry>> lists(num_words);
+    const uint32_t tau = 27 * words_per_signature;
+    auto signature_near = [&](const std::vector<uint64_t>& base) {
+      std::vector<uint64_t> s = base;
+      // Flip about tau bits in total, so that about half of the entries pass.
+      for (uint32_t f = 0; f < tau; ++f) s[random() % s.size()] ^= uint64_t{1} << (random() % 64);
+      return s;
+    };
+    std::vector<uint64_t> base(words_per_signature, 0);
+    for (uint32_t w = 0; w < num_words; ++w) {
+      const uint32_t length = w % 7 == 0 ? 0 : (w % 5 == 0 ? 301 : static_cast<uint32_t>(random() % 37));
+      for (uint32_t e = 0; e < length; ++e) {
+        lists[w].push_back({static_cast<uint32_t>(random() % 5000), signature_near(base)});
+      }
+      if (length > 2) lists[w].push_back({lists[w][1].point_id, signature_near(base)});  // duplicate
+    }
+    InvertedFileFixture ivf(lists, words_per_signature);
+    std::vector<uint32_t> words;
+    std::vector<uint64_t> signatures;
+    for (uint32_t i = 0; i < 700; ++i) {
+      words.push_back(i % 11 == 0 ? kNoWord : static_cast<uint32_t>(random() % num_words));
+      for (uint64_t v : signature_near(base)) signatures.push_back(v);
+    }
+    MatchingScratch scratch;
+    std::vector<Match> reference, got;
+    ASSERT_TRUE(MatchAgainstInvertedFile(ivf.view, words, signatures, tau, scratch, reference,
+                                         {.group_by_word = false, .allow_simd = false})
+                    .ok());
+    ASSERT_GT(reference.size(), 1000u);
+    for (const bool simd : {false, true}) {
+      ASSERT_TRUE(MatchAgainstInvertedFile(ivf.view, words, signatures, tau, scratch, got,
+                                           {.group_by_word = true, .allow_simd = simd})
+                      .ok());
+      ASSERT_EQ(got.size(), reference.size()) << "B = " << 64 * words_per_signature << " simd " << simd;
+      for (size_t k = 0; k < got.size(); ++k) {
+        ASSERT_EQ(got[k].query_index, reference[k].query_index) << k;
+        ASSERT_EQ(got[k].point_id, reference[k].point_id) << k;
+        ASSERT_EQ(got[k].hamming_distance, reference[k].hamming_distance) << k;
+      }
+    }
+  }
+  std::printf("AVX-512 VPOPCNTQ scan %s on this CPU\n", CpuHasAvx512Popcount() ? "tested" : "not available");
 }
 
 }  // namespace
