@@ -15,6 +15,8 @@
 // with a check that its poses equal the default's (within 1 mm and 0.001 deg); with
 // --baseline-*, the full-descriptor baseline (src/baseline) on the first model; with
 // --keypoints, every query cut to that many keypoints (a fixed random subset), one case each.
+// --queries / --features / --reference may be given once per --model (maps of different scenes,
+// each with its own queries, measured in the same loop).
 //
 // Several models (e.g. one map at growing sizes, scripts/scale_benchmark.sh) are measured in the
 // same run: every repeat localizes every query in every model, focal mode and configuration in
@@ -141,6 +143,7 @@ struct Case {
   size_t keypoints = 0;  // 0: as loaded
   std::string label;
   std::vector<cpfloc::Query> queries;
+  size_t query_set = 0;
 };
 
 // The query with `keypoints` of its features (a fixed random subset, in their original order).
@@ -435,12 +438,15 @@ int WritePlots(const std::vector<nlohmann::json>& rows, const std::string& prefi
 
 int main(int argc, char** argv) {
   std::map<std::string, std::string> args{{"--focal", "known"}, {"--repeats", "3"}, {"--limit", "0"}};
-  std::vector<std::string> model_paths, labels, variants;
+  std::vector<std::string> model_paths, labels, variants, query_lists, feature_sources, reference_files;
   if (argc % 2 == 0) return Usage();
   for (int i = 1; i + 1 < argc; i += 2) {
     if (std::strcmp(argv[i], "--model") == 0) model_paths.push_back(argv[i + 1]);
     else if (std::strcmp(argv[i], "--label") == 0) labels.push_back(argv[i + 1]);
     else if (std::strcmp(argv[i], "--variant") == 0) variants.push_back(argv[i + 1]);
+    else if (std::strcmp(argv[i], "--queries") == 0) query_lists.push_back(argv[i + 1]);
+    else if (std::strcmp(argv[i], "--features") == 0) feature_sources.push_back(argv[i + 1]);
+    else if (std::strcmp(argv[i], "--reference") == 0) reference_files.push_back(argv[i + 1]);
     else args[argv[i]] = argv[i + 1];
   }
   // Re-draw the plots of an earlier --json summary (no localization).
@@ -455,7 +461,16 @@ int main(int argc, char** argv) {
     return WritePlots(rows, args["--plot"],
                       args.count("--plot-title") ? args["--plot-title"] : summary.value("queries", ""));
   }
-  if (model_paths.empty() || !args.count("--queries") || !args.count("--features")) return Usage();
+  if (model_paths.empty() || query_lists.empty() || feature_sources.size() != query_lists.size() ||
+      (!reference_files.empty() && reference_files.size() != query_lists.size())) {
+    return Usage();
+  }
+  if (query_lists.size() != 1 && query_lists.size() != model_paths.size()) {
+    std::fprintf(stderr, "--queries given %zu times for %zu --model; give one, or one per model\n",
+                 query_lists.size(), model_paths.size());
+    return 2;
+  }
+  args["--queries"] = query_lists[0];
   if (!labels.empty() && labels.size() != model_paths.size()) {
     std::fprintf(stderr, "--label given %zu times for %zu --model; give one per model or none\n",
                  labels.size(), model_paths.size());
@@ -480,25 +495,34 @@ int main(int argc, char** argv) {
     loaded.own = FirstSource(*loaded.model);
     models.push_back(std::move(loaded));
   }
-  auto queries = cpfloc::colmap::ReadQueryList(args["--queries"]);
-  if (!queries.ok()) { std::fprintf(stderr, "%s\n", queries.status().ToString().c_str()); return 1; }
-  auto source = cpfloc::QuerySource::Open(args["--features"]);
-  if (!source.ok()) { std::fprintf(stderr, "%s\n", source.status().ToString().c_str()); return 1; }
-  std::map<std::string, cpfloc::colmap::NamedPose> reference;
-  if (args.count("--reference")) {
-    auto poses = cpfloc::colmap::ReadPoseFile(args["--reference"]);
-    if (!poses.ok()) { std::fprintf(stderr, "%s\n", poses.status().ToString().c_str()); return 1; }
-    for (auto& p : *poses) reference[p.name] = p;
-  }
+  // One query set for every model, or one per model (then each model is localized with its own).
+  struct QuerySet {
+    std::vector<std::string> names;
+    std::vector<cpfloc::Query> queries;
+    std::map<std::string, cpfloc::colmap::NamedPose> reference;
+  };
   const size_t limit = std::stoul(args["--limit"]);
   const int repeats = std::max(1, std::stoi(args["--repeats"]));
-  if (limit > 0 && queries->size() > limit) queries->resize(limit);
-
-  std::vector<cpfloc::Query> loaded;
-  for (const auto& entry : *queries) {
-    auto q = (*source)->Load(entry);
-    if (!q.ok()) { std::fprintf(stderr, "%s\n", q.status().ToString().c_str()); return 1; }
-    loaded.push_back(std::move(q).value());
+  std::vector<QuerySet> query_sets;
+  for (size_t s = 0; s < query_lists.size(); ++s) {
+    QuerySet set;
+    auto queries = cpfloc::colmap::ReadQueryList(query_lists[s]);
+    if (!queries.ok()) { std::fprintf(stderr, "%s\n", queries.status().ToString().c_str()); return 1; }
+    auto source = cpfloc::QuerySource::Open(feature_sources[s]);
+    if (!source.ok()) { std::fprintf(stderr, "%s\n", source.status().ToString().c_str()); return 1; }
+    if (!reference_files.empty()) {
+      auto poses = cpfloc::colmap::ReadPoseFile(reference_files[s]);
+      if (!poses.ok()) { std::fprintf(stderr, "%s\n", poses.status().ToString().c_str()); return 1; }
+      for (auto& p : *poses) set.reference[p.name] = p;
+    }
+    if (limit > 0 && queries->size() > limit) queries->resize(limit);
+    for (const auto& entry : *queries) {
+      auto q = (*source)->Load(entry);
+      if (!q.ok()) { std::fprintf(stderr, "%s\n", q.status().ToString().c_str()); return 1; }
+      set.names.push_back(entry.name);
+      set.queries.push_back(std::move(q).value());
+    }
+    query_sets.push_back(std::move(set));
   }
   std::vector<size_t> keypoint_counts{0};
   if (args.count("--keypoints")) {
@@ -507,10 +531,11 @@ int main(int argc, char** argv) {
   }
   std::vector<Case> cases;
   for (size_t m = 0; m < models.size(); ++m) {
+    const size_t set = query_sets.size() == 1 ? 0 : m;
     for (size_t k : keypoint_counts) {
-      Case c{m, k, models[m].label, {}};
+      Case c{m, k, models[m].label, {}, set};
       if (k > 0) c.label += " @" + std::to_string(k) + " kp";
-      for (const auto& q : loaded) c.queries.push_back(k > 0 ? CutKeypoints(q, k) : q);
+      for (const auto& q : query_sets[set].queries) c.queries.push_back(k > 0 ? CutKeypoints(q, k) : q);
       cases.push_back(std::move(c));
     }
   }
@@ -623,7 +648,8 @@ int main(int argc, char** argv) {
         outcome.localized = result->success;
         outcome.failure_reason = result->failure_reason;
         outcome.focal = result->focal_length;
-        const auto ref = reference.find((*queries)[i].name);
+        const auto& reference = query_sets[cases[run.case_index].query_set].reference;
+        const auto ref = reference.find(query_sets[cases[run.case_index].query_set].names[i]);
         if (result->success && ref != reference.end()) {
           const auto e = cpfloc::ComputePoseError(result->cam_from_world_rotation, result->cam_from_world_translation,
                                                   ref->second.cam_from_world_rotation,
@@ -654,7 +680,7 @@ int main(int argc, char** argv) {
     for (size_t k = begin; k < end; ++k) {
       if (runs[k].kind == RunKind::kFloor) { floor = &runs[k]; continue; }
       if (runs[k].kind == RunKind::kBaseline) baseline = &runs[k];
-      PrintRun(runs[k], num_queries, !reference.empty(), paper_median);
+      PrintRun(runs[k], num_queries, !query_sets[c.query_set].reference.empty(), paper_median);
       if (k >= begin + 2 && runs[k].kind == RunKind::kLocalizer) {
         const PoseAgreement a = ComparePoses(runs[k], def);
         const bool identical = a.same_outcome == num_queries && a.identical(1e-3, 1e-3);

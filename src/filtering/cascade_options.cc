@@ -26,6 +26,9 @@ std::string Num(double v) {
 }  // namespace
 
 Status CascadeOptions::Validate() const {
+  if (matching_threads < 1 || matching_threads > 16) {
+    return FieldError("matching_threads", std::to_string(matching_threads), "in [1, 16]");
+  }
   if (signature_bits != 64 && signature_bits != 128) {
     return FieldError("signature_bits", std::to_string(signature_bits), "64 or 128");
   }

@@ -50,6 +50,9 @@ struct CascadeOptions {
   // Implementation only: software prefetch of the visibility lists in voting and the visibility
   // selection (filtering/visibility_prefetch.h); same votes and pool either way.
   bool visibility_prefetch = true;
+  // Implementation only: threads of the matching stage (LocalizerOptions::intra_query_threads
+  // sets it); 1 = the calling thread.
+  uint32_t matching_threads = 1;
 
   // InvalidArgument naming the first bad field, its value and the limit.
   Status Validate() const;

@@ -31,7 +31,8 @@ Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityV
   CPFLOC_RETURN_IF_ERROR(MatchAgainstInvertedFile(inverted_file, query.words, query.signatures,
                                                   options.effective_hamming_threshold(), scratch.matching,
                                                   result.matches,
-                                                  {options.grouped_matching, options.matching_simd}));
+                                                  {options.grouped_matching, options.matching_simd,
+                                                   options.matching_threads}));
   d.num_matches = result.matches.size();
   d.matching_ms = timer.ElapsedMs();
 

@@ -6,6 +6,8 @@
 #include <bit>
 #include <string>
 
+#include "index/parallel_for.h"
+
 namespace cpfloc {
 namespace {
 
@@ -272,13 +274,33 @@ Status MatchAgainstInvertedFile(const InvertedFileView& inverted_file,
                                   std::to_string(inverted_file.num_words));
     }
   }
-  if (options.group_by_word) {
-    MatchGroupedByWord(inverted_file, query_words, query_signatures, hamming_threshold,
-                       options.allow_simd && CpuHasAvx512Popcount(), scratch, matches);
-  } else {
-    MatchPerDescriptor(inverted_file, query_words, query_signatures, hamming_threshold, scratch,
-                       matches);
+  const bool simd = options.allow_simd && CpuHasAvx512Popcount();
+  auto match_range = [&](size_t begin, size_t end, MatchingScratch& s, std::vector<Match>& out) {
+    const auto words = query_words.subspan(begin, end - begin);
+    const auto sigs = query_signatures.subspan(begin * words_per_signature,
+                                               (end - begin) * words_per_signature);
+    if (options.group_by_word) {
+      MatchGroupedByWord(inverted_file, words, sigs, hamming_threshold, simd, s, out);
+    } else {
+      MatchPerDescriptor(inverted_file, words, sigs, hamming_threshold, s, out);
+    }
+  };
+  const size_t n = query_words.size();
+  // Below this many descriptors per chunk a thread costs more than it saves.
+  constexpr size_t kMinChunk = 256;
+  const size_t chunks = std::min<size_t>(std::max(1u, options.num_threads), std::max<size_t>(1, n / kMinChunk));
+  if (chunks <= 1) {
+    match_range(0, n, scratch, matches);
+    return Status::Ok();
   }
+  std::vector<std::vector<Match>> chunk_matches(chunks);
+  index_internal::ParallelFor(chunks, static_cast<int>(chunks), [&](size_t c, int thread) {
+    const size_t begin = n * c / chunks, end = n * (c + 1) / chunks;
+    thread_local MatchingScratch worker_scratch;
+    match_range(begin, end, thread == 0 ? scratch : worker_scratch, chunk_matches[c]);
+    for (Match& m : chunk_matches[c]) m.query_index += static_cast<uint32_t>(begin);
+  });
+  for (const auto& part : chunk_matches) matches.insert(matches.end(), part.begin(), part.end());
   return Status::Ok();
 }
 

@@ -24,6 +24,9 @@ struct MatchingOptions {
   // false forces the portable scan (tests); true uses the AVX-512 VPOPCNTQ scan of 64-bit
   // signatures when the CPU has it.
   bool allow_simd = true;
+  // > 1: the descriptors are split into that many contiguous chunks matched on their own threads
+  // (each with its own thread's scratch), the matches concatenated in chunk order.
+  uint32_t num_threads = 1;
 };
 
 // True when the CPU runs the AVX-512 VPOPCNTQ scan (avx512f + avx512vl + avx512vpopcntdq).

@@ -7,6 +7,7 @@
 
 #include "filtering/filter_cascade.h"
 #include "geometry/camera_model.h"
+#include "index/parallel_for.h"
 #include "pipeline/auxiliary_pose.h"
 #include "pipeline/final_pose.h"
 #include "pipeline/geometry_filter.h"
@@ -197,11 +198,34 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   scratch.signatures.resize(n * embedder_.words_per_signature());
   // The quantizer (and its copy of the centroids) is built once per localizer; the probes are
   // the request's.
-  CPFLOC_RETURN_IF_ERROR(quantizer_.AssignBatch(query.descriptors, n, scratch.words,
-                                                &scratch.quantizer, options.coarse_probes));
+  // With intra_query_threads > 1 the descriptors are split into contiguous chunks, each
+  // quantized and embedded on its own thread (words and signatures do not depend on the split).
+  constexpr size_t kMinChunk = 256;  // fewer descriptors per thread cost more than they save
+  const size_t chunks = std::min<size_t>(options.intra_query_threads, std::max<size_t>(1, n / kMinChunk));
+  const uint32_t words_per_signature = embedder_.words_per_signature();
+  std::vector<Status> chunk_status(chunks);
+  auto for_chunks = [&](auto&& f) {
+    index_internal::ParallelFor(chunks, static_cast<int>(chunks), [&](size_t c, int) {
+      chunk_status[c] = f(n * c / chunks, n * (c + 1) / chunks);
+    });
+    for (const Status& s : chunk_status) CPFLOC_RETURN_IF_ERROR(s);
+    return Status::Ok();
+  };
+  CPFLOC_RETURN_IF_ERROR(for_chunks([&](size_t begin, size_t end) {
+    thread_local QuantizerScratch worker_scratch;
+    QuantizerScratch& qs = chunks == 1 ? scratch.quantizer : worker_scratch;
+    return quantizer_.AssignBatch(query.descriptors.subspan(begin * 128), end - begin,
+                                  std::span<uint32_t>(scratch.words).subspan(begin), &qs,
+                                  options.coarse_probes);
+  }));
   result.pose.quantization_ms = step.ElapsedMs();
   step.Restart();
-  CPFLOC_RETURN_IF_ERROR(embedder_.ComputeSignatures(scratch.words, query.descriptors, n, scratch.signatures));
+  CPFLOC_RETURN_IF_ERROR(for_chunks([&](size_t begin, size_t end) {
+    return embedder_.ComputeSignatures(
+        std::span<const uint32_t>(scratch.words).subspan(begin, end - begin),
+        query.descriptors.subspan(begin * 128), end - begin,
+        std::span<uint64_t>(scratch.signatures).subspan(begin * words_per_signature));
+  }));
   result.pose.embedding_ms = step.ElapsedMs();
   // An all-zero row is no descriptor (ValidateQuery allows a few): it matches nothing.
   size_t num_zero_descriptors = 0;
@@ -216,8 +240,10 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   const CascadeQuery cascade_query{scratch.words, scratch.signatures, query.keypoints_xy,
                                    query.image_width, query.image_height};
   CascadeResult& cascade = scratch.cascade_result;
+  CascadeOptions cascade_options = options.cascade;
+  cascade_options.matching_threads = options.intra_query_threads;
   CPFLOC_RETURN_IF_ERROR(RunFilterCascade(model_->inverted_file(), model_->visibility(),
-                                          cascade_query, options.cascade, scratch.cascade, cascade));
+                                          cascade_query, cascade_options, scratch.cascade, cascade));
   result.cascade = cascade.diagnostics;
   result.cascade.num_zero_descriptors = num_zero_descriptors;
 

@@ -101,6 +101,10 @@ Status LocalizerOptions::Validate() const {
     return InvalidArgumentError("coarse_probes is " + std::to_string(coarse_probes) +
                                 "; must be in [1, 65535]");
   }
+  if (intra_query_threads < 1 || intra_query_threads > kMaxIntraQueryThreads) {
+    return InvalidArgumentError("intra_query_threads is " + std::to_string(intra_query_threads) +
+                                "; must be in [1, " + std::to_string(kMaxIntraQueryThreads) + "]");
+  }
   if (max_features < 1) return InvalidArgumentError("max_features is 0; must be >= 1");
   if (max_image_dimension < 1) return InvalidArgumentError("max_image_dimension is 0; must be >= 1");
   return Status::Ok();

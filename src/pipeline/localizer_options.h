@@ -88,6 +88,8 @@ enum class UnknownFocalPrincipalPoint {
   kImageCenter,     // always the image centre: only the image size is used
 };
 
+inline constexpr uint32_t kMaxIntraQueryThreads = 16;
+
 struct LocalizerOptions {
   CascadeOptions cascade;
   PoseStageOptions pose;
@@ -97,6 +99,10 @@ struct LocalizerOptions {
   // descriptors were assigned with BuildOptions::build_coarse_probes (4); ours searches 2 for
   // speed, the `paper` preset the same 4 as the map (the paper assigns both the same way).
   uint32_t coarse_probes = 2;
+  // Speed only (same result): threads one query's quantization, embedding and matching are split
+  // over (descriptors in contiguous chunks), for latency when cores are idle; 1 = the calling
+  // thread only. The server raises it per request when its queue is empty (docs/SERVER.md).
+  uint32_t intra_query_threads = 1;
   // Request limits (validation, not the method).
   uint32_t max_features = 100000;
   uint32_t max_image_dimension = 100000;

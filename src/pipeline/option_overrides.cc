@@ -85,6 +85,7 @@ const std::map<std::string, Entry, std::less<>>& Table() {
     CPFLOC_OPTION(t, "focal_prior_relative_sigma", pose.focal_prior_relative_sigma, "relative 1-sigma of focal_prior_px (0.05 = 5 %)");
     CPFLOC_OPTION(t, "min_focal_px", pose.min_focal_px, "unknown focal: P4Pf focal range, px (0: min_focal_factor)");
     CPFLOC_OPTION(t, "max_focal_px", pose.max_focal_px, "unknown focal: P4Pf focal range, px (0: max_focal_factor)");
+    CPFLOC_OPTION(t, "intra_query_threads", intra_query_threads, "speed only: threads for one query's quantization, embedding and matching (same result)");
     CPFLOC_OPTION(t, "coarse_probes", coarse_probes, "deviation: coarse cells searched per query descriptor (step 1; 2 ours, 4 = the map's, the paper)");
     return m;
   }();

@@ -75,5 +75,42 @@ TEST_F(CastleTest, RepeatedLocalizationOnOneThreadIsDeterministic) {
   }
 }
 
+// intra_query_threads splits one query's quantization, embedding and matching over threads: the
+// results (pose, inliers, cascade counts) are the single-thread ones, in both focal modes, and
+// the speed-only matching switches (per-descriptor scan, portable kernel) change nothing either.
+TEST_F(CastleTest, IntraQueryThreadsAndMatchingSwitchesReproduceTheDefaultResults) {
+  for (const FocalMode mode : {FocalMode::kKnown, FocalMode::kUnknown}) {
+    LocalizerOptions base = localizer_->options();
+    base.focal_mode = mode;
+    const std::vector<LocalizationResult> expected = LocalizeAll(*localizer_, queries_, base);
+    for (const auto& r : expected) ASSERT_TRUE(r.success) << r.failure_reason;
+    std::vector<LocalizerOptions> variants;
+    for (const uint32_t threads : {2u, 3u}) {
+      variants.push_back(base);
+      variants.back().intra_query_threads = threads;
+    }
+    variants.push_back(base);
+    variants.back().cascade.grouped_matching = false;
+    variants.push_back(base);
+    variants.back().cascade.matching_simd = false;
+    variants.push_back(base);
+    variants.back().cascade.visibility_prefetch = false;
+    for (size_t v = 0; v < variants.size(); ++v) {
+      const auto got = LocalizeAll(*localizer_, queries_, variants[v]);
+      ASSERT_EQ(got.size(), expected.size());
+      for (size_t i = 0; i < got.size(); ++i) {
+        EXPECT_TRUE(SameResult(got[i], expected[i])) << "variant " << v << ", " << queries_[i].entry.name;
+        EXPECT_EQ(got[i].cascade.num_matches, expected[i].cascade.num_matches);
+        EXPECT_EQ(got[i].cascade.num_visibility_pool, expected[i].cascade.num_visibility_pool);
+      }
+    }
+  }
+  LocalizerOptions bad = localizer_->options();
+  bad.intra_query_threads = 0;
+  const auto status = bad.Validate();
+  EXPECT_FALSE(status.ok());
+  EXPECT_NE(status.message().find("intra_query_threads is 0"), std::string::npos) << status.message();
+}
+
 }  // namespace
 }  // namespace cpfloc::testing
