@@ -18,6 +18,10 @@ workers: 2
 # once with RESOURCE_EXHAUSTED (clients should back off and retry).
 queue_limit: 64
 
+# Threads one query may use (quantization, embedding, matching) when no request is queued: 1 +
+# the idle workers, at most this. 1 = one thread per query. Same results either way.
+intra_query_threads: 1
+
 # SIGTERM / SIGINT: seconds the requests in flight get to finish before they are cancelled.
 shutdown_grace_seconds: 10
 

@@ -2,7 +2,11 @@
 # Runs the benchmark commands quoted in docs/BENCHMARKS.md and keeps their outputs in
 # ${CPFLOC_BENCH_DIR:-out/benchmarks}. Real data from ${CPFLOC_DATASETS:-../shared/datasets};
 # synthetic scenes are generated there too (the Dubrovnik-scale one needs ~4 GB of disk).
-# Usage: bash scripts/run_benchmarks.sh [quick|full]   (full adds the Dubrovnik-scale scene)
+# Usage: bash scripts/run_benchmarks.sh [quick|full]   (full adds the Dubrovnik-scale scene and
+# the cost-growth plots; CPFLOC_DUBROVNIK_SCENE=DIR uses an existing Dubrovnik-scale scene).
+# Every localize_bench run also measures the floor (bench/pipeline/work_floor.h), the
+# full-descriptor baseline and the code before issue 16 (the speed-only switches off) with a
+# pose-identity check; the script ends with that check's verdict for every set.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 mode=${1:-full}
@@ -13,6 +17,9 @@ mkdir -p "$out"
 cpfloc="$build/src/tools/cpfloc"
 bench="$build/bench/pipeline/localize_bench"
 log() { echo "== $*" >&2; }
+# The speed-only switches of issue 16 off: the matching and visibility code before it.
+before_issue16="grouped_matching=0,matching_simd=0,visibility_prefetch=0"
+: > "$out/pose_check.txt"
 
 run_dataset() {  # name map_dir queries_dir repeats
   local name=$1 map=$2 queries=$3 repeats=$4
@@ -23,9 +30,14 @@ run_dataset() {  # name map_dir queries_dir repeats
   "$cpfloc" inspect "$out/$name.cpfm" > "$out/$name.inspect.txt"
   for focal in known unknown; do
     log "$name: localize_bench --focal $focal"
+    local rc=0
     "$bench" --model "$out/$name.cpfm" --queries "$list" --features "$queries/query_features.db" \
       --reference "$queries/reference_poses.txt" --focal "$focal" --repeats "$repeats" \
-      > "$out/$name.latency.$focal.txt"
+      --variant "$before_issue16" --baseline-sparse "$map" --baseline-database "$map/database.db" \
+      > "$out/$name.latency.$focal.txt" || rc=$?
+    if [ "$rc" -ne 0 ] && [ "$rc" -ne 3 ]; then exit "$rc"; fi  # 3: a variant's poses differ
+    echo "$name $focal: $(grep -m1 'poses against cpfloc default' "$out/$name.latency.$focal.txt" | sed 's/^ *//')" \
+      >> "$out/pose_check.txt"
     log "$name: compare --focal $focal"
     "$cpfloc" -q compare --model "$out/$name.cpfm" --sparse "$map" --database "$map/database.db" \
       --queries "$list" --features "$queries/query_features.db" \
@@ -58,10 +70,44 @@ synth "$out/synth_medium" --points 200000 --images 600 --queries 50 --features-p
   --descriptor-source "$data/strecha_castle_p30/map/database.db"
 run_dataset synth_medium "$out/synth_medium/map" "$out/synth_medium/queries" 1
 if [ "$mode" = full ]; then
-  synth "$out/synth_dubrovnik" --points 1890000 --images 6044 --track-length 5 --queries 100 \
-    --features-per-query 5000 --descriptor-source "$data/strecha_castle_p30/map/database.db"
-  run_dataset synth_dubrovnik "$out/synth_dubrovnik/map" "$out/synth_dubrovnik/queries" 1
+  dub=${CPFLOC_DUBROVNIK_SCENE:-$out/synth_dubrovnik}
+  dub_synth=(--points 1890000 --images 6044 --track-length 5 --features-per-query 5000
+             --descriptor-source "$data/strecha_castle_p30/map/database.db")
+  [ -d "$dub/map" ] || synth "$dub" "${dub_synth[@]}" --queries 100
+  run_dataset synth_dubrovnik "$dub/map" "$dub/queries" 1
   "$build/bench/model/open_bench" --open "$out/synth_dubrovnik.cpfm" --repeats 15 \
     > "$out/synth_dubrovnik.open.txt"
+  # Cost growth (issue 16): latency against map size (each scene with its own queries, all in
+  # one loop) and against keypoints per query (20 Dubrovnik-scale queries of 20,000 keypoints,
+  # cut to fewer), one PNG each.
+  log "growth: map size"
+  "$bench" --focal known --repeats 3 \
+    --model "$out/synth_small.cpfm" --label synth_small --queries "$out/synth_small/queries/queries_with_intrinsics.txt" \
+    --features "$out/synth_small/queries/query_features.db" --reference "$out/synth_small/queries/reference_poses.txt" \
+    --model "$out/synth_medium.cpfm" --label synth_medium --queries "$out/synth_medium/queries/queries_with_intrinsics.txt" \
+    --features "$out/synth_medium/queries/query_features.db" --reference "$out/synth_medium/queries/reference_poses.txt" \
+    --model "$out/synth_dubrovnik.cpfm" --label synth_dubrovnik --queries "$dub/queries/queries_with_intrinsics.txt" \
+    --features "$dub/queries/query_features.db" --reference "$dub/queries/reference_poses.txt" \
+    --json "$out/growth_map_size.json" --plot "$out/growth_map_size" --plot-title "synthetic maps" \
+    > "$out/growth_map_size.txt"
+  if [ ! -d "$out/dub_q20k/queries" ]; then
+    rm -rf "$out/dub_q20k"
+    log "synth 20 queries of 20,000 keypoints for the Dubrovnik-scale map"
+    "$cpfloc" -q synth --out "$out/dub_q20k" "${dub_synth[@]/5000/20000}" --queries 20 --queries-only \
+      > "$out/dub_q20k.synth.txt" 2>&1
+  fi
+  log "growth: keypoints per query"
+  "$bench" --focal known --repeats 3 --model "$out/synth_dubrovnik.cpfm" --label synth_dubrovnik \
+    --queries "$out/dub_q20k/queries/queries_with_intrinsics.txt" \
+    --features "$out/dub_q20k/queries/query_features.db" --reference "$out/dub_q20k/queries/reference_poses.txt" \
+    --keypoints 1000,2000,5000,10000,20000 --json "$out/growth_keypoints.json" \
+    --plot "$out/growth_keypoints" --plot-title "Dubrovnik-scale map" > "$out/growth_keypoints.txt"
 fi
+log "pose check (speed-only switches of issue 16 off vs on, every set and focal mode):"
+cat "$out/pose_check.txt" >&2
+if grep -q DIFFERENT "$out/pose_check.txt"; then
+  log "ACCURACY CHANGED: some set's poses differ by more than 1 mm / 0.001 deg"
+  exit 1
+fi
+log "accuracy unchanged: identical poses (within 1 mm, 0.001 deg) on every set"
 log "outputs in $out"

@@ -154,6 +154,7 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
   state.in_flight = server->in_flight_.get();
   state.limits.max_features = config.max_features_per_request;
   state.limits.max_image_dimension = config.max_image_dimension;
+  state.intra_query_threads = config.intra_query_threads;
   state.drain_timeout = drain_timeout;
   server->localization_service_ = std::make_unique<LocalizationService>(state);
 
@@ -291,6 +292,7 @@ Status LocalizationServer::ApplyConfig(const ServerConfig& config) {
   if (config.listen_address != config_.listen_address ||
       config.metrics_listen_address != config_.metrics_listen_address ||
       config.workers != config_.workers || config.queue_limit != config_.queue_limit ||
+      config.intra_query_threads != config_.intra_query_threads ||
       config.max_features_per_request != config_.max_features_per_request ||
       config.max_image_dimension != config_.max_image_dimension ||
       config.max_message_bytes != config_.max_message_bytes ||

@@ -393,6 +393,11 @@ grpc::Status LocalizationService::Process(grpc::CallbackServerContext* context,
     ConvertedRequest converted;
     const Status valid = ConvertRequest(request, model.localizer->options(), state_.limits, &converted);
     if (!valid.ok()) return ToGrpcStatus(valid);
+    // The server, not the client, decides how many threads a query gets: with nothing queued,
+    // this request and the idle workers' cores, up to intra_query_threads.
+    converted.options.intra_query_threads =
+        IntraQueryThreads(state_.intra_query_threads, state_.workers->threads(),
+                          state_.workers->running(), state_.workers->queue_depth());
     auto result = model.localizer->Localize(converted.query, converted.options);
     if (!result.ok()) return ToGrpcStatus(result.status());
     if (std::chrono::system_clock::now() >= context->deadline()) {

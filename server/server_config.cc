@@ -104,7 +104,7 @@ Status ValidateAdminListen(const ServerConfig& config) {
 Status ParseNode(const YAML::Node& root, ServerConfig* config) {
   if (!root.IsMap()) return InvalidArgumentError("the top level must be a mapping");
   CPFLOC_RETURN_IF_ERROR(CheckKeys(root, "top level",
-                                   {"listen", "metrics_listen", "workers", "queue_limit", "limits",
+                                   {"listen", "metrics_listen", "workers", "queue_limit", "intra_query_threads", "limits",
                                     "shutdown_grace_seconds", "drain_timeout_seconds",
                                     "listener_stall_seconds", "retain_freed_memory_mb", "tls", "localizer", "models",
                                     "admin", "auth", "metrics", "reflection"}));
@@ -141,6 +141,7 @@ Status ParseNode(const YAML::Node& root, ServerConfig* config) {
   CPFLOC_RETURN_IF_ERROR(Read(root, "metrics_listen", &config->metrics_listen_address));
   CPFLOC_RETURN_IF_ERROR(Read(root, "workers", &config->workers));
   CPFLOC_RETURN_IF_ERROR(Read(root, "queue_limit", &config->queue_limit));
+  CPFLOC_RETURN_IF_ERROR(Read(root, "intra_query_threads", &config->intra_query_threads));
   CPFLOC_RETURN_IF_ERROR(Read(root, "shutdown_grace_seconds", &config->shutdown_grace_seconds));
   CPFLOC_RETURN_IF_ERROR(Read(root, "drain_timeout_seconds", &config->drain_timeout_seconds));
   CPFLOC_RETURN_IF_ERROR(Read(root, "listener_stall_seconds", &config->listener_stall_seconds));
@@ -190,6 +191,7 @@ Status ServerConfig::Validate() const {
   if (listen_address.empty()) return InvalidArgumentError("listen is empty; expected HOST:PORT");
   CPFLOC_RETURN_IF_ERROR(InRange("workers", workers, 1, 256));
   CPFLOC_RETURN_IF_ERROR(InRange("queue_limit", queue_limit, 0, 100000));
+  CPFLOC_RETURN_IF_ERROR(InRange("intra_query_threads", intra_query_threads, 1, kMaxIntraQueryThreads));
   CPFLOC_RETURN_IF_ERROR(InRange("limits.max_features_per_request", max_features_per_request, 1, 1000000));
   CPFLOC_RETURN_IF_ERROR(InRange("limits.max_image_dimension", max_image_dimension, 1, 1000000));
   CPFLOC_RETURN_IF_ERROR(InRange("limits.max_message_bytes", max_message_bytes, 1024, 1 << 30));

@@ -60,6 +60,10 @@ struct ServerConfig {
   bool reflection = true;                          // serve grpc.reflection on the listeners
   uint32_t workers = 2;                            // pipeline threads
   uint32_t queue_limit = 64;                       // accepted requests waiting beyond the workers
+  // Up to this many threads for one query (LocalizerOptions::intra_query_threads) when no
+  // request waits in the queue: the request takes 1 + the idle workers' share, capped here.
+  // 1 = off (one thread per query, the default).
+  uint32_t intra_query_threads = 1;
   // Limits of a request (validation).
   uint32_t max_features_per_request = 20000;
   uint32_t max_image_dimension = 20000;

@@ -22,6 +22,7 @@ struct ServingState {
   const AccessControl* access = nullptr;    // who may call what
   ClientInFlightLimiter* in_flight = nullptr;  // per-client cap of localization requests
   RequestLimits limits;
+  uint32_t intra_query_threads = 1;  // ServerConfig::intra_query_threads
   std::chrono::milliseconds drain_timeout{30000};
 };
 

@@ -1,5 +1,7 @@
 #include "server/worker_pool.h"
 
+#include <algorithm>
+
 #include <boost/asio/post.hpp>
 #include <boost/asio/thread_pool.hpp>
 #include <mutex>
@@ -12,6 +14,12 @@ struct WorkerPool::Impl {
   std::mutex join_mutex;
   bool joined = false;
 };
+
+uint32_t IntraQueryThreads(uint32_t cap, size_t threads, size_t running, size_t queue_depth) {
+  if (cap <= 1 || queue_depth > 0) return 1;
+  const size_t idle = threads > running ? threads - running : 0;  // `running` counts this request
+  return static_cast<uint32_t>(std::min<size_t>(cap, 1 + idle));
+}
 
 WorkerPool::WorkerPool(size_t threads, size_t queue_limit)
     : impl_(std::make_unique<Impl>(threads < 1 ? 1 : threads)),

@@ -10,6 +10,10 @@
 
 namespace cpfloc::server {
 
+// Threads for one query (LocalizerOptions::intra_query_threads): 1 while requests wait in the
+// queue; otherwise this request's worker plus the idle ones, at most `cap`.
+uint32_t IntraQueryThreads(uint32_t cap, size_t threads, size_t running, size_t queue_depth);
+
 class WorkerPool {
  public:
   WorkerPool(size_t threads, size_t queue_limit);

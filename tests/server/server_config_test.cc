@@ -6,6 +6,7 @@
 #include "server/model_repository.h"
 #include "server/server_config.h"
 #include "server/tls_credentials.h"
+#include "server/worker_pool.h"
 #include "test_support/datasets.h"
 
 namespace cpfloc::server {
@@ -17,6 +18,7 @@ listen: 0.0.0.0:6000
 metrics_listen: 127.0.0.1:0
 workers: 3
 queue_limit: 5
+intra_query_threads: 2
 shutdown_grace_seconds: 2.5
 retain_freed_memory_mb: 0
 tls: {cert_file: /etc/c.pem, key_file: /etc/k.pem, client_ca_file: /etc/ca.pem}
@@ -32,6 +34,7 @@ models:
   EXPECT_EQ(config->listen_address, "0.0.0.0:6000");
   EXPECT_EQ(config->workers, 3u);
   EXPECT_EQ(config->queue_limit, 5u);
+  EXPECT_EQ(config->intra_query_threads, 2u);
   EXPECT_DOUBLE_EQ(config->shutdown_grace_seconds, 2.5);
   EXPECT_EQ(config->retain_freed_memory_mb, 0u);
   EXPECT_EQ(config->tls.cert_file, "/etc/c.pem");
@@ -45,6 +48,20 @@ models:
   ASSERT_EQ(config->models.size(), 2u);
   EXPECT_EQ(config->models[0].version, "1");
   EXPECT_EQ(config->models[1].version, "7");
+}
+
+TEST(ServerConfig, IntraQueryThreadsRangeAndTheQueueDepthRule) {
+  auto bad = ParseServerConfig("listen: 0.0.0.0:6000\nintra_query_threads: 0\n", "test.yaml");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("intra_query_threads is 0"), std::string::npos)
+      << bad.status().ToString();
+  // Off, or anything queued: one thread. Otherwise this request plus the idle workers, capped.
+  EXPECT_EQ(IntraQueryThreads(1, 4, 1, 0), 1u);
+  EXPECT_EQ(IntraQueryThreads(4, 4, 1, 1), 1u);
+  EXPECT_EQ(IntraQueryThreads(4, 4, 1, 0), 4u);
+  EXPECT_EQ(IntraQueryThreads(2, 4, 1, 0), 2u);
+  EXPECT_EQ(IntraQueryThreads(4, 4, 3, 0), 2u);
+  EXPECT_EQ(IntraQueryThreads(4, 2, 2, 0), 1u);
 }
 
 TEST(ServerConfig, ErrorsNameTheKey) {
