@@ -701,6 +701,17 @@ int main(int argc, char** argv) {
       const double b = Percentile(baseline->times.at("total"), 0.5);
       std::printf("\n   cpfloc default / full-descriptor baseline, total medians: %.3f / %.3f ms = %.3f\n",
                   def_median, b, def_median / b);
+      std::vector<double> ratios;  // per query, best repeat of each
+      for (size_t i = 0; i < num_queries; ++i) {
+        double x = std::numeric_limits<double>::infinity(), y = x;
+        for (size_t k = i; k < def.times.at("total").size(); k += num_queries) {
+          x = std::min(x, def.times.at("total")[k]);
+          y = std::min(y, baseline->times.at("total")[k]);
+        }
+        ratios.push_back(x / y);
+      }
+      std::printf("   per query, best repeat of each: median ratio %.3f\n", Percentile(ratios, 0.5));
+      row["baseline_best_ratio"] = Percentile(ratios, 0.5);
       row["baseline_median_ms"] = b;
     }
     if (floor != nullptr) {
@@ -720,15 +731,24 @@ int main(int argc, char** argv) {
                   f.quantization_kernel(), f.dots_per_descriptor(), f.matching_kernel(),
                   Percentile(entries_per_query, 0.5), Percentile(entries_per_query, 0.5) * f.signature_bytes() / 1e6,
                   static_cast<double>(pairs) / std::max<size_t>(1, num_queries), gbps);
-      std::printf("   %-14s %10s %10s %8s\n", "stage", "floor ms", "cpfloc ms", "ratio");
+      // Medians over all (query, repeat) samples, and medians over the queries of each query's
+      // best repeat (which filters out the time slices a loaded machine gives to others).
+      auto best_of_repeats = [&](const Run& run, const std::string& stage) {
+        const std::vector<double>& all = run.times.at(stage);
+        std::vector<double> best(num_queries, std::numeric_limits<double>::infinity());
+        for (size_t k = 0; k < all.size(); ++k) best[k % num_queries] = std::min(best[k % num_queries], all[k]);
+        return Percentile(best, 0.5);
+      };
+      std::printf("   %-14s %10s %10s %8s   %12s %12s %8s\n", "stage", "floor ms", "cpfloc ms", "ratio",
+                  "floor best", "cpfloc best", "ratio");
       nlohmann::json floor_row;
       for (const std::string stage : {"quantization", "matching", "total"}) {
         const double fm = Percentile(floor->times.at(stage), 0.5);
-        const double cm = stage == "matching"
-                              ? Percentile(def.times.at("matching"), 0.5)
-                              : Percentile(def.times.at(stage), 0.5);
-        std::printf("   %-14s %10.3f %10.3f %8.2f\n", stage.c_str(), fm, cm, cm / fm);
-        floor_row[stage] = {{"floor_ms", fm}, {"cpfloc_ms", cm}};
+        const double cm = Percentile(def.times.at(stage), 0.5);
+        const double fb = best_of_repeats(*floor, stage), cb = best_of_repeats(def, stage);
+        std::printf("   %-14s %10.3f %10.3f %8.2f   %12.3f %12.3f %8.2f\n", stage.c_str(), fm, cm, cm / fm,
+                    fb, cb, cb / fb);
+        floor_row[stage] = {{"floor_ms", fm}, {"cpfloc_ms", cm}, {"floor_best_ms", fb}, {"cpfloc_best_ms", cb}};
       }
       row["floor"] = floor_row;
       (void)entries;
