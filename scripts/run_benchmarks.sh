@@ -2,8 +2,10 @@
 # Runs the benchmark commands quoted in docs/BENCHMARKS.md and keeps their outputs in
 # ${CPFLOC_BENCH_DIR:-out/benchmarks}. Real data from ${CPFLOC_DATASETS:-../shared/datasets};
 # synthetic scenes are generated there too (the Dubrovnik-scale one needs ~4 GB of disk).
-# Usage: bash scripts/run_benchmarks.sh [quick|full]   (full adds the Dubrovnik-scale scene and
-# the cost-growth plots; CPFLOC_DUBROVNIK_SCENE=DIR uses an existing Dubrovnik-scale scene).
+# Usage: bash scripts/run_benchmarks.sh [quick|full|scale]   (full adds the Dubrovnik-scale scene
+# and the cost-growth plots; CPFLOC_DUBROVNIK_SCENE=DIR uses an existing Dubrovnik-scale scene;
+# scale: only the >= 10 M-point map of CPFLOC_10M_SCENE against the Dubrovnik-scale one, after a
+# full run has built out/benchmarks/synth_dubrovnik.cpfm).
 # Every localize_bench run also measures the floor (bench/pipeline/work_floor.h), the
 # full-descriptor baseline and the code before issue 16 (the speed-only switches off) with a
 # pose-identity check; the script ends with that check's verdict for every set.
@@ -58,6 +60,26 @@ synth() {  # dir args...
       > "$dir.synth.txt" 2>&1
   fi
 }
+
+if [ "$mode" = scale ]; then
+  big=${CPFLOC_10M_SCENE:?set CPFLOC_10M_SCENE to a scene of >= 10 M points (cpfloc synth --points 10000000 ...)}
+  dub=${CPFLOC_DUBROVNIK_SCENE:-$out/synth_dubrovnik}
+  log "10 M: build (vocabulary of the Dubrovnik-scale model)"
+  /usr/bin/time -f "wall %e s, peak RSS %M KiB" "$cpfloc" -q build --sparse "$big/map" \
+    --database "$big/map/database.db" --vocabulary-from "$out/synth_dubrovnik.cpfm" \
+    --out "$out/synth_10m.cpfm" > "$out/synth_10m.build.txt" 2>&1
+  "$cpfloc" inspect "$out/synth_10m.cpfm" > "$out/synth_10m.inspect.txt"
+  "$build/bench/model/open_bench" --open "$out/synth_10m.cpfm" --repeats 15 > "$out/synth_10m.open.txt"
+  log "10 M against Dubrovnik scale, one loop"
+  "$bench" --focal known --repeats 3 \
+    --model "$out/synth_dubrovnik.cpfm" --label synth_dubrovnik --queries "$dub/queries/queries_with_intrinsics.txt" \
+    --features "$dub/queries/query_features.db" --reference "$dub/queries/reference_poses.txt" \
+    --model "$out/synth_10m.cpfm" --label synth_10m --queries "$big/queries/queries_with_intrinsics.txt" \
+    --features "$big/queries/query_features.db" --reference "$big/queries/reference_poses.txt" \
+    --json "$out/scale_10m.json" > "$out/scale_10m.txt"
+  log "outputs in $out (synth_10m.*, scale_10m.*)"
+  exit 0
+fi
 
 run_dataset castle "$data/strecha_castle_p30/map" "$data/strecha_castle_p30/queries" 5
 run_dataset castle_p19 "$data/strecha_castle_p30/map" "$data/strecha_castle_p19_on_p30/queries" 5
