@@ -22,6 +22,12 @@ log() { echo "== $*" >&2; }
 # The speed-only switches of issue 16 off: the matching and visibility code before it.
 before_issue16="grouped_matching=0,matching_simd=0,visibility_prefetch=0"
 : > "$out/pose_check.txt"
+# localize_bench arguments of one map with its own scene's queries: scene_args LABEL MODEL SCENE_DIR
+scene_args() {
+  local q=$3/queries
+  printf '%s\n' --model "$2" --label "$1" --queries "$q/queries_with_intrinsics.txt" \
+    --features "$q/query_features.db" --reference "$q/reference_poses.txt"
+}
 
 run_dataset() {  # name map_dir queries_dir repeats
   local name=$1 map=$2 queries=$3 repeats=$4
@@ -71,12 +77,9 @@ if [ "$mode" = scale ]; then
   "$cpfloc" inspect "$out/synth_10m.cpfm" > "$out/synth_10m.inspect.txt"
   "$build/bench/model/open_bench" --open "$out/synth_10m.cpfm" --repeats 15 > "$out/synth_10m.open.txt"
   log "10 M against Dubrovnik scale, one loop"
-  "$bench" --focal known --repeats 3 \
-    --model "$out/synth_dubrovnik.cpfm" --label synth_dubrovnik --queries "$dub/queries/queries_with_intrinsics.txt" \
-    --features "$dub/queries/query_features.db" --reference "$dub/queries/reference_poses.txt" \
-    --model "$out/synth_10m.cpfm" --label synth_10m --queries "$big/queries/queries_with_intrinsics.txt" \
-    --features "$big/queries/query_features.db" --reference "$big/queries/reference_poses.txt" \
-    --json "$out/scale_10m.json" > "$out/scale_10m.txt"
+  mapfile -t maps < <(scene_args synth_dubrovnik "$out/synth_dubrovnik.cpfm" "$dub"
+                      scene_args synth_10m "$out/synth_10m.cpfm" "$big")
+  "$bench" --focal known --repeats 3 "${maps[@]}" --json "$out/scale_10m.json" > "$out/scale_10m.txt"
   log "outputs in $out (synth_10m.*, scale_10m.*)"
   exit 0
 fi
@@ -103,13 +106,10 @@ if [ "$mode" = full ]; then
   # one loop) and against keypoints per query (20 Dubrovnik-scale queries of 20,000 keypoints,
   # cut to fewer), one PNG each.
   log "growth: map size"
-  "$bench" --focal known --repeats 3 \
-    --model "$out/synth_small.cpfm" --label synth_small --queries "$out/synth_small/queries/queries_with_intrinsics.txt" \
-    --features "$out/synth_small/queries/query_features.db" --reference "$out/synth_small/queries/reference_poses.txt" \
-    --model "$out/synth_medium.cpfm" --label synth_medium --queries "$out/synth_medium/queries/queries_with_intrinsics.txt" \
-    --features "$out/synth_medium/queries/query_features.db" --reference "$out/synth_medium/queries/reference_poses.txt" \
-    --model "$out/synth_dubrovnik.cpfm" --label synth_dubrovnik --queries "$dub/queries/queries_with_intrinsics.txt" \
-    --features "$dub/queries/query_features.db" --reference "$dub/queries/reference_poses.txt" \
+  mapfile -t maps < <(scene_args synth_small "$out/synth_small.cpfm" "$out/synth_small"
+                      scene_args synth_medium "$out/synth_medium.cpfm" "$out/synth_medium"
+                      scene_args synth_dubrovnik "$out/synth_dubrovnik.cpfm" "$dub")
+  "$bench" --focal known --repeats 3 "${maps[@]}" \
     --json "$out/growth_map_size.json" --plot "$out/growth_map_size" --plot-title "synthetic maps" \
     > "$out/growth_map_size.txt"
   if [ ! -d "$out/dub_q20k/queries" ]; then
