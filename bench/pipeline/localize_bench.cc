@@ -423,7 +423,7 @@ int WritePlots(const std::vector<nlohmann::json>& rows, const std::string& prefi
   options.y_label = "% of queries";
   auto status = cpfloc::eval::WriteLinePlot(shares, options, prefix + ".localized.png");
   if (!status.ok()) { std::fprintf(stderr, "%s\n", status.ToString().c_str()); return 1; }
-  options.title = queries_label + (by_keypoints ? ": latency vs keypoints (one thread)" : ": latency vs map size (one thread)");
+  options.title = queries_label + (by_keypoints ? ": latency vs keypoints, 1 thread" : ": latency vs map size, 1 thread");
   options.y_label = "ms per query (median; stages: median)";
   options.y_scale = cpfloc::eval::AxisScale::kLog;
   options.y_min = std::pow(10.0, std::floor(std::log10(std::max(1e-3, min_ms))));

@@ -152,5 +152,38 @@ TEST_F(PlotsTest, LinePlotErrorsNameTheProblem) {
   EXPECT_FALSE(std::filesystem::exists(path));
 }
 
+// On a log y axis [1, 100] a constant y = 10 lies half-way up the plot area (the linear axis
+// puts it at a tenth); y_min <= 0 is refused.
+TEST_F(PlotsTest, LinePlotLogYAxisPlacesDecadesEvenly) {
+  const std::string path = dir_ + "/logy.png";
+  LinePlotOptions options;
+  options.x_scale = AxisScale::kLog;
+  options.y_scale = AxisScale::kLog;
+  options.y_min = 1;
+  options.y_max = 100;
+  ASSERT_TRUE(WriteLinePlot({{"p", {{"flat", {1000, 10000}, {10, 10}}}}}, options, path).ok());
+  const cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
+  ASSERT_FALSE(image.empty());
+  const cv::Mat panel = image(cv::Rect(0, 0, options.panel_width, options.height));
+  double rows = 0;
+  int count = 0;
+  for (int y = 0; y < panel.rows; ++y) {
+    for (int x = 0; x < panel.cols; ++x) {
+      if (panel.at<cv::Vec3b>(y, x) == cv::Vec3b(200, 80, 20)) {
+        rows += y;
+        ++count;
+      }
+    }
+  }
+  ASSERT_GT(count, 100);
+  const double top = 45 + 35, bottom = 45 + options.height - 60;  // the plot area (plots.cc)
+  EXPECT_NEAR(rows / count, 0.5 * (top + bottom), 12.0);
+  options.y_min = 0;
+  EXPECT_NE(WriteLinePlot({{"p", {{"flat", {1000, 10000}, {10, 10}}}}}, options, dir_ + "/bad.png")
+                .message()
+                .find("log y axis"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace cpfloc::eval
