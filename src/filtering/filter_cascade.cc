@@ -58,7 +58,7 @@ Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityV
   timer.Restart();
   const VotingCounts voting =
       VoteForImages(result.matches, visibility, options.confidence_threshold, options.min_votes,
-                    scratch.voting, scratch.ranked_images);
+                    scratch.voting, scratch.ranked_images, query.allowed_images);
   d.num_images_voted = voting.num_images_voted;
   d.num_images_ranked = voting.num_images_ranked;
   d.voting_ms = timer.ElapsedMs();

@@ -28,6 +28,9 @@ struct CascadeQuery {
   std::span<const float> keypoints_xy;   // x, y per descriptor, pixels, origin top-left corner
   uint32_t image_width = 0;
   uint32_t image_height = 0;
+  // Beyond the paper (a pose prior): one flag per map image; when non-empty only flagged images
+  // are voted for (VoteForImages), hence considered by the visibility stages.
+  std::span<const uint8_t> allowed_images;
 };
 
 struct CascadeScratch {

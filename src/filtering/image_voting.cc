@@ -13,7 +13,8 @@ constexpr uint32_t kNoQuery = std::numeric_limits<uint32_t>::max();
 
 VotingCounts VoteForImages(std::span<const Match> pool, const VisibilityView& visibility,
                            double confidence_threshold, uint32_t min_votes,
-                           VotingScratch& scratch, std::vector<ImageVote>& ranked_images) {
+                           VotingScratch& scratch, std::vector<ImageVote>& ranked_images,
+                           std::span<const uint8_t> allowed_images) {
   ranked_images.clear();
   VotingCounts counts;
 
@@ -43,11 +44,16 @@ VotingCounts VoteForImages(std::span<const Match> pool, const VisibilityView& vi
   }
   scratch.touched_images.clear();
 
+  const bool filtered = !allowed_images.empty();
+  if (filtered && allowed_images.size() < num_images) {
+    allowed_images = {};  // too short a filter (the Localizer sizes it to the model): no image
+  }
   for (uint32_t index : scratch.order) {
     const Match& m = pool[index];
     if (m.point_id >= visibility.num_points) continue;
     visibility.ForEachImage(m.point_id, [&](uint32_t image) {
       if (image >= num_images || scratch.image_last_query[image] == m.query_index) return;
+      if (filtered && (allowed_images.empty() || allowed_images[image] == 0)) return;
       scratch.image_last_query[image] = m.query_index;
       if (scratch.image_num_votes[image] == 0) scratch.touched_images.push_back(image);
       scratch.image_num_votes[image] += 1;

@@ -42,9 +42,12 @@ struct VotingCounts {
 // lowest point id): the paper keeps the "first" such match and leaves the order open; the best one
 // makes the result independent of match order. Images with fewer than min_votes votes are dropped.
 // |P^d| = 0 (malformed model) is treated as 1. `ranked_images` (cleared first) is sorted by S(d)
-// descending, ties by image id ascending.
+// descending, ties by image id ascending. `allowed_images` (beyond the paper, issue 15: a pose
+// prior): when non-empty, one flag per image; only images flagged non-zero receive votes, so the
+// later stages (top-k, visibility, two-step) consider only them. Empty: every image (the paper).
 VotingCounts VoteForImages(std::span<const Match> pool, const VisibilityView& visibility,
                            double confidence_threshold, uint32_t min_votes,
-                           VotingScratch& scratch, std::vector<ImageVote>& ranked_images);
+                           VotingScratch& scratch, std::vector<ImageVote>& ranked_images,
+                           std::span<const uint8_t> allowed_images = {});
 
 }  // namespace cpfloc

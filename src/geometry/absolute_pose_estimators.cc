@@ -37,6 +37,12 @@ Status ValidateInputs(std::span<const Eigen::Vector2d> points2d,
   return options.Validate();
 }
 
+// A hypothesis the pose prior rules out: no inliers, never the best.
+double Inadmissible(size_t* num_inliers) {
+  *num_inliers = 0;
+  return std::numeric_limits<double>::infinity();
+}
+
 // MSAC: inliers contribute their squared error, outliers the squared threshold.
 double MsacScore(const CameraPose& pose, double focal, std::span<const Eigen::Vector2d> points2d,
                  std::span<const Eigen::Vector3d> points3d, double squared_threshold,
@@ -81,10 +87,12 @@ double SquaredReprojectionError(const CameraPose& cam_from_world, double focal,
 KnownFocalPoseEstimator::KnownFocalPoseEstimator(std::span<const Eigen::Vector2d> points2d,
                                                  std::span<const Eigen::Vector3d> points3d,
                                                  double focal, double pixel_threshold,
-                                                 std::span<const uint32_t> sample_groups)
+                                                 std::span<const uint32_t> sample_groups,
+                                                 const PoseConstraint* constraint)
     : points2d_(points2d),
       points3d_(points3d),
       sample_groups_(sample_groups),
+      constraint_(constraint),
       focal_(focal),
       squared_threshold_(pixel_threshold * pixel_threshold) {
   bearings_.reserve(points2d.size());
@@ -101,6 +109,7 @@ int KnownFocalPoseEstimator::GenerateModels(const size_t* sample, std::vector<Mo
 }
 
 double KnownFocalPoseEstimator::ScoreModel(const Model& model, size_t* num_inliers) const {
+  if (constraint_ != nullptr && !constraint_->Admits(model)) return Inadmissible(num_inliers);
   return MsacScore(model, focal_, points2d_, points3d_, squared_threshold_, num_inliers);
 }
 
@@ -127,10 +136,12 @@ UnknownFocalPoseEstimator::UnknownFocalPoseEstimator(std::span<const Eigen::Vect
                                                      std::span<const Eigen::Vector3d> points3d,
                                                      const P4PfOptions& p4pf_options,
                                                      double pixel_threshold,
-                                                     std::span<const uint32_t> sample_groups)
+                                                     std::span<const uint32_t> sample_groups,
+                                                     const PoseConstraint* constraint)
     : points2d_(points2d),
       points3d_(points3d),
       sample_groups_(sample_groups),
+      constraint_(constraint),
       p4pf_options_(p4pf_options),
       squared_threshold_(pixel_threshold * pixel_threshold) {
   scratch_poses_.reserve(8);
@@ -150,6 +161,9 @@ int UnknownFocalPoseEstimator::GenerateModels(const size_t* sample, std::vector<
 }
 
 double UnknownFocalPoseEstimator::ScoreModel(const Model& model, size_t* num_inliers) const {
+  if (constraint_ != nullptr && !constraint_->Admits(model.cam_from_world)) {
+    return Inadmissible(num_inliers);
+  }
   return MsacScore(model.cam_from_world, model.focal, points2d_, points3d_, squared_threshold_,
                    num_inliers);
 }
@@ -180,14 +194,15 @@ StatusOr<AbsolutePoseResult> EstimateAbsolutePose(std::span<const Eigen::Vector2
                                                   std::span<const Eigen::Vector3d> points3d,
                                                   double focal, const RansacOptions& ransac_options,
                                                   double pixel_threshold,
-                                                  std::span<const uint32_t> sample_groups) {
+                                                  std::span<const uint32_t> sample_groups,
+                                                  const PoseConstraint* constraint) {
   CPFLOC_RETURN_IF_ERROR(
       ValidateInputs(points2d, points3d, ransac_options, pixel_threshold, sample_groups));
   if (!(focal > 0.0) || !std::isfinite(focal)) {
     return InvalidArgumentError("focal = " + std::to_string(focal) + " must be finite and > 0");
   }
   const KnownFocalPoseEstimator estimator(points2d, points3d, focal, pixel_threshold,
-                                          sample_groups);
+                                          sample_groups, constraint);
   RansacResult<CameraPose> ransac = Ransac(estimator, ransac_options);
   AbsolutePoseResult result;
   result.success = ransac.success;
@@ -204,12 +219,12 @@ StatusOr<AbsolutePoseResult> EstimateAbsolutePose(std::span<const Eigen::Vector2
 StatusOr<AbsolutePoseResult> EstimateAbsolutePoseUnknownFocal(
     std::span<const Eigen::Vector2d> points2d, std::span<const Eigen::Vector3d> points3d,
     const P4PfOptions& p4pf_options, const RansacOptions& ransac_options, double pixel_threshold,
-    std::span<const uint32_t> sample_groups) {
+    std::span<const uint32_t> sample_groups, const PoseConstraint* constraint) {
   CPFLOC_RETURN_IF_ERROR(
       ValidateInputs(points2d, points3d, ransac_options, pixel_threshold, sample_groups));
   CPFLOC_RETURN_IF_ERROR(p4pf_options.Validate());
   const UnknownFocalPoseEstimator estimator(points2d, points3d, p4pf_options, pixel_threshold,
-                                            sample_groups);
+                                            sample_groups, constraint);
   RansacResult<PoseWithFocal> ransac = Ransac(estimator, ransac_options);
   AbsolutePoseResult result;
   result.success = ransac.success;

@@ -4,7 +4,8 @@
 // CameraModel::ImageToNormalized(p) * focal, or p - principal point for a pinhole camera).
 // Scores are pixel reprojection errors against `pixel_threshold`; points behind the camera count
 // as outliers. `sample_groups` (optional, one id per correspondence, e.g. the query keypoint):
-// a minimal sample never holds two correspondences of one group.
+// a minimal sample never holds two correspondences of one group. `constraint` (optional, a pose
+// prior): a hypothesis it does not admit scores as no inliers (infinite MSAC score).
 #pragma once
 
 #include <cstddef>
@@ -14,6 +15,7 @@
 #include <Eigen/Core>
 
 #include "geometry/camera_pose.h"
+#include "geometry/pose_constraint.h"
 #include "geometry/pose_refinement.h"
 #include "geometry/ransac/ransac.h"
 #include "geometry/solvers/p4pf.h"
@@ -53,7 +55,8 @@ class KnownFocalPoseEstimator {
 
   KnownFocalPoseEstimator(std::span<const Eigen::Vector2d> points2d,
                           std::span<const Eigen::Vector3d> points3d, double focal,
-                          double pixel_threshold, std::span<const uint32_t> sample_groups = {});
+                          double pixel_threshold, std::span<const uint32_t> sample_groups = {},
+                          const PoseConstraint* constraint = nullptr);
 
   size_t num_data() const { return points2d_.size(); }
   uint32_t SampleGroup(size_t i) const {
@@ -68,6 +71,7 @@ class KnownFocalPoseEstimator {
   std::span<const Eigen::Vector2d> points2d_;
   std::span<const Eigen::Vector3d> points3d_;
   std::span<const uint32_t> sample_groups_;
+  const PoseConstraint* constraint_;
   std::vector<Eigen::Vector3d> bearings_;
   double focal_;
   double squared_threshold_;
@@ -83,7 +87,8 @@ class UnknownFocalPoseEstimator {
   UnknownFocalPoseEstimator(std::span<const Eigen::Vector2d> points2d,
                             std::span<const Eigen::Vector3d> points3d,
                             const P4PfOptions& p4pf_options, double pixel_threshold,
-                            std::span<const uint32_t> sample_groups = {});
+                            std::span<const uint32_t> sample_groups = {},
+                            const PoseConstraint* constraint = nullptr);
 
   size_t num_data() const { return points2d_.size(); }
   uint32_t SampleGroup(size_t i) const {
@@ -98,6 +103,7 @@ class UnknownFocalPoseEstimator {
   std::span<const Eigen::Vector2d> points2d_;
   std::span<const Eigen::Vector3d> points3d_;
   std::span<const uint32_t> sample_groups_;
+  const PoseConstraint* constraint_;
   P4PfOptions p4pf_options_;
   double squared_threshold_;
   mutable std::vector<CameraPose> scratch_poses_;
@@ -114,11 +120,12 @@ StatusOr<AbsolutePoseResult> EstimateAbsolutePose(std::span<const Eigen::Vector2
                                                   std::span<const Eigen::Vector3d> points3d,
                                                   double focal, const RansacOptions& ransac_options,
                                                   double pixel_threshold,
-                                                  std::span<const uint32_t> sample_groups = {});
+                                                  std::span<const uint32_t> sample_groups = {},
+                                                  const PoseConstraint* constraint = nullptr);
 
 StatusOr<AbsolutePoseResult> EstimateAbsolutePoseUnknownFocal(
     std::span<const Eigen::Vector2d> points2d, std::span<const Eigen::Vector3d> points3d,
     const P4PfOptions& p4pf_options, const RansacOptions& ransac_options, double pixel_threshold,
-    std::span<const uint32_t> sample_groups = {});
+    std::span<const uint32_t> sample_groups = {}, const PoseConstraint* constraint = nullptr);
 
 }  // namespace cpfloc

@@ -1,4 +1,4 @@
-// On-disk layout of a compact cpfloc model (format version 1). docs/MODEL_FORMAT.md is the
+// On-disk layout of a compact cpfloc model (format version 2; version 1 files are read too). docs/MODEL_FORMAT.md is the
 // user-facing description; this comment is the contract the writer and the loader share.
 //
 // The file is little-endian and is used in place through a read-only memory mapping, so every
@@ -11,14 +11,15 @@
 //
 // FileHeader (64 bytes):
 //   0  char[8]  magic "CPFLOCMD"
-//   8  uint32   format_version (1); any layout change bumps it, readers refuse other versions
+//   8  uint32   format_version (2); any layout change bumps it. A reader accepts every version
+//               in [kMinReadableFormatVersion, kFormatVersion] (1 and 2 here) and refuses others
 //   12 uint32   header_size (64)
 //   16 uint32   section_count
 //   20 uint32   section_entry_size (48)
 //   24 uint64   file_size: the exact size of the file in bytes (detects truncation)
 //   32 uint64   section_table_offset (64)
 //   40 uint32   section_table_crc: CRC-32C of the section_count x 48 table bytes
-//   44 uint32   flags (0; no bit is defined in version 1, any set bit is refused)
+//   44 uint32   flags (0; no bit is defined in versions 1-2, any set bit is refused)
 //   48 byte[12] reserved (0)
 //   60 uint32   header_crc: CRC-32C of header bytes [0, 60)
 //
@@ -32,8 +33,13 @@
 //   32 uint64   byte_size = element_count x element_size
 //   40 uint64   reserved (0)
 //
-// Sections (all required in version 1, each exactly once, in any order; an unknown tag is an
-// error). Counts refer to the PARM record.
+// Sections (each at most once, in any order; an unknown tag is an error). Counts refer to the
+// PARM record. The per-section rule (SectionSpec::optional): a required section must be present
+// in every version; an optional one (marked "optional, since vN") may be missing, and when
+// present it is validated as completely as a required one. A new section is added as optional
+// so that files of earlier versions keep loading; the writer always writes every section of
+// its version. Version 1 = the required sections below; version 2 adds ICTR + ISPX (present
+// together or not at all).
 //   PARM params               record ParamsRecord x 1: counts, B, projection seed, origin
 //   VCOC coarse_centroids     f32 num_coarse x 128
 //   VCWO coarse_word_offsets  u32 num_coarse + 1 (0 ... num_words, non-decreasing)
@@ -54,6 +60,9 @@
 //   CAMR camera_records       record CameraRecord x num_cameras
 //   CAMP camera_params        f64 blob; each record names [params_offset, + num_params)
 //   META metadata_json        u8, UTF-8 JSON object (build options and provenance)
+//   ICTR image_centres        f32 num_images x 3: camera centres minus origin (optional, since v2)
+//   ISPX image_kd_order       u32 num_images: image ids as an implicit k-d tree over ICTR
+//                             (model/image_centre_index.h; optional, since v2)
 #pragma once
 
 #include <bit>
@@ -68,7 +77,9 @@ static_assert(std::endian::native == std::endian::little,
               "the model file is little-endian and mapped in place");
 
 inline constexpr char kMagic[8] = {'C', 'P', 'F', 'L', 'O', 'C', 'M', 'D'};
-inline constexpr uint32_t kFormatVersion = 1;
+inline constexpr uint32_t kFormatVersion = 2;
+// The oldest version this build reads (its files lack the optional sections of later versions).
+inline constexpr uint32_t kMinReadableFormatVersion = 1;
 inline constexpr uint32_t kHeaderSize = 64;
 inline constexpr uint32_t kSectionEntrySize = 48;
 inline constexpr uint64_t kSectionAlignment = 64;
@@ -181,6 +192,8 @@ enum class SectionId : int {
   kCameraRecords,
   kCameraParams,
   kMetadataJson,
+  kImageCentres,
+  kImageKdOrder,
   kCount,
 };
 inline constexpr int kNumSections = static_cast<int>(SectionId::kCount);
@@ -193,6 +206,8 @@ struct SectionSpec {
   ElementType type;
   ElementType alternative_type;  // a second accepted width (same as `type` when none)
   uint32_t record_size;          // for kRecord
+  bool optional = false;         // may be missing (files of earlier versions lack it)
+  uint32_t since_version = 1;    // the first format version that writes it
 };
 
 inline constexpr SectionSpec kSectionSpecs[kNumSections] = {
@@ -234,6 +249,10 @@ inline constexpr SectionSpec kSectionSpecs[kNumSections] = {
      ElementType::kFloat64, 0},
     {SectionId::kMetadataJson, MakeTag("META"), "META", "metadata_json", ElementType::kUint8,
      ElementType::kUint8, 0},
+    {SectionId::kImageCentres, MakeTag("ICTR"), "ICTR", "image_centres", ElementType::kFloat32,
+     ElementType::kFloat32, 0, /*optional=*/true, /*since_version=*/2},
+    {SectionId::kImageKdOrder, MakeTag("ISPX"), "ISPX", "image_kd_order", ElementType::kUint32,
+     ElementType::kUint32, 0, /*optional=*/true, /*since_version=*/2},
 };
 
 inline const SectionSpec& Spec(SectionId id) { return kSectionSpecs[static_cast<int>(id)]; }

@@ -47,6 +47,7 @@ class ModelLoader {
     CPFLOC_RETURN_IF_ERROR(ReadCameras());
     CPFLOC_RETURN_IF_ERROR(ReadImages());
     CPFLOC_RETURN_IF_ERROR(ReadMetadata());
+    CPFLOC_RETURN_IF_ERROR(ReadImageCentreIndex());
     model_->format_version_ = header_.format_version;
     model_->file_ = std::move(file_);
     return std::shared_ptr<const Model>(std::move(model_));
@@ -73,10 +74,12 @@ class ModelLoader {
       return Corrupt("not a cpfloc model file (header magic is not \"CPFLOCMD\")");
     }
     // Before the header CRC: another version may lay its header out differently.
-    if (header_.format_version != fmt::kFormatVersion) {
+    if (header_.format_version < fmt::kMinReadableFormatVersion ||
+        header_.format_version > fmt::kFormatVersion) {
       return FailedPreconditionError(
           "model '" + path_ + "' has format version " + Str(header_.format_version) +
-          "; this build of cpfloc reads format version " + Str(fmt::kFormatVersion) +
+          "; this build of cpfloc reads format versions " + Str(fmt::kMinReadableFormatVersion) +
+          " to " + Str(fmt::kFormatVersion) +
           " (rebuild the model with `cpfloc build` of this version)");
     }
     const uint32_t crc = Crc32c(base(), fmt::kHeaderCrcCoverage);
@@ -90,10 +93,12 @@ class ModelLoader {
       return Corrupt("header: unexpected header_size " + Str(header_.header_size) +
                      " / section_entry_size " + Str(header_.section_entry_size) +
                      " / section_table_offset " + Str(header_.section_table_offset) +
-                     " for format version 1 (expected 64 / 48 / 64)");
+                     " for format version " + Str(header_.format_version) +
+                     " (expected 64 / 48 / 64)");
     }
     if ((header_.flags & ~fmt::kKnownHeaderFlags) != 0) {
-      return Corrupt("header: flags are " + Hex(header_.flags) + "; format version 1 defines " +
+      return Corrupt("header: flags are " + Hex(header_.flags) + "; format version " +
+                     Str(header_.format_version) + " defines " +
                      (fmt::kKnownHeaderFlags == 0 ? std::string("none (must be 0)")
                                                   : "only " + Hex(fmt::kKnownHeaderFlags)));
     }
@@ -145,7 +150,7 @@ class ModelLoader {
       const fmt::SectionSpec* spec = fmt::FindSpecByTag(entry.tag);
       if (spec == nullptr) {
         return Corrupt("unknown section tag '" + fmt::TagText(entry.tag) +
-                       "' (format version 1 has no such section)");
+                       "' (format version " + Str(fmt::kFormatVersion) + " has no such section)");
       }
       const std::string label = fmt::SectionLabel(*spec);
       LocatedSection& located = sections_[static_cast<int>(spec->id)];
@@ -184,7 +189,7 @@ class ModelLoader {
       located.entry = entry;
     }
     for (const fmt::SectionSpec& spec : fmt::kSectionSpecs) {
-      if (Section(spec.id).spec == nullptr) {
+      if (Section(spec.id).spec == nullptr && !spec.optional) {
         return Corrupt("missing required " + fmt::SectionLabel(spec));
       }
     }
@@ -192,7 +197,7 @@ class ModelLoader {
     // hold no bytes and may share an offset with the next one.
     std::vector<const LocatedSection*> by_offset;
     for (const LocatedSection& located : sections_) {
-      if (located.entry.byte_size > 0) by_offset.push_back(&located);
+      if (located.spec != nullptr && located.entry.byte_size > 0) by_offset.push_back(&located);
     }
     std::sort(by_offset.begin(), by_offset.end(), [](const auto* a, const auto* b) {
       return a->entry.offset < b->entry.offset;
@@ -241,6 +246,7 @@ class ModelLoader {
 
   Status VerifyChecksums() const {
     for (const LocatedSection& located : sections_) {
+      if (located.spec == nullptr) continue;  // an optional section this file lacks
       const uint32_t crc = Crc32c(base() + located.entry.offset, located.entry.byte_size);
       if (crc != located.entry.crc) {
         return Corrupt(fmt::SectionLabel(*located.spec) + ": checksum mismatch (stored " +
@@ -418,6 +424,32 @@ class ModelLoader {
       return Corrupt(status.message());
     }
     model_->metadata_json_ = json;
+    return Status::Ok();
+  }
+
+  // Optional (format version 2): both sections or neither.
+  Status ReadImageCentreIndex() {
+    const bool has_centres = Section(fmt::SectionId::kImageCentres).spec != nullptr;
+    const bool has_order = Section(fmt::SectionId::kImageKdOrder).spec != nullptr;
+    if (has_centres != has_order) {
+      return Corrupt((has_centres ? Label(fmt::SectionId::kImageCentres)
+                                  : Label(fmt::SectionId::kImageKdOrder)) +
+                     " is present without " +
+                     (has_centres ? Label(fmt::SectionId::kImageKdOrder)
+                                  : Label(fmt::SectionId::kImageCentres)) +
+                     " (the image-centre index needs both)");
+    }
+    if (!has_centres) return Status::Ok();
+    ImageCentreIndexView index;
+    index.centres_xyz = Typed<float>(fmt::SectionId::kImageCentres);
+    index.kd_order = Typed<uint32_t>(fmt::SectionId::kImageKdOrder);
+    if (Status status = ValidateImageCentreIndex(
+            index, params_.num_images,
+            Label(fmt::SectionId::kImageCentres) + " / " + Label(fmt::SectionId::kImageKdOrder));
+        !status.ok()) {
+      return Corrupt(status.message());
+    }
+    model_->image_centre_index_ = index;
     return Status::Ok();
   }
 

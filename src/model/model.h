@@ -13,6 +13,7 @@
 #include <string_view>
 #include <vector>
 
+#include "model/image_centre_index.h"
 #include "model/model_content.h"
 #include "model/views.h"
 #include "util/mapped_file.h"
@@ -59,6 +60,8 @@ class Model {
   const InvertedFileView& inverted_file() const { return inverted_file_; }
   const VisibilityView& visibility() const { return visibility_; }
   const PointsView& points() const { return points_; }
+  // The spatial index of the image centres (format version 2); empty for a version-1 file.
+  const ImageCentreIndexView& image_centre_index() const { return image_centre_index_; }
 
   uint32_t num_points() const { return points_.num_points; }
   uint32_t num_images() const { return visibility_.num_images; }
@@ -94,6 +97,7 @@ class Model {
   InvertedFileView inverted_file_;
   VisibilityView visibility_;
   PointsView points_;
+  ImageCentreIndexView image_centre_index_;
   std::span<const std::byte> image_records_;  // num_images x ImageRecord
   std::string_view image_names_;
   std::span<const uint32_t> point_colmap_ids32_;

@@ -17,6 +17,7 @@
 
 #include "model/array_checks.h"
 #include "model/format.h"
+#include "model/image_centre_index.h"
 #include "model/validation.h"
 #include "util/crc32c.h"
 #include "util/progress.h"
@@ -226,7 +227,15 @@ std::vector<std::string> RemoveStaleModelTempFiles(const std::string& path) {
   return removed;
 }
 
-Status WriteModel(const ModelContent& content, const std::string& path) {
+Status WriteModel(const ModelContent& content, const std::string& path,
+                  const WriteModelOptions& options) {
+  if (options.format_version < fmt::kMinReadableFormatVersion ||
+      options.format_version > fmt::kFormatVersion) {
+    return InvalidArgumentError("WriteModelOptions.format_version is " +
+                                std::to_string(options.format_version) + "; must be in [" +
+                                std::to_string(fmt::kMinReadableFormatVersion) + ", " +
+                                std::to_string(fmt::kFormatVersion) + "]");
+  }
   if (Status status = ValidateModelContent(content); !status.ok()) {
     return status.WithContext("model content for '" + path + "' is invalid");
   }
@@ -321,6 +330,13 @@ Status WriteModel(const ModelContent& content, const std::string& path) {
   plans.push_back(PlanRecords(SectionId::kCameraRecords, camera_records, sizeof(fmt::CameraRecord)));
   plans.push_back(Plan(SectionId::kCameraParams, camera_params, ElementType::kFloat64));
   plans.push_back(Plan(SectionId::kMetadataJson, metadata, ElementType::kUint8));
+  const ImageCentreIndexArrays centre_index = BuildImageCentreIndex(content.images, content.origin);
+  plans.push_back(Plan(SectionId::kImageCentres, centre_index.centres_xyz, ElementType::kFloat32));
+  plans.push_back(Plan(SectionId::kImageKdOrder, centre_index.kd_order, ElementType::kUint32));
+  // Every section of the version asked for, nothing newer.
+  std::erase_if(plans, [&](const SectionPlan& plan) {
+    return plan.spec->since_version > options.format_version;
+  });
 
   // Layout: header, table, then each section at the next multiple of 64.
   const uint64_t table_bytes = plans.size() * uint64_t{fmt::kSectionEntrySize};
@@ -364,7 +380,7 @@ Status WriteModel(const ModelContent& content, const std::string& path) {
   }
   fmt::FileHeader header{};
   std::memcpy(header.magic, fmt::kMagic, sizeof(header.magic));
-  header.format_version = fmt::kFormatVersion;
+  header.format_version = options.format_version;
   header.header_size = fmt::kHeaderSize;
   header.section_count = static_cast<uint32_t>(plans.size());
   header.section_entry_size = fmt::kSectionEntrySize;

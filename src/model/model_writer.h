@@ -14,7 +14,14 @@ namespace cpfloc {
 // failure the temporary file is removed and `path` is left as it was. Point image ids are stored
 // as uint16 when the model has at most 65,535 images, point COLMAP ids as uint32 when they fit.
 // Before writing, removes the temporary files of earlier writers that died (RemoveStale...).
-Status WriteModel(const ModelContent& content, const std::string& path);
+// Format version 2 adds the image-centre index (model/image_centre_index.h), derived from the
+// images' poses here; `format_version` 1 writes the older layout without it (compatibility
+// tests and tools for older readers).
+struct WriteModelOptions {
+  uint32_t format_version = 2;
+};
+Status WriteModel(const ModelContent& content, const std::string& path,
+                  const WriteModelOptions& options = {});
 
 // A writer killed mid-write (Ctrl-C, SIGTERM, SIGKILL, a crash, power loss) leaves
 // `path.tmp-<pid>` behind. Removes every such file of `path` whose pid names no running process

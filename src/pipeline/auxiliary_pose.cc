@@ -48,7 +48,8 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
                                               std::span<const uint32_t> keypoint_ids,
                                               std::optional<double> known_focal,
                                               double max_image_dimension,
-                                              const PoseStageOptions& options) {
+                                              const PoseStageOptions& options,
+                                              const PoseConstraint* constraint) {
   AuxiliaryPose result;
   RansacOptions ransac = AuxiliaryRansacOptions(options);
   const size_t sample_size = known_focal ? 3 : 4;
@@ -61,7 +62,7 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
     CPFLOC_ASSIGN_OR_RETURN(const AbsolutePoseResult aux,
                             EstimateAbsolutePose(points2d, points3d, *known_focal, ransac,
                                                  options.auxiliary_inlier_threshold_px,
-                                                 keypoint_ids));
+                                                 keypoint_ids, constraint));
     TakeRansacResult(aux, *known_focal, "auxiliary pose: RANSAC found no pose with inliers", &result);
     return result;
   }
@@ -79,7 +80,7 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
   CPFLOC_ASSIGN_OR_RETURN(AbsolutePoseResult aux,
                           EstimateAbsolutePoseUnknownFocal(points2d, points3d, p4pf, ransac,
                                                            options.auxiliary_inlier_threshold_px,
-                                                           keypoint_ids));
+                                                           keypoint_ids, constraint));
   if (!TakeRansacResult(aux, aux.focal, "auxiliary pose: P4Pf RANSAC found no pose with inliers", &result)) {
     return result;
   }

@@ -13,6 +13,7 @@
 
 #include "geometry/absolute_pose_estimators.h"
 #include "geometry/camera_pose.h"
+#include "geometry/pose_constraint.h"
 #include "geometry/ransac/ransac.h"
 #include "pipeline/localizer_options.h"
 #include "util/status.h"
@@ -43,11 +44,13 @@ RansacOptions AuxiliaryRansacOptions(const PoseStageOptions& options);
 // several points is never sampled twice in one minimal sample), or empty. `known_focal`: P3P
 // with it; none: P4Pf with a focal in options.FocalRangePx(max_image_dimension), then PFL when
 // enabled. A query that yields no pose is success == false; errors are invalid inputs only.
+// `constraint` (a pose prior, optional): hypotheses it rules out are never chosen.
 StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> points2d,
                                               std::span<const Eigen::Vector3d> points3d,
                                               std::span<const uint32_t> keypoint_ids,
                                               std::optional<double> known_focal,
                                               double max_image_dimension,
-                                              const PoseStageOptions& options);
+                                              const PoseStageOptions& options,
+                                              const PoseConstraint* constraint = nullptr);
 
 }  // namespace cpfloc

@@ -14,16 +14,20 @@ RansacOptions FinalRansacOptions(const PoseStageOptions& options) {
 StatusOr<FinalPose> EstimateFinalPose(std::span<const Eigen::Vector2d> points2d,
                                       std::span<const Eigen::Vector3d> points3d,
                                       std::span<const uint32_t> keypoint_ids, double focal,
-                                      const PoseStageOptions& options) {
+                                      const PoseStageOptions& options,
+                                      const PoseConstraint* constraint) {
   CPFLOC_ASSIGN_OR_RETURN(AbsolutePoseResult estimated,
                           EstimateAbsolutePose(points2d, points3d, focal,
                                                FinalRansacOptions(options),
-                                               options.final_inlier_threshold_px, keypoint_ids));
+                                               options.final_inlier_threshold_px, keypoint_ids,
+                                               constraint));
   FinalPose result;
   result.iterations = estimated.stats.iterations;
   result.lo_runs = estimated.stats.num_lo_runs;
   if (!estimated.success) {
-    result.failure_reason = "final pose: RANSAC found no pose with inliers";
+    result.failure_reason = constraint != nullptr
+                                ? "final pose: RANSAC found no pose with inliers within the prior"
+                                : "final pose: RANSAC found no pose with inliers";
     return result;
   }
   result.success = true;

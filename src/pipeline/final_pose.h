@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 
 #include "geometry/camera_pose.h"
+#include "geometry/pose_constraint.h"
 #include "geometry/pose_refinement.h"
 #include "geometry/ransac/ransac.h"
 #include "pipeline/localizer_options.h"
@@ -33,11 +34,12 @@ RansacOptions FinalRansacOptions(const PoseStageOptions& options);
 
 // P3P RANSAC with `focal` and the final inlier threshold; keypoint_ids as in
 // EstimateAuxiliaryPose. A query with no pose is success == false; errors are invalid inputs
-// only.
+// only. `constraint` (a pose prior, optional): hypotheses it rules out are never chosen.
 StatusOr<FinalPose> EstimateFinalPose(std::span<const Eigen::Vector2d> points2d,
                                       std::span<const Eigen::Vector3d> points3d,
                                       std::span<const uint32_t> keypoint_ids, double focal,
-                                      const PoseStageOptions& options);
+                                      const PoseStageOptions& options,
+                                      const PoseConstraint* constraint = nullptr);
 
 struct RefinementResult {
   bool kept = false;       // the refined pose replaced the RANSAC one

@@ -39,6 +39,17 @@ struct PoseDiagnostics {
   double total_ms = 0;
 };
 
+// What a pose prior did (issue 15); all false / 0 for a query without one.
+struct PriorDiagnostics {
+  bool given = false;             // the query carried a prior
+  bool used = false;              // the answer comes from the prior-restricted attempt
+  size_t images_kept = 0;         // map images whose centres lie within the radius
+  bool matched_no_image = false;  // no map image within the radius (a prior off the map)
+  bool fell_back = false;         // the restricted attempt failed; the answer is the global search's
+  std::string restricted_failure; // when fell_back or !used: why the restricted attempt failed
+  double restricted_ms = 0;       // the restricted attempt's time (when it fell back)
+};
+
 struct LocalizationResult {
   bool success = false;        // final pose with >= min_inliers inliers
   std::string failure_reason;  // when !success: which stage stopped it and why
@@ -57,6 +68,7 @@ struct LocalizationResult {
   std::vector<uint32_t> inlier_point_ids;      // their model point ids
   CascadeDiagnostics cascade;
   PoseDiagnostics pose;
+  PriorDiagnostics prior;
 };
 
 }  // namespace cpfloc

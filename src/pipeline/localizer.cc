@@ -10,6 +10,7 @@
 #include "pipeline/auxiliary_pose.h"
 #include "pipeline/final_pose.h"
 #include "pipeline/geometry_filter.h"
+#include "pipeline/location_prior.h"
 #include "pipeline/pose_finalization.h"
 #include "util/timer.h"
 
@@ -160,7 +161,6 @@ StatusOr<std::unique_ptr<Localizer>> Localizer::Create(std::shared_ptr<const Mod
 
 StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
                                                  const LocalizerOptions& options) const {
-  Timer total;
   CPFLOC_RETURN_IF_ERROR(options.Validate());
   if (options.cascade.signature_bits != model_->signature_bits()) {
     return InvalidArgumentError("options signature_bits is " +
@@ -187,6 +187,68 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     return InvalidArgumentError("focal mode is 'known' but the query carries no intrinsics");
   }
 
+  if (query.prior == nullptr) {
+    return Attempt(query, options, camera, request_camera, {}, nullptr);
+  }
+
+  // Beyond the paper (issue 15): a pose prior restricts voting to the images within its radius
+  // and RANSAC to poses it admits; a failed restricted attempt falls back to the global search.
+  CPFLOC_RETURN_IF_ERROR(ValidateLocationPrior(*query.prior));
+  const ImageCentreIndexView& index = model_->image_centre_index();
+  if (index.empty()) {
+    return FailedPreconditionError(
+        "prior: model " + model_->path() + " (format version " +
+        std::to_string(model_->format_version()) +
+        ") has no image-centre index; rebuild it with `cpfloc build` of this version to use priors");
+  }
+  const PointsView& points = model_->points();
+  const PoseConstraint constraint = ToPoseConstraint(*query.prior, points.origin);
+  thread_local std::vector<uint8_t> allowed;
+  allowed.assign(model_->num_images(), 0);
+  size_t kept = 0;
+  index.ForEachWithin(constraint.centre, constraint.radius, [&](uint32_t image) {
+    allowed[image] = 1;
+    ++kept;
+  });
+  PriorDiagnostics prior;
+  prior.given = true;
+  prior.images_kept = kept;
+  if (kept == 0) {
+    prior.matched_no_image = true;
+    prior.restricted_failure = "prior: no map image within " + std::to_string(query.prior->radius_m) +
+                               " m of the prior position";
+  } else {
+    CPFLOC_ASSIGN_OR_RETURN(LocalizationResult restricted,
+                            Attempt(query, options, camera, request_camera, allowed, &constraint));
+    if (restricted.success || !options.prior.fallback_to_global) {
+      restricted.prior = prior;
+      restricted.prior.used = true;
+      if (!restricted.success) restricted.prior.restricted_failure = restricted.failure_reason;
+      return restricted;
+    }
+    prior.restricted_failure = restricted.failure_reason;
+    prior.restricted_ms = restricted.pose.total_ms;
+  }
+  if (!options.prior.fallback_to_global) {
+    LocalizationResult result;
+    result.failure_reason = prior.restricted_failure;
+    result.prior = prior;
+    return result;
+  }
+  CPFLOC_ASSIGN_OR_RETURN(LocalizationResult global,
+                          Attempt(query, options, camera, request_camera, {}, nullptr));
+  prior.fell_back = true;
+  global.prior = prior;
+  return global;
+}
+
+StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
+                                                const LocalizerOptions& options,
+                                                const std::optional<CameraModel>& camera,
+                                                const std::optional<CameraModel>& request_camera,
+                                                std::span<const uint8_t> allowed_images,
+                                                const PoseConstraint* constraint) const {
+  Timer total;
   LocalizerScratch& scratch = ThreadScratch();
   LocalizationResult result;
   const size_t n = query.num_features();
@@ -214,7 +276,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
 
   // Steps 2-8.
   const CascadeQuery cascade_query{scratch.words, scratch.signatures, query.keypoints_xy,
-                                   query.image_width, query.image_height};
+                                   query.image_width, query.image_height, allowed_images};
   CascadeResult& cascade = scratch.cascade_result;
   CPFLOC_RETURN_IF_ERROR(RunFilterCascade(model_->inverted_file(), model_->visibility(),
                                           cascade_query, options.cascade, scratch.cascade, cascade));
@@ -247,7 +309,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   CPFLOC_ASSIGN_OR_RETURN(const AuxiliaryPose aux,
                           EstimateAuxiliaryPose(scratch.points2d, scratch.points3d,
                                                 scratch.keypoint_ids, known_focal, max_dimension,
-                                                po));
+                                                po, constraint));
   result.pose.auxiliary_iterations = aux.iterations;
   result.pose.auxiliary_lo_runs = aux.lo_runs;
   if (!aux.success) return fail(aux.failure_reason);
@@ -289,7 +351,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   }
   CPFLOC_ASSIGN_OR_RETURN(FinalPose final_pose,
                           EstimateFinalPose(scratch.points2d, scratch.points3d,
-                                            scratch.keypoint_ids, focal, po));
+                                            scratch.keypoint_ids, focal, po, constraint));
   result.pose.final_iterations = final_pose.iterations;
   result.pose.final_lo_runs = final_pose.lo_runs;
   result.pose.final_pose_ms = step.ElapsedMs();
@@ -305,6 +367,9 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     result.pose.refined = refinement.kept;
     result.pose.refinement_rejection = refinement.rejection;
     result.pose.refinement_ms = step.ElapsedMs();
+    if (constraint != nullptr && !constraint->Admits(final_pose.cam_from_local)) {
+      return fail("refinement: the refined pose contradicts the prior");
+    }
   }
   result.pose.final_inliers = final_pose.inliers.size();
 

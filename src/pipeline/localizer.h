@@ -7,7 +7,11 @@
 #pragma once
 
 #include <memory>
+#include <optional>
+#include <span>
 
+#include "geometry/camera_model.h"
+#include "geometry/pose_constraint.h"
 #include "index/hamming_embedding.h"
 #include "index/quantizer.h"
 #include "model/model.h"
@@ -31,6 +35,9 @@ class Localizer {
     return Localize(query, options_);
   }
   // Per-request options (e.g. a request's overrides); the model-dependent ones must match.
+  // A query with a prior (query.prior): FailedPrecondition on a model without the image-centre
+  // index (format version 1), InvalidArgument for a malformed prior; result.prior says what the
+  // prior did.
   StatusOr<LocalizationResult> Localize(const QueryView& query,
                                         const LocalizerOptions& options) const;
 
@@ -45,6 +52,14 @@ class Localizer {
         options_(options),
         quantizer_(std::move(quantizer)),
         embedder_(std::move(embedder)) {}
+
+  // Steps 1-11 once: voting restricted to `allowed_images` (empty: all) and RANSAC to poses
+  // `constraint` admits (nullptr: any).
+  StatusOr<LocalizationResult> Attempt(const QueryView& query, const LocalizerOptions& options,
+                                       const std::optional<CameraModel>& camera,
+                                       const std::optional<CameraModel>& request_camera,
+                                       std::span<const uint8_t> allowed_images,
+                                       const PoseConstraint* constraint) const;
 
   std::shared_ptr<const Model> model_;
   LocalizerOptions options_;

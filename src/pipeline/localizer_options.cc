@@ -94,9 +94,33 @@ StatusOr<std::pair<double, double>> PoseStageOptions::FocalRangePx(
   return std::make_pair(low, high);
 }
 
+Status PriorOptions::Validate() const {
+  const auto positive = [](const char* name, double value) -> Status {
+    if (!std::isfinite(value) || !(value > 0.0) || value > 1e7) {
+      return InvalidArgumentError(std::string("prior.") + name + " is " + std::to_string(value) +
+                                  "; must be in (0, 1e7]");
+    }
+    return Status::Ok();
+  };
+  CPFLOC_RETURN_IF_ERROR(positive("stream_radius_m", stream_radius_m));
+  CPFLOC_RETURN_IF_ERROR(positive("stream_max_radius_m", stream_max_radius_m));
+  if (!std::isfinite(stream_radius_growth_m_per_s) || stream_radius_growth_m_per_s < 0.0 ||
+      stream_radius_growth_m_per_s > 1e5) {
+    return InvalidArgumentError("prior.stream_radius_growth_m_per_s is " +
+                                std::to_string(stream_radius_growth_m_per_s) +
+                                "; must be in [0, 1e5]");
+  }
+  if (stream_max_radius_m < stream_radius_m) {
+    return InvalidArgumentError("prior.stream_max_radius_m is " + std::to_string(stream_max_radius_m) +
+                                "; must be >= stream_radius_m = " + std::to_string(stream_radius_m));
+  }
+  return Status::Ok();
+}
+
 Status LocalizerOptions::Validate() const {
   CPFLOC_RETURN_IF_ERROR(cascade.Validate());
   CPFLOC_RETURN_IF_ERROR(pose.Validate());
+  CPFLOC_RETURN_IF_ERROR(prior.Validate());
   if (coarse_probes < 1 || coarse_probes > 65535) {
     return InvalidArgumentError("coarse_probes is " + std::to_string(coarse_probes) +
                                 "; must be in [1, 65535]");

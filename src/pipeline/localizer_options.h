@@ -88,9 +88,26 @@ enum class UnknownFocalPrincipalPoint {
   kImageCenter,     // always the image centre: only the image size is used
 };
 
+// Beyond the paper (issue 15): how pose priors are used. Without a prior the pipeline is the
+// paper's.
+struct PriorOptions {
+  // A prior-restricted attempt that does not localize is retried as the global search (and the
+  // result says so); false answers with the restricted attempt's failure.
+  bool fallback_to_global = true;
+  // LocalizeStream: the last localized frame's camera centre becomes the next frame's prior with
+  // radius stream_radius_m + stream_radius_growth_m_per_s x (seconds since that frame), capped
+  // at stream_max_radius_m.
+  double stream_radius_m = 20.0;
+  double stream_radius_growth_m_per_s = 10.0;
+  double stream_max_radius_m = 500.0;
+
+  Status Validate() const;
+};
+
 struct LocalizerOptions {
   CascadeOptions cascade;
   PoseStageOptions pose;
+  PriorOptions prior;
   FocalMode focal_mode = FocalMode::kAuto;
   UnknownFocalPrincipalPoint principal_point = UnknownFocalPrincipalPoint::kFromIntrinsics;
   // Deviation: coarse cells searched per query descriptor when quantizing (step 1). The map's

@@ -8,6 +8,7 @@
 #include <span>
 #include <vector>
 
+#include "pipeline/location_prior.h"
 #include "util/status.h"
 
 namespace cpfloc {
@@ -24,6 +25,7 @@ struct QueryView {
   std::span<const float> keypoints_xy;   // 2 per feature
   std::span<const uint8_t> descriptors;  // 128 per feature, RootSIFT
   const QueryIntrinsics* intrinsics = nullptr;  // optional
+  const LocationPrior* prior = nullptr;         // optional pose prior
   size_t num_features() const { return keypoints_xy.size() / 2; }
 };
 
@@ -34,10 +36,11 @@ struct Query {
   std::vector<float> keypoints_xy;
   std::vector<uint8_t> descriptors;
   std::optional<QueryIntrinsics> intrinsics;
+  std::optional<LocationPrior> prior;
 
   QueryView view() const {
     return {image_width, image_height, keypoints_xy, descriptors,
-            intrinsics ? &*intrinsics : nullptr};
+            intrinsics ? &*intrinsics : nullptr, prior ? &*prior : nullptr};
   }
 };
 
