@@ -109,6 +109,8 @@ int main(int argc, char** argv) {
       ->delimiter(',');
   localize_cmd->add_flag("--return-inliers", localize.request.return_inliers, "Ask for the inlier indices");
   localize_cmd->add_flag("--json", localize.json, "One JSON object per image on stdout");
+  localize_cmd->add_option("--priors", localize.priors_path,
+                           "Pose priors: name x y z radius_m [qw qx qy qz max_deg] per line (by image file name)");
   localize_cmd->add_option("IMAGE", localize.images, "Image files (or names with --features)")->required();
 
   ReplayToolOptions replay;
@@ -128,6 +130,12 @@ int main(int argc, char** argv) {
   replay_cmd->add_flag("--return-inliers", replay.request.return_inliers,
                        "Ask for the inlier indices (kept in --diagnostics, for eval's match overlay)");
   replay_cmd->add_flag("--no-intrinsics", replay.ignore_intrinsics, "Send no intrinsics (focal estimated)");
+  replay_cmd->add_option("--priors", replay.priors_path,
+                         "Pose priors: name x y z radius_m [qw qx qy qz max_deg] per line (model frame)");
+  replay_cmd->add_flag("--stream", replay.stream,
+                       "Send the list in order over one LocalizeStream (each localized frame is the next one's prior)");
+  replay_cmd->add_option("--timestamps", replay.timestamps_path,
+                         "With --stream: name seconds per line, the frames' capture times");
 
   // `load` is two verbs: the load test (--server ...), and with --admin ADDR NAME PATH the
   // admin verb that loads a model into the server.

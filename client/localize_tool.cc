@@ -1,9 +1,12 @@
 #include "client/localize_tool.h"
 
 #include <cstdio>
+#include <filesystem>
 #include <sstream>
+#include <unordered_map>
 
 #include "client/localization_client.h"
+#include "pipeline/prior_file.h"
 
 namespace cpfloc::client {
 
@@ -78,6 +81,12 @@ int RunLocalizeTool(LocalizeToolOptions o) {
   if (!inputs.ok()) return Fail(inputs.status().ToString());
   auto client = LocalizationClient::Create(o.connection);
   if (!client.ok()) return Fail(client.status().ToString());
+  std::unordered_map<std::string, LocationPrior> priors;
+  if (!o.priors_path.empty()) {
+    auto read = ReadPriorFile(o.priors_path);
+    if (!read.ok()) return Fail(read.status().ToString());
+    priors = std::move(read).value();
+  }
 
   int exit_code = 0;
   for (size_t i = 0; i < o.images.size(); ++i) {
@@ -92,6 +101,9 @@ int RunLocalizeTool(LocalizeToolOptions o) {
       error(query.status());
       continue;
     }
+    auto prior = priors.find(input);
+    if (prior == priors.end()) prior = priors.find(std::filesystem::path(input).filename().string());
+    if (prior != priors.end()) query->prior = prior->second;
     auto result = (*client)->Localize(query->view(), o.request, std::to_string(i));
     if (!result.ok()) {
       error(result.status());

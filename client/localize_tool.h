@@ -19,6 +19,7 @@ struct LocalizeToolOptions {
   std::vector<double> camera_params;  // --camera-params
   std::vector<std::string> images;    // paths, or names in --features
   bool json = false;
+  std::string priors_path;  // optional: name x y z radius_m [...]; name = the argument or its file name
 };
 
 // Exit codes: 0 every image localized; 2 answered but some not localized; 1 an error (bad

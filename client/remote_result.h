@@ -25,6 +25,10 @@ struct RequestSettings {
   std::optional<double> focal_prior_relative_sigma;
   std::optional<double> min_focal_px;
   std::optional<double> max_focal_px;
+  // LocalizeStream (issue 15): the frame's capture time (0: the server's arrival time) and
+  // whether the server should forget the stream's last pose before this frame.
+  double timestamp_s = 0.0;
+  bool reset_stream_prior = false;
 };
 
 // A LocalizeResponse, plus the client's own measurements.

@@ -21,6 +21,11 @@ struct ReplayToolOptions {
   std::string diagnostics_path;  // optional JSON lines, one per query
   uint32_t concurrency = 1;      // requests in flight
   bool ignore_intrinsics = false;  // send no intrinsics even when the list has them
+  std::string priors_path;       // optional: name x y z radius_m [qw qx qy qz max_deg]
+  // Issue 15: send the list in order over one LocalizeStream (the server's stream prior: each
+  // localized frame's pose is the next frame's prior); needs concurrency 1.
+  bool stream = false;
+  std::string timestamps_path;   // optional with --stream: name seconds (the frames' capture times)
   SiftExtractionOptions sift;
 };
 

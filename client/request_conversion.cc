@@ -94,6 +94,30 @@ StatusOr<v1::LocalizeRequest> MakeLocalizeRequest(const QueryView& query, const 
   }
   if (settings.min_focal_px) request.mutable_overrides()->mutable_min_focal_px()->set_value(*settings.min_focal_px);
   if (settings.max_focal_px) request.mutable_overrides()->mutable_max_focal_px()->set_value(*settings.max_focal_px);
+  if (query.prior != nullptr) {
+    const LocationPrior& in = *query.prior;
+    v1::PosePrior* prior = request.mutable_prior();
+    prior->set_radius_m(in.radius_m);
+    if (in.cam_from_world_rotation) {
+      const auto& q = *in.cam_from_world_rotation;
+      v1::Quaternion* rotation = prior->mutable_cam_from_world_rotation();
+      rotation->set_w(q[0]);
+      rotation->set_x(q[1]);
+      rotation->set_y(q[2]);
+      rotation->set_z(q[3]);
+    }
+    const auto set_vector = [](const std::array<double, 3>& v, v1::Vector3* out) {
+      out->set_x(v[0]);
+      out->set_y(v[1]);
+      out->set_z(v[2]);
+    };
+    set_vector(in.position, prior->mutable_position());
+    if (in.gravity_camera) set_vector(*in.gravity_camera, prior->mutable_gravity_camera());
+    if (in.gravity_world) set_vector(*in.gravity_world, prior->mutable_gravity_world());
+    prior->set_max_angle_deg(in.max_angle_deg);
+  }
+  request.set_timestamp_s(settings.timestamp_s);
+  request.set_reset_stream_prior(settings.reset_stream_prior);
   request.set_request_id(request_id);
   request.set_return_inliers(settings.return_inliers);
   return request;

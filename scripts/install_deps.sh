@@ -8,6 +8,7 @@ packages=(
   libprotobuf-dev protobuf-compiler libgrpc++-dev protobuf-compiler-grpc libssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3-grpcio python3-grpc-tools python3-protobuf
+  python3-numpy python3-opencv python3-setuptools python3-pip  # the Python client package (client/python)
   haproxy  # the gRPC proxy of deploy/haproxy (deploy_tests.haproxy_cluster, scripts/cluster_demo.sh)
 )
 missing=()

@@ -25,6 +25,7 @@ add_library(cpfloc_server STATIC
   listener_watchdog.cc
   model_file_watcher.cc
   request_conversion.cc
+  stream_prior.cc
   localization_service.cc
   model_admin_service.cc
   tls_credentials.cc

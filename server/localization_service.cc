@@ -162,7 +162,7 @@ class LocalizeStreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuf
 
   void Run() {
     const grpc::Status status =
-        service_->Process(context_, request_, std::move(*model_), &response_, accepted_);
+        service_->Process(context_, request_, std::move(*model_), &response_, accepted_, &prior_state_);
     model_.reset();
     ticket_.reset();  // before the answer: the client may send its next frame at once
     if (!status.ok()) {
@@ -187,6 +187,7 @@ class LocalizeStreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuf
   std::optional<StatusOr<ModelManager::Handle>> model_;  // from accept until computed
   ClientInFlightLimiter::Ticket ticket_;                 // likewise
   Caller caller_;
+  StreamPriorState prior_state_;  // frames run one at a time: no lock
   Clock::time_point accepted_;
   size_t frame_ = 0;  // 1 = the first frame
   std::mutex mutex_;
@@ -362,7 +363,8 @@ grpc::Status LocalizationService::Process(grpc::CallbackServerContext* context,
                                           const v1::LocalizeRequest& request,
                                           StatusOr<ModelManager::Handle> handle_argument,
                                           v1::LocalizeResponse* response,
-                                          Clock::time_point accepted) {
+                                          Clock::time_point accepted,
+                                          StreamPriorState* stream) {
   // A local, not the parameter: the caller may destroy a parameter only after Finish(), and
   // the version must be released before the client can see the answer.
   StatusOr<ModelManager::Handle> model_handle = std::move(handle_argument);
@@ -393,13 +395,34 @@ grpc::Status LocalizationService::Process(grpc::CallbackServerContext* context,
     ConvertedRequest converted;
     const Status valid = ConvertRequest(request, model.localizer->options(), state_.limits, &converted);
     if (!valid.ok()) return ToGrpcStatus(valid);
+    bool prior_from_stream = false;
+    if (stream != nullptr) {
+      if (request.reset_stream_prior()) stream->Reset();
+      if (converted.query.prior == nullptr && !model.localizer->model().image_centre_index().empty()) {
+        if (auto prior = stream->PriorFor(model.spec.name, request.timestamp_s(), accepted,
+                                          converted.options.prior)) {
+          converted.prior = *prior;
+          converted.query.prior = &converted.prior;
+          prior_from_stream = true;
+        }
+      }
+    }
     auto result = model.localizer->Localize(converted.query, converted.options);
     if (!result.ok()) return ToGrpcStatus(result.status());
+    if (stream != nullptr && result->success) {
+      stream->Record(model.spec.name,
+                     {result->camera_center.x(), result->camera_center.y(), result->camera_center.z()},
+                     request.timestamp_s(), accepted);
+    }
     if (std::chrono::system_clock::now() >= context->deadline()) {
       return grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
                           "the deadline passed while the request was computed");
     }
     FillResponse(*result, request.return_inliers(), response);
+    if (converted.query.prior != nullptr) {
+      response->mutable_diagnostics()->set_prior_from_stream(prior_from_stream);
+      response->mutable_diagnostics()->set_prior_radius_m(converted.prior.radius_m);
+    }
     response->set_request_id(request.request_id());
     response->set_model(model.spec.name);
     response->set_model_version(model.spec.version);

@@ -22,6 +22,7 @@
 
 #include "cpfloc/v1/localization.grpc.pb.h"
 #include "server/serving_state.h"
+#include "server/stream_prior.h"
 
 namespace cpfloc::server {
 
@@ -58,9 +59,12 @@ class LocalizationService final : public LocalizationServiceBase {
 
   // One request, on a worker: checks deadline and cancellation, validates, localizes, fills
   // the response, records metrics and the log line. `model` is released when it returns.
+  // `stream` (LocalizeStream only): the stream's last pose, used as the prior of a frame
+  // without its own (on a model with an image-centre index) and updated when it localizes.
   grpc::Status Process(grpc::CallbackServerContext* context, const v1::LocalizeRequest& request,
                        StatusOr<ModelManager::Handle> model, v1::LocalizeResponse* response,
-                       std::chrono::steady_clock::time_point accepted);
+                       std::chrono::steady_clock::time_point accepted,
+                       StreamPriorState* stream = nullptr);
   // A request refused before it ran (full queue): metrics and log line.
   void RecordRefused(const v1::LocalizeRequest& request, const grpc::Status& status);
 

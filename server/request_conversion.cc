@@ -103,6 +103,31 @@ Status ApplyOverrides(const v1::OptionOverrides& o, LocalizerOptions* options) {
 
 }  // namespace
 
+StatusOr<LocationPrior> ConvertPrior(const v1::PosePrior& in) {
+  LocationPrior prior;
+  prior.position = {in.position().x(), in.position().y(), in.position().z()};
+  prior.radius_m = in.radius_m();
+  if (in.has_cam_from_world_rotation()) {
+    const v1::Quaternion& q = in.cam_from_world_rotation();
+    prior.cam_from_world_rotation = std::array<double, 4>{q.w(), q.x(), q.y(), q.z()};
+  }
+  if (in.has_gravity_camera()) {
+    prior.gravity_camera = std::array<double, 3>{in.gravity_camera().x(), in.gravity_camera().y(),
+                                                 in.gravity_camera().z()};
+  }
+  if (in.has_gravity_world()) {
+    prior.gravity_world = std::array<double, 3>{in.gravity_world().x(), in.gravity_world().y(),
+                                                in.gravity_world().z()};
+  }
+  prior.max_angle_deg = in.max_angle_deg();
+  if (!prior.has_orientation() && prior.max_angle_deg != 0.0) {
+    return InvalidArgumentError("prior.max_angle_deg is " + std::to_string(prior.max_angle_deg) +
+                                " without cam_from_world_rotation or gravity; give one or leave it 0");
+  }
+  CPFLOC_RETURN_IF_ERROR(ValidateLocationPrior(prior, "prior"));
+  return prior;
+}
+
 Status ConvertRequest(const v1::LocalizeRequest& request, const LocalizerOptions& base,
                       const RequestLimits& limits, ConvertedRequest* out) {
   const uint32_t width = request.image_width(), height = request.image_height();
@@ -187,6 +212,15 @@ Status ConvertRequest(const v1::LocalizeRequest& request, const LocalizerOptions
     out->query.intrinsics = &out->intrinsics;
   }
 
+  if (request.has_prior()) {
+    CPFLOC_ASSIGN_OR_RETURN(out->prior, ConvertPrior(request.prior()));
+    out->query.prior = &out->prior;
+  }
+  if (!std::isfinite(request.timestamp_s()) || request.timestamp_s() < 0.0) {
+    return InvalidArgumentError("timestamp_s is " + std::to_string(request.timestamp_s()) +
+                                "; must be finite and >= 0 (0 = arrival time)");
+  }
+
   out->options = base;
   out->options.max_features = limits.max_features;
   out->options.max_image_dimension = limits.max_image_dimension;
@@ -261,6 +295,13 @@ void FillResponse(const LocalizationResult& result, bool return_inliers,
   d->set_refinement_pixel_sigma(pd.refinement_pixel_sigma);
   d->set_focal_depth_correlation(pd.focal_depth_correlation);
   d->set_pipeline_total_ms(pd.total_ms);
+  const PriorDiagnostics& prior = result.prior;
+  d->set_prior_given(prior.given);
+  d->set_prior_used(prior.used);
+  d->set_prior_images_kept(prior.images_kept);
+  d->set_prior_matched_no_image(prior.matched_no_image);
+  d->set_prior_fell_back(prior.fell_back);
+  d->set_prior_failure_reason(prior.restricted_failure);
 }
 
 }  // namespace cpfloc::server

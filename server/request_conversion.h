@@ -22,6 +22,7 @@ struct RequestLimits {
 struct ConvertedRequest {
   std::vector<float> keypoint_storage;  // only for the bytes form (alignment)
   QueryIntrinsics intrinsics;
+  LocationPrior prior;  // the request's, or a stream's (query.prior points here when set)
   QueryView query;
   LocalizerOptions options;
 };
@@ -29,6 +30,9 @@ struct ConvertedRequest {
 // `base` is the serving model's localizer options; the request's overrides are applied on top.
 Status ConvertRequest(const v1::LocalizeRequest& request, const LocalizerOptions& base,
                       const RequestLimits& limits, ConvertedRequest* out);
+
+// The request's prior message as a validated LocationPrior (InvalidArgument naming the field).
+StatusOr<LocationPrior> ConvertPrior(const v1::PosePrior& prior);
 
 void FillResponse(const LocalizationResult& result, bool return_inliers,
                   v1::LocalizeResponse* response);

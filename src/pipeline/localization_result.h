@@ -47,7 +47,8 @@ struct PriorDiagnostics {
   bool matched_no_image = false;  // no map image within the radius (a prior off the map)
   bool fell_back = false;         // the restricted attempt failed; the answer is the global search's
   std::string restricted_failure; // when fell_back or !used: why the restricted attempt failed
-  double restricted_ms = 0;       // the restricted attempt's time (when it fell back)
+  double restricted_ms = 0;       // the restricted attempt's time when it fell back (included in
+                                  // PoseDiagnostics::total_ms)
 };
 
 struct LocalizationResult {

@@ -238,6 +238,7 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   CPFLOC_ASSIGN_OR_RETURN(LocalizationResult global,
                           Attempt(query, options, camera, request_camera, {}, nullptr));
   prior.fell_back = true;
+  global.pose.total_ms += prior.restricted_ms;  // the query's time includes the failed attempt
   global.prior = prior;
   return global;
 }

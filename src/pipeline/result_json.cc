@@ -64,6 +64,14 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
   if (!r.pose.refinement_rejection.empty()) {
     j["pose"]["refinement_rejection"] = r.pose.refinement_rejection;
   }
+  if (r.prior.given) {
+    j["prior"] = {{"used", r.prior.used},
+                  {"images_kept", r.prior.images_kept},
+                  {"matched_no_image", r.prior.matched_no_image},
+                  {"fell_back", r.prior.fell_back},
+                  {"restricted_ms", r.prior.restricted_ms}};
+    if (!r.prior.restricted_failure.empty()) j["prior"]["restricted_failure"] = r.prior.restricted_failure;
+  }
   j["timings_ms"] = {{"quantization", r.pose.quantization_ms},
                      {"embedding", r.pose.embedding_ms},
                      {"matching", c.matching_ms},

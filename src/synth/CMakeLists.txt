@@ -6,6 +6,7 @@ add_library(cpfloc_synth STATIC
   descriptor_source_loader.cc
   city_layout.cc
   scene_generator.cc
+  trajectory.cc
   synth_writer.cc)
 target_include_directories(cpfloc_synth PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(cpfloc_synth PUBLIC cpfloc_colmap cpfloc_util Eigen3::Eigen

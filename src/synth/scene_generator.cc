@@ -4,11 +4,13 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <mutex>
 #include <thread>
 #include <utility>
 
 #include "synth/random.h"
+#include "synth/trajectory.h"
 #include "util/descriptor.h"
 #include "util/progress.h"
 #include "util/timer.h"
@@ -29,6 +31,7 @@ constexpr uint64_t kTagImageFeatures = 8;
 constexpr uint64_t kTagQueryFeatures = 9;
 constexpr uint64_t kTagPointColor = 10;
 constexpr uint64_t kTagTrack = 11;
+constexpr uint64_t kTagTrajectory = 12;
 
 constexpr int kMaxPlacementAttempts = 12;   // new rays when fewer cameras look than wanted
 constexpr size_t kMaxObservers = 64;        // candidates kept per point; tracks are drawn from them
@@ -575,9 +578,25 @@ void Generator::MakeQueries() {
     CameraView best_view;
     uint32_t best_reference = 0;
     std::vector<std::pair<uint32_t, Eigen::Vector2d>> best_visible, visible;
-    for (int attempt = 0; attempt < kMaxQueryPoseAttempts; ++attempt) {
-      const uint32_t reference = static_cast<uint32_t>(rng.UniformIndex(options_.num_images));
-      const CameraView view = layout_.PerturbCamera(views_[reference], rng);
+    const bool trajectory = options_.trajectory != SynthTrajectory::kNone;
+    for (int attempt = 0; attempt < (trajectory ? 1 : kMaxQueryPoseAttempts); ++attempt) {
+      uint32_t reference = 0;
+      CameraView view;
+      if (trajectory) {
+        // The frame's pose is the path's; its reference is the nearest map camera.
+        view = TrajectoryView(layout_, options_, q, Rng(StreamSeed(options_.seed, kTagTrajectory, 0)), rng);
+        double nearest = std::numeric_limits<double>::infinity();
+        for (uint32_t i = 0; i < views_.size(); ++i) {
+          const double d = (views_[i].center - view.center).squaredNorm();
+          if (d < nearest) {
+            nearest = d;
+            reference = i;
+          }
+        }
+      } else {
+        reference = static_cast<uint32_t>(rng.UniformIndex(options_.num_images));
+        view = layout_.PerturbCamera(views_[reference], rng);
+      }
       visible.clear();
       const double reach = layout_.max_view_distance();
       const int x0 = std::max(0, static_cast<int>((view.center.x() - reach - point_grid_origin_.x()) / kPointGridCell));
@@ -597,7 +616,7 @@ void Generator::MakeQueries() {
           }
         }
       }
-      if (visible.size() > best_visible.size()) {
+      if (visible.size() > best_visible.size() || attempt == 0) {
         best_visible.swap(visible);
         best_view = view;
         best_reference = reference;

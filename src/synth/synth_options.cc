@@ -92,7 +92,22 @@ Status SynthOptions::Validate() const {
     return RangeError("max_view_distance_m", max_view_distance_m, 10.0, 1000.0);
   }
   if (!InRange(num_threads, 0, 1024)) return RangeError("num_threads", num_threads, 0, 1024);
+  if (!InRange(trajectory_speed_mps, 0.0, 100.0)) {
+    return RangeError("trajectory_speed_mps", trajectory_speed_mps, 0.0, 100.0);
+  }
+  if (!InRange(trajectory_fps, 0.1, 100.0)) return RangeError("trajectory_fps", trajectory_fps, 0.1, 100.0);
+  if (!InRange(prior_noise_m, 0.0, 1000.0)) return RangeError("prior_noise_m", prior_noise_m, 0.0, 1000.0);
+  if (!InRange(prior_radius_m, 0.1, 1e6)) return RangeError("prior_radius_m", prior_radius_m, 0.1, 1e6);
   return Status::Ok();
+}
+
+const char* SynthTrajectoryName(SynthTrajectory trajectory) {
+  switch (trajectory) {
+    case SynthTrajectory::kNone: return "none";
+    case SynthTrajectory::kVehicle: return "vehicle";
+    case SynthTrajectory::kPhone: return "phone";
+  }
+  return "none";
 }
 
 std::string SynthOptionsToJson(const SynthOptions& o) {
@@ -123,6 +138,13 @@ std::string SynthOptionsToJson(const SynthOptions& o) {
   j["seed"] = o.seed;
   j["binary"] = o.binary;
   j["queries_only"] = o.queries_only;
+  j["trajectory"] = SynthTrajectoryName(o.trajectory);
+  if (o.trajectory != SynthTrajectory::kNone) {
+    j["trajectory_speed_mps"] = o.EffectiveTrajectorySpeed();
+    j["trajectory_fps"] = o.trajectory_fps;
+    j["prior_noise_m"] = o.prior_noise_m;
+    j["prior_radius_m"] = o.prior_radius_m;
+  }
   return j.dump(2) + "\n";
 }
 

@@ -21,6 +21,13 @@ enum class RepeatedLayout {
   kScattered,
 };
 
+// Issue 15: queries as a sequence along a path instead of scattered views.
+enum class SynthTrajectory {
+  kNone,     // independent queries near random map cameras
+  kVehicle,  // a car's side camera driving round a block at trajectory_speed_mps
+  kPhone,    // a pedestrian's phone walking round a block, swaying more
+};
+
 struct SynthOptions {
   // --- Size ---
   uint64_t num_points = 20000;     // 3D points, each observed by >= 2 map images
@@ -87,6 +94,17 @@ struct SynthOptions {
   // fountain), so blends are the easier clutter (docs/BENCHMARKS.md, hard benchmarks).
   std::string outlier_descriptor_source_db;
 
+  // --- Trajectory (issue 15): the queries are consecutive frames, in name order, of a camera
+  // moving round one block (a loop in the street, facing the façades) at trajectory_speed_mps
+  // (0: 10 m/s vehicle, 1.4 m/s phone) and trajectory_fps. queries/priors.txt holds GPS-like
+  // priors (the true centre plus Gaussian noise of prior_noise_m per horizontal axis, half of it
+  // vertically, radius prior_radius_m) and queries/timestamps.txt the frame times.
+  SynthTrajectory trajectory = SynthTrajectory::kNone;
+  double trajectory_speed_mps = 0.0;
+  double trajectory_fps = 10.0;
+  double prior_noise_m = 5.0;
+  double prior_radius_m = 50.0;
+
   uint64_t seed = 1;
   bool binary = false;       // write the model as .bin instead of .txt
   // Write only queries/ (and the options): new queries for a map written before with the same
@@ -97,6 +115,10 @@ struct SynthOptions {
 
   // Names the first bad field, its value and the allowed range.
   Status Validate() const;
+  double EffectiveTrajectorySpeed() const {
+    if (trajectory_speed_mps > 0) return trajectory_speed_mps;
+    return trajectory == SynthTrajectory::kPhone ? 1.4 : 10.0;
+  }
   double EffectiveQueryOutlierFraction() const {
     return query_outlier_fraction >= 0.0 ? query_outlier_fraction : outlier_fraction;
   }
@@ -104,6 +126,7 @@ struct SynthOptions {
 
 const char* SynthCameraModelName(SynthCameraModel model);
 const char* RepeatedLayoutName(RepeatedLayout layout);  // "side-by-side", "scattered"
+const char* SynthTrajectoryName(SynthTrajectory trajectory);  // "none", "vehicle", "phone"
 
 // The options as a JSON object (written to synth_options.json).
 std::string SynthOptionsToJson(const SynthOptions& options);

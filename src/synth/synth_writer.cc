@@ -16,6 +16,7 @@
 #include "colmap/pose_file.h"
 #include "colmap/query_list.h"
 #include "colmap/reconstruction_io.h"
+#include "synth/random.h"
 #include "synth/scene_generator.h"
 #include "util/progress.h"
 #include "util/timer.h"
@@ -85,6 +86,35 @@ Status WriteMapDatabase(const SyntheticScene& scene, const SynthOptions& options
   return Status::Ok();
 }
 
+// A trajectory's GPS-like priors (the true centre plus Gaussian noise: prior_noise_m per
+// horizontal axis, half of it vertically) and its frame times (frame / fps).
+Status WriteTrajectoryFiles(const SyntheticScene& scene, const fs::path& dir) {
+  const SynthOptions& o = scene.options;
+  std::string priors =
+      "# GPS-like priors of the trajectory's frames: name x y z radius_m (world frame). Noise " +
+      std::to_string(o.prior_noise_m) + " m per horizontal axis, half vertically.\n";
+  std::string times = "# Capture time of each frame: name seconds (frame / " +
+                      std::to_string(o.trajectory_fps) + " fps)\n";
+  char line[256];
+  for (size_t q = 0; q < scene.queries.size(); ++q) {
+    const SyntheticQuery& query = scene.queries[q];
+    const Eigen::Vector3d centre = -(query.cam_from_world_rotation.toRotationMatrix().transpose() *
+                                     query.cam_from_world_translation);
+    Rng rng(StreamSeed(o.seed, /*tag=*/13, q));
+    const Eigen::Vector3d noisy = centre + Eigen::Vector3d(o.prior_noise_m * rng.Normal(),
+                                                           o.prior_noise_m * rng.Normal(),
+                                                           0.5 * o.prior_noise_m * rng.Normal());
+    std::snprintf(line, sizeof(line), "%s %.6f %.6f %.6f %.3f\n", query.name.c_str(), noisy.x(),
+                  noisy.y(), noisy.z(), o.prior_radius_m);
+    priors += line;
+    std::snprintf(line, sizeof(line), "%s %.6f\n", query.name.c_str(),
+                  static_cast<double>(q) / o.trajectory_fps);
+    times += line;
+  }
+  CPFLOC_RETURN_IF_ERROR(WriteTextFile(dir / "priors.txt", priors));
+  return WriteTextFile(dir / "timestamps.txt", times);
+}
+
 Status WriteQueries(const SyntheticScene& scene, const fs::path& dir, DatasetCounts* counts) {
   std::vector<colmap::QueryEntry> names, with_intrinsics;
   std::vector<colmap::NamedPose> poses;
@@ -111,6 +141,9 @@ Status WriteQueries(const SyntheticScene& scene, const fs::path& dir, DatasetCou
       colmap::WriteQueryList(with_intrinsics, (dir / "queries_with_intrinsics.txt").string()));
   CPFLOC_RETURN_IF_ERROR(colmap::WritePoseFile(poses, (dir / "reference_poses.txt").string()));
   CPFLOC_RETURN_IF_ERROR(WriteTextFile(dir / "true_correspondences.txt", correspondences));
+  if (scene.options.trajectory != SynthTrajectory::kNone) {
+    CPFLOC_RETURN_IF_ERROR(WriteTrajectoryFiles(scene, dir));
+  }
 
   CPFLOC_ASSIGN_OR_RETURN(std::unique_ptr<colmap::FeatureDatabase> database,
                           colmap::FeatureDatabase::Create((dir / "query_features.db").string()));

@@ -119,6 +119,22 @@ void AddSynthCommand(CLI::App& app, cpfloc::synth::SynthOptions& o, std::string&
                 "Write only queries/: new queries (--queries, --features-per-query, --outlier-fraction) "
                 "for a map written with otherwise the same options");
   cmd->add_option("--threads", o.num_threads, "Threads (0: all cores; output does not depend on it)");
+  cmd->add_option_function<std::string>(
+         "--trajectory",
+         [&o](const std::string& v) {
+           using cpfloc::synth::SynthTrajectory;
+           o.trajectory = v == "vehicle" ? SynthTrajectory::kVehicle
+                          : v == "phone" ? SynthTrajectory::kPhone
+                                         : SynthTrajectory::kNone;
+         },
+         "Queries as a sequence round one block: vehicle (side camera, 10 m/s) or phone (walking, "
+         "1.4 m/s); writes queries/priors.txt (GPS-like) and queries/timestamps.txt")
+      ->check(CLI::IsMember({"none", "vehicle", "phone"}));
+  cmd->add_option("--speed", o.trajectory_speed_mps, "Trajectory speed, m/s (0: the kind's default)");
+  cmd->add_option("--fps", o.trajectory_fps, "Trajectory frame rate, frames per second");
+  cmd->add_option("--prior-noise", o.prior_noise_m,
+                  "Trajectory priors: GPS-like noise std-dev, metres per horizontal axis (half vertically)");
+  cmd->add_option("--prior-radius", o.prior_radius_m, "Trajectory priors: radius written to priors.txt, metres");
 }
 
 void AddLocalizeCommand(CLI::App& app, cpfloc::LocalizeCommandOptions& o) {
@@ -129,6 +145,10 @@ void AddLocalizeCommand(CLI::App& app, cpfloc::LocalizeCommandOptions& o) {
                   "COLMAP-schema database of query features, or a folder of images")->required();
   cmd->add_option("--out", o.out_path, "Results: name qw qx qy qz tx ty tz (world->camera)")->required();
   cmd->add_option("--diagnostics", o.diagnostics_path, "Per-query diagnostics as JSON lines");
+  cmd->add_option("--priors", o.priors_path,
+                  "Pose priors: name x y z radius_m [qw qx qy qz max_deg] per line (model frame)");
+  cmd->add_flag("--no-prior-fallback", o.no_prior_fallback,
+                "A query whose prior-restricted attempt fails is not retried as the global search");
   cmd->add_option("--preset", o.preset, "Parameter preset: dubrovnik, robotcar, aachen, sf0, paper (the paper exactly, docs/LOCALIZER.md)");
   cmd->add_option("--focal", o.focal, "known: the list's intrinsics; unknown: P4Pf + PFL; auto")
       ->check(CLI::IsMember({"known", "unknown", "auto"}));

@@ -12,6 +12,7 @@
 #include "features/query_source.h"
 #include "pipeline/localizer.h"
 #include "pipeline/option_overrides.h"
+#include "pipeline/prior_file.h"
 #include "pipeline/result_json.h"
 #include "util/progress.h"
 
@@ -31,6 +32,7 @@ StatusOr<LocalizerOptions> MakeLocalizerOptions(const LocalizeCommandOptions& o)
   if (o.no_refine) options.pose.refine_final_pose = false;
   if (o.center_principal_point) options.principal_point = UnknownFocalPrincipalPoint::kImageCenter;
   if (o.coarse_probes != 0) options.coarse_probes = o.coarse_probes;
+  if (o.no_prior_fallback) options.prior.fallback_to_global = false;
   options.pose.focal_prior_px = o.focal_prior_px;
   options.pose.focal_prior_relative_sigma = o.focal_prior_relative_sigma;
   options.pose.min_focal_px = o.min_focal_px;
@@ -79,6 +81,12 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
   if (!queries.ok()) return Fail(queries.status());
   auto source = QuerySource::Open(o.features_path);
   if (!source.ok()) return Fail(source.status());
+  std::unordered_map<std::string, LocationPrior> priors;
+  if (!o.priors_path.empty()) {
+    auto read = ReadPriorFile(o.priors_path);
+    if (!read.ok()) return Fail(read.status());
+    priors = std::move(read).value();
+  }
 
   // Fail before hours of work if the outputs cannot be written.
   for (const std::string& path : {o.out_path + ".tmp", o.diagnostics_path}) {
@@ -93,6 +101,11 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
     for (size_t i = next++; i < queries->size(); i = next++) {
       QueryOutcome& outcome = outcomes[i];
       auto query = (*source)->Load((*queries)[i]);
+      if (query.ok()) {
+        if (const auto prior = priors.find((*queries)[i].name); prior != priors.end()) {
+          query->prior = prior->second;
+        }
+      }
       if (!query.ok()) {
         outcome.status = query.status();
       } else {

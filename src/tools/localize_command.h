@@ -14,6 +14,8 @@ struct LocalizeCommandOptions {
   std::string features_path;  // COLMAP-schema database or folder of images
   std::string out_path;       // name qw qx qy qz tx ty tz (world->camera)
   std::string diagnostics_path;  // optional JSON lines, one per query
+  std::string priors_path;       // optional: name x y z radius_m [qw qx qy qz max_deg]
+  bool no_prior_fallback = false;  // a failed prior-restricted attempt is not retried globally
   std::string preset = "dubrovnik";
   std::string focal = "known";  // known | unknown
   int threads = 1;
