@@ -201,7 +201,7 @@ TEST_F(ModelCorruptionTest, UnknownHeaderFlagsAreRefused) {
   auto opened = OpenBytes(bytes, true);
   ASSERT_FALSE(opened.ok());
   EXPECT_EQ(opened.status().code(), StatusCode::kDataLoss);
-  EXPECT_NE(opened.status().message().find("flags are 0x00000004; format version 1 defines none"),
+  EXPECT_NE(opened.status().message().find("flags are 0x00000004; format version 2 defines none"),
             std::string::npos)
       << opened.status().message();
 }
@@ -225,7 +225,7 @@ TEST_F(ModelCorruptionTest, OtherFormatVersionIsRefusedNamingBothVersions) {
   EXPECT_EQ(opened.status().code(), StatusCode::kFailedPrecondition);
   EXPECT_NE(opened.status().message().find("format version 7"), std::string::npos)
       << opened.status().message();
-  EXPECT_NE(opened.status().message().find("reads format version 1"), std::string::npos)
+  EXPECT_NE(opened.status().message().find("reads format versions 1 to 2"), std::string::npos)
       << opened.status().message();
 }
 
@@ -462,3 +462,38 @@ TEST_F(ModelCorruptionTest, MissingOrForeignFilesAreRefused) {
 
 }  // namespace
 }  // namespace cpfloc
+
+// Format version 2's optional image-centre index (ICTR + ISPX) is validated like any section.
+TEST_F(ModelCorruptionTest, BrokenImageCentreIndexIsRefusedNamingIt) {
+  const ModelSectionInfo& order = SectionByTag("ISPX");
+  ASSERT_GE(order.count, 3u);
+  std::vector<char> swapped = good_;
+  // Swapping the root with the first element breaks the k-d order (or repeats nothing but
+  // misplaces a centre); an out-of-range id is refused outright.
+  uint32_t first = 0, root = 0;
+  std::memcpy(&first, swapped.data() + order.offset, 4);
+  std::memcpy(&root, swapped.data() + order.offset + 4 * (order.count / 2), 4);
+  Poke<uint32_t>(swapped, "ISPX", 0, root);
+  Poke<uint32_t>(swapped, "ISPX", order.count / 2, first);
+  Reseal(swapped);
+  auto opened = OpenBytes(swapped, true);
+  ASSERT_FALSE(opened.ok());
+  EXPECT_EQ(opened.status().code(), StatusCode::kDataLoss);
+  EXPECT_NE(opened.status().message().find("'ISPX'"), std::string::npos) << opened.status().message();
+  EXPECT_NE(opened.status().message().find("k-d order"), std::string::npos) << opened.status().message();
+
+  std::vector<char> out_of_range = good_;
+  Poke<uint32_t>(out_of_range, "ISPX", 1, static_cast<uint32_t>(order.count));
+  Reseal(out_of_range);
+  opened = OpenBytes(out_of_range, true);
+  ASSERT_FALSE(opened.ok());
+  EXPECT_NE(opened.status().message().find("is >= the"), std::string::npos) << opened.status().message();
+
+  std::vector<char> not_finite = good_;
+  Poke<float>(not_finite, "ICTR", 4, std::numeric_limits<float>::quiet_NaN());
+  Reseal(not_finite);
+  opened = OpenBytes(not_finite, true);
+  ASSERT_FALSE(opened.ok());
+  EXPECT_NE(opened.status().message().find("centre of image 1 is not finite"), std::string::npos)
+      << opened.status().message();
+}

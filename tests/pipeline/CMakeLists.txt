@@ -12,6 +12,8 @@ cpfloc_add_test(pipeline_tests
     principal_focal_length_test.cc
     final_pose_test.cc
     localize_cli_test.cc
+    localizer_prior_test.cc
+    location_prior_test.cc
   LIBS cpfloc_pipeline cpfloc_features cpfloc_build cpfloc_colmap GTest::gmock)
 # The CLI test runs the cpfloc binary.
 add_dependencies(pipeline_tests cpfloc)

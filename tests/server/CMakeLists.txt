@@ -18,7 +18,7 @@ foreach(candidate /usr/bin/python3 python3)
   find_program(_cpfloc_python_${candidate} NAMES ${candidate})
   set(_python "${_cpfloc_python_${candidate}}")
   if(_python AND NOT CPFLOC_GRPC_PYTHON)
-    execute_process(COMMAND ${_python} -c "import grpc, grpc_tools.protoc"
+    execute_process(COMMAND ${_python} -c "import grpc, grpc_tools.protoc, numpy, cv2, pip"
                     RESULT_VARIABLE _has_grpc OUTPUT_QUIET ERROR_QUIET)
     if(_has_grpc EQUAL 0)
       set(CPFLOC_GRPC_PYTHON "${_python}")
@@ -30,11 +30,13 @@ if(CPFLOC_GRPC_PYTHON)
            COMMAND ${CPFLOC_GRPC_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python_client_test.py
                    --server $<TARGET_FILE:cpfloc-server>
                    --cpfloc $<TARGET_FILE:cpfloc>
-                   --proto-dir ${PROJECT_SOURCE_DIR}/proto)
+                   --proto-dir ${PROJECT_SOURCE_DIR}/proto
+                   --package ${PROJECT_SOURCE_DIR}/client/python)
   set_tests_properties(server_tests.python_client PROPERTIES
     TIMEOUT 120 SKIP_RETURN_CODE 77
     ENVIRONMENT "CPFLOC_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 else()
-  message(WARNING "python3 with grpc and grpc_tools not found (apt-get install python3-grpcio "
-                  "python3-grpc-tools python3-protobuf): the Python client test is not registered")
+  message(WARNING "python3 with grpc, grpc_tools, numpy, cv2 and pip not found (scripts/install_deps.sh: "
+                  "python3-grpcio python3-grpc-tools python3-protobuf python3-numpy python3-opencv "
+                  "python3-pip): the Python client test is not registered")
 endif()

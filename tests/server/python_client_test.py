@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
-"""A client in another language: Python stubs generated from proto/cpfloc/v1/localization.proto
-at test time (python3 -m grpc_tools.protoc), a real cpfloc-server child process, and one castle
-query localized over gRPC and checked against the dataset's reference pose; then a server with
-bearer tokens and its admin plane on a Unix socket (read_token / bearer() are the token support
-the Python client package will adopt).
+"""The Python client package (client/python, docs/CLIENT.md) against a real cpfloc-server child
+process: the package is installed offline (pip install --target, stubs generated from our .proto
+at build time), one castle query is localized from the query database and one from its image
+(cpfloc.extract, OpenCV SIFT -> RootSIFT) and checked against the reference pose; a prior and a
+stream (the server's stream prior) are used; then a server with bearer tokens (Client(token=))
+and its admin plane on a Unix socket (raw stubs of the package's cpfloc.v1).
 
 Exit codes: 0 pass, 1 fail, 77 skipped (dataset missing and CI is not true)."""
 import argparse
@@ -146,18 +147,24 @@ def security_checks(args, work, model, pb, pb_grpc, request):
         if os.stat(socket_path).st_mode & 0o777 != 0o600:
             fail("admin socket mode %o" % (os.stat(socket_path).st_mode & 0o777))
         options = [("grpc.max_send_message_length", 64 << 20)]
+        import cpfloc
+        keypoints, descriptors, intrinsics = request
+        for token, what in ((None, "no token"), ("nope", "a wrong token")):
+            with cpfloc.Client(address, model="castle", token=token) as client:
+                try:
+                    client.localize(keypoints, descriptors, intrinsics)
+                    fail("%s was accepted" % what)
+                except cpfloc.LocalizeError as error:
+                    if error.code != grpc.StatusCode.UNAUTHENTICATED:
+                        fail("%s gave %s" % (what, error))
+        with cpfloc.Client(address, model="castle", token=read_token(token_file)) as client:
+            pose = client.localize(keypoints, descriptors, intrinsics)
+            if not pose.success:
+                fail("not localized with a token: " + pose.failure_reason)
         with grpc.insecure_channel(address, options=options) as channel, \
                 grpc.insecure_channel(admin_address) as admin_channel:
             stub = pb_grpc.LocalizationStub(channel)
             admin = pb_grpc.ModelAdminStub(admin_channel)
-            expect_code(lambda: stub.Localize(request, timeout=20, metadata=routed("castle")),
-                        grpc.StatusCode.UNAUTHENTICATED, "no token")
-            expect_code(lambda: stub.Localize(request, timeout=20, metadata=routed("castle", bearer("nope"))),
-                        grpc.StatusCode.UNAUTHENTICATED, "a wrong token")
-            response = stub.Localize(request, timeout=20,
-                                     metadata=routed("castle", bearer(read_token(token_file))))
-            if not response.success:
-                fail("not localized with a token: " + response.failure_reason)
             listed = stub.ListModels(pb.ListModelsRequest(), timeout=5, metadata=bearer("py-fleet-secret"))
             if [m.path for m in listed.models] != [""]:
                 fail("a localize token sees paths: %s" % [m.path for m in listed.models])
@@ -200,6 +207,7 @@ def main():
     parser.add_argument("--server", required=True)
     parser.add_argument("--cpfloc", required=True)
     parser.add_argument("--proto-dir", required=True)
+    parser.add_argument("--package", required=True, help="client/python")
     args = parser.parse_args()
 
     dataset = os.path.join(datasets_root(), "strecha_castle_p30")
@@ -210,13 +218,14 @@ def main():
         sys.exit(SKIP)
 
     work = tempfile.mkdtemp(prefix="cpfloc-python-client-")
-    # Stubs from our .proto.
-    import grpc_tools
-    well_known = os.path.join(os.path.dirname(grpc_tools.__file__), "_proto")
-    subprocess.run([sys.executable, "-m", "grpc_tools.protoc", "-I", args.proto_dir, "-I", well_known,
-                    "--python_out=" + work, "--grpc_python_out=" + work,
-                    os.path.join(args.proto_dir, "cpfloc", "v1", "localization.proto")], check=True)
-    sys.path.insert(0, work)
+    # The package, installed offline as a user would (its build generates the stubs).
+    site = os.path.join(work, "site")
+    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-index",
+                    "--target", site, args.package], check=True,
+                   env=dict(os.environ, CPFLOC_PROTO_DIR=args.proto_dir, PIP_DISABLE_PIP_VERSION_CHECK="1"))
+    sys.path.insert(0, site)
+    import numpy as np
+    import cpfloc
     from cpfloc.v1 import localization_pb2 as pb
     from cpfloc.v1 import localization_pb2_grpc as pb_grpc
 
@@ -227,48 +236,75 @@ def main():
     server, (address, _, _) = start_server(args.server, ["--listen", "127.0.0.1:0", "--model", "castle=" + model],
                                            os.path.join(work, "ports.txt"))
     try:
-
         name = "0002.jpg"
-        intrinsics = read_table(os.path.join(dataset, "queries", "queries_with_intrinsics.txt"))[name]
+        table = read_table(os.path.join(dataset, "queries", "queries_with_intrinsics.txt"))[name]
+        intrinsics = cpfloc.Intrinsics(table[0], [float(v) for v in table[3:]], int(table[1]), int(table[2]))
         reference = [float(v) for v in read_table(os.path.join(dataset, "queries", "reference_poses.txt"))[name]]
+        expected = centre_from_pose(*reference)
         xy, descriptors = load_query(dataset, name)
+        keypoints = np.array(xy, dtype=np.float32).reshape(-1, 2)
+        descriptors = np.frombuffer(descriptors, dtype=np.uint8).reshape(-1, 128)
 
-        request = pb.LocalizeRequest(
-            model="castle", image_width=int(intrinsics[1]), image_height=int(intrinsics[2]),
-            intrinsics=pb.Intrinsics(model=intrinsics[0], params=[float(v) for v in intrinsics[3:]]),
-            keypoints_f32=struct.pack("<%df" % len(xy), *xy), descriptors=descriptors,
-            request_id="python-" + name, return_inliers=True)
+        with cpfloc.Client(address, model="castle") as client:
+            pose = client.localize(keypoints, descriptors, intrinsics, request_id="python-" + name,
+                                   return_inliers=True)
+            models = client.list_models()
+            try:
+                client.localize(keypoints, descriptors, intrinsics, model="atlantis")
+                fail("an unknown model was accepted")
+            except cpfloc.LocalizeError as error:
+                if error.code != grpc.StatusCode.NOT_FOUND:
+                    fail("an unknown model gave %s" % error)
+            # A prior at the reference centre: the same pose, and the diagnostics say so.
+            near = client.localize(keypoints, descriptors, intrinsics, prior=cpfloc.Prior(expected, 20.0))
+            # From the image: OpenCV SIFT -> RootSIFT, as the C++ client extracts.
+            image_keypoints, image_descriptors, size = cpfloc.extract(
+                os.path.join(dataset, "queries", "images", name))
+            if size != (intrinsics.width, intrinsics.height):
+                fail("extract: image size %s, the list says %s" % (size, (intrinsics.width, intrinsics.height)))
+            from_image = client.localize(image_keypoints, image_descriptors, intrinsics)
+            # Frames on one stream: the second one gets the first one's pose as its prior.
+            with client.stream() as stream:
+                frames = [stream.localize(keypoints, descriptors, intrinsics, timestamp_s=10.0 + k)
+                          for k in range(2)]
         with grpc.insecure_channel(address, options=[("grpc.max_send_message_length", 64 << 20)]) as channel:
-            stub = pb_grpc.LocalizationStub(channel)
-            response = stub.Localize(request, timeout=20, metadata=routed(request.model))
-            models = stub.ListModels(pb.ListModelsRequest(), timeout=5)
-            expect_code(lambda: stub.Localize(pb.LocalizeRequest(model="atlantis"), timeout=5,
-                                              metadata=routed("atlantis")),
-                        grpc.StatusCode.NOT_FOUND, "an unknown model")
-            mismatch = expect_code(lambda: stub.Localize(request, timeout=20, metadata=routed("fountain")),
-                                   grpc.StatusCode.INVALID_ARGUMENT, "a request routed as another model")
+            request = cpfloc.client.make_request("castle", keypoints, descriptors, intrinsics)
+            mismatch = expect_code(lambda: pb_grpc.LocalizationStub(channel).Localize(
+                request, timeout=20, metadata=routed("fountain")),
+                grpc.StatusCode.INVALID_ARGUMENT, "a request routed as another model")
             if "x-cpfloc-model" not in mismatch:
                 fail("the mismatch does not name the metadata: " + mismatch)
 
-        if not response.success:
-            fail("not localized: " + response.failure_reason)
-        if response.request_id != request.request_id or response.model != "castle":
-            fail("echo mismatch: %s %s" % (response.request_id, response.model))
-        if response.num_inliers < 12 or len(response.inlier_keypoint_indices) != response.num_inliers:
-            fail("%d inliers, %d indices" % (response.num_inliers, len(response.inlier_keypoint_indices)))
-        q, t = response.cam_from_world_rotation, response.cam_from_world_translation
-        centre = centre_from_pose(q.w, q.x, q.y, q.z, t.x, t.y, t.z)
-        expected = centre_from_pose(*reference)
-        error_m = math.dist(centre, expected)
+        if not pose.success:
+            fail("not localized: " + pose.failure_reason)
+        if pose.request_id != "python-" + name or pose.model != "castle":
+            fail("echo mismatch: %s %s" % (pose.request_id, pose.model))
+        if pose.num_inliers < 12 or len(pose.inlier_keypoint_indices) != pose.num_inliers:
+            fail("%d inliers, %d indices" % (pose.num_inliers, len(pose.inlier_keypoint_indices)))
+        centre = -pose.rotation_matrix.T @ pose.translation
+        if np.linalg.norm(centre - pose.camera_center) > 1e-6:
+            fail("camera_center %s is not -R^T t %s" % (pose.camera_center, centre))
+        error_m = math.dist(pose.camera_center, expected)
         # The map's own uncertainty is a few centimetres (dataset README); 0.5 m is a gross check.
         if error_m > 0.5:
             fail("camera centre %.3f m from the reference" % error_m)
-        if [m.name for m in models.models] != ["castle"]:
-            fail("ListModels: %s" % [m.name for m in models.models])
-        print("python client: %s localized with %d inliers, centre error %.3f m, server %.1f ms"
-              % (name, response.num_inliers, error_m, response.timings.total_ms))
+        if [m["name"] for m in models] != ["castle"]:
+            fail("ListModels: %s" % models)
+        if not (near.success and near.diagnostics.get("prior_used") and near.diagnostics.get("prior_images_kept", 0) > 0):
+            fail("the prior at the reference centre: %s %s" % (near.failure_reason, near.diagnostics))
+        if np.linalg.norm(near.camera_center - pose.camera_center) > 0.01:
+            fail("with the prior the centre moved %.4f m" % np.linalg.norm(near.camera_center - pose.camera_center))
+        if not from_image.success or math.dist(from_image.camera_center, expected) > 0.5:
+            fail("from the image: %s, %.3f m" % (from_image.failure_reason, math.dist(from_image.camera_center, expected)))
+        if not all(f.success for f in frames) or frames[0].diagnostics.get("prior_given") \
+                or not frames[1].diagnostics.get("prior_from_stream"):
+            fail("stream frames: %s" % [(f.success, f.diagnostics.get("prior_from_stream")) for f in frames])
+        print("python client: %s localized with %d inliers, centre error %.3f m; from the image %.3f m "
+              "(%d keypoints); prior kept %d images; stream frame 2 used frame 1's pose"
+              % (name, pose.num_inliers, error_m, math.dist(from_image.camera_center, expected),
+                 len(image_keypoints), near.diagnostics["prior_images_kept"]))
         stop_server(server)
-        security_checks(args, work, model, pb, pb_grpc, request)
+        security_checks(args, work, model, pb, pb_grpc, (keypoints, descriptors, intrinsics))
     finally:
         stop_server(server)
         shutil.rmtree(work, ignore_errors=True)

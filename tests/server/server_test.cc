@@ -212,6 +212,31 @@ TEST_F(ServerTest, EveryValidationErrorNamesTheFieldAndLimit) {
          r->mutable_overrides()->mutable_max_focal_px()->set_value(1000);
        }, "max_focal_px is 1000"},
       {"unknown preset", [](auto* r) { r->mutable_overrides()->mutable_preset()->set_value("papers"); }, "overrides.preset: preset 'papers' is unknown; known presets: dubrovnik, robotcar, aachen, sf0, paper"},
+      // Issue 15: pose priors.
+      {"prior NaN position", [](auto* r) { r->mutable_prior()->set_radius_m(5); r->mutable_prior()->mutable_position()->set_y(std::nan("")); }, "prior.position is (0, NaN, 0); must be finite"},
+      {"prior negative radius", [](auto* r) { r->mutable_prior()->set_radius_m(-3); }, "prior.radius_m is -3; must be in (0, 10000000] metres"},
+      {"prior without radius", [](auto* r) { r->mutable_prior(); }, "prior.radius_m is 0"},
+      {"prior NaN radius", [](auto* r) { r->mutable_prior()->set_radius_m(std::nan("")); }, "prior.radius_m is NaN"},
+      {"prior non-unit quaternion", [](auto* r) {
+         r->mutable_prior()->set_radius_m(5);
+         r->mutable_prior()->mutable_cam_from_world_rotation()->set_w(2);
+         r->mutable_prior()->set_max_angle_deg(10);
+       }, "prior.cam_from_world_rotation has norm 2; must be a unit quaternion"},
+      {"prior tolerance out of range", [](auto* r) {
+         r->mutable_prior()->set_radius_m(5);
+         r->mutable_prior()->mutable_cam_from_world_rotation()->set_w(1);
+         r->mutable_prior()->set_max_angle_deg(200);
+       }, "prior.max_angle_deg is 200; must be in (0, 180] degrees"},
+      {"prior tolerance without orientation", [](auto* r) {
+         r->mutable_prior()->set_radius_m(5);
+         r->mutable_prior()->set_max_angle_deg(10);
+       }, "prior.max_angle_deg is 10.000000 without cam_from_world_rotation or gravity"},
+      {"prior gravity half given", [](auto* r) {
+         r->mutable_prior()->set_radius_m(5);
+         r->mutable_prior()->mutable_gravity_camera()->set_y(1);
+         r->mutable_prior()->set_max_angle_deg(10);
+       }, "prior.gravity_world is missing"},
+      {"negative timestamp", [](auto* r) { r->set_timestamp_s(-1); }, "timestamp_s is -1"},
   };
   for (const Case& c : cases) {
     v1::LocalizeRequest request = good;
@@ -369,6 +394,70 @@ TEST_F(ServerTest, StreamAnswersEveryFrameInOrder) {
   while (bad->Read(&response)) {
   }
   EXPECT_EQ(bad->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+}
+
+// Issue 15: a prior is reported in the diagnostics; a prior off the map matches no image and
+// the answer is the global search's; on a stream the last localized pose is the next frame's
+// prior unless the frame resets it or brings its own.
+TEST_F(ServerTest, PriorsAreReportedAndTheStreamCarriesTheLastPose) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  v1::LocalizeRequest request = testing::MakeLocalizeRequest(castle_->loaded_queries[0], "castle", "global");
+  v1::LocalizeResponse global;
+  ASSERT_TRUE(Localize(request, &global).ok());
+  ASSERT_TRUE(global.success());
+  EXPECT_FALSE(global.diagnostics().prior_given());
+
+  v1::LocalizeRequest with_prior = request;
+  *with_prior.mutable_prior()->mutable_position() = global.camera_center();
+  with_prior.mutable_prior()->set_radius_m(20);
+  v1::LocalizeResponse near;
+  ASSERT_TRUE(Localize(with_prior, &near).ok());
+  EXPECT_TRUE(near.success());
+  EXPECT_TRUE(near.diagnostics().prior_given());
+  EXPECT_TRUE(near.diagnostics().prior_used());
+  EXPECT_GT(near.diagnostics().prior_images_kept(), 0u);
+  EXPECT_FALSE(near.diagnostics().prior_from_stream());
+  EXPECT_EQ(near.diagnostics().prior_radius_m(), 20);
+
+  with_prior.mutable_prior()->mutable_position()->set_x(global.camera_center().x() + 1e6);
+  v1::LocalizeResponse off;
+  ASSERT_TRUE(Localize(with_prior, &off).ok());
+  EXPECT_TRUE(off.success()) << off.failure_reason();
+  EXPECT_TRUE(off.diagnostics().prior_matched_no_image());
+  EXPECT_TRUE(off.diagnostics().prior_fell_back());
+  EXPECT_NE(off.diagnostics().prior_failure_reason().find("no map image"), std::string::npos);
+
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  auto stream = stub_->LocalizeStream(&context);
+  v1::LocalizeResponse response;
+  std::vector<v1::LocalizeResponse> answers;
+  const auto send = [&](v1::LocalizeRequest frame) {
+    ASSERT_TRUE(stream->Write(frame));
+    ASSERT_TRUE(stream->Read(&response));
+    answers.push_back(response);
+  };
+  request.set_timestamp_s(100.0);
+  send(request);                          // no state yet: global
+  request.set_timestamp_s(100.5);
+  send(request);                          // the first frame's pose, radius 20 + 10 x 0.5 s
+  request.set_reset_stream_prior(true);
+  send(request);                          // reset: global again
+  request.set_reset_stream_prior(false);
+  send(with_prior);                       // its own prior (off the map) wins over the stream's
+  stream->WritesDone();
+  EXPECT_TRUE(stream->Finish().ok());
+  ASSERT_EQ(answers.size(), 4u);
+  for (const auto& a : answers) EXPECT_TRUE(a.success()) << a.failure_reason();
+  EXPECT_FALSE(answers[0].diagnostics().prior_given());
+  EXPECT_TRUE(answers[1].diagnostics().prior_given());
+  EXPECT_TRUE(answers[1].diagnostics().prior_from_stream());
+  EXPECT_TRUE(answers[1].diagnostics().prior_used());
+  EXPECT_DOUBLE_EQ(answers[1].diagnostics().prior_radius_m(), 25.0);
+  EXPECT_FALSE(answers[2].diagnostics().prior_given());
+  EXPECT_TRUE(answers[3].diagnostics().prior_given());
+  EXPECT_FALSE(answers[3].diagnostics().prior_from_stream());
+  EXPECT_TRUE(answers[3].diagnostics().prior_matched_no_image());
 }
 
 TEST_F(ServerTest, HealthPerModelAndReflection) {

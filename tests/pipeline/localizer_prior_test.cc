@@ -1,0 +1,169 @@
+// Pose priors (issue 15) end to end on real data: a prior at a query's reference centre gives
+// the same pose as no prior (castle-P30 and south_building, radius 20 m), a prior far off the
+// map matches no image and falls back (or fails without the fallback), a prior excluding the
+// true location rejects the true pose, and a model without the image-centre index (format
+// version 1) refuses priors.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "model/model_writer.h"
+#include "pipeline/castle_test_data.h"
+#include "test_support/datasets.h"
+
+namespace cpfloc::testing {
+namespace {
+
+constexpr double kSamePoseM = 0.01;       // the issue's bar: same poses within 1 cm
+constexpr double kPriorRadiusM = 20.0;
+
+Eigen::Vector3d Centre(const ReferencePose& reference) {
+  return -(reference.cam_from_world_rotation.toRotationMatrix().transpose() *
+           reference.cam_from_world_translation);
+}
+
+LocationPrior PriorAt(const Eigen::Vector3d& position, double radius) {
+  LocationPrior prior;
+  prior.position = {position.x(), position.y(), position.z()};
+  prior.radius_m = radius;
+  return prior;
+}
+
+// Each query with a prior at its reference centre: localized like without, within 1 cm, with
+// the prior used and at least one image kept.
+void ExpectSamePosesWithPriorAtReference(const Localizer& localizer, std::vector<NamedQuery> queries,
+                                         const std::map<std::string, ReferencePose>& references) {
+  const LocalizerOptions options = localizer.options();
+  const auto without = LocalizeAll(localizer, queries, options);
+  for (NamedQuery& q : queries) q.query.prior = PriorAt(Centre(references.at(q.entry.name)), kPriorRadiusM);
+  const auto with = LocalizeAll(localizer, queries, options);
+  ASSERT_EQ(with.size(), without.size());
+  for (size_t i = 0; i < queries.size(); ++i) {
+    const std::string& name = queries[i].entry.name;
+    ASSERT_TRUE(without[i].success) << name << ": " << without[i].failure_reason;
+    ASSERT_TRUE(with[i].success) << name << ": " << with[i].failure_reason;
+    EXPECT_TRUE(with[i].prior.given) << name;
+    EXPECT_TRUE(with[i].prior.used) << name;
+    EXPECT_FALSE(with[i].prior.fell_back) << name;
+    EXPECT_GT(with[i].prior.images_kept, 0u) << name;
+    EXPECT_LE((with[i].camera_center - without[i].camera_center).norm(), kSamePoseM) << name;
+    EXPECT_FALSE(without[i].prior.given);
+  }
+}
+
+TEST_F(CastleTest, PriorAtTheReferenceCentreGivesTheSamePoses) {
+  ASSERT_FALSE(castle_->model->image_centre_index().empty());
+  ExpectSamePosesWithPriorAtReference(*localizer_, queries_, references_);
+}
+
+TEST(SouthBuildingPriorTest, PriorAtTheReferenceCentreGivesTheSamePoses) {
+  CPFLOC_REQUIRE_DATASET(dir, kSouthBuildingDataset);
+  const MapModel* map = GetMapModel("south_building", {dir});
+  ASSERT_NE(map, nullptr);
+  auto localizer = Localizer::Create(map->model);
+  ASSERT_TRUE(localizer.ok()) << localizer.status().ToString();
+  ExpectSamePosesWithPriorAtReference(**localizer, LoadQuerySet(dir), LoadReferencePoses(dir));
+}
+
+TEST_F(CastleTest, PriorOffTheMapMatchesNoImageAndFallsBackToTheGlobalSearch) {
+  NamedQuery q = queries_.front();
+  const auto global = localizer_->Localize(q.query.view());
+  ASSERT_TRUE(global.ok() && global->success);
+  q.query.prior = PriorAt(Centre(references_.at(q.entry.name)) + Eigen::Vector3d(1e5, 0, 0), 50.0);
+  const auto fallback = localizer_->Localize(q.query.view());
+  ASSERT_TRUE(fallback.ok()) << fallback.status().ToString();
+  EXPECT_TRUE(fallback->success) << fallback->failure_reason;
+  EXPECT_TRUE(fallback->prior.matched_no_image);
+  EXPECT_TRUE(fallback->prior.fell_back);
+  EXPECT_FALSE(fallback->prior.used);
+  EXPECT_EQ(fallback->prior.images_kept, 0u);
+  EXPECT_NE(fallback->prior.restricted_failure.find("no map image"), std::string::npos)
+      << fallback->prior.restricted_failure;
+  EXPECT_LE((fallback->camera_center - global->camera_center).norm(), 1e-9);
+
+  LocalizerOptions no_fallback = localizer_->options();
+  no_fallback.prior.fallback_to_global = false;
+  const auto refused = localizer_->Localize(q.query.view(), no_fallback);
+  ASSERT_TRUE(refused.ok()) << refused.status().ToString();
+  EXPECT_FALSE(refused->success);
+  EXPECT_TRUE(refused->prior.matched_no_image);
+  EXPECT_FALSE(refused->prior.fell_back);
+  EXPECT_NE(refused->failure_reason.find("no map image"), std::string::npos) << refused->failure_reason;
+}
+
+// A prior whose ball holds map images but not the camera: RANSAC may not return the true pose
+// from the restricted attempt (it lies outside the ball); with the fallback the answer is the
+// global one and says so.
+TEST_F(CastleTest, PriorExcludingTheTrueCentreNeverReturnsAPoseOutsideIt) {
+  const Model& model = *castle_->model;
+  for (const NamedQuery& named : queries_) {
+    NamedQuery q = named;
+    const Eigen::Vector3d truth = Centre(references_.at(q.entry.name));
+    // The map image centre farthest from the truth, with a ball that excludes the truth.
+    Eigen::Vector3d far = truth;
+    for (uint32_t i = 0; i < model.num_images(); ++i) {
+      const Eigen::Vector3d c = model.image_centre_index().centre(i) +
+                                Eigen::Vector3d(model.points().origin[0], model.points().origin[1],
+                                                model.points().origin[2]);
+      if ((c - truth).norm() > (far - truth).norm()) far = c;
+    }
+    const double radius = 0.5 * (far - truth).norm();
+    ASSERT_GT(radius, 1.0) << q.entry.name;
+    q.query.prior = PriorAt(far, radius);
+    LocalizerOptions no_fallback = localizer_->options();
+    no_fallback.prior.fallback_to_global = false;
+    const auto restricted = localizer_->Localize(q.query.view(), no_fallback);
+    ASSERT_TRUE(restricted.ok()) << restricted.status().ToString();
+    EXPECT_GT(restricted->prior.images_kept, 0u) << q.entry.name;
+    if (restricted->success) {
+      EXPECT_LE((restricted->camera_center - far).norm(), radius + 1e-6) << q.entry.name;
+    }
+    const auto fallback = localizer_->Localize(q.query.view());
+    ASSERT_TRUE(fallback.ok()) << fallback.status().ToString();
+    if (!restricted->success) {
+      EXPECT_TRUE(fallback->prior.fell_back) << q.entry.name;
+      EXPECT_FALSE(fallback->prior.restricted_failure.empty()) << q.entry.name;
+      EXPECT_TRUE(fallback->success) << q.entry.name << ": " << fallback->failure_reason;
+      EXPECT_LE((fallback->camera_center - truth).norm(), 0.25) << q.entry.name;
+    }
+  }
+}
+
+TEST_F(CastleTest, ModelWithoutImageCentreIndexRefusesPriorsNamingTheFormat) {
+  auto content = ReadModelContent(*castle_->model);
+  ASSERT_TRUE(content.ok()) << content.status().ToString();
+  const std::string path = ::testing::TempDir() + "/castle_v1_for_priors.cpfm";
+  WriteModelOptions v1;
+  v1.format_version = 1;
+  ASSERT_TRUE(WriteModel(*content, path, v1).ok());
+  auto old_model = Model::Open(path);
+  ASSERT_TRUE(old_model.ok()) << old_model.status().ToString();
+  EXPECT_EQ((*old_model)->format_version(), 1u);
+  EXPECT_TRUE((*old_model)->image_centre_index().empty());
+  auto localizer = Localizer::Create(*old_model);
+  ASSERT_TRUE(localizer.ok());
+  NamedQuery q = queries_.front();
+  const auto without = (*localizer)->Localize(q.query.view());
+  ASSERT_TRUE(without.ok() && without->success);  // an old model still serves queries
+  q.query.prior = PriorAt(Centre(references_.at(q.entry.name)), 20.0);
+  const auto refused = (*localizer)->Localize(q.query.view());
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(refused.status().message().find("no image-centre index"), std::string::npos)
+      << refused.status().message();
+  EXPECT_NE(refused.status().message().find("format version 1"), std::string::npos);
+  std::filesystem::remove(path);
+}
+
+TEST_F(CastleTest, MalformedPriorIsAnInvalidArgumentNamingTheField) {
+  NamedQuery q = queries_.front();
+  q.query.prior = PriorAt(Centre(references_.at(q.entry.name)), -1.0);
+  const auto refused = localizer_->Localize(q.query.view());
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(refused.status().message().find("prior.radius_m"), std::string::npos)
+      << refused.status().message();
+}
+
+}  // namespace
+}  // namespace cpfloc::testing
