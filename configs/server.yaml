@@ -87,6 +87,14 @@ localizer:
   preset: dubrovnik
   # Verify every section's CRC-32C when a model is opened (a few tens of ms per large model).
   verify_checksums: true
+  # Pose priors (issue 15, docs/LOCALIZER.md "Pose priors"): retry a failed prior-restricted
+  # attempt as the global search; LocalizeStream's prior from the last localized frame: radius
+  # stream_radius_m + stream_radius_growth_m_per_s x seconds since that frame, at most
+  # stream_max_radius_m.
+  prior_fallback: true
+  stream_radius_m: 20
+  stream_radius_growth_m_per_s: 10
+  stream_max_radius_m: 500
 
 models:
   # A repository laid out <repository>/<name>/<version>/model.cpfm. Each name serves its latest

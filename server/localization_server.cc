@@ -117,6 +117,7 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
   CPFLOC_ASSIGN_OR_RETURN(std::vector<ModelSpec> specs, ResolveModels(config));
   CPFLOC_ASSIGN_OR_RETURN(LocalizerOptions localizer_options,
                           LocalizerOptions::Preset(config.localizer_preset));
+  localizer_options.prior = config.prior;
   localizer_options.max_features = config.max_features_per_request;
   localizer_options.max_image_dimension = config.max_image_dimension;
 
@@ -296,7 +297,8 @@ Status LocalizationServer::ApplyConfig(const ServerConfig& config) {
       config.max_message_bytes != config_.max_message_bytes ||
       config.retain_freed_memory_mb != config_.retain_freed_memory_mb ||
       config.tls != config_.tls ||
-      config.localizer_preset != config_.localizer_preset || config.admin != config_.admin ||
+      config.localizer_preset != config_.localizer_preset || config.prior != config_.prior ||
+      config.admin != config_.admin ||
       config.reflection != config_.reflection || config.max_models != config_.max_models ||
       config.max_mapped_bytes != config_.max_mapped_bytes ||
       config.max_failed_models != config_.max_failed_models ||

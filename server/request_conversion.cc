@@ -38,6 +38,7 @@ Status ApplyOverrides(const v1::OptionOverrides& o, LocalizerOptions* options) {
     preset->principal_point = options->principal_point;
     preset->max_features = options->max_features;
     preset->max_image_dimension = options->max_image_dimension;
+    preset->prior = options->prior;
     *options = *preset;
   }
   if (o.has_focal_mode()) {

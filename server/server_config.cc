@@ -160,8 +160,15 @@ Status ParseNode(const YAML::Node& root, ServerConfig* config) {
     CPFLOC_RETURN_IF_ERROR(Read(limits, "max_connections", &config->max_connections));
   }
   if (const YAML::Node localizer = root["localizer"]) {
-    CPFLOC_RETURN_IF_ERROR(CheckKeys(localizer, "localizer", {"preset", "verify_checksums"}));
+    CPFLOC_RETURN_IF_ERROR(CheckKeys(localizer, "localizer",
+                                     {"preset", "verify_checksums", "prior_fallback", "stream_radius_m",
+                                      "stream_radius_growth_m_per_s", "stream_max_radius_m"}));
     CPFLOC_RETURN_IF_ERROR(Read(localizer, "preset", &config->localizer_preset));
+    CPFLOC_RETURN_IF_ERROR(Read(localizer, "prior_fallback", &config->prior.fallback_to_global));
+    CPFLOC_RETURN_IF_ERROR(Read(localizer, "stream_radius_m", &config->prior.stream_radius_m));
+    CPFLOC_RETURN_IF_ERROR(Read(localizer, "stream_radius_growth_m_per_s",
+                                &config->prior.stream_radius_growth_m_per_s));
+    CPFLOC_RETURN_IF_ERROR(Read(localizer, "stream_max_radius_m", &config->prior.stream_max_radius_m));
     CPFLOC_RETURN_IF_ERROR(Read(localizer, "verify_checksums", &config->verify_checksums));
   }
   if (const YAML::Node models = root["models"]) {
@@ -225,6 +232,7 @@ Status ServerConfig::Validate() const {
   }
   auto preset = LocalizerOptions::Preset(localizer_preset);
   if (!preset.ok()) return preset.status().WithContext("localizer.preset");
+  CPFLOC_RETURN_IF_ERROR(prior.Validate().WithContext("localizer"));
   std::set<std::string> names;
   for (const ModelSpec& spec : models) {
     CPFLOC_RETURN_IF_ERROR(CheckModelName("model name", spec.name));

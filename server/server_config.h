@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/localizer_options.h"
 #include "server/model_spec.h"
 #include "util/status.h"
 
@@ -81,6 +82,9 @@ struct ServerConfig {
   double drain_timeout_seconds = 30;
   // Localizer options of every model: a preset of METHOD.md's table.
   std::string localizer_preset = "dubrovnik";
+  // Pose priors and the stream prior (issue 15): localizer.prior_fallback, stream_radius_m,
+  // stream_radius_growth_m_per_s, stream_max_radius_m.
+  PriorOptions prior;
   bool verify_checksums = true;  // CRC-32C of every section at load
   // Freed memory kept for reuse (util/allocator.h): request buffers of ~1 MB are then not
   // page-faulted in on every call. 0 = the C library's defaults.

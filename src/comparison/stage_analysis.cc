@@ -78,7 +78,7 @@ StatusOr<StageAnalysis> StageAnalyzer::Analyze(const QueryView& query,
 
   // Steps 2-8.
   const CascadeQuery cascade_query{words_, signatures_, query.keypoints_xy, query.image_width,
-                                   query.image_height};
+                                   query.image_height, {}};
   CPFLOC_RETURN_IF_ERROR(RunFilterCascade(model_->inverted_file(), model_->visibility(),
                                           cascade_query, cascade, cascade_scratch_, cascade_result_));
   const std::vector<Match>& pool = cascade_result_.matches;

@@ -102,6 +102,7 @@ struct PriorOptions {
   double stream_max_radius_m = 500.0;
 
   Status Validate() const;
+  bool operator==(const PriorOptions&) const = default;
 };
 
 struct LocalizerOptions {

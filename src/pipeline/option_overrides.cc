@@ -83,6 +83,10 @@ const std::map<std::string, Entry, std::less<>>& Table() {
     CPFLOC_OPTION(t, "min_focal_px", pose.min_focal_px, "unknown focal: P4Pf focal range, px (0: min_focal_factor)");
     CPFLOC_OPTION(t, "max_focal_px", pose.max_focal_px, "unknown focal: P4Pf focal range, px (0: max_focal_factor)");
     CPFLOC_OPTION(t, "coarse_probes", coarse_probes, "deviation: coarse cells searched per query descriptor (step 1; 2 ours, 4 = the map's, the paper)");
+    CPFLOC_OPTION(t, "prior_fallback_to_global", prior.fallback_to_global, "beyond the paper: a failed prior-restricted attempt is retried as the global search (issue 15)");
+    CPFLOC_OPTION(t, "stream_radius_m", prior.stream_radius_m, "LocalizeStream: radius of the prior from the last localized frame, metres");
+    CPFLOC_OPTION(t, "stream_radius_growth_m_per_s", prior.stream_radius_growth_m_per_s, "LocalizeStream: the radius grows this much per second since that frame");
+    CPFLOC_OPTION(t, "stream_max_radius_m", prior.stream_max_radius_m, "LocalizeStream: largest stream prior radius, metres");
     return m;
   }();
   return *table;

@@ -64,6 +64,30 @@ TEST_P(ImageVotingTest, LocallyUniqueVotesMinimumVotesAndNormalisation) {
   EXPECT_DOUBLE_EQ(ranked[1].score, 2.4);
 }
 
+// Issue 15: a pose prior's image filter. Only flagged images receive votes; the others are
+// neither voted nor ranked, and the scratch stays clean for an unfiltered call after it.
+TEST_P(ImageVotingTest, AllowedImagesFilterTheVotes) {
+  VisibilityFixture vis({{0, 1}, {0}, {0, 2}, {1}, {1, 2}, {3}}, 4, {9, 4, 1, 1},
+                        /*use_uint16=*/GetParam());
+  const std::vector<Match> pool = {Scored(0, 0, 1.0), Scored(0, 1, 2.0), Scored(1, 2, 1.5),
+                                   Scored(2, 3, 1.0), Scored(3, 4, 0.9), Scored(4, 5, 3.0),
+                                   Scored(5, 5, 3.0), Scored(6, 2, 0.5), Scored(7, 1, 1.0)};
+  VotingScratch scratch;
+  std::vector<ImageVote> ranked;
+  const std::vector<uint8_t> only_1_and_3 = {0, 1, 0, 1};
+  const VotingCounts counts = VoteForImages(pool, vis.view, 0.8, 2, scratch, ranked, only_1_and_3);
+  EXPECT_EQ(counts.num_images_voted, 2u);
+  ASSERT_EQ(ranked.size(), 2u);
+  EXPECT_EQ(ranked[0].image_id, 3u);  // (3 + 3) / 1
+  EXPECT_DOUBLE_EQ(ranked[0].score, 6.0);
+  EXPECT_EQ(ranked[1].image_id, 1u);  // q0 via p0, q2 via p3, q3 via p4: 2.9 / 2
+  EXPECT_DOUBLE_EQ(ranked[1].score, 1.45);
+  // Too short a filter allows nothing; no filter is the paper's voting again.
+  EXPECT_EQ(VoteForImages(pool, vis.view, 0.8, 2, scratch, ranked, std::vector<uint8_t>{1, 1}).num_images_voted, 0u);
+  EXPECT_EQ(VoteForImages(pool, vis.view, 0.8, 2, scratch, ranked).num_images_voted, 4u);
+  EXPECT_EQ(ranked.size(), 4u);
+}
+
 INSTANTIATE_TEST_SUITE_P(ImageIdWidth, ImageVotingTest, ::testing::Bool());
 
 TEST(VoteForImages, SqrtNormalisationAndTiesByImageId) {

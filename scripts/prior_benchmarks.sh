@@ -1,0 +1,195 @@
+#!/usr/bin/env bash
+# Pose-prior benchmarks (issue 15, docs/BENCHMARKS.md "Pose priors and sequences"). Run by hand:
+#   nice -n 10 bash scripts/prior_benchmarks.sh [dubrovnik] [trajectory] [real]
+# dubrovnik:  the Dubrovnik-scale synthetic map (CPFLOC_DUBROVNIK_SCENE: a `cpfloc synth --points
+#             1890000 --images 6044 --track-length 5 --queries 100 --features-per-query 5000
+#             --descriptor-source CASTLE_DB` folder; ~4 GB, generated into out/ when unset and
+#             deleted after), known focal, GPS-like priors (reference centre + 5 m noise per
+#             horizontal axis, radius 50 m): global vs prior, interleaved A B A B in one run.
+# trajectory: the hard-curve synthetic scene (100k points, 300 images, castle descriptors,
+#             fountain clutter) with a vehicle trajectory of 100 frames at 0.995 query outliers
+#             (global search localizes 49 % of scattered queries there): global vs the stream's
+#             sequential priors vs per-frame GPS priors, through cpfloc-server + cpfloc-client.
+# real:       castle-P30 and south_building with a prior at each reference centre (20 m): the
+#             largest centre difference against no prior.
+# Output: out/prior_bench/*.txt and a summary on stdout. CPFLOC_BUILD_DIR: default build.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+build=${CPFLOC_BUILD_DIR:-$root/build}
+cpfloc=$build/src/tools/cpfloc
+server_bin=$build/server/cpfloc-server
+client_bin=$build/client/cpfloc-client
+datasets=${CPFLOC_DATASETS:-$root/../shared/datasets}
+castle_db=$datasets/strecha_castle_p30/map/database.db
+fountain_db=$datasets/strecha_fountain_p11/map/database.db
+out=$root/out/prior_bench
+mkdir -p "$out"
+what=("$@")
+[ ${#what[@]} -eq 0 ] && what=(dubrovnik trajectory real)
+log() { echo "[$(date -u +%H:%M:%S)] $*" >&2; }
+py=/usr/bin/python3
+
+# GPS-like priors from reference poses: centre + N(0, sigma) per horizontal axis, sigma/2 up.
+make_priors() {  # reference_poses out radius sigma seed
+  "$py" - "$@" <<'PY'
+import random, sys
+import numpy as np
+ref, out, radius, sigma, seed = sys.argv[1], sys.argv[2], float(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
+rng = random.Random(seed)
+with open(ref) as f, open(out, "w") as o:
+    for line in f:
+        p = line.split()
+        if not p or p[0].startswith("#"):
+            continue
+        qw, qx, qy, qz, tx, ty, tz = map(float, p[1:8])
+        R = np.array([[1-2*(qy*qy+qz*qz), 2*(qx*qy-qz*qw), 2*(qx*qz+qy*qw)],
+                      [2*(qx*qy+qz*qw), 1-2*(qx*qx+qz*qz), 2*(qy*qz-qx*qw)],
+                      [2*(qx*qz-qy*qw), 2*(qy*qz+qx*qw), 1-2*(qx*qx+qy*qy)]])
+        c = -R.T @ np.array([tx, ty, tz])
+        c += [rng.gauss(0, sigma), rng.gauss(0, sigma), rng.gauss(0, sigma / 2)]
+        o.write("%s %.6f %.6f %.6f %.3f\n" % (p[0], c[0], c[1], c[2], radius))
+PY
+}
+
+# Median / localized / accuracy of diagnostics files (JSON lines) against reference poses.
+summarize() {  # reference label=diag[:results] ...
+  "$py" - "$@" <<'PY'
+import json, sys
+import numpy as np
+def centre(v):
+    qw, qx, qy, qz, tx, ty, tz = v
+    R = np.array([[1-2*(qy*qy+qz*qz), 2*(qx*qy-qz*qw), 2*(qx*qz+qy*qw)],
+                  [2*(qx*qy+qz*qw), 1-2*(qx*qx+qz*qz), 2*(qy*qz-qx*qw)],
+                  [2*(qx*qz-qy*qw), 2*(qy*qz+qx*qw), 1-2*(qx*qx+qy*qy)]])
+    return -R.T @ np.array([tx, ty, tz])
+ref = {}
+for line in open(sys.argv[1]):
+    p = line.split()
+    if p and not p[0].startswith("#"):
+        ref[p[0]] = centre(list(map(float, p[1:8])))
+for arg in sys.argv[2:]:
+    label, path = arg.split("=", 1)
+    times, errors, localized, total, used, kept, fell = [], [], 0, 0, 0, [], 0
+    for line in open(path):
+        j = json.loads(line)
+        total += 1
+        t = j.get("timings_ms", {}).get("total")
+        if t is not None:
+            times.append(t)
+        pr = j.get("prior")
+        d = j.get("diagnostics", {})
+        if pr is None and d.get("prior_given"):  # cpfloc-client's diagnostics
+            pr = {"used": d.get("prior_used", False), "fell_back": d.get("prior_fell_back", False),
+                  "images_kept": int(d.get("prior_images_kept", 0))}
+        if pr:
+            used += pr.get("used", False)
+            fell += pr.get("fell_back", False)
+            kept.append(pr.get("images_kept", 0))
+        if j.get("success") and j["name"] in ref:
+            c = np.array(j["camera_center"])
+            e = np.linalg.norm(c - ref[j["name"]])
+            errors.append(e)
+            localized += e <= 0.25
+    errors = np.array(errors) if errors else np.array([np.inf])
+    print("%-28s localized %3d/%d within 0.25 m (%d answered), median err %.2f cm, median time %.1f ms, "
+          "p90 %.1f ms%s" % (label, localized, total, len(errors), 100 * np.median(errors), np.median(times),
+                             np.percentile(times, 90),
+                             "" if not kept else ", prior used %d, fell back %d, images kept median %d"
+                             % (used, fell, np.median(kept))))
+PY
+}
+
+if printf '%s\n' "${what[@]}" | grep -qx dubrovnik; then
+  scene=${CPFLOC_DUBROVNIK_SCENE:-}
+  generated=""
+  if [ -z "$scene" ]; then
+    scene=$out/synth_dubrovnik
+    generated=1
+    log "dubrovnik: generating the scene (~4 GB)"
+    "$cpfloc" -q synth --out "$scene" --points 1890000 --images 6044 --track-length 5 --queries 100 \
+      --features-per-query 5000 --descriptor-source "$castle_db" --threads 2 > /dev/null
+  fi
+  model=$out/dubrovnik.cpfm
+  if [ ! -f "$model" ]; then
+    log "dubrovnik: building the model"
+    /usr/bin/time -v "$cpfloc" -q build --sparse "$scene/map" --database "$scene/map/database.db" \
+      --out "$model" --threads 2 > "$out/dubrovnik_build.txt" 2>&1
+  fi
+  make_priors "$scene/queries/reference_poses.txt" "$out/dubrovnik_priors.txt" 50 5 1
+  for round in 1 2; do
+    for mode in global prior; do
+      log "dubrovnik: round $round $mode"
+      extra=()
+      [ "$mode" = prior ] && extra=(--priors "$out/dubrovnik_priors.txt")
+      "$cpfloc" -q localize --model "$model" --queries "$scene/queries/queries_with_intrinsics.txt" \
+        --features "$scene/queries/query_features.db" --focal known --out "$out/dubrovnik_${mode}_$round.txt" \
+        --diagnostics "$out/dubrovnik_${mode}_$round.jsonl" "${extra[@]}" > /dev/null
+    done
+  done
+  echo "== dubrovnik (load $(cut -d' ' -f1-3 /proc/loadavg))"
+  summarize "$scene/queries/reference_poses.txt" \
+    global_1="$out/dubrovnik_global_1.jsonl" prior_1="$out/dubrovnik_prior_1.jsonl" \
+    global_2="$out/dubrovnik_global_2.jsonl" prior_2="$out/dubrovnik_prior_2.jsonl"
+  [ -n "$generated" ] && rm -rf "$scene"
+fi
+
+if printf '%s\n' "${what[@]}" | grep -qx trajectory; then
+  dir=$out/trajectory
+  rm -rf "$dir" "$dir.cpfm"
+  log "trajectory: scene"
+  "$cpfloc" -q synth --out "$dir" --points 100000 --images 300 --queries 100 --descriptor-source "$castle_db" \
+    --outlier-descriptor-source "$fountain_db" --threads 2 --features-per-query 4000 \
+    --query-outlier-fraction "${CPFLOC_TRAJECTORY_OUTLIERS:-0.995}" --trajectory "${CPFLOC_TRAJECTORY:-vehicle}" > /dev/null
+  "$cpfloc" -q build --sparse "$dir/map" --database "$dir/map/database.db" --out "$dir.cpfm" --threads 2 > /dev/null
+  q=$dir/queries
+  "$cpfloc" -q localize --model "$dir.cpfm" --queries "$q/queries_with_intrinsics.txt" --features "$q/query_features.db" \
+    --focal known --out "$out/traj_offline.txt" --diagnostics "$out/traj_offline.jsonl" > /dev/null
+  rm -f "$out/ports.txt"
+  "$server_bin" --listen 127.0.0.1:0 --model "traj=$dir.cpfm" --port-file "$out/ports.txt" --log-level warn \
+    > "$out/server.log" 2>&1 &
+  server_pid=$!
+  for _ in $(seq 1 600); do [ -s "$out/ports.txt" ] && break; sleep 0.1; done
+  address=$(head -1 "$out/ports.txt")
+  run_client() {  # label extra...
+    local label=$1; shift
+    "$client_bin" --quiet replay --server "$address" --model traj --queries "$q/queries_with_intrinsics.txt" \
+      --features "$q/query_features.db" --focal-mode known --out "$out/traj_$label.txt" \
+      --diagnostics "$out/traj_$label.jsonl" "$@" > /dev/null || true
+  }
+  run_client global
+  run_client stream --stream --timestamps "$q/timestamps.txt"
+  run_client gps --priors "$q/priors.txt"
+  run_client stream_gps --stream --timestamps "$q/timestamps.txt" --priors "$q/priors.txt"
+  kill "$server_pid"; wait "$server_pid" || true
+  echo "== trajectory ${CPFLOC_TRAJECTORY:-vehicle}, query outliers ${CPFLOC_TRAJECTORY_OUTLIERS:-0.995} (load $(cut -d' ' -f1-3 /proc/loadavg))"
+  summarize "$q/reference_poses.txt" offline_global="$out/traj_offline.jsonl" server_global="$out/traj_global.jsonl" \
+    stream="$out/traj_stream.jsonl" gps_priors="$out/traj_gps.jsonl" stream_and_gps="$out/traj_stream_gps.jsonl"
+  rm -rf "$dir" "$dir.cpfm"
+fi
+
+if printf '%s\n' "${what[@]}" | grep -qx real; then
+  for dataset in strecha_castle_p30 south_building; do
+    d=$datasets/$dataset
+    m=$out/$dataset.cpfm
+    [ -f "$m" ] || "$cpfloc" -q build --sparse "$d/map" --database "$d/map/database.db" --out "$m" --threads 2 > /dev/null
+    make_priors "$d/queries/reference_poses.txt" "$out/${dataset}_priors.txt" 20 0 1
+    for mode in global prior; do
+      extra=()
+      [ "$mode" = prior ] && extra=(--priors "$out/${dataset}_priors.txt")
+      "$cpfloc" -q localize --model "$m" --queries "$d/queries/queries_with_intrinsics.txt" \
+        --features "$d/queries/query_features.db" --out "$out/${dataset}_$mode.txt" \
+        --diagnostics "$out/${dataset}_$mode.jsonl" "${extra[@]}" > /dev/null
+    done
+    echo "== $dataset"
+    summarize "$d/queries/reference_poses.txt" global="$out/${dataset}_global.jsonl" prior="$out/${dataset}_prior.jsonl"
+    "$py" - "$out/${dataset}_global.jsonl" "$out/${dataset}_prior.jsonl" <<'PY'
+import json, sys
+import numpy as np
+a = {j["name"]: j for j in map(json.loads, open(sys.argv[1]))}
+b = {j["name"]: j for j in map(json.loads, open(sys.argv[2]))}
+d = [np.linalg.norm(np.array(a[n]["camera_center"]) - np.array(b[n]["camera_center"])) for n in a
+     if a[n].get("success") and b[n].get("success")]
+print("  both localized %d/%d; largest centre difference prior vs none %.4f cm" % (len(d), len(a), 100 * max(d)))
+PY
+  done
+fi
