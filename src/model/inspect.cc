@@ -139,6 +139,7 @@ InspectReport BuildInspectReport(const Model& model) {
       {"points", {"PXYZ", "PCID"}, "point"},
       {"visibility", {"VPOF", "VIMG", "VINP"}, "observation"},
       {"images", {"IMGR", "IMGN"}, "image"},
+      {"image-centre index", {"ICTR", "ISPX"}, "image"},  // version 2; empty in version 1
       {"cameras", {"CAMR", "CAMP"}, "camera"},
       {"params + metadata", {"PARM", "META"}, ""},
   };

@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <random>
 
+#include <Eigen/Geometry>
+
 #include "model/format.h"
 #include "model/model.h"
 #include "model/model_writer.h"

@@ -258,9 +258,12 @@ TEST_F(ModelCorruptionTest, UnknownAndMissingTagsAreNamed) {
         << opened.status().message();
   }
   {
-    // Drop the last table entry (META): its bytes become unreferenced trailing data, so also
-    // shorten file_size accordingly.
-    std::vector<char> bytes = good_;
+    // Drop the last table entry of a version-1 file (META, required): its bytes become
+    // unreferenced trailing data, so also shorten file_size accordingly.
+    WriteModelOptions version1;
+    version1.format_version = 1;
+    ASSERT_TRUE(WriteModel(content_, dir_ + "/v1.cpfloc", version1).ok());
+    std::vector<char> bytes = ReadFileBytes(dir_ + "/v1.cpfloc");
     fmt::FileHeader header;
     std::memcpy(&header, bytes.data(), sizeof(header));
     const fmt::SectionEntry last = *TableEntry(bytes, header.section_count - 1);
@@ -460,9 +463,6 @@ TEST_F(ModelCorruptionTest, MissingOrForeignFilesAreRefused) {
   EXPECT_FALSE(OpenBytes(text, true).ok());
 }
 
-}  // namespace
-}  // namespace cpfloc
-
 // Format version 2's optional image-centre index (ICTR + ISPX) is validated like any section.
 TEST_F(ModelCorruptionTest, BrokenImageCentreIndexIsRefusedNamingIt) {
   const ModelSectionInfo& order = SectionByTag("ISPX");
@@ -497,3 +497,6 @@ TEST_F(ModelCorruptionTest, BrokenImageCentreIndexIsRefusedNamingIt) {
   EXPECT_NE(opened.status().message().find("centre of image 1 is not finite"), std::string::npos)
       << opened.status().message();
 }
+
+}  // namespace
+}  // namespace cpfloc

@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "model/content_views.h"
+#include "model/format.h"
 #include "model/model.h"
 #include "model/model_fixtures.h"
 #include "model/model_writer.h"
@@ -94,7 +95,7 @@ TEST_P(ModelRoundTripTest, WriteThenOpenGivesBackEveryArray) {
     auto opened = Model::Open(path, {.verify_checksums = verify});
     ASSERT_TRUE(opened.ok()) << opened.status().ToString();
     const Model& model = **opened;
-    EXPECT_EQ(model.format_version(), 1u);
+    EXPECT_EQ(model.format_version(), model_format::kFormatVersion);
     EXPECT_EQ(model.file_size(), std::filesystem::file_size(path));
     EXPECT_EQ(model.path(), path);
     EXPECT_EQ(model.num_points(), content.num_points());
@@ -172,7 +173,7 @@ TEST(ModelRoundTrip, SectionsAreAlignedAndListed) {
   auto model = Model::Open(dir + "/m");
   ASSERT_TRUE(model.ok());
   const auto& sections = (*model)->sections();
-  EXPECT_EQ(sections.size(), 19u);
+  EXPECT_EQ(sections.size(), 21u);  // version 2: the 19 of version 1 + ICTR, ISPX
   uint64_t previous_end = 0;
   for (const ModelSectionInfo& section : sections) {
     EXPECT_EQ(section.offset % 64, 0u) << section.tag;
