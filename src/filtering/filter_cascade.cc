@@ -60,7 +60,8 @@ Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityV
   timer.Restart();
   const VotingCounts voting =
       VoteForImages(result.matches, visibility, options.confidence_threshold, options.min_votes,
-                    scratch.voting, scratch.ranked_images, options.visibility_prefetch);
+                    scratch.voting, scratch.ranked_images, query.allowed_images,
+                    options.visibility_prefetch);
   d.num_images_voted = voting.num_images_voted;
   d.num_images_ranked = voting.num_images_ranked;
   d.voting_ms = timer.ElapsedMs();
