@@ -6,7 +6,8 @@
 # unload / load / reload cycles of a second model "churn", a SIGHUP every 0.5 s, and bad requests
 # (garbage bytes, bad fields, absurd distortion, unknown models; unary and as stream frames) at
 # 5 per second. Reported per minute: requests by status, p50 / p99 of both loads, the server's
-# RSS; then the verdict: unexpected failures (any error of the two loads, any bad request not
+# RSS and the heap gauge (mallinfo2: bytes in use vs. freed bytes the allocator retains);
+# then the verdict: unexpected failures (any error of the two loads, any bad request not
 # answered with its expected status) must be 0 and the RSS growth after minute 2 at most 5 %.
 # Output: out/soak/report.md and out/soak/minute-*/ (the raw JSON; CPFLOC_SOAK_OUT=DIR elsewhere).
 # The clients and the server run niced (nice -n 10); run the script itself at normal priority.
@@ -72,6 +73,9 @@ for m in $(seq 1 "$minutes"); do
   echo "$sighups" > "$dir/sighups.txt"
   for p in $p1 $p2 $p3 $p4 $p5; do wait "$p" || true; done
   grep VmRSS "/proc/$server_pid/status" | awk '{print $2}' > "$dir/rss_kb.txt"
+  # The heap gauge (mallinfo2): in use (a leak grows it) vs. retained by the allocator.
+  python3 -c 'import sys, urllib.request; sys.stdout.write(urllib.request.urlopen("http://" + sys.argv[1] + "/metrics", timeout=10).read().decode())' \
+    "$metrics" > "$dir/metrics.txt" 2>/dev/null || true
   echo "soak.sh: minute $m done (RSS $(cat "$dir/rss_kb.txt") kB)"
 done
 kill -TERM "$server_pid"
@@ -92,8 +96,21 @@ def load(path):
     except Exception as e:  # a missing or broken report is itself a failure
         return {"_error": "%s: %s" % (path, e)}
 rows, unexpected, rss = [], 0, []
-lines = ["| minute | unary req | unary p50 / p99 ms | stream req | stream p50 / p99 ms | load errors | bad (unexpected) | churn | SIGHUPs | RSS MB |",
-         "|---|---|---|---|---|---|---|---|---|---|"]
+def heap(path):  # cpfloc_heap_bytes{state="in_use"|"retained"} from the minute's /metrics
+    values = {}
+    try:
+        with open(path) as f:
+            for line in f:
+                for state in ("in_use", "retained"):
+                    prefix = 'cpfloc_heap_bytes{state="%s"} ' % state
+                    if line.startswith(prefix):
+                        values[state] = float(line[len(prefix):])
+    except OSError:
+        pass
+    return values
+heaps = []
+lines = ["| minute | unary req | unary p50 / p99 ms | stream req | stream p50 / p99 ms | load errors | bad (unexpected) | churn | SIGHUPs | RSS MB | heap in use / retained MB |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
 for m in range(1, minutes + 1):
     d = os.path.join(out, "minute-%d" % m)
     u, s = load(d + "/unary.json"), load(d + "/stream.json")
@@ -112,20 +129,32 @@ for m in range(1, minutes + 1):
     rss.append(kb)
     with open(d + "/sighups.txt") as f:
         sighups = f.read().strip()
+    h = heap(d + "/metrics.txt")
+    heaps.append(h)
+    heap_text = "%.1f / %.1f" % (h["in_use"] / 2**20, h["retained"] / 2**20) if len(h) == 2 else "n/a"
     churn_text = ", ".join("%s %d" % (k, v) for k, v in sorted(churn.get("churn", {}).items()))
     lat = lambda r: "%.1f / %.1f" % (r.get("latency_ms", {}).get("p50", 0), r.get("latency_ms", {}).get("p99", 0))
-    lines.append("| %d | %s | %s | %s | %s | %s | %d (%d) | %s; reloads %s | %s | %.1f |" % (
+    lines.append("| %d | %s | %s | %s | %s | %s | %d (%d) | %s; reloads %s | %s | %.1f | %s |" % (
         m, u.get("requests", "?"), lat(u), s.get("requests", "?"), lat(s),
         json.dumps(errors) if errors else "0", bad.get("bad_requests", 0), bad_unexpected, churn_text,
-        sum(reload.get("churn", {}).values()), sighups, kb / 1024.0))
+        sum(reload.get("churn", {}).values()), sighups, kb / 1024.0, heap_text))
 growth = None
+heap_growth = "n/a"
 if minutes >= 3:
     base = rss[1]
     growth = 100.0 * (max(rss[2:]) - base) / base
+    if all(len(h) == 2 for h in heaps):
+        # Reported, not judged: RSS is the bar; the gauge says what any growth is made of.
+        in_use = [h["in_use"] for h in heaps]
+        retained = [h["retained"] for h in heaps]
+        heap_growth = "in use %+.2f %% (max after minute 2 vs. minute 2; last %+.2f %%), retained %.1f -> %.1f MB" % (
+            100.0 * (max(in_use[2:]) - in_use[1]) / in_use[1], 100.0 * (in_use[-1] - in_use[1]) / in_use[1],
+            retained[1] / 2**20, retained[-1] / 2**20)
 with open(os.path.join(out, "server_exit_code.txt")) as f:
     server_exit = f.read().strip()
 verdict = ["", "unexpected failures: %d" % unexpected,
            "RSS growth after minute 2: %s" % ("n/a (fewer than 3 minutes)" if growth is None else "%.2f %%" % growth),
+           "heap (mallinfo2) after minute 2: %s" % heap_growth,
            "server exit code after SIGTERM: %s" % server_exit]
 ok = unexpected == 0 and (growth is None or growth <= 5.0) and server_exit == "0"
 verdict.append("verdict: %s" % ("PASS" if ok else "FAIL"))

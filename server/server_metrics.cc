@@ -5,6 +5,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "util/allocator.h"
+
 namespace cpfloc::server {
 namespace {
 
@@ -127,6 +129,13 @@ std::string ServerMetrics::Render(const ServerGauges& gauges) const {
   out << "# HELP cpfloc_process_resident_bytes Resident set size of the server.\n"
          "# TYPE cpfloc_process_resident_bytes gauge\n"
       << "cpfloc_process_resident_bytes " << ResidentSetBytes() << "\n";
+  // In use vs. retained tells a leak (in use grows) from allocator retention (retained grows).
+  if (const HeapUsage heap = CurrentHeapUsage(); heap.available) {
+    out << "# HELP cpfloc_heap_bytes C library heap (mallinfo2): in use by the server, or freed and retained.\n"
+           "# TYPE cpfloc_heap_bytes gauge\n"
+        << "cpfloc_heap_bytes{state=\"in_use\"} " << heap.in_use_bytes << "\n"
+        << "cpfloc_heap_bytes{state=\"retained\"} " << heap.retained_bytes << "\n";
+  }
   return out.str();
 }
 

@@ -11,7 +11,7 @@ add_library(cpfloc_test_support STATIC test_support/datasets.cc test_support/mod
 target_include_directories(cpfloc_test_support PUBLIC ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(cpfloc_test_support PUBLIC GTest::gtest cpfloc_util)
 
-foreach(dir util colmap index model build synth matching filtering geometry features pipeline eval baseline comparison importers tools server client deploy fuzz)
+foreach(dir util colmap index model build synth matching filtering geometry features pipeline eval baseline comparison importers tools server client deploy fuzz sanitizers)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

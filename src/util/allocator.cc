@@ -42,4 +42,19 @@ Status RetainFreedMemory(size_t retain_bytes) {
 #endif
 }
 
+HeapUsage CurrentHeapUsage() {
+  HeapUsage usage;
+#if defined(__SANITIZE_ADDRESS__) || CPFLOC_HAS_ADDRESS_SANITIZER
+  return usage;  // ASan's allocator, not glibc's: mallinfo2 would describe an unused heap
+#elif defined(__GLIBC__) && (__GLIBC__ > 2 || (__GLIBC__ == 2 && __GLIBC_MINOR__ >= 33))
+  const struct mallinfo2 info = mallinfo2();
+  usage.available = true;
+  usage.in_use_bytes = info.uordblks + info.hblkhd;
+  usage.retained_bytes = info.fordblks;
+  return usage;
+#else
+  return usage;
+#endif
+}
+
 }  // namespace cpfloc

@@ -17,4 +17,15 @@ namespace cpfloc {
 // refuses (or on a C library without mallopt).
 Status RetainFreedMemory(size_t retain_bytes);
 
+// The C library heap as mallinfo2 sees it (all arenas): bytes handed out to the program
+// (`in_use`: a leak grows this) versus bytes freed but kept by the allocator (`retained`: the
+// RetainFreedMemory policy grows this). `available` is false without glibc's mallinfo2 or when
+// AddressSanitizer replaces malloc (its heap is not glibc's); the counts are 0 then.
+struct HeapUsage {
+  bool available = false;
+  size_t in_use_bytes = 0;    // uordblks + hblkhd: allocated from arenas and by mmap
+  size_t retained_bytes = 0;  // fordblks: free chunks still mapped in the arenas
+};
+HeapUsage CurrentHeapUsage();
+
 }  // namespace cpfloc

@@ -3,12 +3,16 @@ cpfloc_add_test(server_tests
           server_test.cc server_process_test.cc access_control_test.cc model_roots_test.cc
           security_test.cc connection_listener_test.cc ${PROJECT_SOURCE_DIR}/tests/client/child_process.cc
   LIBS cpfloc_server cpfloc_build cpfloc_features)
-# The SIGTERM and security tests run the real binaries as child processes.
-add_dependencies(server_tests cpfloc-server cpfloc-client)
+# The SIGTERM and security tests run the real binaries as child processes; python_client also
+# runs the cpfloc tool (so a suite-only build, scripts/sanitize.sh, makes it too).
+add_dependencies(server_tests cpfloc-server cpfloc-client cpfloc)
 target_compile_definitions(server_tests PRIVATE
   CPFLOC_SERVER_BINARY="$<TARGET_FILE:cpfloc-server>"
   CPFLOC_CLIENT_BINARY="$<TARGET_FILE:cpfloc-client>"
   CPFLOC_SOURCE_TREE="${PROJECT_SOURCE_DIR}")
+if(CPFLOC_SANITIZE MATCHES "undefined")
+  target_compile_definitions(server_tests PRIVATE CPFLOC_UBSAN_VPTR=1)
+endif()
 
 # A client in another language: Python stubs generated from our .proto at test time. Debian's
 # python3-grpcio / python3-grpc-tools live in /usr/bin/python3's path, which may differ from the

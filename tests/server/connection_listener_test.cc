@@ -130,6 +130,14 @@ TEST(ConnectionListener, KeepsAcceptingAfterTheDescriptorLimit) {
 
 TEST(ConnectionListener, TlsListenerThatStopsAcceptingFailsReadinessAndExits) {
   if (!std::filesystem::exists("/usr/bin/prlimit")) GTEST_SKIP() << "/usr/bin/prlimit (util-linux) is missing";
+#if CPFLOC_UBSAN_VPTR
+  // gRPC's TLS listener takes every descriptor, and UBSan's vptr check cannot work without one:
+  // it calls valid gRPC objects "invalid vptr" and halts the server (exit 1, not 3). Proof and
+  // the runtime's behaviour pinned: tests/sanitizers/vptr_at_descriptor_limit_test.cc. The
+  // plaintext variants above run under UBSan; this one runs under ASan alone.
+  GTEST_SKIP() << "UBSan's vptr check reports false positives with no descriptor free "
+                  "(tests/sanitizers/vptr_at_descriptor_limit_test.cc); run under ASan alone";
+#endif
   const std::string dir = testing::MakeTempDir("cpfloc-emfile-tls");
   ASSERT_EQ(testing::MakeTestCertificates(dir), "");
   ServerProcess server;

@@ -18,6 +18,7 @@
 #include "server/castle_models.h"
 #include "server/grpc_test_client.h"
 #include "test_support/datasets.h"
+#include "util/allocator.h"
 #include "util/timer.h"
 
 namespace cpfloc::server {
@@ -439,6 +440,12 @@ TEST_F(ServerTest, MetricsCountTheRequests) {
   EXPECT_EQ(testing::MetricValue(http, "cpfloc_queue_depth"), 0);
   EXPECT_GT(testing::MetricValue(http, "cpfloc_model_mapped_bytes{model=\"castle\",version=\"1\"}"), 0);
   EXPECT_GT(testing::MetricValue(http, "cpfloc_process_resident_bytes"), 0);
+  if (CurrentHeapUsage().available) {  // glibc's heap (not under AddressSanitizer)
+    EXPECT_GT(testing::MetricValue(http, "cpfloc_heap_bytes{state=\"in_use\"}"), 0);
+    EXPECT_GE(testing::MetricValue(http, "cpfloc_heap_bytes{state=\"retained\"}"), 0);
+  } else {
+    EXPECT_EQ(http.find("cpfloc_heap_bytes"), std::string::npos);
+  }
   EXPECT_NE(testing::HttpGet(server_->metrics_address(), "/nope").find("404"), std::string::npos);
 }
 

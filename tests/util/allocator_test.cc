@@ -38,5 +38,30 @@ TEST(RetainFreedMemory, LargeBlocksComeFromTheHeapAndStayAfterFree) {
   EXPECT_GE(freed.fordblks, kBlock) << "the freed block went back to the kernel";
 }
 
+TEST(CurrentHeapUsage, SeparatesBytesInUseFromFreedBytesKept) {
+#if defined(__SANITIZE_ADDRESS__)
+  EXPECT_FALSE(CurrentHeapUsage().available);
+  GTEST_SKIP() << "AddressSanitizer replaces glibc's malloc: no mallinfo2 heap to report";
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+  EXPECT_FALSE(CurrentHeapUsage().available);
+  GTEST_SKIP() << "AddressSanitizer replaces glibc's malloc: no mallinfo2 heap to report";
+#endif
+#endif
+  ASSERT_TRUE(RetainFreedMemory(size_t{64} << 20).ok());  // the freed block stays in the heap
+  constexpr size_t kBlock = size_t{4} << 20;
+  const HeapUsage before = CurrentHeapUsage();
+  ASSERT_TRUE(before.available);
+  auto* block = static_cast<char*>(std::malloc(kBlock));
+  ASSERT_NE(block, nullptr);
+  std::memset(block, 1, kBlock);
+  const HeapUsage allocated = CurrentHeapUsage();
+  EXPECT_GE(allocated.in_use_bytes, before.in_use_bytes + kBlock);
+  std::free(block);
+  const HeapUsage freed = CurrentHeapUsage();
+  EXPECT_LE(freed.in_use_bytes + kBlock, allocated.in_use_bytes) << "free did not lower in_use";
+  EXPECT_GE(freed.retained_bytes, kBlock) << "the kept block is not counted as retained";
+}
+
 }  // namespace
 }  // namespace cpfloc
