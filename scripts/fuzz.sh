@@ -43,7 +43,12 @@ if [ ! -f "$seeds/castle.cpfm" ]; then
   CPFLOC_SOURCE_DIR=$PWD nice -n 10 "$normal/tests/fuzz/fuzz_seeds" "$castle" "$seeds"
 fi
 export CPFLOC_FUZZ_MODEL=$PWD/$seeds/castle.cpfm
-export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
+# A 16 MB quarantine (default 256 MB) and 5-frame allocation stacks: freed memory is reused while
+# its pages are still mapped, so each input page-faults less fresh memory in (feature_database
+# 1.8x, model_file ~1.25x the executions per CPU-second; docs/RELIABILITY.md). A use after free
+# within one input is still caught; replay a crash (the regression replay, or the fuzzer on the
+# one file) for full allocation stacks.
+export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:quarantine_size_mb=16:malloc_context_size=5${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 summary=$out/summary.txt
 : > "$summary.new"

@@ -12,9 +12,9 @@
 # Output: out/soak/report.md and out/soak/minute-*/ (the raw JSON; CPFLOC_SOAK_OUT=DIR elsewhere).
 # The clients and the server run niced (nice -n 10); run the script itself at normal priority.
 # Environment: CPFLOC_BUILD_DIR (build), CPFLOC_DATASETS (../shared/datasets),
-#   CPFLOC_SOAK_SERVER_FLAGS (extra server flags, e.g. "--admin-listen 127.0.0.1:0"),
-#   CPFLOC_ADMIN_ADDRESS (ModelAdmin address; default: line 3 of the port file when the server
-#   writes one, else the gRPC address: today's same-port admin).
+#   CPFLOC_SOAK_SERVER_FLAGS (extra server flags, e.g. "--retain-freed-memory-mb 0"),
+#   CPFLOC_ADMIN_ADDRESS (ModelAdmin address; default: line 3 of the port file, the admin
+#   listener the script starts on 127.0.0.1:0 — ModelAdmin is not served on the public port).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 minutes=${1:?usage: scripts/soak.sh MINUTES}
@@ -34,7 +34,8 @@ cp "$model" "$out/churn.cpfm"
 # shellcheck disable=SC2086
 nice -n 10 "$build/server/cpfloc-server" --listen 127.0.0.1:0 --metrics-listen 127.0.0.1:0 \
   --port-file "$out/ports.txt" --workers 2 --queue-limit 64 --model "castle=$model" \
-  --model "churn=$out/churn.cpfm" ${CPFLOC_SOAK_SERVER_FLAGS:-} > "$out/server.log" 2>&1 &
+  --model "churn=$out/churn.cpfm" --admin-listen 127.0.0.1:0 --admin-allowed-root "$(cd "$out" && pwd)" \
+  ${CPFLOC_SOAK_SERVER_FLAGS:-} > "$out/server.log" 2>&1 &
 server_pid=$!
 trap 'kill -TERM $server_pid 2>/dev/null || true' EXIT
 for _ in $(seq 1 600); do [ -s "$out/ports.txt" ] && break; sleep 0.1; done
