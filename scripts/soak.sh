@@ -24,6 +24,7 @@ castle="$datasets/strecha_castle_p30"
 out=${CPFLOC_SOAK_OUT:-out/soak}
 rm -rf "$out"
 mkdir -p "$out"
+out=$(cd "$out" && pwd)  # ModelAdmin takes absolute paths only (the server's cwd is not ours)
 for binary in "$build/src/tools/cpfloc" "$build/server/cpfloc-server" "$build/client/cpfloc-client"; do
   [ -x "$binary" ] || { echo "soak.sh: $binary is missing; build first (scripts/build.sh)" >&2; exit 1; }
 done
@@ -34,7 +35,7 @@ cp "$model" "$out/churn.cpfm"
 # shellcheck disable=SC2086
 nice -n 10 "$build/server/cpfloc-server" --listen 127.0.0.1:0 --metrics-listen 127.0.0.1:0 \
   --port-file "$out/ports.txt" --workers 2 --queue-limit 64 --model "castle=$model" \
-  --model "churn=$out/churn.cpfm" --admin-listen 127.0.0.1:0 --admin-allowed-root "$(cd "$out" && pwd)" \
+  --model "churn=$out/churn.cpfm" --admin-listen 127.0.0.1:0 --admin-allowed-root "$out" \
   ${CPFLOC_SOAK_SERVER_FLAGS:-} > "$out/server.log" 2>&1 &
 server_pid=$!
 trap 'kill -TERM $server_pid 2>/dev/null || true' EXIT
