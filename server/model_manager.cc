@@ -106,7 +106,12 @@ Status ModelManager::Reload(const std::string& name, const std::string& path,
   if (!version.empty()) CPFLOC_RETURN_IF_ERROR(CheckVersionLabel("version", version));
   ModelSpec spec;
   {
-    std::lock_guard lock(mutex_);
+    std::unique_lock lock(mutex_);
+    // A reload already running (an admin call racing a SIGHUP, say) is waited for, not refused.
+    reload_ended_.wait(lock, [&] {
+      auto it = entries_.find(name);
+      return it == entries_.end() || !it->second.reloading;
+    });
     auto it = entries_.find(name);
     if (it == entries_.end()) return NotFoundError("model '" + name + "' is not loaded");
     Entry& entry = it->second;
@@ -114,7 +119,6 @@ Status ModelManager::Reload(const std::string& name, const std::string& path,
       return FailedPreconditionError("model '" + name + "' is " + ModelStateName(entry.state) +
                                      "; only a ready or failed model can be reloaded");
     }
-    if (entry.reloading) return FailedPreconditionError("model '" + name + "' is already reloading");
     entry.reloading = true;
     spec = entry.spec;
   }
@@ -130,6 +134,8 @@ Status ModelManager::Reload(const std::string& name, const std::string& path,
   bool serving_now = false;
   {
     std::lock_guard lock(mutex_);
+    // Every path out of this block ends the reload; waiters re-check under the lock.
+    reload_ended_.notify_all();
     auto it = entries_.find(name);
     if (it == entries_.end()) return CancelledError("model '" + name + "' was unloaded while reloading");
     Entry& entry = it->second;

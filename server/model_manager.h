@@ -8,6 +8,7 @@
 #pragma once
 
 #include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -101,6 +102,9 @@ class ModelManager {
   ModelLimits limits_;
   // Shared by the request path (Acquire) and status reads; exclusive for changes.
   mutable std::shared_mutex mutex_;
+  // Signalled when a reload ends: a second reload of the same model waits for the first, then
+  // reloads again (the file may have changed meanwhile), instead of being refused.
+  std::condition_variable_any reload_ended_;
   std::map<std::string, Entry> entries_;
   ServingListener listener_;
 };

@@ -4,7 +4,10 @@
 
 #include <atomic>
 #include <filesystem>
+#include <mutex>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include "server/castle_models.h"
 #include "test_support/datasets.h"
@@ -69,6 +72,41 @@ TEST(ModelManager, ReloadSwapsOnlyAfterTheNewVersionIsOpenAndReleasesTheOld) {
   old_handle = Status(StatusCode::kCancelled, "released");
   EXPECT_TRUE(old_model.expired());
   EXPECT_EQ(manager.Reload("nothing", "", "").code(), StatusCode::kNotFound);
+}
+
+TEST(ModelManager, ConcurrentReloadsOfOneModelWaitForEachOtherInsteadOfFailing) {
+  // An admin ReloadModel racing a SIGHUP reload of the same model used to get
+  // FAILED_PRECONDITION "already reloading" (8 of 853 in the 30-minute soak). Each reload now
+  // waits for the one running, then loads the file again.
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  const auto& castle = testing::GetCastleModels(dataset);
+  ASSERT_TRUE(castle.error.empty()) << castle.error;
+  ModelManager manager(MakeLoader());
+  ASSERT_TRUE(manager.Load({"castle", "1", castle.castle_path}).ok());
+  constexpr int kThreads = 3;
+  constexpr int kReloadsPerThread = 8;
+  std::atomic<int> failures{0};
+  std::string first_failure;
+  std::mutex failure_mutex;
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t) {
+    threads.emplace_back([&, t] {
+      for (int i = 0; i < kReloadsPerThread; ++i) {
+        const std::string version = std::to_string(2 + t * kReloadsPerThread + i);
+        const Status status = manager.Reload("castle", t % 2 ? castle.castle_alt_path : "", version);
+        if (!status.ok() && failures.fetch_add(1) == 0) {
+          std::lock_guard lock(failure_mutex);
+          first_failure = status.ToString();
+        }
+      }
+    });
+  }
+  for (auto& thread : threads) thread.join();
+  EXPECT_EQ(failures.load(), 0) << first_failure;
+  auto info = manager.Get("castle");
+  ASSERT_TRUE(info.ok());
+  EXPECT_EQ(info->state, ModelState::kReady);
+  EXPECT_TRUE(manager.Acquire("castle").ok());
 }
 
 TEST(ModelManager, UnloadWaitsForRequestsInFlight) {
