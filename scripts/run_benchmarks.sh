@@ -4,8 +4,8 @@
 # synthetic scenes are generated there too (the Dubrovnik-scale one needs ~4 GB of disk).
 # Usage: bash scripts/run_benchmarks.sh [quick|full|scale]   (full adds the Dubrovnik-scale scene
 # and the cost-growth plots; CPFLOC_DUBROVNIK_SCENE=DIR uses an existing Dubrovnik-scale scene;
-# scale: only the >= 10 M-point map of CPFLOC_10M_SCENE against the Dubrovnik-scale one, after a
-# full run has built out/benchmarks/synth_dubrovnik.cpfm).
+# scale: only the >= 10 M-point map of CPFLOC_10M_SCENE against the Dubrovnik-scale one and the
+# small synthetic maps, after a full run has built their models in out/benchmarks).
 # Every localize_bench run also measures the floor (bench/pipeline/work_floor.h), the
 # full-descriptor baseline and the code before issue 16 (the speed-only switches off) with a
 # pose-identity check; the script ends with that check's verdict for every set.
@@ -70,17 +70,26 @@ synth() {  # dir args...
 if [ "$mode" = scale ]; then
   big=${CPFLOC_10M_SCENE:?set CPFLOC_10M_SCENE to a scene of >= 10 M points (cpfloc synth --points 10000000 ...)}
   dub=${CPFLOC_DUBROVNIK_SCENE:-$out/synth_dubrovnik}
-  log "10 M: build (vocabulary of the Dubrovnik-scale model)"
-  /usr/bin/time -f "wall %e s, peak RSS %M KiB" "$cpfloc" -q build --sparse "$big/map" \
-    --database "$big/map/database.db" --vocabulary-from "$out/synth_dubrovnik.cpfm" \
-    --out "$out/synth_10m.cpfm" > "$out/synth_10m.build.txt" 2>&1
+  if [ ! -f "$out/synth_10m.cpfm" ]; then
+    log "10 M: build (vocabulary of the Dubrovnik-scale model; niced)"
+    free -g > "$out/synth_10m.free_before.txt"
+    /usr/bin/time -f "wall %e s, peak RSS %M KiB" nice -n 10 "$cpfloc" -q build --sparse "$big/map" \
+      --database "$big/map/database.db" --vocabulary-from "$out/synth_dubrovnik.cpfm" \
+      --out "$out/synth_10m.cpfm" > "$out/synth_10m.build.txt" 2>&1
+  fi
   "$cpfloc" inspect "$out/synth_10m.cpfm" > "$out/synth_10m.inspect.txt"
   "$build/bench/model/open_bench" --open "$out/synth_10m.cpfm" --repeats 15 > "$out/synth_10m.open.txt"
-  log "10 M against Dubrovnik scale, one loop"
-  mapfile -t maps < <(scene_args synth_dubrovnik "$out/synth_dubrovnik.cpfm" "$dub"
+  # One loop over the four synthetic maps (each with its own queries): the 10 M median against
+  # the Dubrovnik-scale one, and the map-size growth plot extended to 10 M points.
+  log "10 M against Dubrovnik scale and the smaller synthetic maps, one loop"
+  mapfile -t maps < <(scene_args synth_small "$out/synth_small.cpfm" "$out/synth_small"
+                      scene_args synth_medium "$out/synth_medium.cpfm" "$out/synth_medium"
+                      scene_args synth_dubrovnik "$out/synth_dubrovnik.cpfm" "$dub"
                       scene_args synth_10m "$out/synth_10m.cpfm" "$big")
-  "$bench" --focal known --repeats 3 "${maps[@]}" --json "$out/scale_10m.json" > "$out/scale_10m.txt"
-  log "outputs in $out (synth_10m.*, scale_10m.*)"
+  /usr/bin/time -f "wall %e s, peak RSS %M KiB" -o "$out/scale_10m.time.txt" \
+    "$bench" --focal known --repeats 3 "${maps[@]}" --json "$out/scale_10m.json" \
+    --plot "$out/growth_map_size_10m" --plot-title "synthetic maps" > "$out/scale_10m.txt"
+  log "outputs in $out (synth_10m.*, scale_10m.*, growth_map_size_10m.*)"
   exit 0
 fi
 
