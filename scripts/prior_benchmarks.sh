@@ -145,7 +145,7 @@ if printf '%s\n' "${what[@]}" | grep -qx trajectory; then
   "$cpfloc" -q localize --model "$dir.cpfm" --queries "$q/queries_with_intrinsics.txt" --features "$q/query_features.db" \
     --focal known --out "$out/traj_offline.txt" --diagnostics "$out/traj_offline.jsonl" > /dev/null
   rm -f "$out/ports.txt"
-  "$server_bin" --listen 127.0.0.1:0 --model "traj=$dir.cpfm" --port-file "$out/ports.txt" --log-level warn \
+  "$server_bin" --listen 127.0.0.1:0 --model "traj=$dir.cpfm" --port-file "$out/ports.txt" \
     > "$out/server.log" 2>&1 &
   server_pid=$!
   for _ in $(seq 1 600); do [ -s "$out/ports.txt" ] && break; sleep 0.1; done
