@@ -18,12 +18,15 @@ What it does (and, as a test, asserts):
      failed requests asserted;
   5. (full demo only) proxy overhead on castle (sequential, through the proxy vs direct) and
      throughput with 2 castle replicas vs 1, with the transport floor (bench/server/transport_bench
-     --serve replicas behind the same proxy), every A/B interleaved.
+     --serve replicas behind the same proxy, each spending the CPU time per request that castle-1's
+     worker spent), every A/B interleaved; beside each throughput figure the CPU per answered
+     request of the replicas, HAProxy and the load client (where the two cores go).
 Everything it starts is stopped at the end. Exit 0 pass, 1 fail, 77 skipped (haproxy or a
 dataset missing and CI is not true)."""
 import argparse
 import json
 import os
+import resource
 import shutil
 import signal
 import socket
@@ -69,6 +72,13 @@ def stop_all():
                 process.kill()
                 process.wait()
     PROCESSES.clear()
+
+
+def cpu_seconds(pid):
+    """User + system CPU seconds a process has used so far (/proc/PID/stat)."""
+    with open("/proc/%d/stat" % pid) as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def free_port():
@@ -213,9 +223,7 @@ class Proxy:
                                                           wanted, seconds))
 
     def cpu_seconds(self):
-        with open("/proc/%d/stat" % self.process.pid) as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        return cpu_seconds(self.process.pid)
 
     def logged_calls(self):
         """HAProxy's log lines of calls that were not normal (option dontlog-normal): how many it
@@ -391,20 +399,32 @@ def interleaved(rounds, variants):
     return out
 
 
-def overhead_and_scaling(c, proxy, direct_target, seconds, rounds, prefix=""):
+def overhead_and_scaling(c, proxy, direct_target, seconds, rounds, replica_pids, prefix="", sequential_done=None):
     """Sequential castle p50 direct vs through the proxy (castle-2 out of rotation), and the
     throughput (4 in flight) through the proxy with 1 and 2 castle replicas; every A/B
-    interleaved over `rounds`. Keys are prefixed with `prefix`."""
+    interleaved over `rounds` (sequential_done() is called between the two). Beside each throughput run: the CPU milliseconds per answered
+    request of the replicas (replica_pids), the proxy and the load client, i.e. where the two
+    cores go. Keys are prefixed with `prefix`."""
     def sequential(target):
         return finish_load(c.load(target, "castle", 1, seconds), prefix + "sequential")["latency_ms"]["p50"]
+
+    cpu_per_request = {1: [], 2: []}
 
     def throughput(replicas):
         proxy.set_state("shard_castle", "castle-2", "ready" if replicas == 2 else "maint")
         if replicas == 2:
             proxy.wait_for("shard_castle", "castle-2", "UP")
+        before = ([cpu_seconds(pid) for pid in replica_pids], proxy.cpu_seconds(),
+                  resource.getrusage(resource.RUSAGE_CHILDREN))
         r = finish_load(c.load(proxy.address, "castle", 4, seconds), prefix + "throughput")
+        after = ([cpu_seconds(pid) for pid in replica_pids], proxy.cpu_seconds(),
+                 resource.getrusage(resource.RUSAGE_CHILDREN))
         if r["errors"]:
             fail("throughput run with %d replicas: %d errors %s" % (replicas, r["errors"], r["errors_by_status"]))
+        ms = 1000.0 / max(r["ok"], 1)
+        client = (after[2].ru_utime + after[2].ru_stime) - (before[2].ru_utime + before[2].ru_stime)
+        cpu_per_request[replicas].append({"replicas": ms * sum(a - b for a, b in zip(after[0], before[0])),
+                                          "proxy": ms * (after[1] - before[1]), "client": ms * client})
         return r["throughput_rps"]
 
     proxy.set_state("shard_castle", "castle-2", "maint")  # one replica behind the proxy
@@ -413,11 +433,15 @@ def overhead_and_scaling(c, proxy, direct_target, seconds, rounds, prefix=""):
     log("%sproxy CPU while idle: %.0f %%" % (prefix, 50 * (proxy.cpu_seconds() - idle)))
     overhead = interleaved(rounds, {"direct": lambda: sequential(direct_target),
                                     "proxy": lambda: sequential(proxy.address)})
+    if sequential_done:
+        sequential_done()
     scaling = interleaved(rounds, {"one": lambda: throughput(1), "two": lambda: throughput(2)})
     return {prefix + "p50_direct_ms": overhead["direct"], prefix + "p50_proxy_ms": overhead["proxy"],
             prefix + "proxy_overhead_ms": [p - d for p, d in zip(overhead["proxy"], overhead["direct"])],
             prefix + "rps_one_replica": scaling["one"], prefix + "rps_two_replicas": scaling["two"],
-            prefix + "scaling": [b / a for a, b in zip(scaling["one"], scaling["two"])]}
+            prefix + "scaling": [b / a for a, b in zip(scaling["one"], scaling["two"])],
+            prefix + "cpu_ms_per_request_one_replica": cpu_per_request[1],
+            prefix + "cpu_ms_per_request_two_replicas": cpu_per_request[2]}
 
 
 def measure_floor(c, work_ms, castle_1, castle_2, seconds, rounds):
@@ -430,7 +454,7 @@ def measure_floor(c, work_ms, castle_1, castle_2, seconds, rounds):
         if os.path.exists(port_file):
             os.remove(port_file)
         p = subprocess.Popen([bench, *c.queries("castle"), "--serve", port_file, "--workers", "1",
-                              "--work-ms", "%.2f" % work_ms], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              "--work-ms", "%.2f" % work_ms, "--work-clock", "cpu"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         PROCESSES.append(p)
         for _ in range(3000):
             if os.path.exists(port_file) and os.path.getsize(port_file) > 0:
@@ -446,20 +470,22 @@ def measure_floor(c, work_ms, castle_1, castle_2, seconds, rounds):
         name="haproxy-floor")
     proxy.wait_for("shard_castle", "castle-1", "UP")
     proxy.wait_for("shard_castle", "castle-2", "UP")
-    figures = overhead_and_scaling(c, proxy, floors[0][1], seconds, rounds, prefix="floor_")
+    figures = overhead_and_scaling(c, proxy, floors[0][1], seconds, rounds, [p.pid for p, _ in floors],
+                                   prefix="floor_")
     for p in [proxy.process] + [p for p, _ in floors]:
         p.send_signal(signal.SIGTERM)
         p.wait(timeout=20)
     return figures
 
 
-def median_compute_ms(log_paths):
-    values = []
-    for path in log_paths:
-        with open(path, errors="replace") as f:
-            for line in f:
-                if "model=castle" in line and " compute_ms=" in line and "status=OK" in line:
-                    values.append(float(line.split(" compute_ms=")[1].split()[0]))
+def median_worker_cpu_ms(log_path, start, end):
+    """Median worker CPU ms (the server's worker_cpu_ms: its localization's own CPU time) of the
+    castle calls logged in log_path between two byte offsets."""
+    with open(log_path, "rb") as f:
+        f.seek(start)
+        lines = f.read(end - start).decode(errors="replace").splitlines()
+    values = [float(line.split(" worker_cpu_ms=")[1].split()[0]) for line in lines
+              if "model=castle" in line and " worker_cpu_ms=" in line and "status=OK" in line]
     return statistics.median(values) if values else 0.0
 
 
@@ -558,12 +584,20 @@ def main():
         log("kill and restart under load: 0 failed requests, %d retried attempts" % retries)
 
         if not args.quick:
-            figures.update(overhead_and_scaling(c, proxy, castle_1.address, args.seconds, args.rounds))
+            castle_1_log = os.path.join(c.work, "castle-1.log")
+            sequential_log = [os.path.getsize(castle_1_log)]
+            figures.update(overhead_and_scaling(c, proxy, castle_1.address, args.seconds, args.rounds,
+                                                [castle_1.process.pid, castle_2.process.pid],
+                                                sequential_done=lambda: sequential_log.append(
+                                                    os.path.getsize(castle_1_log))))
             proxy.set_state("shard_castle", "castle-2", "ready")
-            work_ms = median_compute_ms([os.path.join(c.work, n + ".log") for n in ("castle-1", "castle-2")])
+            # The floor's work per request: the CPU time castle-1's worker spent on each castle
+            # call of the sequential rounds (median), spent by the floor as CPU time too.
+            work_ms = median_worker_cpu_ms(castle_1_log, *sequential_log)
             figures["floor_work_ms"] = work_ms
             figures.update(measure_floor(c, work_ms, castle_1, castle_2, args.seconds, args.rounds))
-            med = {k: statistics.median(v) for k, v in figures.items() if isinstance(v, list)}
+            med = {k: statistics.median(v) for k, v in figures.items()
+                   if isinstance(v, list) and not (v and isinstance(v[0], dict))}
             print("proxy overhead (castle, sequential, p50): direct %.2f ms, through HAProxy %.2f ms, "
                   "overhead %.2f ms (median of %d interleaved rounds: %s)" % (
                       med["p50_direct_ms"], med["p50_proxy_ms"], med["proxy_overhead_ms"], args.rounds,
@@ -571,13 +605,22 @@ def main():
             print("throughput through HAProxy, castle, 4 in flight: 1 replica %.1f req/s, 2 replicas %.1f req/s, "
                   "x%.2f (rounds %s)" % (med["rps_one_replica"], med["rps_two_replicas"], med["scaling"],
                                          ", ".join("%.2f" % v for v in figures["scaling"])))
-            print("transport floor (replicas busy %.2f ms per request, same proxy and client): sequential p50 "
+            print("transport floor (replicas busy %.2f ms of CPU per request, same proxy and client): sequential p50 "
                   "direct %.2f ms, through HAProxy %.2f ms, overhead %.2f ms (rounds %s); 1 replica %.1f, "
                   "2 replicas %.1f req/s, x%.2f (rounds %s)" % (
                       work_ms, med["floor_p50_direct_ms"], med["floor_p50_proxy_ms"], med["floor_proxy_overhead_ms"],
                       ", ".join("%.2f" % v for v in figures["floor_proxy_overhead_ms"]), med["floor_rps_one_replica"],
                       med["floor_rps_two_replicas"], med["floor_scaling"],
                       ", ".join("%.2f" % v for v in figures["floor_scaling"])))
+            for label, key in (("cpfloc", ""), ("floor", "floor_")):
+                for n in ("one_replica", "two_replicas"):
+                    runs = figures[key + "cpu_ms_per_request_" + n]
+                    parts = {part: statistics.median(run[part] for run in runs) for part in ("replicas", "proxy", "client")}
+                    med[key + "cpu_ms_per_request_" + n] = parts
+                    print("CPU per answered request, %s, %s: replicas %.2f ms, HAProxy %.2f ms, load client %.2f ms, "
+                          "total %.2f ms (2 cores: at most %.0f req/s)" % (
+                              label, n.replace("_", " "), parts["replicas"], parts["proxy"], parts["client"],
+                              sum(parts.values()), 2000.0 / sum(parts.values())))
             figures["medians"] = med
         if args.report:
             with open(args.report, "w") as f:

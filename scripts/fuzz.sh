@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs every libFuzzer target, one at a time, niced:
+# Runs every libFuzzer target, niced, one at a time (CPFLOC_FUZZ_PARALLEL=N: N at a time):
 #   scripts/fuzz.sh [SECONDS] [TARGET...]      (default 60 s each; all targets)
 # Builds build-fuzz (clang, -DCPFLOC_FUZZ=ON: ASan + UBSan + coverage), writes the seed corpora
 # from the castle data set (tests/fuzz/fuzz_seeds.cc, nothing large in git), and keeps a corpus
@@ -8,7 +8,8 @@
 # normal build replays them in ctest), fix the bug. Per target the summary gives executions,
 # executions per second, coverage (cov: edges, ft: features) and corpus size, in
 # out/fuzz/summary.txt (and docs/RELIABILITY.md).
-# Environment: CPFLOC_DATASETS (default ../shared/datasets), CPFLOC_FUZZ_JOBS (build jobs, 2).
+# Environment: CPFLOC_DATASETS (default ../shared/datasets), CPFLOC_FUZZ_JOBS (build jobs, 2),
+# CPFLOC_FUZZ_PARALLEL (targets run at once, 1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${1:-60}
@@ -51,31 +52,46 @@ export CPFLOC_FUZZ_MODEL=$PWD/$seeds/castle.cpfm
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:quarantine_size_mb=16:malloc_context_size=5${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 summary=$out/summary.txt
-: > "$summary.new"
-status=0
-for t in "${targets[@]}"; do
-  corpus=$out/corpus/$t
-  crashes=$out/crashes/$t
+# One target: run it, then write its summary line to $out/<target>.summary.
+run_target() {
+  local t=$1 corpus=$out/corpus/$1 crashes=$out/crashes/$1 log=$out/$1.log
   mkdir -p "$corpus" "$crashes"
-  extra=()
+  local extra=()
   [ -d "tests/fuzz/regressions/$t" ] && extra+=("tests/fuzz/regressions/$t")
-  log=$out/$t.log
   echo "fuzz.sh: $t for ${seconds} s (log $log)"
-  set +e
+  local rc=0
   nice -n 10 "$build/tests/fuzz/${t}_fuzz" -max_total_time="$seconds" -print_final_stats=1 -rss_limit_mb=6144 \
-    -timeout=30 -artifact_prefix="$crashes/" "$corpus" "$seeds/$t" "${extra[@]}" > "$log" 2>&1
-  rc=$?
-  set -e
-  runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1)
-  speed=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1)
-  last=$(grep -E '^#[0-9]+' "$log" | tail -1)
-  cov=$(echo "$last" | grep -o 'cov: [0-9]*' | grep -o '[0-9]*')
-  ft=$(echo "$last" | grep -o 'ft: [0-9]*' | grep -o '[0-9]*')
-  corp=$(echo "$last" | grep -o 'corp: [0-9]*' | grep -o '[0-9]*')
+    -timeout=30 -artifact_prefix="$crashes/" "$corpus" "$seeds/$t" "${extra[@]}" > "$log" 2>&1 || rc=$?
+  local runs speed last cov ft corp found
+  runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1 || true)
+  speed=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1 || true)
+  last=$(grep -E '^#[0-9]+' "$log" | tail -1 || true)
+  cov=$(echo "$last" | grep -o 'cov: [0-9]*' | grep -o '[0-9]*' || true)
+  ft=$(echo "$last" | grep -o 'ft: [0-9]*' | grep -o '[0-9]*' || true)
+  corp=$(echo "$last" | grep -o 'corp: [0-9]*' | grep -o '[0-9]*' || true)
   found=$(find "$crashes" -type f | wc -l)
   printf '%-18s rc=%-3s runs=%-10s exec/s=%-7s cov=%-6s ft=%-7s corpus=%-6s crashes=%s\n' \
-    "$t" "$rc" "${runs:-?}" "${speed:-?}" "${cov:-?}" "${ft:-?}" "${corp:-?}" "$found" | tee -a "$summary.new"
-  [ "$rc" -ne 0 ] && status=1
+    "$t" "$rc" "${runs:-?}" "${speed:-?}" "${cov:-?}" "${ft:-?}" "${corp:-?}" "$found" > "$out/$t.summary"
+  cat "$out/$t.summary"
+}
+# CPFLOC_FUZZ_PARALLEL targets at a time (default 1: the other core stays free for others).
+parallel=${CPFLOC_FUZZ_PARALLEL:-1}
+[[ "$parallel" =~ ^[1-9][0-9]*$ ]] || { echo "fuzz.sh: CPFLOC_FUZZ_PARALLEL=$parallel is not a positive integer" >&2; exit 1; }
+for t in "${targets[@]}"; do
+  rm -f "$out/$t.summary"
+  while [ "$(jobs -rp | wc -l)" -ge "$parallel" ]; do wait -n || true; done
+  run_target "$t" &
+done
+wait
+status=0
+: > "$summary.new"
+for t in "${targets[@]}"; do
+  if [ -f "$out/$t.summary" ]; then
+    cat "$out/$t.summary" >> "$summary.new"
+    grep -q 'rc=0 ' "$out/$t.summary" || status=1
+  else
+    echo "$t: no summary (the run did not finish)" >> "$summary.new"; status=1
+  fi
 done
 mv "$summary.new" "$summary"
 echo "fuzz.sh: summary in $summary"

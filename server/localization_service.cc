@@ -2,6 +2,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include <time.h>
+
 #include <optional>
 
 #include "cpfloc/transport.h"
@@ -16,6 +18,14 @@ using Clock = std::chrono::steady_clock;
 
 double MsSince(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+// CPU time of the calling thread, ms: the worker's own work on a request, apart from the time
+// it waited for a core (what the cluster demo's transport floor has to reproduce).
+double ThreadCpuMs() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
 }
 
 const char* CodeName(grpc::StatusCode code) {
@@ -370,6 +380,7 @@ grpc::Status LocalizationService::Process(grpc::CallbackServerContext* context,
   StatusOr<ModelManager::Handle> model_handle = std::move(handle_argument);
   const double queue_ms = MsSince(accepted);
   const Clock::time_point started = Clock::now();
+  const double started_cpu_ms = ThreadCpuMs();
   std::string label = kUnknownModelLabel;
   std::string version;
   size_t inliers = 0;
@@ -437,6 +448,7 @@ grpc::Status LocalizationService::Process(grpc::CallbackServerContext* context,
   }();
 
   const double compute_ms = MsSince(started);
+  const double worker_cpu_ms = ThreadCpuMs() - started_cpu_ms;
   const double total_ms = MsSince(accepted);
   if (status.ok()) {
     v1::ServerTimings* timings = response->mutable_timings();
@@ -449,10 +461,10 @@ grpc::Status LocalizationService::Process(grpc::CallbackServerContext* context,
   const auto level = status.ok() ? spdlog::level::info : spdlog::level::warn;
   spdlog::log(level,
               "request id={} model={} version={} features={} success={} inliers={} "
-              "latency_ms={:.2f} queue_ms={:.2f} compute_ms={:.2f} status={}{}{}",
+              "latency_ms={:.2f} queue_ms={:.2f} compute_ms={:.2f} worker_cpu_ms={:.2f} status={}{}{}",
               EchoUntrusted(request.request_id()), EchoUntrusted(request.model()), version,
               NumKeypoints(request), localized,
-              inliers, total_ms, queue_ms, compute_ms, CodeName(status.error_code()),
+              inliers, total_ms, queue_ms, compute_ms, worker_cpu_ms, CodeName(status.error_code()),
               status.ok() ? "" : " error=", status.error_message());
   return status;
 }

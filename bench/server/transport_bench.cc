@@ -6,13 +6,15 @@
 //
 // transport_bench --queries LIST --features DB [--calls N] [--concurrency N]
 //                 [--client stub|bytes|spin] [--server parse|raw] [--work-ms MS]
-//                 [--workers N] [--target tcp|unix] [--retain-mb MB] [--serve FILE]
+//                 [--work-clock cpu|wall] [--workers N] [--target tcp|unix] [--retain-mb MB] [--serve FILE]
 //   --client   stub: the generated stub (serializes every call); bytes: pre-serialized
 //              request, blocking wait (what cpfloc-client does); spin: pre-serialized, the
 //              client polls instead of sleeping (no wake-up of an idle client thread)
 //   --server   parse: a LocalizeRequest is parsed (as cpfloc-server does); raw: bytes only
 //   --work-ms  busy time per request before the answer, on a pool of --workers threads
 //              (0 = answer at once on gRPC's thread)
+//   --work-clock  cpu (default): MS of the worker thread's CPU time, a fixed amount of work as a
+//              localization is; wall: until MS of wall time passed (less work when preempted)
 //   --retain-mb  util/allocator.h (0: the C library's defaults)
 //   --serve FILE  no client: serve (Localize, LocalizeStream, GetModelStatus) until SIGTERM,
 //              the address written to FILE, for a client in another process (cpfloc-client load)
@@ -21,6 +23,7 @@
 #include <grpcpp/grpcpp.h>
 #include <pthread.h>
 #include <signal.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -49,24 +52,32 @@ using Clock = std::chrono::steady_clock;
 namespace v1 = cpfloc::v1;
 constexpr const char* kMethod = "/cpfloc.v1.Localization/Localize";
 
-// Busy for `ms` milliseconds, as a localization keeps its core busy.
-void Spin(double ms) {
-  const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                                        std::chrono::duration<double, std::milli>(ms));
-  while (Clock::now() < until) {
+// Busy for `ms` milliseconds of this thread's CPU time, as a localization needs a fixed amount
+// of work: a wall-clock spin would do less work whenever its core is shared (a preempted spin
+// still sees its deadline pass), which flatters the floor exactly when clients and the proxy
+// compete for the cores. `wall_clock` keeps that old reading reachable.
+void Spin(double ms, bool wall_clock) {
+  const auto now = [wall_clock] {
+    timespec t{};
+    clock_gettime(wall_clock ? CLOCK_MONOTONIC : CLOCK_THREAD_CPUTIME_ID, &t);
+    return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+  };
+  const double until = now() + ms;
+  while (now() < until) {
   }
 }
 
 class ParsingService final : public v1::Localization::CallbackService {
  public:
-  ParsingService(double work_ms, size_t workers) : work_ms_(work_ms), pool_(workers) {}
+  ParsingService(double work_ms, bool wall_clock, size_t workers)
+      : work_ms_(work_ms), wall_clock_(wall_clock), pool_(workers) {}
 
   // Runs `work` (then `done`) as the real server does: on the pool after the busy time.
   template <typename Done>
   void AfterWork(Done done) {
     if (work_ms_ <= 0.0) return done();
     boost::asio::post(pool_, [this, done] {
-      Spin(work_ms_);
+      Spin(work_ms_, wall_clock_);
       done();
     });
   }
@@ -116,6 +127,7 @@ class ParsingService final : public v1::Localization::CallbackService {
     return reactor;
   }
   double work_ms_;
+  bool wall_clock_;
   boost::asio::thread_pool pool_;
 };
 
@@ -174,7 +186,8 @@ double Percentile(std::vector<double> v, double p) {
 int Usage() {
   std::fprintf(stderr,
                "usage: transport_bench --queries LIST --features DB [--calls N] [--concurrency N] "
-               "[--client stub|bytes|spin] [--server parse|raw] [--work-ms MS] [--workers N] "
+               "[--client stub|bytes|spin] [--server parse|raw] [--work-ms MS] [--work-clock cpu|wall] "
+               "[--workers N] "
                "[--target tcp|unix] [--retain-mb MB] [--serve FILE]\n");
   return 2;
 }
@@ -184,12 +197,14 @@ int Usage() {
 int main(int argc, char** argv) {
   std::map<std::string, std::string> args{
       {"--calls", "300"},  {"--concurrency", "1"}, {"--client", "bytes"}, {"--server", "parse"},
-      {"--work-ms", "0"},  {"--workers", "1"},     {"--target", "tcp"},   {"--retain-mb", "256"}};
+      {"--work-ms", "0"},  {"--workers", "1"},     {"--target", "tcp"},   {"--retain-mb", "256"},
+      {"--work-clock", "cpu"}};
   for (int i = 1; i + 1 < argc; i += 2) args[argv[i]] = argv[i + 1];
   if (argc % 2 == 0 || !args.count("--queries") || !args.count("--features")) return Usage();
   const std::string client_mode = args["--client"], server_mode = args["--server"];
   if ((client_mode != "stub" && client_mode != "bytes" && client_mode != "spin") ||
-      (server_mode != "parse" && server_mode != "raw")) {
+      (server_mode != "parse" && server_mode != "raw") ||
+      (args["--work-clock"] != "cpu" && args["--work-clock"] != "wall")) {
     return Usage();
   }
   cpfloc::Progress::SetQuiet(true);
@@ -218,7 +233,8 @@ int main(int argc, char** argv) {
     requests.push_back(std::move(request).value());
   }
 
-  ParsingService parsing(std::stod(args["--work-ms"]), std::stoul(args["--workers"]));
+  ParsingService parsing(std::stod(args["--work-ms"]), args["--work-clock"] == "wall",
+                         std::stoul(args["--workers"]));
   RawService raw;
   grpc::ServerBuilder builder;
   int port = 0;
@@ -300,11 +316,11 @@ int main(int argc, char** argv) {
   server->Shutdown();
   if (args["--target"] == "unix") unlink(unix_path.c_str());
   if (failed || latencies.empty()) return 1;
-  std::printf("transport_bench client=%s server=%s work_ms=%s workers=%s concurrency=%d target=%s "
+  std::printf("transport_bench client=%s server=%s work_ms=%s work_clock=%s workers=%s concurrency=%d target=%s "
               "retain_mb=%s: %zu calls, %.0f KB per request, round trip median %.3f ms, p90 %.3f ms, "
               "%.1f calls/s\n",
               client_mode.c_str(), server_mode.c_str(), args["--work-ms"].c_str(),
-              args["--workers"].c_str(), concurrency, args["--target"].c_str(),
+              args["--work-clock"].c_str(), args["--workers"].c_str(), concurrency, args["--target"].c_str(),
               args["--retain-mb"].c_str(), latencies.size(), bytes / 1024.0 / requests.size(),
               Percentile(latencies, 0.5), Percentile(latencies, 0.9), latencies.size() / seconds);
   return 0;
