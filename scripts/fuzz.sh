@@ -9,7 +9,7 @@
 # executions per second, coverage (cov: edges, ft: features) and corpus size, in
 # out/fuzz/summary.txt (and docs/RELIABILITY.md).
 # Environment: CPFLOC_DATASETS (default ../shared/datasets), CPFLOC_FUZZ_JOBS (build jobs, 2),
-# CPFLOC_FUZZ_PARALLEL (targets run at once, 1).
+# CPFLOC_FUZZ_PARALLEL (targets run at once, 1), CPFLOC_FUZZ_SKIP_BUILD=1 (use the built fuzzers).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${1:-60}
@@ -27,11 +27,18 @@ clang=$(command -v clang++-14 || command -v clang++ || true)
 build=${CPFLOC_FUZZ_BUILD_DIR:-build-fuzz}
 launcher=()
 command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
-cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
-  -DCMAKE_CXX_COMPILER="$clang" -DCPFLOC_FUZZ=ON "${launcher[@]}" >/dev/null
 fuzzers=()
 for t in "${targets[@]}"; do fuzzers+=("${t}_fuzz"); done
-nice -n 10 cmake --build "$build" -j"${CPFLOC_FUZZ_JOBS:-2}" --target "${fuzzers[@]}"
+if [ "${CPFLOC_FUZZ_SKIP_BUILD:-0}" = 1 ]; then
+  # The fuzzers are built already (e.g. while a build of other targets runs in $build).
+  for f in "${fuzzers[@]}"; do
+    [ -x "$build/tests/fuzz/$f" ] || { echo "fuzz.sh: $build/tests/fuzz/$f is not built" >&2; exit 1; }
+  done
+else
+  cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
+    -DCMAKE_CXX_COMPILER="$clang" -DCPFLOC_FUZZ=ON "${launcher[@]}" >/dev/null
+  nice -n 10 cmake --build "$build" -j"${CPFLOC_FUZZ_JOBS:-2}" --target "${fuzzers[@]}"
+fi
 
 # Seeds: written by the normal build's fuzz_seeds (no instrumentation needed).
 out=out/fuzz
