@@ -9,7 +9,8 @@
 # executions per second, coverage (cov: edges, ft: features) and corpus size, in
 # out/fuzz/summary.txt (and docs/RELIABILITY.md).
 # Environment: CPFLOC_DATASETS (default ../shared/datasets), CPFLOC_FUZZ_JOBS (build jobs, 2),
-# CPFLOC_FUZZ_PARALLEL (targets run at once, 1), CPFLOC_FUZZ_SKIP_BUILD=1 (use the built fuzzers).
+# CPFLOC_FUZZ_PARALLEL (targets run at once, 1), CPFLOC_FUZZ_SKIP_BUILD=1 (use the built fuzzers),
+# CPFLOC_FUZZ_SUMMARY (summary file; give each of several concurrent runs its own).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${1:-60}
@@ -58,7 +59,7 @@ export CPFLOC_FUZZ_MODEL=$PWD/$seeds/castle.cpfm
 # one file) for full allocation stacks.
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:quarantine_size_mb=16:malloc_context_size=5${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
-summary=$out/summary.txt
+summary=${CPFLOC_FUZZ_SUMMARY:-$out/summary.txt}
 # One target: run it, then write its summary line to $out/<target>.summary.
 run_target() {
   local t=$1 corpus=$out/corpus/$1 crashes=$out/crashes/$1 log=$out/$1.log
