@@ -2,7 +2,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -12,8 +12,6 @@
 #include <fstream>
 #include <sstream>
 #include <thread>
-
-extern char** environ;
 
 namespace cpfloc::testing {
 
@@ -26,28 +24,36 @@ std::string ReadFile(const std::string& path) {
   return s.str();
 }
 
-// Spawns args with stdout / stderr to the given files; -1 on failure.
-pid_t Spawn(const std::vector<std::string>& args, const std::string& out_path, const std::string& err_path) {
-  std::vector<std::string> copy = args;
-  std::vector<char*> argv;
-  for (auto& a : copy) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
-  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  pid_t pid = -1;
-  const int rc = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&actions);
-  return rc == 0 ? pid : -1;
-}
-
 int DecodeWaitStatus(int status) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
 }  // namespace
+
+pid_t SpawnChild(const std::vector<std::string>& args, const std::string& out_path, const std::string& err_path) {
+  // Everything the child needs is prepared before fork(): after it, in a multi-threaded parent,
+  // only async-signal-safe calls until execv.
+  std::vector<std::string> copy = args;
+  std::vector<char*> argv;
+  for (auto& a : copy) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const pid_t parent = getpid();
+  const pid_t pid = fork();
+  if (pid != 0) return pid;  // the parent (-1 when fork failed)
+  // posix_spawn cannot ask for this: the kernel kills the child when the starting thread ends.
+  // A parent that died before the request is seen by getppid().
+  if (prctl(PR_SET_PDEATHSIG, SIGKILL) != 0 || getppid() != parent) _exit(127);
+  const int in = open("/dev/null", O_RDONLY | O_CLOEXEC);  // dup2 clears CLOEXEC on the copy
+  if (in < 0 || dup2(in, STDIN_FILENO) < 0) _exit(127);
+  const std::pair<int, const std::string*> outputs[] = {{STDOUT_FILENO, &out_path}, {STDERR_FILENO, &err_path}};
+  for (const auto& [fd, path] : outputs) {
+    if (path->empty()) continue;
+    const int file = open(path->c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (file < 0 || dup2(file, fd) < 0) _exit(127);
+  }
+  execv(argv[0], argv.data());
+  _exit(127);
+}
 
 ProcessResult RunProcess(const std::vector<std::string>& args, double timeout_seconds) {
   ProcessResult result;
@@ -59,7 +65,7 @@ ProcessResult RunProcess(const std::vector<std::string>& args, double timeout_se
   }
   const std::string out_path = std::string(dir) + "/out", err_path = std::string(dir) + "/err";
   const auto start = std::chrono::steady_clock::now();
-  const pid_t pid = Spawn(args, out_path, err_path);
+  const pid_t pid = SpawnChild(args, out_path, err_path);
   if (pid < 0) {
     result.err = "cannot start " + args[0];
     return result;
@@ -112,7 +118,7 @@ bool ServerProcess::Start(const std::string& binary, const std::vector<std::stri
   std::vector<std::string> argv = launcher_;
   argv.insert(argv.end(), {binary, "--listen", listen, "--port-file", port_file});
   argv.insert(argv.end(), args.begin(), args.end());
-  pid_ = Spawn(argv, log_path_, log_path_ + ".err");
+  pid_ = SpawnChild(argv, log_path_, log_path_ + ".err");
   if (pid_ < 0) {
     error_ = "cannot start " + binary;
     return false;

@@ -16,6 +16,13 @@ struct ProcessResult {
   double seconds = 0.0;
 };
 
+// Starts args (args[0] is the binary) with stdin from /dev/null and stdout / stderr written to
+// the given files (empty: inherited); -1 on failure. The child is killed (SIGKILL) when the thread
+// that started it ends, whatever ends it: a test process aborted by a sanitizer finding or killed
+// by ctest's timeout leaves no server behind. So start long-lived children from the thread that
+// owns them (the test's).
+pid_t SpawnChild(const std::vector<std::string>& args, const std::string& out_path, const std::string& err_path);
+
 // args[0] is the binary. Killed (SIGKILL) after timeout_seconds.
 ProcessResult RunProcess(const std::vector<std::string>& args, double timeout_seconds);
 

@@ -98,7 +98,11 @@ def start_server(binary, args, port_file):
             break
         time.sleep(0.01)
     if not os.path.exists(port_file):
-        fail("the server did not start (exit code %s)" % server.poll())
+        code = server.poll()
+        if code is None:  # still running without a port file: leave no server behind
+            server.kill()
+            server.wait()
+        fail("the server did not start (exit code %s)" % code)
     with open(port_file) as f:
         lines = [line.rstrip("\n") for line in f]
     return server, (lines + ["", "", ""])[:3]

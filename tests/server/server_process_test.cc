@@ -2,7 +2,6 @@
 // flight (they complete, exit code 0) and SIGHUP with a config file.
 #include <gtest/gtest.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -12,11 +11,10 @@
 #include <mutex>
 #include <thread>
 
+#include "client/child_process.h"
 #include "server/castle_models.h"
 #include "server/grpc_test_client.h"
 #include "test_support/datasets.h"
-
-extern char** environ;
 
 namespace cpfloc::server {
 namespace {
@@ -28,10 +26,8 @@ class ChildServer {
     args.insert(args.begin(), CPFLOC_SERVER_BINARY);
     args.push_back("--port-file");
     args.push_back(port_file);
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    if (posix_spawn(&pid_, argv[0], nullptr, nullptr, argv.data(), environ) != 0) return false;
+    pid_ = testing::SpawnChild(args, "", "");  // killed with this test process, however it ends
+    if (pid_ < 0) return false;
     for (int i = 0; i < 2000; ++i) {
       std::ifstream in(port_file);
       if (in && std::getline(in, address_) && std::getline(in, metrics_address_)) return true;
