@@ -107,12 +107,14 @@ def heap(path):  # cpfloc_heap_bytes{state="in_use"|"retained"} from the minute'
                     prefix = 'cpfloc_heap_bytes{state="%s"} ' % state
                     if line.startswith(prefix):
                         values[state] = float(line[len(prefix):])
+                if line.startswith("cpfloc_heap_trims_total "):  # the heap trimmer (heap_trim_interval_seconds)
+                    values["trims"] = float(line.split()[1])
     except OSError:
         pass
     return values
 heaps = []
-lines = ["| minute | unary req | unary p50 / p99 ms | stream req | stream p50 / p99 ms | load errors | bad (unexpected) | churn | SIGHUPs | RSS MB | heap in use / retained MB |",
-         "|---|---|---|---|---|---|---|---|---|---|---|"]
+lines = ["| minute | unary req | unary p50 / p99 ms | stream req | stream p50 / p99 ms | load errors | bad (unexpected) | churn | SIGHUPs | RSS MB | heap in use / retained MB | heap trims |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
 for m in range(1, minutes + 1):
     d = os.path.join(out, "minute-%d" % m)
     u, s = load(d + "/unary.json"), load(d + "/stream.json")
@@ -133,19 +135,19 @@ for m in range(1, minutes + 1):
         sighups = f.read().strip()
     h = heap(d + "/metrics.txt")
     heaps.append(h)
-    heap_text = "%.1f / %.1f" % (h["in_use"] / 2**20, h["retained"] / 2**20) if len(h) == 2 else "n/a"
+    heap_text = "%.1f / %.1f" % (h["in_use"] / 2**20, h["retained"] / 2**20) if "retained" in h else "n/a"
     churn_text = ", ".join("%s %d" % (k, v) for k, v in sorted(churn.get("churn", {}).items()))
     lat = lambda r: "%.1f / %.1f" % (r.get("latency_ms", {}).get("p50", 0), r.get("latency_ms", {}).get("p99", 0))
-    lines.append("| %d | %s | %s | %s | %s | %s | %d (%d) | %s; reloads %s | %s | %.1f | %s |" % (
+    lines.append("| %d | %s | %s | %s | %s | %s | %d (%d) | %s; reloads %s | %s | %.1f | %s | %s |" % (
         m, u.get("requests", "?"), lat(u), s.get("requests", "?"), lat(s),
         json.dumps(errors) if errors else "0", bad.get("bad_requests", 0), bad_unexpected, churn_text,
-        sum(reload.get("churn", {}).values()), sighups, kb / 1024.0, heap_text))
+        sum(reload.get("churn", {}).values()), sighups, kb / 1024.0, heap_text, "%d" % h["trims"] if "trims" in h else "n/a"))
 growth = None
 heap_growth = "n/a"
 if minutes >= 3:
     base = rss[1]
     growth = 100.0 * (max(rss[2:]) - base) / base
-    if all(len(h) == 2 for h in heaps):
+    if all("in_use" in h and "retained" in h for h in heaps):
         # Reported, not judged: RSS is the bar; the gauge says what any growth is made of.
         in_use = [h["in_use"] for h in heaps]
         retained = [h["retained"] for h in heaps]

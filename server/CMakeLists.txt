@@ -23,6 +23,7 @@ add_library(cpfloc_server STATIC
   descriptor_limit.cc
   connection_listener.cc
   listener_watchdog.cc
+  heap_trimmer.cc
   model_file_watcher.cc
   request_conversion.cc
   stream_prior.cc

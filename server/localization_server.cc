@@ -16,6 +16,7 @@
 #include "cpfloc/transport.h"
 #include "server/connection_listener.h"
 #include "server/descriptor_limit.h"
+#include "server/heap_trimmer.h"
 #include "server/listener_watchdog.h"
 #include "server/localization_service.h"
 #include "server/model_file_watcher.h"
@@ -145,6 +146,10 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
 
   server->file_watcher_ = std::make_unique<ModelFileWatcher>(server->models_.get(), drain_timeout);
   server->watcher_for_poke_ = server->file_watcher_.get();
+  if (config.heap_trim_interval_seconds > 0) {
+    server->heap_trimmer_ = std::make_unique<HeapTrimmer>(
+        std::chrono::milliseconds(static_cast<int64_t>(config.heap_trim_interval_seconds * 1000.0)));
+  }
 
   ServingState state;
   state.models = server->models_.get();
@@ -261,6 +266,10 @@ std::string LocalizationServer::RenderMetrics() const {
     gauges.metrics_accept_errors = metrics->accept_errors();
   }
   gauges.listener_stalled = listener_stalled();
+  if (heap_trimmer_) {
+    gauges.heap_trims = heap_trimmer_->trims();
+    gauges.heap_trim_released_bytes = heap_trimmer_->released_bytes();
+  }
   gauges.models = models_->List();
   return metrics_.Render(gauges);
 }
@@ -298,6 +307,7 @@ Status LocalizationServer::ApplyConfig(const ServerConfig& config) {
       config.max_image_dimension != config_.max_image_dimension ||
       config.max_message_bytes != config_.max_message_bytes ||
       config.retain_freed_memory_mb != config_.retain_freed_memory_mb ||
+      config.heap_trim_interval_seconds != config_.heap_trim_interval_seconds ||
       config.tls != config_.tls ||
       config.localizer_preset != config_.localizer_preset || config.prior != config_.prior ||
       config.admin != config_.admin ||
@@ -329,6 +339,7 @@ void LocalizationServer::Shutdown(std::chrono::milliseconds grace) {
   watchdog_.reset();
   watcher_for_poke_ = nullptr;
   file_watcher_.reset();
+  heap_trimmer_.reset();
   if (admin_grpc_server_) {
     if (auto* health = admin_grpc_server_->GetHealthCheckService()) health->Shutdown();
   }

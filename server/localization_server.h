@@ -36,6 +36,7 @@ class WorkerPool;
 class ConnectionListener;
 class ListenerWatchdog;
 class ModelFileWatcher;
+class HeapTrimmer;
 
 class LocalizationServer {
  public:
@@ -90,6 +91,7 @@ class LocalizationServer {
   std::unique_ptr<ConnectionListener> listener_;  // plaintext; TLS uses gRPC's own listener
   std::unique_ptr<ListenerWatchdog> watchdog_;
   std::unique_ptr<ModelFileWatcher> file_watcher_;
+  std::unique_ptr<HeapTrimmer> heap_trimmer_;  // null when heap_trim_interval_seconds is 0
   std::atomic<ModelFileWatcher*> watcher_for_poke_{nullptr};  // read by the serving listener
   std::atomic<bool> listener_stalled_{false};
   std::unique_ptr<MetricsHttpServer> metrics_server_;

@@ -106,7 +106,7 @@ Status ParseNode(const YAML::Node& root, ServerConfig* config) {
   CPFLOC_RETURN_IF_ERROR(CheckKeys(root, "top level",
                                    {"listen", "metrics_listen", "workers", "queue_limit", "intra_query_threads", "limits",
                                     "shutdown_grace_seconds", "drain_timeout_seconds",
-                                    "listener_stall_seconds", "retain_freed_memory_mb", "tls", "localizer", "models",
+                                    "listener_stall_seconds", "retain_freed_memory_mb", "heap_trim_interval_seconds", "tls", "localizer", "models",
                                     "admin", "auth", "metrics", "reflection"}));
   CPFLOC_RETURN_IF_ERROR(Read(root, "reflection", &config->reflection));
   if (const YAML::Node admin = root["admin"]) {
@@ -146,6 +146,7 @@ Status ParseNode(const YAML::Node& root, ServerConfig* config) {
   CPFLOC_RETURN_IF_ERROR(Read(root, "drain_timeout_seconds", &config->drain_timeout_seconds));
   CPFLOC_RETURN_IF_ERROR(Read(root, "listener_stall_seconds", &config->listener_stall_seconds));
   CPFLOC_RETURN_IF_ERROR(Read(root, "retain_freed_memory_mb", &config->retain_freed_memory_mb));
+  CPFLOC_RETURN_IF_ERROR(Read(root, "heap_trim_interval_seconds", &config->heap_trim_interval_seconds));
   if (const YAML::Node tls = root["tls"]) CPFLOC_RETURN_IF_ERROR(ReadTls(tls, "tls", &config->tls));
   if (const YAML::Node limits = root["limits"]) {
     CPFLOC_RETURN_IF_ERROR(CheckKeys(limits, "limits",
@@ -207,6 +208,7 @@ Status ServerConfig::Validate() const {
   CPFLOC_RETURN_IF_ERROR(InRange("listener_stall_seconds", listener_stall_seconds, 0.5, 600));
   CPFLOC_RETURN_IF_ERROR(InRange("limits.max_connections", max_connections, 0, 1000000));
   CPFLOC_RETURN_IF_ERROR(InRange("retain_freed_memory_mb", retain_freed_memory_mb, 0, 1024));
+  CPFLOC_RETURN_IF_ERROR(InRange("heap_trim_interval_seconds", heap_trim_interval_seconds, 0, 3600));
   CPFLOC_RETURN_IF_ERROR(InRange("limits.max_models", max_models, 1, 100000));
   CPFLOC_RETURN_IF_ERROR(InRange("limits.max_mapped_bytes", static_cast<double>(max_mapped_bytes),
                                  1 << 20, static_cast<double>(uint64_t{1} << 50)));

@@ -93,6 +93,10 @@ struct ServerConfig {
   // Freed memory kept for reuse (util/allocator.h): request buffers of ~1 MB are then not
   // page-faulted in on every call. 0 = the C library's defaults.
   uint32_t retain_freed_memory_mb = 256;
+  // Every this many seconds the freed memory the heap keeps is returned to the kernel
+  // (server/heap_trimmer.h), and the heap has one arena per 8 workers so that a trim reaches all
+  // of it: RSS stays flat once warm. 0 = never trim, glibc's arenas (the behaviour before).
+  double heap_trim_interval_seconds = 10;
   // Models: a repository folder (<root>/<name>/<version>/model.cpfm, latest version served)
   // and / or an explicit list. A name in both is an error.
   std::string model_repository;

@@ -11,6 +11,7 @@
 #include <pthread.h>
 
 #include "server/descriptor_limit.h"
+#include "server/heap_trimmer.h"
 #include "server/localization_server.h"
 #include "util/allocator.h"
 #include "util/escaping_log_formatter.h"
@@ -48,7 +49,7 @@ int main(int argc, char** argv) {
   std::string config_path, listen, metrics_listen, port_file, preset, repository;
   std::vector<std::string> model_flags;
   uint32_t workers = 0, queue_limit = 0, max_features = 0, retain_mb = 0;
-  double grace_seconds = -1;
+  double grace_seconds = -1, heap_trim_seconds = -1;
   bool no_verify = false;
   cpfloc::server::TlsSettings tls;
   cpfloc::server::AdminSettings admin;
@@ -71,6 +72,8 @@ int main(int argc, char** argv) {
   app.add_option("--tls-key", tls.key_file, "PEM private key of --tls-cert");
   app.add_option("--tls-client-ca", tls.client_ca_file, "PEM roots: require client certificates signed by them (mutual TLS)");
   app.add_option("--retain-freed-memory-mb", retain_mb, "Freed memory kept for reuse (0: the C library's default)");
+  app.add_option("--heap-trim-interval-seconds", heap_trim_seconds,
+                 "Return the heap's freed memory to the kernel this often (0: never; default 10)");
   app.add_flag("--no-verify-checksums", no_verify, "Skip the CRC-32C pass when opening models");
   // Security (docs/SECURITY.md).
   app.add_option("--admin-listen", admin.listen,
@@ -105,6 +108,7 @@ int main(int argc, char** argv) {
     if (app.count("--queue-limit") > 0) config.queue_limit = queue_limit;
     if (app.count("--max-features") > 0) config.max_features_per_request = max_features;
     if (app.count("--retain-freed-memory-mb") > 0) config.retain_freed_memory_mb = retain_mb;
+    if (app.count("--heap-trim-interval-seconds") > 0) config.heap_trim_interval_seconds = heap_trim_seconds;
     if (!preset.empty()) config.localizer_preset = preset;
     if (grace_seconds >= 0) config.shutdown_grace_seconds = grace_seconds;
     if (no_verify) config.verify_checksums = false;
@@ -150,6 +154,13 @@ int main(int argc, char** argv) {
   if (const Status retained = cpfloc::RetainFreedMemory(size_t{config->retain_freed_memory_mb} << 20);
       !retained.ok()) {
     return Fail(retained.WithContext("retain_freed_memory_mb"));
+  }
+  // Before any thread starts: arenas made earlier would stay (and keep their own free memory).
+  if (config->heap_trim_interval_seconds > 0) {
+    if (const Status arenas = cpfloc::LimitHeapArenas(cpfloc::server::HeapArenasForWorkers(config->workers));
+        !arenas.ok()) {
+      return Fail(arenas.WithContext("heap_trim_interval_seconds"));
+    }
   }
   auto server = cpfloc::server::LocalizationServer::Start(*config);
   if (!server.ok()) return Fail(server.status());

@@ -135,6 +135,12 @@ std::string ServerMetrics::Render(const ServerGauges& gauges) const {
            "# TYPE cpfloc_heap_bytes gauge\n"
         << "cpfloc_heap_bytes{state=\"in_use\"} " << heap.in_use_bytes << "\n"
         << "cpfloc_heap_bytes{state=\"retained\"} " << heap.retained_bytes << "\n";
+    out << "# HELP cpfloc_heap_trims_total Returns of the heap's freed memory to the kernel (heap_trim_interval_seconds).\n"
+           "# TYPE cpfloc_heap_trims_total counter\n"
+        << "cpfloc_heap_trims_total " << gauges.heap_trims << "\n"
+        << "# HELP cpfloc_heap_trim_released_bytes_total Resident bytes those trims returned.\n"
+           "# TYPE cpfloc_heap_trim_released_bytes_total counter\n"
+        << "cpfloc_heap_trim_released_bytes_total " << gauges.heap_trim_released_bytes << "\n";
   }
   return out.str();
 }

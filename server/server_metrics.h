@@ -25,6 +25,9 @@ struct ServerGauges {
   uint64_t grpc_accept_errors = 0;
   uint64_t metrics_accept_errors = 0;
   bool listener_stalled = false;
+  // The heap trimmer (server/heap_trimmer.h): trims run and the resident bytes they returned.
+  uint64_t heap_trims = 0;
+  uint64_t heap_trim_released_bytes = 0;
   std::vector<ModelStatusInfo> models;
 };
 

@@ -42,6 +42,33 @@ Status RetainFreedMemory(size_t retain_bytes) {
 #endif
 }
 
+Status LimitHeapArenas(size_t arenas) {
+  if (arenas == 0) return Status::Ok();
+  constexpr size_t kMaxArenas = 1024;
+  if (arenas > kMaxArenas) {
+    return InvalidArgumentError("heap arenas is " + std::to_string(arenas) + "; the limit is " +
+                                std::to_string(kMaxArenas));
+  }
+#if defined(__SANITIZE_ADDRESS__) || CPFLOC_HAS_ADDRESS_SANITIZER
+  return Status::Ok();  // not glibc's allocator (see RetainFreedMemory)
+#elif defined(__GLIBC__)
+  if (mallopt(M_ARENA_MAX, static_cast<int>(arenas)) != 1) return InternalError("mallopt refused M_ARENA_MAX");
+  return Status::Ok();
+#else
+  return InternalError("LimitHeapArenas needs glibc's mallopt");
+#endif
+}
+
+bool ReleaseFreedMemory() {
+#if defined(__SANITIZE_ADDRESS__) || CPFLOC_HAS_ADDRESS_SANITIZER
+  return false;
+#elif defined(__GLIBC__)
+  return malloc_trim(0) == 1;
+#else
+  return false;
+#endif
+}
+
 HeapUsage CurrentHeapUsage() {
   HeapUsage usage;
 #if defined(__SANITIZE_ADDRESS__) || CPFLOC_HAS_ADDRESS_SANITIZER

@@ -17,6 +17,19 @@ namespace cpfloc {
 // refuses (or on a C library without mallopt).
 Status RetainFreedMemory(size_t retain_bytes);
 
+// Caps glibc's arenas (M_ARENA_MAX; 0 leaves its default of 8 per core). Each arena keeps its
+// own freed memory, and ReleaseFreedMemory cannot return the top of an arena other than the
+// main one (glibc's malloc_trim only trims the main heap's top; the tops of the others shrink
+// only past M_TRIM_THRESHOLD at a free). Call it before starting threads: arenas already made
+// stay. Internal when mallopt refuses (or without glibc); a no-op under AddressSanitizer.
+Status LimitHeapArenas(size_t arenas);
+
+// Returns the freed memory of every arena to the kernel (glibc's malloc_trim(0): the main
+// heap's top is shrunk, free chunks of every arena are given back page by page). The chunks stay
+// free for malloc (mallinfo2 still counts them as retained); touching them again page-faults.
+// False when nothing was returned or without glibc.
+bool ReleaseFreedMemory();
+
 // The C library heap as mallinfo2 sees it (all arenas): bytes handed out to the program
 // (`in_use`: a leak grows this) versus bytes freed but kept by the allocator (`retained`: the
 // RetainFreedMemory policy grows this). `available` is false without glibc's mallinfo2 or when

@@ -1,7 +1,7 @@
 cpfloc_add_test(server_tests
   SOURCES castle_models.cc grpc_test_client.cc server_config_test.cc model_manager_test.cc
           server_test.cc server_process_test.cc access_control_test.cc model_roots_test.cc
-          security_test.cc connection_listener_test.cc ${PROJECT_SOURCE_DIR}/tests/client/child_process.cc
+          security_test.cc connection_listener_test.cc heap_trimmer_test.cc ${PROJECT_SOURCE_DIR}/tests/client/child_process.cc
   LIBS cpfloc_server cpfloc_build cpfloc_features)
 # The SIGTERM and security tests run the real binaries as child processes; python_client also
 # runs the cpfloc tool (so a suite-only build, scripts/sanitize.sh, makes it too).

@@ -75,6 +75,12 @@ TEST(ServerConfig, ErrorsNameTheKey) {
   ASSERT_FALSE(retain.ok());
   EXPECT_NE(retain.status().message().find("retain_freed_memory_mb is 4096"), std::string::npos)
       << retain.status().message();
+  auto trim = ParseServerConfig("heap_trim_interval_seconds: 7200\n", "c.yaml");
+  ASSERT_FALSE(trim.ok());
+  EXPECT_NE(trim.status().message().find("heap_trim_interval_seconds is 7200"), std::string::npos)
+      << trim.status().message();
+  EXPECT_EQ(ParseServerConfig("listen: a:1\n", "c.yaml")->heap_trim_interval_seconds, 10.0);
+  EXPECT_EQ(ParseServerConfig("listen: a:1\nheap_trim_interval_seconds: 0\n", "c.yaml")->heap_trim_interval_seconds, 0.0);
   auto half_tls = ParseServerConfig("tls: {key_file: k.pem}\n", "c.yaml");
   ASSERT_FALSE(half_tls.ok());
   EXPECT_NE(half_tls.status().message().find("tls.cert_file is missing"), std::string::npos);
