@@ -164,6 +164,17 @@ void ConnectionListener::Stop() {
   }
 }
 
+size_t ConnectionListener::ShutdownConnections() {
+  if (thread_.joinable()) return 0;  // the accept loop owns handed_over_ until Stop()
+  size_t ended = 0;
+  for (const auto& [fd, inode] : handed_over_) {
+    // The same socket still (gRPC may have closed it and the number been reused).
+    if (SocketInode(fd) == inode && ::shutdown(fd, SHUT_RDWR) == 0) ++ended;
+  }
+  handed_over_.clear();
+  return ended;
+}
+
 ConnectionListener::~ConnectionListener() { Stop(); }
 
 }  // namespace cpfloc::server

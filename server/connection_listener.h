@@ -34,6 +34,11 @@ class ConnectionListener {
   void Start(grpc::Server* server);
   // Stops accepting and closes the listening socket; connections already handed over stay.
   void Stop();
+  // After Stop(): ends the connections handed over that gRPC still has open (shutdown(2) both
+  // ways; gRPC closes the descriptors). Their clients see the connection end: calls in transit
+  // fail UNAVAILABLE, later ones reconnect and are refused. The drain's last step (see
+  // LocalizationServer::Shutdown). Returns the connections ended.
+  size_t ShutdownConnections();
 
   const std::string& address() const { return address_; }
   int listening_fd() const { return fd_; }

@@ -350,25 +350,43 @@ void LocalizationServer::Shutdown(std::chrono::milliseconds grace) {
     const auto deadline = std::chrono::steady_clock::now() + grace;
     if (localization_service_) {
       localization_service_->BeginDrain();
-      // Until the calls computing are done and calls have stopped arriving for a moment (each
-      // arrival is answered UNAVAILABLE at once).
-      constexpr auto kQuiet = std::chrono::milliseconds(500);
-      for (auto now = std::chrono::steady_clock::now(); now < deadline; now = std::chrono::steady_clock::now()) {
-        if (localization_service_->active_calls() == 0 && now - localization_service_->last_arrival() >= kQuiet) break;
+      // Until the calls computing are done (within the grace)...
+      auto now = std::chrono::steady_clock::now();
+      for (; now < deadline && localization_service_->active_calls() > 0; now = std::chrono::steady_clock::now()) {
         std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      }
+      // ...then until calls stop arriving (each is answered UNAVAILABLE at once), for at most
+      // kQuiet: clients that keep calling do not hold the stop. At least kSettle, so that the
+      // last answers are written before the connections end.
+      constexpr auto kQuiet = std::chrono::milliseconds(500);
+      constexpr auto kSettle = std::chrono::milliseconds(100);
+      const auto drained = now;
+      while (now < std::min(deadline, drained + kQuiet) &&
+             (now - drained < kSettle || now - localization_service_->last_arrival() < kQuiet)) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+        now = std::chrono::steady_clock::now();
       }
       if (localization_service_->active_calls() > 0) {
         spdlog::warn("shutting down: {} call(s) still in flight after the grace period are cancelled",
                      localization_service_->active_calls());
       }
     }
-    if (listener_) listener_->Stop();
-    // Calls still arriving (a request's bytes in transit as SIGTERM landed) get a moment to
-    // reach the handler, which answers UNAVAILABLE; cancelling them at once answered CANCELLED.
-    // gRPC returns as soon as they are done.
-    const auto remaining = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    // Clients learn that the server goes away from the connection ending, not from gRPC's
+    // shutdown: gRPC (1.51, and still grpc/grpc#41785) fails a call that arrives after its
+    // shutdown began but before the client saw its GOAWAY with CANCELLED, which clients do not
+    // retry. A client whose connection ends sees UNAVAILABLE and retries elsewhere or later.
+    // (The TLS port has gRPC's own listener: its connections end with gRPC's shutdown.)
+    if (listener_) {
+      listener_->Stop();
+      const size_t ended = listener_->ShutdownConnections();
+      spdlog::debug("shutting down: {} connection(s) ended", ended);
+    }
+    // Then gRPC waits for the calls it still has (none computing, unless the grace ran out:
+    // those are cancelled at once).
+    const bool work_left = localization_service_ && localization_service_->active_calls() > 0;
+    constexpr auto kAnswerInTransit = std::chrono::milliseconds(1000);
     grpc_server_->Shutdown(std::chrono::system_clock::now() +
-                           std::clamp(remaining, std::chrono::milliseconds(0), std::chrono::milliseconds(1000)));
+                           (work_left ? std::chrono::milliseconds(0) : kAnswerInTransit));
   }
   // Admin calls (a load or reload) finish or are cancelled at once: the process is stopping.
   if (admin_grpc_server_) admin_grpc_server_->Shutdown(std::chrono::system_clock::now());

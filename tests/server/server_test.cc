@@ -11,6 +11,7 @@
 #include <fstream>
 #include <atomic>
 #include <condition_variable>
+#include <map>
 #include <mutex>
 #include <thread>
 
@@ -790,6 +791,56 @@ TEST_F(ServerTest, DrainAnswersUnavailableAndStopsOnceTheWorkIsDone) {
   EXPECT_GT(completed, 0u);
   // Done once the queue was: far inside the 60 s grace that the idle stream used to hold it for.
   EXPECT_LT(shutdown_seconds, 30.0);
+}
+
+// Issue 13 item 5: calls that keep arriving while the server stops (clients on loopback calling
+// back to back, through SIGTERM's drain and gRPC's own shutdown) are answered UNAVAILABLE, which
+// clients retry; none is CANCELLED. Bounded: 6 servers, each stopped after its first answers.
+TEST(ServerShutdown, CallsArrivingAsItStopsGetUnavailableNeverCancelled) {
+  std::map<grpc::StatusCode, size_t> codes;
+  std::string other;
+  for (int round = 0; round < 6; ++round) {
+    ServerConfig config;
+    config.listen_address = "127.0.0.1:0";
+    config.workers = 1;
+    auto server = LocalizationServer::Start(config);
+    ASSERT_TRUE(server.ok()) << server.status().ToString();
+    std::atomic<bool> stop{false};
+    std::atomic<size_t> answered{0};
+    std::mutex mutex;
+    std::vector<std::thread> clients;
+    for (int c = 0; c < 4; ++c) {
+      clients.emplace_back([&, address = (*server)->address()] {
+        auto stub = v1::Localization::NewStub(testing::Connect(address));
+        v1::LocalizeRequest request;
+        request.set_model("absent");  // NOT_FOUND at once while serving
+        while (!stop.load()) {
+          grpc::ClientContext context;
+          context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+          v1::LocalizeResponse response;
+          const grpc::Status status = stub->Localize(&context, request, &response);
+          ++answered;
+          std::lock_guard lock(mutex);
+          ++codes[status.error_code()];
+          if (status.error_code() != grpc::StatusCode::NOT_FOUND && status.error_code() != grpc::StatusCode::UNAVAILABLE) {
+            other = std::to_string(status.error_code()) + " " + status.error_message();
+          }
+        }
+      });
+    }
+    for (int i = 0; i < 2000 && answered.load() < 20; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    (*server)->Shutdown(std::chrono::seconds(2));
+    stop = true;
+    for (std::thread& client : clients) client.join();
+  }
+  size_t unexpected = 0;
+  for (const auto& [code, count] : codes) {
+    if (code != grpc::StatusCode::NOT_FOUND && code != grpc::StatusCode::UNAVAILABLE) unexpected += count;
+  }
+  // Only NOT_FOUND (served) and UNAVAILABLE (stopping); before the fix 4-8 were CANCELLED.
+  EXPECT_EQ(unexpected, 0u) << "CANCELLED: " << codes[grpc::StatusCode::CANCELLED] << "; last: " << other;
+  EXPECT_GT(codes[grpc::StatusCode::UNAVAILABLE], 0u);
+  EXPECT_GT(codes[grpc::StatusCode::NOT_FOUND], 0u);
 }
 
 // Issue 13 (faults): a served model file written in place (not replaced by a rename) is refused
