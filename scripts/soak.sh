@@ -6,7 +6,8 @@
 # unload / load / reload cycles of a second model "churn", a SIGHUP every 0.5 s, and bad requests
 # (garbage bytes, bad fields, absurd distortion, unknown models; unary and as stream frames) at
 # 5 per second. Reported per minute: requests by status, p50 / p99 of both loads, the server's
-# RSS and the heap gauge (mallinfo2: bytes in use vs. freed bytes the allocator retains);
+# RSS, the heap gauge (mallinfo2: bytes in use vs. freed bytes the allocator retains) and the
+# heap trimmer's trims so far (heap_trim_interval_seconds);
 # then the verdict: unexpected failures (any error of the two loads, any bad request not
 # answered with its expected status) must be 0 and the RSS growth after minute 2 at most 5 %.
 # Output: out/soak/report.md and out/soak/minute-*/ (the raw JSON; CPFLOC_SOAK_OUT=DIR elsewhere).
