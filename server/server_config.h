@@ -95,7 +95,8 @@ struct ServerConfig {
   uint32_t retain_freed_memory_mb = 256;
   // Every this many seconds the freed memory the heap keeps is returned to the kernel
   // (server/heap_trimmer.h), and the heap has one arena per 8 workers so that a trim reaches all
-  // of it: RSS stays flat once warm. 0 = never trim, glibc's arenas (the behaviour before).
+  // of it: RSS no longer grows (it swings by the working set; RELIABILITY.md "Soak", run D).
+  // 0 = never trim, glibc's arenas (the behaviour before).
   double heap_trim_interval_seconds = 10;
   // Models: a repository folder (<root>/<name>/<version>/model.cpfm, latest version served)
   // and / or an explicit list. A name in both is an error.
