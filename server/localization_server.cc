@@ -16,6 +16,7 @@
 #include "cpfloc/transport.h"
 #include "server/connection_listener.h"
 #include "server/descriptor_limit.h"
+#include "server/heap_trimmer.h"
 #include "server/listener_watchdog.h"
 #include "server/localization_service.h"
 #include "server/model_file_watcher.h"
@@ -145,6 +146,10 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
 
   server->file_watcher_ = std::make_unique<ModelFileWatcher>(server->models_.get(), drain_timeout);
   server->watcher_for_poke_ = server->file_watcher_.get();
+  if (config.heap_trim_interval_seconds > 0) {
+    server->heap_trimmer_ = std::make_unique<HeapTrimmer>(
+        std::chrono::milliseconds(static_cast<int64_t>(config.heap_trim_interval_seconds * 1000.0)));
+  }
 
   ServingState state;
   state.models = server->models_.get();
@@ -261,6 +266,10 @@ std::string LocalizationServer::RenderMetrics() const {
     gauges.metrics_accept_errors = metrics->accept_errors();
   }
   gauges.listener_stalled = listener_stalled();
+  if (heap_trimmer_) {
+    gauges.heap_trims = heap_trimmer_->trims();
+    gauges.heap_trim_released_bytes = heap_trimmer_->released_bytes();
+  }
   gauges.models = models_->List();
   return metrics_.Render(gauges);
 }
@@ -298,6 +307,7 @@ Status LocalizationServer::ApplyConfig(const ServerConfig& config) {
       config.max_image_dimension != config_.max_image_dimension ||
       config.max_message_bytes != config_.max_message_bytes ||
       config.retain_freed_memory_mb != config_.retain_freed_memory_mb ||
+      config.heap_trim_interval_seconds != config_.heap_trim_interval_seconds ||
       config.tls != config_.tls ||
       config.localizer_preset != config_.localizer_preset || config.prior != config_.prior ||
       config.admin != config_.admin ||
@@ -329,6 +339,7 @@ void LocalizationServer::Shutdown(std::chrono::milliseconds grace) {
   watchdog_.reset();
   watcher_for_poke_ = nullptr;
   file_watcher_.reset();
+  heap_trimmer_.reset();
   if (admin_grpc_server_) {
     if (auto* health = admin_grpc_server_->GetHealthCheckService()) health->Shutdown();
   }
@@ -339,25 +350,43 @@ void LocalizationServer::Shutdown(std::chrono::milliseconds grace) {
     const auto deadline = std::chrono::steady_clock::now() + grace;
     if (localization_service_) {
       localization_service_->BeginDrain();
-      // Until the calls computing are done and calls have stopped arriving for a moment (each
-      // arrival is answered UNAVAILABLE at once).
-      constexpr auto kQuiet = std::chrono::milliseconds(500);
-      for (auto now = std::chrono::steady_clock::now(); now < deadline; now = std::chrono::steady_clock::now()) {
-        if (localization_service_->active_calls() == 0 && now - localization_service_->last_arrival() >= kQuiet) break;
+      // Until the calls computing are done (within the grace)...
+      auto now = std::chrono::steady_clock::now();
+      for (; now < deadline && localization_service_->active_calls() > 0; now = std::chrono::steady_clock::now()) {
         std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      }
+      // ...then until calls stop arriving (each is answered UNAVAILABLE at once), for at most
+      // kQuiet: clients that keep calling do not hold the stop. At least kSettle, so that the
+      // last answers are written before the connections end.
+      constexpr auto kQuiet = std::chrono::milliseconds(500);
+      constexpr auto kSettle = std::chrono::milliseconds(100);
+      const auto drained = now;
+      while (now < std::min(deadline, drained + kQuiet) &&
+             (now - drained < kSettle || now - localization_service_->last_arrival() < kQuiet)) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+        now = std::chrono::steady_clock::now();
       }
       if (localization_service_->active_calls() > 0) {
         spdlog::warn("shutting down: {} call(s) still in flight after the grace period are cancelled",
                      localization_service_->active_calls());
       }
     }
-    if (listener_) listener_->Stop();
-    // Calls still arriving (a request's bytes in transit as SIGTERM landed) get a moment to
-    // reach the handler, which answers UNAVAILABLE; cancelling them at once answered CANCELLED.
-    // gRPC returns as soon as they are done.
-    const auto remaining = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    // Clients learn that the server goes away from the connection ending, not from gRPC's
+    // shutdown: gRPC (1.51, and still grpc/grpc#41785) fails a call that arrives after its
+    // shutdown began but before the client saw its GOAWAY with CANCELLED, which clients do not
+    // retry. A client whose connection ends sees UNAVAILABLE and retries elsewhere or later.
+    // (The TLS port has gRPC's own listener: its connections end with gRPC's shutdown.)
+    if (listener_) {
+      listener_->Stop();
+      const size_t ended = listener_->ShutdownConnections();
+      spdlog::debug("shutting down: {} connection(s) ended", ended);
+    }
+    // Then gRPC waits for the calls it still has (none computing, unless the grace ran out:
+    // those are cancelled at once).
+    const bool work_left = localization_service_ && localization_service_->active_calls() > 0;
+    constexpr auto kAnswerInTransit = std::chrono::milliseconds(1000);
     grpc_server_->Shutdown(std::chrono::system_clock::now() +
-                           std::clamp(remaining, std::chrono::milliseconds(0), std::chrono::milliseconds(1000)));
+                           (work_left ? std::chrono::milliseconds(0) : kAnswerInTransit));
   }
   // Admin calls (a load or reload) finish or are cancelled at once: the process is stopping.
   if (admin_grpc_server_) admin_grpc_server_->Shutdown(std::chrono::system_clock::now());
