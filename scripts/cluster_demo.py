@@ -621,6 +621,13 @@ def main():
                           "total %.2f ms (2 cores: at most %.0f req/s)" % (
                               label, n.replace("_", " "), parts["replicas"], parts["proxy"], parts["client"],
                               sum(parts.values()), 2000.0 / sum(parts.values())))
+                # One replica is bound by its one worker (one core); two share both cores with the
+                # proxy and the client: the most 2 replicas / 1 these CPU costs allow on 2 cores.
+                one = med[key + "cpu_ms_per_request_one_replica"]["replicas"]
+                two = sum(med[key + "cpu_ms_per_request_two_replicas"].values())
+                med[key + "cpu_ceiling_scaling"] = min(2.0, 2.0 * one / two)
+                print("CPU ceiling of 2 replicas / 1 on 2 cores, %s: x%.2f (2 x %.2f ms / %.2f ms)" % (
+                    label, med[key + "cpu_ceiling_scaling"], one, two))
             figures["medians"] = med
         if args.report:
             with open(args.report, "w") as f:
