@@ -38,10 +38,10 @@ drain_timeout_seconds: 30
 # mapped and page-faulted in anew: +2.2 ms per castle request on a VM (docs/SERVER.md).
 retain_freed_memory_mb: 256
 
-# Seconds between returns of the heap's freed memory to the kernel (off the request path), so
-# that RSS does not grow with fragmentation; the heap then has one arena per 8 workers, which a
-# trim reaches whole. Between trims freed buffers are reused; after one, each thread's next request
-# page-faults its buffers in once. 0: never trim and glibc's arenas (RSS then grows with
+# Seconds between checks (off the request path) that return the heap's freed memory beyond
+# retain_freed_memory_mb to the kernel, so that RSS does not grow with fragmentation; the heap
+# then has one arena per 8 workers, which a trim reaches whole. Below the budget freed buffers
+# are reused. 0: never trim and glibc's arenas (RSS then grows with
 # fragmentation: +24-32 % over a 30-minute soak, docs/RELIABILITY.md).
 heap_trim_interval_seconds: 10
 

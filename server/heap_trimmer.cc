@@ -1,11 +1,17 @@
 #include "server/heap_trimmer.h"
 
+#include <algorithm>
+
 #include "server/server_metrics.h"
 #include "util/allocator.h"
 
 namespace cpfloc::server {
 
 size_t HeapArenasForWorkers(size_t workers) { return 1 + workers / 8; }
+
+size_t TrimAboveBytes(uint32_t retain_freed_memory_mb) {
+  return std::max(size_t{1} << 20, static_cast<size_t>(retain_freed_memory_mb) << 20);
+}
 
 HeapTrimmer::HeapTrimmer(std::chrono::milliseconds interval, size_t min_retained_bytes)
     : interval_(interval), min_retained_bytes_(min_retained_bytes) {

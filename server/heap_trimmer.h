@@ -1,5 +1,6 @@
 // Bounds the freed memory the C library keeps, off the request path: every `interval` a thread
-// returns the heap's free pages to the kernel (util/allocator.h ReleaseFreedMemory). Between two
+// returns the heap's free pages to the kernel (util/allocator.h ReleaseFreedMemory) once more
+// than `min_retained_bytes` of them are kept. Between two
 // trims freed request buffers stay mapped for reuse (retain_freed_memory_mb), so a call does not
 // page-fault its ~1 MB buffers in again; after a trim the next calls of each thread do, once.
 // Without it glibc keeps every freed page it ever had: the soak's RSS grew 24-32 % in 30
@@ -19,6 +20,11 @@ namespace cpfloc::server {
 // the top of the main arena only, so with one arena a trim returns everything; a shared arena's
 // lock is taken a few times per request (small blocks come from per-thread caches).
 size_t HeapArenasForWorkers(size_t workers);
+
+// The freed bytes the heap may keep before the server's trimmer returns them: the retention
+// budget (retain_freed_memory_mb), at least 1 MB. Trimming below the budget gives back buffers
+// the next requests fault in again (the soak's RSS then swings ~20 MB with the trim cycle).
+size_t TrimAboveBytes(uint32_t retain_freed_memory_mb);
 
 class HeapTrimmer {
  public:

@@ -148,7 +148,8 @@ StatusOr<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(const Se
   server->watcher_for_poke_ = server->file_watcher_.get();
   if (config.heap_trim_interval_seconds > 0) {
     server->heap_trimmer_ = std::make_unique<HeapTrimmer>(
-        std::chrono::milliseconds(static_cast<int64_t>(config.heap_trim_interval_seconds * 1000.0)));
+        std::chrono::milliseconds(static_cast<int64_t>(config.heap_trim_interval_seconds * 1000.0)),
+        TrimAboveBytes(config.retain_freed_memory_mb));
   }
 
   ServingState state;

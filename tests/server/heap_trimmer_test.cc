@@ -76,6 +76,18 @@ TEST(HeapTrimmer, ArenasOnePerEightWorkers) {
   EXPECT_EQ(HeapArenasForWorkers(256), 33u);
 }
 
+TEST(HeapTrimmer, TrimsOnlyAboveTheRetentionBudget) {
+  EXPECT_EQ(TrimAboveBytes(0), size_t{1} << 20);
+  EXPECT_EQ(TrimAboveBytes(1), size_t{1} << 20);
+  EXPECT_EQ(TrimAboveBytes(256), size_t{256} << 20);
+  if (!HasGlibcHeap()) GTEST_SKIP() << "not glibc's heap (AddressSanitizer?): nothing to trim";
+  // A test process keeps far less than 64 GB of freed heap: a trimmer with that budget never
+  // trims, however often it looks.
+  HeapTrimmer trimmer(std::chrono::milliseconds(5), size_t{64} << 30);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  EXPECT_EQ(trimmer.trims(), 0u);
+}
+
 TEST(HeapTrimmerDeathTest, ReturnsMemoryFreedOnSeveralThreadsWithTheServersArenas) {
   if (!HasGlibcHeap()) GTEST_SKIP() << "not glibc's heap (AddressSanitizer?): nothing to trim";
   GTEST_FLAG_SET(death_test_style, "threadsafe");
