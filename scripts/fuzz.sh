@@ -77,9 +77,12 @@ run_target() {
   cov=$(echo "$last" | grep -o 'cov: [0-9]*' | grep -o '[0-9]*' || true)
   ft=$(echo "$last" | grep -o 'ft: [0-9]*' | grep -o '[0-9]*' || true)
   corp=$(echo "$last" | grep -o 'corp: [0-9]*' | grep -o '[0-9]*' || true)
-  found=$(find "$crashes" -type f | wc -l)
-  printf '%-18s rc=%-3s runs=%-10s exec/s=%-7s cov=%-6s ft=%-7s corpus=%-6s crashes=%s\n' \
-    "$t" "$rc" "${runs:-?}" "${speed:-?}" "${cov:-?}" "${ft:-?}" "${corp:-?}" "$found" > "$out/$t.summary"
+  # slow-unit-* are inputs slower than libFuzzer's -report_slow_units (10 s), kept to look at:
+  # not failures. Everything else (crash-, leak-, timeout-, oom-) is one.
+  found=$(find "$crashes" -type f ! -name 'slow-unit-*' | wc -l)
+  slow=$(find "$crashes" -type f -name 'slow-unit-*' | wc -l)
+  printf '%-18s rc=%-3s runs=%-10s exec/s=%-7s cov=%-6s ft=%-7s corpus=%-6s crashes=%s slow=%s\n' \
+    "$t" "$rc" "${runs:-?}" "${speed:-?}" "${cov:-?}" "${ft:-?}" "${corp:-?}" "$found" "$slow" > "$out/$t.summary"
   cat "$out/$t.summary"
 }
 # CPFLOC_FUZZ_PARALLEL targets at a time (default 1: the other core stays free for others).
