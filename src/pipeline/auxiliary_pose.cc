@@ -72,6 +72,7 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
   p4pf.min_focal = focal_range.first;
   p4pf.max_focal = focal_range.second;
   ransac.num_hypotheses_to_keep = options.principal_focal_length ? options.pfl_num_hypotheses : 1;
+  ransac.keep_best_hypothesis_per_sample = options.pfl_one_hypothesis_per_sample;
   if (options.principal_focal_length) {
     ransac.min_iterations = std::max<size_t>(
         ransac.min_iterations,

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "filtering/cascade_diagnostics.h"
+#include "geometry/camera_pose.h"
 
 namespace cpfloc {
 
@@ -19,6 +20,10 @@ struct PoseDiagnostics {
   double principal_focal_length = 0;      // step 9: f (the PFL focal, or the known one)
   std::vector<double> pfl_hypothesis_focals;     // step 9: the hypotheses behind the PFL choice
   std::vector<size_t> pfl_hypothesis_inliers;
+  // Step 9 ran a second time on its selection undistorted with the first pass's f (unknown
+  // focal, the request's distortion, PoseStageOptions::pfl_undistort_selection) and that pass's
+  // pose is the auxiliary pose.
+  bool auxiliary_undistorted = false;
   size_t num_geometry_filtered = 0;       // step 10: pool matches within theta of the aux pose
   size_t final_iterations = 0;
   size_t final_lo_runs = 0;               // step 11: LO-RANSAC refinements
@@ -37,6 +42,27 @@ struct PoseDiagnostics {
   double final_pose_ms = 0;
   double refinement_ms = 0;
   double total_ms = 0;
+};
+
+// Diagnostics only (LocalizerOptions::record_pose_trace, off by default): what the pose stages
+// computed on the way, so that a pose error can be traced to its stage (for instance the final
+// P3P re-run with another focal on the same matches: tests/pipeline/paper_focal_diagnosis_test.cc).
+// Poses are in the model's local frame, X_local = X_world - local_origin.
+struct PoseStageTrace {
+  bool recorded = false;
+  Eigen::Vector3d local_origin = Eigen::Vector3d::Zero();
+  CameraPose auxiliary_cam_from_local;               // step 9's pose (with focal f)
+  std::vector<CameraPose> pfl_hypothesis_poses;      // parallel to PoseDiagnostics' PFL focals
+  // Step 9's (first pass's) input: the QSR selection, keypoints centred (not undistorted when
+  // the focal is unknown) in pixels, points in the local frame.
+  std::vector<Eigen::Vector2d> auxiliary_points2d;
+  std::vector<Eigen::Vector3d> auxiliary_points3d;
+  std::vector<uint32_t> auxiliary_keypoint_ids;
+  // Step 11's input: the geometry-filtered matches, keypoints centred (and undistorted with f
+  // when the request carries a distortion) in pixels, points in the local frame.
+  std::vector<Eigen::Vector2d> final_points2d;
+  std::vector<Eigen::Vector3d> final_points3d;
+  std::vector<uint32_t> final_keypoint_ids;
 };
 
 // What a pose prior did (issue 15); all false / 0 for a query without one.
@@ -70,6 +96,7 @@ struct LocalizationResult {
   CascadeDiagnostics cascade;
   PoseDiagnostics pose;
   PriorDiagnostics prior;
+  PoseStageTrace pose_trace;  // empty unless LocalizerOptions::record_pose_trace
 };
 
 }  // namespace cpfloc

@@ -333,13 +333,37 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
   std::optional<double> known_focal;
   if (camera) known_focal = camera->mean_focal();
   const double max_dimension = std::max(query.image_width, query.image_height);
-  CPFLOC_ASSIGN_OR_RETURN(const AuxiliaryPose aux,
+  CPFLOC_ASSIGN_OR_RETURN(AuxiliaryPose aux,
                           EstimateAuxiliaryPose(scratch.points2d, scratch.points3d,
                                                 scratch.keypoint_ids, known_focal, max_dimension,
                                                 po, constraint));
   result.pose.auxiliary_iterations = aux.iterations;
   result.pose.auxiliary_lo_runs = aux.lo_runs;
   if (!aux.success) return fail(aux.failure_reason);
+  PoseStageTrace& trace = result.pose_trace;
+  if (options.record_pose_trace) {
+    trace.auxiliary_points2d = scratch.points2d;
+    trace.auxiliary_points3d = scratch.points3d;
+    trace.auxiliary_keypoint_ids = scratch.keypoint_ids;
+  }
+  // Unknown focal with the request's distortion: P4Pf fits a pinhole, so step 9 runs again on
+  // its selection undistorted with the first pass's f (the distortion acts on coordinates
+  // divided by f; an f a few % off moves them by a few % of the distortion: second order).
+  const bool distorted = !camera && request_camera && request_camera->has_distortion() &&
+                         options.principal_point == UnknownFocalPrincipalPoint::kFromIntrinsics;
+  if (distorted && po.pfl_undistort_selection) {
+    CPFLOC_RETURN_IF_ERROR(UndistortWithEstimatedFocal(query, aux.focal, scratch));
+    GatherCorrespondences(cascade, cascade.selection, points, scratch.centred_keypoints,
+                          &scratch.points2d, &scratch.points3d, &scratch.keypoint_ids);
+    CPFLOC_ASSIGN_OR_RETURN(AuxiliaryPose undistorted,
+                            EstimateAuxiliaryPose(scratch.points2d, scratch.points3d,
+                                                  scratch.keypoint_ids, known_focal, max_dimension,
+                                                  po, constraint));
+    result.pose.auxiliary_undistorted = undistorted.success;
+    // A second pass that finds nothing keeps the first (its pose is on the distorted keypoints,
+    // as without the second pass).
+    if (undistorted.success) aux = std::move(undistorted);
+  }
   result.pose.auxiliary_inliers = aux.num_inliers;
   for (const auto& h : aux.hypotheses) {
     result.pose.pfl_hypothesis_focals.push_back(h.focal);
@@ -347,6 +371,12 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
   }
   const double focal = aux.focal;
   result.pose.principal_focal_length = focal;
+  if (options.record_pose_trace) {
+    trace.recorded = true;
+    trace.local_origin = Eigen::Vector3d(points.origin[0], points.origin[1], points.origin[2]);
+    trace.auxiliary_cam_from_local = aux.cam_from_local;
+    for (const auto& h : aux.hypotheses) trace.pfl_hypothesis_poses.push_back(h.cam_from_world);
+  }
   result.pose.auxiliary_pose_ms = step.ElapsedMs();
 
   // With an unknown focal but a known principal point and distortion, the keypoints can be
@@ -375,6 +405,11 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
     scratch.points2d.push_back(scratch.pool2d[k]);
     scratch.points3d.push_back(scratch.pool3d[k]);
     scratch.keypoint_ids.push_back(scratch.pool_keypoint_ids[k]);
+  }
+  if (options.record_pose_trace) {
+    trace.final_points2d = scratch.points2d;
+    trace.final_points3d = scratch.points3d;
+    trace.final_keypoint_ids = scratch.keypoint_ids;
   }
   CPFLOC_ASSIGN_OR_RETURN(FinalPose final_pose,
                           EstimateFinalPose(scratch.points2d, scratch.points3d,

@@ -141,6 +141,8 @@ LocalizerOptions LocalizerOptions::PaperPreset() {
   options.pose.msac_scoring = false;
   options.pose.deduplicate_hypotheses = false;
   options.pose.pfl_lower_median = true;
+  options.pose.pfl_one_hypothesis_per_sample = true;
+  options.pose.pfl_undistort_selection = true;
   options.pose.refine_final_pose = false;
   options.pose.local_optimization = false;
   options.coarse_probes = kPaperCoarseProbes;

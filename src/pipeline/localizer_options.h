@@ -37,6 +37,16 @@ struct PoseStageOptions {
   // Deviation (paper silent): for an even count of PFL hypotheses, true takes the lower of the
   // two middle focals (the authors' code); false (ours) the middle one with more inliers.
   bool pfl_lower_median = false;
+  // Deviation (paper: "the top-10 pose hypotheses"): false (ours) makes every P4Pf solution a
+  // PFL candidate; true only each RANSAC sample's best solution (the authors' code).
+  bool pfl_one_hypothesis_per_sample = false;
+  // The paper knows no distortion. With an unknown focal and the request's distortion, P4Pf's
+  // pinhole fit on distorted keypoints biases f (south_building, k = -0.02: -0.36 % median over
+  // its queries). true runs step 9 a second time on its selection undistorted with the first
+  // pass's f: the `paper` preset, which has no refinement to remove the bias. false (ours): one
+  // pass; our refinement re-estimates f on undistorted keypoints, and a second pass measured no
+  // better with it (docs/BENCHMARKS.md, "Paper preset, unknown focal").
+  bool pfl_undistort_selection = false;
   // Deviation: true (ours) keeps a hypothesis found again (same inliers and MSAC score) once
   // among the PFL hypotheses; false keeps every one, as the paper's loop does.
   bool deduplicate_hypotheses = true;
@@ -124,6 +134,8 @@ struct LocalizerOptions {
   // Request limits (validation, not the method).
   uint32_t max_features = 100000;
   uint32_t max_image_dimension = 100000;
+  // Diagnostics only (no effect on the pose): fill LocalizationResult::pose_trace.
+  bool record_pose_trace = false;
 
   Status Validate() const;
 

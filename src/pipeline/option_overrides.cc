@@ -76,6 +76,8 @@ const std::map<std::string, Entry, std::less<>>& Table() {
     CPFLOC_OPTION(t, "msac_scoring", pose.msac_scoring, "deviation: 1 = MSAC score (ours), 0 = most inliers (the paper)");
     CPFLOC_OPTION(t, "deduplicate_hypotheses", pose.deduplicate_hypotheses, "deviation: 1 = PFL keeps a hypothesis found again once (ours), 0 = every one (the paper)");
     CPFLOC_OPTION(t, "pfl_lower_median", pose.pfl_lower_median, "deviation: 1 = lower median of an even PFL count (authors), 0 = the middle one with more inliers (ours)");
+    CPFLOC_OPTION(t, "pfl_one_hypothesis_per_sample", pose.pfl_one_hypothesis_per_sample, "deviation: 1 = only each RANSAC sample's best P4Pf solution is a PFL hypothesis (authors), 0 = every solution (ours)");
+    CPFLOC_OPTION(t, "pfl_undistort_selection", pose.pfl_undistort_selection, "unknown focal with the request's distortion: 1 = step 9 again on its selection undistorted with the first f, 0 = one pass on distorted keypoints");
     CPFLOC_OPTION(t, "ransac_seed", pose.ransac_seed, "RANSAC seed");
     CPFLOC_OPTION(t, "local_optimization", pose.local_optimization, "LO-RANSAC (beyond the paper)");
     CPFLOC_OPTION(t, "refine_final_pose", pose.refine_final_pose, "deviation: final non-linear refinement (beyond the paper; 0 = the paper)");

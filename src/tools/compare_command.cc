@@ -246,7 +246,11 @@ std::vector<OptionVariant> PaperDeviationVariants() {
       {"no refinement", "no_refinement", "", {"refine_final_pose=false"}},
       {"query probes 4 (map's)", "query_probes_4", "", {"coarse_probes=4"}},
       {"lower median (authors)", "lower_median", "", {"pfl_lower_median=true"}},
+      {"one PFL hyp. per sample", "one_hypothesis_per_sample", "", {"pfl_one_hypothesis_per_sample=true"}},
       {"image distance 24 (authors)", "image_distance_24", "", {"image_distance_threshold=24"}},
+      {"paper, every P4Pf root a hyp.", "paper_every_root", "paper", {"pfl_one_hypothesis_per_sample=false"}},
+      {"paper, P4Pf on distorted kp.", "paper_distorted_pfl", "paper", {"pfl_undistort_selection=false"}},
+      {"P4Pf again, undistorted", "undistorted_pfl", "", {"pfl_undistort_selection=true"}},
       {"paper + our refinement", "paper_refined", "paper", {"refine_final_pose=true"}},
   };
 }

@@ -1,5 +1,6 @@
 #include "geometry/ransac/ransac.h"
 
+#include <algorithm>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -199,6 +200,47 @@ TEST(RansacTest, WithoutDeduplicationEveryFindOfAHypothesisIsKept) {
   const RansacResult<double> distinct = Ransac(estimator, options);
   ASSERT_EQ(distinct.hypotheses.size(), 2u);
   EXPECT_DOUBLE_EQ(distinct.hypotheses[1].model, -1.0);
+}
+
+// A minimal solver with two solutions per sample, like P4Pf's several roots: the sample's slope
+// and a second root, slope -1, whatever the sample.
+struct TwoRootSlopeEstimator : SlopeEstimator {
+  int GenerateModels(const size_t* sample, std::vector<Model>* models) const {
+    SlopeEstimator::GenerateModels(sample, models);
+    models->push_back(-1.0);
+    return static_cast<int>(models->size());
+  }
+};
+
+TEST(RansacTest, OneHypothesisPerSampleKeepsOnlyEachSamplesBestRoot) {
+  // 30 points on slope 2, 20 on slope -1. Every sample's second root (-1, 20 inliers) is a
+  // hypothesis of its own unless only each sample's best root is kept (the authors' PFL loop):
+  // then a slope-2 sample keeps slope 2 alone and the -1 hypotheses are the slope -1 samples'.
+  TwoRootSlopeEstimator estimator;
+  for (int i = 1; i <= 30; ++i) estimator.points.emplace_back(i, 2.0 * i);
+  for (int i = 1; i <= 20; ++i) estimator.points.emplace_back(i, -1.0 * i);
+  RansacOptions options;
+  options.min_iterations = options.max_iterations = 100;
+  options.scoring = RansacScoring::kInlierCount;
+  options.num_hypotheses_to_keep = 1000;
+  options.deduplicate_hypotheses = false;
+  const auto count = [](const RansacResult<double>& r, double slope) {
+    return std::count_if(r.hypotheses.begin(), r.hypotheses.end(),
+                         [&](const auto& h) { return h.model == slope; });
+  };
+  const RansacResult<double> every_root = Ransac(estimator, options);
+  ASSERT_EQ(every_root.hypotheses.size(), 200u);
+  // Every sample's second root, plus the first root of the slope -1 samples.
+  EXPECT_EQ(count(every_root, -1.0), 100 + (100 - count(every_root, 2.0)));
+  options.keep_best_hypothesis_per_sample = true;
+  const RansacResult<double> best_root = Ransac(estimator, options);
+  ASSERT_EQ(best_root.hypotheses.size(), 100u);  // one per sample
+  // Same seed, same samples: the slope-2 samples keep slope 2 only, the others slope -1 once.
+  EXPECT_EQ(count(best_root, 2.0), count(every_root, 2.0));
+  EXPECT_EQ(count(best_root, -1.0), 100 - count(every_root, 2.0));
+  EXPECT_GT(count(best_root, 2.0), 0);
+  EXPECT_DOUBLE_EQ(best_root.model, every_root.model);  // the best model is the same
+  EXPECT_EQ(best_root.hypotheses.front().num_inliers, 30u);
 }
 
 // Inlier-count scoring takes the most inliers even when MSAC prefers a tighter fit with fewer.

@@ -5,6 +5,7 @@ cpfloc_add_test(pipeline_tests
     localizer_south_building_test.cc
     localizer_merged_map_test.cc
     localizer_paper_preset_test.cc
+    paper_focal_diagnosis_test.cc
     localizer_input_test.cc
     localizer_threads_test.cc
     localizer_diagnostics_test.cc

@@ -162,7 +162,8 @@ TEST_F(LocalizeCliTest, PaperPresetAndItsSwitchesByName) {
                        "--preset paper --param ratio_test_offset=1 --param ransac_confidence=0.9999"
                        " --param msac_scoring=1 --param deduplicate_hypotheses=1"
                        " --param pfl_lower_median=0 --param refine_final_pose=1"
-                       " --param coarse_probes=2",
+                       " --param coarse_probes=2 --param pfl_one_hypothesis_per_sample=0"
+                       " --param pfl_undistort_selection=0",
                        &defaults);
 }
 

@@ -5,9 +5,10 @@
 // the paper, measured"; the default's bars are in localizer_castle_test.cc).
 //
 // With a known focal the preset reaches the default's bar, every query within (0.25 m, 2 deg).
-// With an unknown focal it does not: without the final refinement the PFL focal's error becomes
-// a depth error (castle 0002.jpg: 0.50 m at 0.10 deg), so castle, castle-P19 and south_building
-// each keep one or two queries outside; those shares are the measured ones, stated as such.
+// With an unknown focal it does not on castle and castle-P19: without the final refinement the
+// PFL focal's error becomes a depth error of (focal error) x (scene depth) (castle 0002.jpg: PFL
+// f +1.4 % at 43 m, 0.5 m; paper_focal_diagnosis_test.cc shows the same matches with the list
+// focal within the bar), so each keeps one query outside; those shares are the measured ones.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -32,20 +33,24 @@ struct PaperCase {
   double max_focal_relative;  // unknown focal: |f - list f| / list f, worst measured x ~1.5
 };
 
-// Measured on 2026-12-16 (scripts/paper_deviations.sh, `paper preset` rows): within / median.
+// Measured on 2026-12-17 (scripts/paper_deviations.sh, `paper preset` rows): within / median.
+// Unknown focal since issue 11's second step-9 pass on undistorted keypoints
+// (pfl_undistort_selection): south_building 30/32, 7.9 cm -> 32/32, 4.7 cm; the others move
+// within the PFL focal's own spread (castle 8.6 -> 11.0 cm, castle-P19 6.4 -> 6.3 cm, fountain
+// 4.8 -> 5.0 cm); the known-focal rows are unchanged.
 const PaperCase kCases[] = {
-    // castle 6/6, 5.4 cm; unknown 5/6 (0002.jpg 0.50 m), 8.6 cm, focal <= 1.42 %.
+    // castle 6/6, 5.4 cm; unknown 5/6 (0002.jpg 0.5 m), 11.0 cm, focal <= 1.40 %.
     {"castle_known", kCastleDataset, kCastleDataset, FocalMode::kKnown, 6, 6, 0.08, 0},
     {"castle_unknown", kCastleDataset, kCastleDataset, FocalMode::kUnknown, 6, 5, 0.12, 0.022},
-    // castle-P19 on the castle map: 9/9, 5.8 cm; unknown 8/9, 6.4 cm, focal <= 1.99 %.
+    // castle-P19 on the castle map: 9/9, 5.8 cm; unknown 8/9, 6.3 cm, focal <= 0.61 %.
     {"castle_p19_known", kCastleDataset, kCastleP19Dataset, FocalMode::kKnown, 9, 9, 0.08, 0},
-    {"castle_p19_unknown", kCastleDataset, kCastleP19Dataset, FocalMode::kUnknown, 9, 8, 0.09, 0.03},
-    // fountain 2/2, 1.8 cm; unknown 2/2, 4.8 cm, focal <= 0.74 %.
+    {"castle_p19_unknown", kCastleDataset, kCastleP19Dataset, FocalMode::kUnknown, 9, 8, 0.09, 0.01},
+    // fountain 2/2, 1.8 cm; unknown 2/2, 5.0 cm, focal <= 0.76 %.
     {"fountain_known", kFountainDataset, kFountainDataset, FocalMode::kKnown, 2, 2, 0.03, 0},
-    {"fountain_unknown", kFountainDataset, kFountainDataset, FocalMode::kUnknown, 2, 2, 0.07, 0.011},
-    // south_building 32/32, 2.3 cm; unknown 30/32, 7.9 cm, focal <= 2.25 %.
+    {"fountain_unknown", kFountainDataset, kFountainDataset, FocalMode::kUnknown, 2, 2, 0.07, 0.012},
+    // south_building 32/32, 2.3 cm; unknown 32/32, 4.7 cm, focal <= 1.74 %.
     {"south_building_known", kSouthBuildingDataset, kSouthBuildingDataset, FocalMode::kKnown, 32, 32, 0.04, 0},
-    {"south_building_unknown", kSouthBuildingDataset, kSouthBuildingDataset, FocalMode::kUnknown, 32, 30, 0.11, 0.034},
+    {"south_building_unknown", kSouthBuildingDataset, kSouthBuildingDataset, FocalMode::kUnknown, 32, 32, 0.07, 0.026},
 };
 
 void PrintTo(const PaperCase& c, std::ostream* os) { *os << c.name; }

@@ -56,6 +56,12 @@ struct RansacOptions {
   // again (e.g. the same all-inlier sample, or LO converging to it): keep it once. false keeps
   // every one (the paper, which stores the top hypotheses of its loop as they come).
   bool deduplicate_hypotheses = true;
+  // Which models are candidates for the kept list: false, every model scored (each of a
+  // multi-solution sample's solutions, and LO's); true, only the best model of each sample (with
+  // its LO refinements), as the authors' PFL loop stores "for each RANSAC round, the best
+  // solution": a near-degenerate sample's second solution, with another focal, then never
+  // enters the PFL median as a hypothesis of its own.
+  bool keep_best_hypothesis_per_sample = false;
 
   Status Validate() const {
     if (max_iterations == 0) return InvalidArgumentError("RansacOptions.max_iterations = 0 must be >= 1");
@@ -201,9 +207,18 @@ RansacResult<typename Estimator::Model> Ransac(const Estimator& estimator,
   size_t required = options.max_iterations;
 
   const bool by_score = options.scoring == RansacScoring::kMsac;
+  // keep_best_hypothesis_per_sample: the best model of the current sample, kept once it is done.
+  RansacHypothesis<Model> sample_best;
+  bool has_sample_best = false;
   const auto consider = [&](const Model& model, size_t num_inliers, double score) {
     ++result.stats.num_models;
-    ransac_internal::KeepHypothesis(model, num_inliers, score, options, &result.hypotheses);
+    if (!options.keep_best_hypothesis_per_sample) {
+      ransac_internal::KeepHypothesis(model, num_inliers, score, options, &result.hypotheses);
+    } else if (!has_sample_best || (by_score ? score < sample_best.score
+                                             : num_inliers > sample_best.num_inliers)) {
+      sample_best = {model, num_inliers, score};
+      has_sample_best = true;
+    }
     if (by_score ? score < best_score : num_inliers > best_inliers) {
       best_score = score;
       best_inliers = num_inliers;
@@ -227,6 +242,7 @@ RansacResult<typename Estimator::Model> Ransac(const Estimator& estimator,
       }
     }
     const int num_models = estimator.GenerateModels(sample, &models);
+    has_sample_best = false;
     for (int m = 0; m < num_models; ++m) {
       size_t num_inliers = 0;
       const double score = estimator.ScoreModel(models[m], &num_inliers);
@@ -243,6 +259,10 @@ RansacResult<typename Estimator::Model> Ransac(const Estimator& estimator,
       }
       required = ransac_internal::RequiredIterations(best_inliers, num_data, kSampleSize,
                                                      options.confidence);
+    }
+    if (has_sample_best) {
+      ransac_internal::KeepHypothesis(sample_best.model, sample_best.num_inliers, sample_best.score,
+                                      options, &result.hypotheses);
     }
   }
   result.stats.iterations = iteration;
