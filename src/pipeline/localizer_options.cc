@@ -141,7 +141,10 @@ LocalizerOptions LocalizerOptions::PaperPreset() {
   options.pose.msac_scoring = false;
   options.pose.deduplicate_hypotheses = false;
   options.pose.pfl_lower_median = true;
+  // The authors' PFL loop: each RANSAC sample's best P4Pf root is its hypothesis.
   options.pose.pfl_one_hypothesis_per_sample = true;
+  // Without a refinement, a focal biased by distorted keypoints stays in the pose: step 9 again
+  // on undistorted keypoints when the request's distortion is known (the paper knows none).
   options.pose.pfl_undistort_selection = true;
   options.pose.refine_final_pose = false;
   options.pose.local_optimization = false;
