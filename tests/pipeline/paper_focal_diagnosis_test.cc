@@ -100,24 +100,39 @@ double SlopeThroughOrigin(const std::vector<double>& x, const std::vector<double
   return xx > 0 ? xy / xx : 0.0;
 }
 
+// The paper preset with an unknown focal and the pose trace, on every query of a set.
+struct TracedRun {
+  LocalizerOptions options;
+  std::vector<NamedQuery> queries;
+  std::vector<LocalizationResult> results;
+};
+void RunTraced(const DiagnosisCase& c, const std::string& map_dir, const std::string& query_dir,
+               TracedRun* run) {
+  const MapModel* map = GetMapModel(c.map_dataset == kCastleDataset ? "castle" : c.map_dataset, {map_dir});
+  ASSERT_NE(map, nullptr);
+  run->options = LocalizerOptions::PaperPreset();
+  run->options.focal_mode = FocalMode::kUnknown;
+  run->options.record_pose_trace = true;
+  auto localizer = Localizer::Create(map->model, run->options);
+  ASSERT_TRUE(localizer.ok()) << localizer.status().ToString();
+  run->queries = LoadQuerySet(query_dir);
+  ASSERT_FALSE(run->queries.empty());
+  run->results = LocalizeAll(**localizer, run->queries, run->options);
+  ASSERT_EQ(run->results.size(), run->queries.size());
+}
+
 class PaperFocalDiagnosisTest : public ::testing::TestWithParam<DiagnosisCase> {};
 
 TEST_P(PaperFocalDiagnosisTest, TheListFocalOnTheSameMatchesLocalizesEveryQuery) {
   const DiagnosisCase& c = GetParam();
   CPFLOC_REQUIRE_DATASET(map_dir, c.map_dataset);
   CPFLOC_REQUIRE_DATASET(query_dir, c.query_dataset);
-  const MapModel* map = GetMapModel(c.map_dataset == kCastleDataset ? "castle" : c.map_dataset, {map_dir});
-  ASSERT_NE(map, nullptr);
-  LocalizerOptions options = LocalizerOptions::PaperPreset();
-  options.focal_mode = FocalMode::kUnknown;
-  options.record_pose_trace = true;
-  auto localizer = Localizer::Create(map->model, options);
-  ASSERT_TRUE(localizer.ok()) << localizer.status().ToString();
-  const std::vector<NamedQuery> queries = LoadQuerySet(query_dir);
-  ASSERT_FALSE(queries.empty());
+  TracedRun run;
+  ASSERT_NO_FATAL_FAILURE(RunTraced(c, map_dir, query_dir, &run));
+  const LocalizerOptions& options = run.options;
+  const std::vector<NamedQuery>& queries = run.queries;
+  const std::vector<LocalizationResult>& results = run.results;
   const auto references = LoadReferencePoses(query_dir);
-  const auto results = LocalizeAll(**localizer, queries, options);
-  ASSERT_EQ(results.size(), queries.size());
 
   std::printf("\n%s, paper preset, unknown focal (errors: position m / rotation deg)\n", c.name);
   std::printf("%-12s %7s %8s %8s %14s %14s %14s %14s %8s %8s %7s\n", "query", "df_pfl%", "df_best%",
@@ -202,16 +217,11 @@ TEST_P(PaperFocalDiagnosisTest, PflFocalErrorOverSeedsWithAndWithoutTheDistortio
   const DiagnosisCase& c = GetParam();
   CPFLOC_REQUIRE_DATASET(map_dir, c.map_dataset);
   CPFLOC_REQUIRE_DATASET(query_dir, c.query_dataset);
-  const MapModel* map = GetMapModel(c.map_dataset == kCastleDataset ? "castle" : c.map_dataset, {map_dir});
-  ASSERT_NE(map, nullptr);
-  LocalizerOptions options = LocalizerOptions::PaperPreset();
-  options.focal_mode = FocalMode::kUnknown;
-  options.record_pose_trace = true;
-  auto localizer = Localizer::Create(map->model, options);
-  ASSERT_TRUE(localizer.ok()) << localizer.status().ToString();
-  const std::vector<NamedQuery> queries = LoadQuerySet(query_dir);
-  const auto results = LocalizeAll(**localizer, queries, options);
-  ASSERT_EQ(results.size(), queries.size());
+  TracedRun run;
+  ASSERT_NO_FATAL_FAILURE(RunTraced(c, map_dir, query_dir, &run));
+  const LocalizerOptions& options = run.options;
+  const std::vector<NamedQuery>& queries = run.queries;
+  const std::vector<LocalizationResult>& results = run.results;
   constexpr int kSeeds = 8;
   std::vector<double> distorted_all, undistorted_all;
   std::printf("\n%s: PFL focal error %% over %d seeds: distorted mean / sd, undistorted mean / sd\n", c.name, kSeeds);
