@@ -215,7 +215,9 @@ TEST_F(FullDescriptorCastleTest, DeviationsRunsEveryVariantInBothFocalModes) {
   const std::vector<std::string> labels = {
       "ours (default)", "paper preset", "paper ratio test (no +1)", "no early stopping",
       "most inliers, not MSAC", "no de-duplication", "no refinement", "query probes 4 (map's)",
-      "lower median (authors)", "image distance 24 (authors)", "paper + our refinement"};
+      "lower median (authors)", "one PFL hyp. per sample", "image distance 24 (authors)",
+      "paper, every P4Pf root a hyp.", "paper, P4Pf on distorted kp.", "P4Pf again, undistorted",
+      "paper + our refinement"};
   for (const auto& mode : j["focal_modes"]) {
     ASSERT_EQ(mode["variants"].size(), labels.size());
     for (size_t i = 0; i < labels.size(); ++i) {
