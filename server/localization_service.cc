@@ -2,8 +2,6 @@
 
 #include <spdlog/spdlog.h>
 
-#include <time.h>
-
 #include <optional>
 
 #include "cpfloc/transport.h"
@@ -18,14 +16,6 @@ using Clock = std::chrono::steady_clock;
 
 double MsSince(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
-
-// CPU time of the calling thread, ms: the worker's own work on a request, apart from the time
-// it waited for a core (what the cluster demo's transport floor has to reproduce).
-double ThreadCpuMs() {
-  timespec t{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
-  return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
 }
 
 const char* CodeName(grpc::StatusCode code) {

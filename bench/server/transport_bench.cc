@@ -23,7 +23,6 @@
 #include <grpcpp/grpcpp.h>
 #include <pthread.h>
 #include <signal.h>
-#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -45,6 +44,7 @@
 #include "features/query_source.h"
 #include "util/allocator.h"
 #include "util/progress.h"
+#include "util/timer.h"
 
 namespace {
 
@@ -57,13 +57,14 @@ constexpr const char* kMethod = "/cpfloc.v1.Localization/Localize";
 // still sees its deadline pass), which flatters the floor exactly when clients and the proxy
 // compete for the cores. `wall_clock` keeps that old reading reachable.
 void Spin(double ms, bool wall_clock) {
-  const auto now = [wall_clock] {
-    timespec t{};
-    clock_gettime(wall_clock ? CLOCK_MONOTONIC : CLOCK_THREAD_CPUTIME_ID, &t);
-    return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
-  };
-  const double until = now() + ms;
-  while (now() < until) {
+  if (wall_clock) {
+    const cpfloc::Timer timer;
+    while (timer.ElapsedMs() < ms) {
+    }
+    return;
+  }
+  const double until = cpfloc::ThreadCpuMs() + ms;
+  while (cpfloc::ThreadCpuMs() < until) {
   }
 }
 

@@ -1,5 +1,7 @@
-// Wall-clock stopwatch for stage timings.
+// Wall-clock stopwatch for stage timings, and the calling thread's CPU clock.
 #pragma once
+
+#include <time.h>
 
 #include <chrono>
 
@@ -18,5 +20,13 @@ class Timer {
  private:
   std::chrono::steady_clock::time_point start_;
 };
+
+// CPU time the calling thread has used, ms: its own work, apart from any time it waited for a
+// core (a wall-clock interval on a shared core includes that wait).
+inline double ThreadCpuMs() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+}
 
 }  // namespace cpfloc

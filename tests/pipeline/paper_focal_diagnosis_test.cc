@@ -121,18 +121,27 @@ void RunTraced(const DiagnosisCase& c, const std::string& map_dir, const std::st
   ASSERT_EQ(run->results.size(), run->queries.size());
 }
 
-class PaperFocalDiagnosisTest : public ::testing::TestWithParam<DiagnosisCase> {};
+// Every test of a case starts from the same traced run (skipped, or failed under CI, without
+// the data sets).
+class PaperFocalDiagnosisTest : public ::testing::TestWithParam<DiagnosisCase> {
+ protected:
+  void SetUp() override {
+    CPFLOC_REQUIRE_DATASET(map_dir, GetParam().map_dataset);
+    CPFLOC_REQUIRE_DATASET(query_dir, GetParam().query_dataset);
+    query_dir_ = query_dir;
+    ASSERT_NO_FATAL_FAILURE(RunTraced(GetParam(), map_dir, query_dir, &run_));
+  }
+
+  std::string query_dir_;
+  TracedRun run_;
+};
 
 TEST_P(PaperFocalDiagnosisTest, TheListFocalOnTheSameMatchesLocalizesEveryQuery) {
   const DiagnosisCase& c = GetParam();
-  CPFLOC_REQUIRE_DATASET(map_dir, c.map_dataset);
-  CPFLOC_REQUIRE_DATASET(query_dir, c.query_dataset);
-  TracedRun run;
-  ASSERT_NO_FATAL_FAILURE(RunTraced(c, map_dir, query_dir, &run));
-  const LocalizerOptions& options = run.options;
-  const std::vector<NamedQuery>& queries = run.queries;
-  const std::vector<LocalizationResult>& results = run.results;
-  const auto references = LoadReferencePoses(query_dir);
+  const LocalizerOptions& options = run_.options;
+  const std::vector<NamedQuery>& queries = run_.queries;
+  const std::vector<LocalizationResult>& results = run_.results;
+  const auto references = LoadReferencePoses(query_dir_);
 
   std::printf("\n%s, paper preset, unknown focal (errors: position m / rotation deg)\n", c.name);
   std::printf("%-12s %7s %8s %8s %14s %14s %14s %14s %8s %8s %7s\n", "query", "df_pfl%", "df_best%",
@@ -215,13 +224,9 @@ TEST_P(PaperFocalDiagnosisTest, TheListFocalOnTheSameMatchesLocalizesEveryQuery)
 // bias the uncorrected distortion puts into P4Pf; the spread is PFL's own.
 TEST_P(PaperFocalDiagnosisTest, PflFocalErrorOverSeedsWithAndWithoutTheDistortion) {
   const DiagnosisCase& c = GetParam();
-  CPFLOC_REQUIRE_DATASET(map_dir, c.map_dataset);
-  CPFLOC_REQUIRE_DATASET(query_dir, c.query_dataset);
-  TracedRun run;
-  ASSERT_NO_FATAL_FAILURE(RunTraced(c, map_dir, query_dir, &run));
-  const LocalizerOptions& options = run.options;
-  const std::vector<NamedQuery>& queries = run.queries;
-  const std::vector<LocalizationResult>& results = run.results;
+  const LocalizerOptions& options = run_.options;
+  const std::vector<NamedQuery>& queries = run_.queries;
+  const std::vector<LocalizationResult>& results = run_.results;
   constexpr int kSeeds = 8;
   std::vector<double> distorted_all, undistorted_all;
   std::printf("\n%s: PFL focal error %% over %d seeds: distorted mean / sd, undistorted mean / sd\n", c.name, kSeeds);
