@@ -25,6 +25,7 @@ add_library(cpfloc_server STATIC
   listener_watchdog.cc
   heap_trimmer.cc
   model_file_watcher.cc
+  request_parsing.cc
   request_conversion.cc
   stream_prior.cc
   localization_service.cc

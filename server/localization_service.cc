@@ -6,6 +6,7 @@
 
 #include "cpfloc/transport.h"
 #include "server/grpc_status.h"
+#include "server/request_parsing.h"
 #include "util/timer.h"
 #include "util/untrusted_text.h"
 
@@ -29,13 +30,6 @@ size_t NumKeypoints(const v1::LocalizeRequest& request) {
 
 // Results of unknown models share one label so that arbitrary names cannot blow up the metrics.
 constexpr const char* kUnknownModelLabel = "_unknown";
-
-// Bytes -> LocalizeRequest; false when they are not one. The buffer is a reference-counted view
-// of the call's bytes, so the copy costs no bytes.
-bool ParseLocalizeRequest(const grpc::ByteBuffer& bytes, v1::LocalizeRequest* request) {
-  grpc::ByteBuffer view(bytes);
-  return grpc::SerializationTraits<v1::LocalizeRequest>::Deserialize(&view, request).ok();
-}
 
 grpc::Status SerializeLocalizeResponse(const v1::LocalizeResponse& response, grpc::ByteBuffer* out) {
   bool own_buffer = false;

@@ -44,3 +44,6 @@ else()
                   "python3-grpcio python3-grpc-tools python3-protobuf python3-numpy python3-opencv "
                   "python3-pip): the Python client test is not registered")
 endif()
+
+# Its own executable: it replaces the global operator new to see the largest allocation.
+cpfloc_add_test(request_parsing_tests SOURCES request_parsing_test.cc LIBS cpfloc_server)
