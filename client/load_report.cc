@@ -38,7 +38,10 @@ nlohmann::json LoadReportToJson(const LoadReport& r) {
   j["retries"] = r.retries;
   j["connection_failures"] = r.connection_failures;
   j["connection_backoff_seconds"] = r.connection_backoff_seconds;
-  if (r.mode == "open") j["late_starts"] = r.late_starts;
+  if (r.mode == "open") {
+    j["late_starts"] = r.late_starts;
+    j["unsent_slots"] = r.unsent_slots;
+  }
   j["throughput_rps"] = r.throughput_rps;
   j["latency_ms"] = LatencyToJson(r.latency);
   j["per_model"] = nlohmann::json::object();
@@ -57,7 +60,10 @@ std::string FormatLoadReport(const LoadReport& r) {
       << "\n";
   out << "  requests    " << r.requests << ": " << r.ok << " answered (" << r.localized << " localized), " << r.errors
       << " errors, " << r.retries << " retries";
-  if (r.mode == "open") out << ", " << r.late_starts << " late starts";
+  if (r.mode == "open") {
+    out << ", " << r.late_starts << " late starts";
+    if (r.unsent_slots > 0) out << ", " << r.unsent_slots << " slots unsent (every worker busy at the end)";
+  }
   out << "\n";
   out << "  throughput  " << Fixed(r.throughput_rps, 2) << " req/s\n";
   out << "  latency ms  p50 " << Fixed(r.latency.p50_ms, 1) << "  p90 " << Fixed(r.latency.p90_ms, 1) << "  p99 "

@@ -39,6 +39,9 @@ struct LoadReport {
   uint64_t connection_failures = 0;
   double connection_backoff_seconds = 0.0;  // all slots' back-off waits, added up
   uint64_t late_starts = 0;     // open loop: sent > 10 ms after their slot (all workers busy)
+  // Open loop: slots of the duration never sent because it ended with every worker still busy
+  // (the server answered slower than --rate allows at this --concurrency): the backlog.
+  uint64_t unsent_slots = 0;
   std::map<std::string, uint64_t> errors_by_status;  // gRPC code name -> count
   double throughput_rps = 0.0;  // answered requests per elapsed second
   LatencySummary latency;       // answered requests; open loop: from the slot's scheduled time

@@ -213,6 +213,14 @@ int RunLoadTool(const LoadToolOptions& o) {
   report.rpc = o.stream ? "stream" : "unary";
   report.concurrency = o.concurrency;
   report.target_rate = o.rate;
+  if (open_loop) {
+    // The slots scheduled within the duration (the workers' own test), less those sent.
+    auto scheduled_in_time = [&](uint64_t k) { return start + Seconds(static_cast<double>(k) / o.rate) < end; };
+    auto slots = static_cast<uint64_t>(std::ceil(o.rate * o.duration_seconds));
+    while (slots > 0 && !scheduled_in_time(slots - 1)) --slots;
+    while (scheduled_in_time(slots)) ++slots;
+    report.unsent_slots = slots > report.requests ? slots - report.requests : 0;
+  }
   report.duration_seconds = o.duration_seconds;
   report.elapsed_seconds = elapsed;
   report.throughput_rps = elapsed > 0 ? static_cast<double>(report.ok) / elapsed : 0.0;

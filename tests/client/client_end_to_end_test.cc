@@ -499,12 +499,22 @@ TEST_F(ClientEndToEnd, OpenLoopLoadSpreadsOverTwoModels) {
   const auto report = nlohmann::json::parse(run.out, nullptr, false);
   ASSERT_TRUE(report.is_object()) << run.out;
   EXPECT_EQ(report["mode"], "open");
-  // A fixed rate: the slots of the duration, whatever the latency.
-  EXPECT_EQ(report["requests"].get<uint64_t>(), static_cast<uint64_t>(kRate * kDuration));
+  // A fixed rate: the slots of the duration, whatever the latency. A slot that every worker was
+  // too busy to start before the end (a slow, e.g. sanitized, server) is reported unsent.
+  const auto requests = report["requests"].get<uint64_t>();
+  const auto unsent = report["unsent_slots"].get<uint64_t>();
+  EXPECT_EQ(requests + unsent, static_cast<uint64_t>(kRate * kDuration));
+  EXPECT_LE(unsent, static_cast<uint64_t>(kRate * kDuration / 2)) << "castle answers in well under 1 s";
   EXPECT_EQ(report["errors"].get<uint64_t>(), 0u);
-  for (const char* model : {"castle", "castle_b"}) {
-    EXPECT_EQ(report["per_model"][model]["requests"].get<uint64_t>(), static_cast<uint64_t>(kRate * kDuration / 2))
-        << model;
+  // Slots alternate between the models, and are started in order: the counts differ by at most
+  // the slots that were in flight at once.
+  const auto castle = report["per_model"]["castle"]["requests"].get<uint64_t>();
+  const auto castle_b = report["per_model"]["castle_b"]["requests"].get<uint64_t>();
+  EXPECT_EQ(castle + castle_b, requests);
+  EXPECT_LE(std::max(castle, castle_b) - std::min(castle, castle_b), 4u);
+  if (unsent == 0) {
+    EXPECT_EQ(castle, static_cast<uint64_t>(kRate * kDuration / 2));
+    EXPECT_EQ(castle_b, static_cast<uint64_t>(kRate * kDuration / 2));
   }
 }
 

@@ -55,6 +55,7 @@ TEST(LoadReport, JsonAndTextCarryTheFigures) {
   report.duration_seconds = 3.0;
   report.elapsed_seconds = 3.2;
   report.throughput_rps = 1 / 3.2;
+  report.unsent_slots = 13;  // 15 slots, 2 sent
   const nlohmann::json j = LoadReportToJson(report);
   EXPECT_EQ(j["mode"], "open");
   EXPECT_EQ(j["requests"], 2);
@@ -66,6 +67,12 @@ TEST(LoadReport, JsonAndTextCarryTheFigures) {
   EXPECT_NE(text.find("open loop at 5.0 req/s"), std::string::npos) << text;
   EXPECT_NE(text.find("RESOURCE_EXHAUSTED 1"), std::string::npos) << text;
   EXPECT_NE(text.find("p99 12.5"), std::string::npos) << text;
+  EXPECT_EQ(j["unsent_slots"], 13);
+  EXPECT_NE(text.find("13 slots unsent"), std::string::npos) << text;
+  // Closed loop has no slots: neither key nor text.
+  report.mode = "closed";
+  EXPECT_FALSE(LoadReportToJson(report).contains("unsent_slots"));
+  EXPECT_EQ(FormatLoadReport(report).find("unsent"), std::string::npos);
 }
 
 }  // namespace
