@@ -6,7 +6,8 @@
 # unload / load / reload cycles of a second model "churn", a SIGHUP every 0.5 s, and bad requests
 # (garbage bytes, bad fields, absurd distortion, unknown models; unary and as stream frames) at
 # 5 per second. Reported per minute: requests by status, p50 / p99 of both loads, the server's
-# RSS, the heap gauge (mallinfo2: bytes in use vs. freed bytes the allocator retains) and the
+# RSS (sampled after the minute's load, once every configured model is ready with one mapping
+# each) and its anonymous / file-backed parts, the heap gauge (mallinfo2: bytes in use vs. freed bytes the allocator retains) and the
 # heap trimmer's trims so far (heap_trim_interval_seconds);
 # then the verdict: unexpected failures (any error of the two loads, any bad request not
 # answered with its expected status) must be 0 and the RSS growth after minute 2 at most 5 %.
@@ -75,7 +76,26 @@ for m in $(seq 1 "$minutes"); do
   done
   echo "$sighups" > "$dir/sighups.txt"
   for p in $p1 $p2 $p3 $p4 $p5; do wait "$p" || true; done
+  # Sample in the configured state, so that minutes compare like with like: the churn cycle
+  # may have left "churn" unloaded, and a reload may still hold a model's old mapping (each
+  # model file is 1.5 MB, ~3 % of the RSS). A SIGHUP re-adds the configured models; then wait
+  # for /readyz (every configured model READY) and for exactly one mapping per model file.
+  kill -HUP "$server_pid"
+  settled=no
+  for _ in $(seq 1 100); do
+    sleep 0.2
+    ready=$(python3 -c 'import sys, urllib.request
+try:
+    print(urllib.request.urlopen("http://" + sys.argv[1] + "/readyz", timeout=5).status)
+except Exception as e:
+    print(getattr(e, "code", "error"))' "$metrics")
+    maps=$(grep -c '\.cpfm$' "/proc/$server_pid/maps" || true)
+    if [ "$ready" = 200 ] && [ "$maps" = 2 ]; then settled=yes; break; fi
+  done
+  echo "$settled $maps" > "$dir/settled.txt"
   grep VmRSS "/proc/$server_pid/status" | awk '{print $2}' > "$dir/rss_kb.txt"
+  # Anonymous memory (heap, stacks: where a leak shows) apart from file pages (the mapped models).
+  grep -E '^(RssAnon|RssFile):' "/proc/$server_pid/status" | awk '{print $1, $2}' > "$dir/rss_parts_kb.txt"
   # The heap gauge (mallinfo2): in use (a leak grows it) vs. retained by the allocator.
   python3 -c 'import sys, urllib.request; sys.stdout.write(urllib.request.urlopen("http://" + sys.argv[1] + "/metrics", timeout=10).read().decode())' \
     "$metrics" > "$dir/metrics.txt" 2>/dev/null || true
@@ -98,7 +118,7 @@ def load(path):
             return json.load(f)
     except Exception as e:  # a missing or broken report is itself a failure
         return {"_error": "%s: %s" % (path, e)}
-rows, unexpected, rss = [], 0, []
+rows, unexpected, rss, unsettled = [], 0, [], []
 def heap(path):  # cpfloc_heap_bytes{state="in_use"|"retained"} from the minute's /metrics
     values = {}
     try:
@@ -114,8 +134,8 @@ def heap(path):  # cpfloc_heap_bytes{state="in_use"|"retained"} from the minute'
         pass
     return values
 heaps = []
-lines = ["| minute | unary req | unary p50 / p99 ms | stream req | stream p50 / p99 ms | load errors | bad (unexpected) | churn | SIGHUPs | RSS MB | heap in use / retained MB | heap trims |",
-         "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+lines = ["| minute | unary req | unary p50 / p99 ms | stream req | stream p50 / p99 ms | load errors | bad (unexpected) | churn | SIGHUPs | RSS MB | anon / file MB | heap in use / retained MB | heap trims |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
 for m in range(1, minutes + 1):
     d = os.path.join(out, "minute-%d" % m)
     u, s = load(d + "/unary.json"), load(d + "/stream.json")
@@ -132,6 +152,19 @@ for m in range(1, minutes + 1):
     with open(d + "/rss_kb.txt") as f:
         kb = int(f.read().strip() or 0)
     rss.append(kb)
+    parts = {}
+    try:
+        with open(d + "/rss_parts_kb.txt") as f:
+            for line in f:
+                name, value = line.split()
+                parts[name.rstrip(":")] = int(value)
+        with open(d + "/settled.txt") as f:
+            settled_text = f.read().split()
+        if settled_text[0] != "yes":
+            unsettled.append(m)
+    except (OSError, ValueError, IndexError):
+        unsettled.append(m)
+    anon_file = "%.1f / %.1f" % (parts.get("RssAnon", 0) / 1024.0, parts.get("RssFile", 0) / 1024.0)
     with open(d + "/sighups.txt") as f:
         sighups = f.read().strip()
     h = heap(d + "/metrics.txt")
@@ -139,10 +172,10 @@ for m in range(1, minutes + 1):
     heap_text = "%.1f / %.1f" % (h["in_use"] / 2**20, h["retained"] / 2**20) if "retained" in h else "n/a"
     churn_text = ", ".join("%s %d" % (k, v) for k, v in sorted(churn.get("churn", {}).items()))
     lat = lambda r: "%.1f / %.1f" % (r.get("latency_ms", {}).get("p50", 0), r.get("latency_ms", {}).get("p99", 0))
-    lines.append("| %d | %s | %s | %s | %s | %s | %d (%d) | %s; reloads %s | %s | %.1f | %s | %s |" % (
+    lines.append("| %d | %s | %s | %s | %s | %s | %d (%d) | %s; reloads %s | %s | %.1f | %s | %s | %s |" % (
         m, u.get("requests", "?"), lat(u), s.get("requests", "?"), lat(s),
         json.dumps(errors) if errors else "0", bad.get("bad_requests", 0), bad_unexpected, churn_text,
-        sum(reload.get("churn", {}).values()), sighups, kb / 1024.0, heap_text, "%d" % h["trims"] if "trims" in h else "n/a"))
+        sum(reload.get("churn", {}).values()), sighups, kb / 1024.0, anon_file, heap_text, "%d" % h["trims"] if "trims" in h else "n/a"))
 growth = None
 heap_growth = "n/a"
 if minutes >= 3:
@@ -160,8 +193,10 @@ with open(os.path.join(out, "server_exit_code.txt")) as f:
 verdict = ["", "unexpected failures: %d" % unexpected,
            "RSS growth after minute 2: %s" % ("n/a (fewer than 3 minutes)" if growth is None else "%.2f %%" % growth),
            "heap (mallinfo2) after minute 2: %s" % heap_growth,
-           "server exit code after SIGTERM: %s" % server_exit]
-ok = unexpected == 0 and (growth is None or growth <= 5.0) and server_exit == "0"
+           "server exit code after SIGTERM: %s" % server_exit,
+           "minutes sampled outside the configured state (not ready, or not one mapping per model): %s"
+           % (", ".join(map(str, unsettled)) if unsettled else "none")]
+ok = unexpected == 0 and (growth is None or growth <= 5.0) and server_exit == "0" and not unsettled
 verdict.append("verdict: %s" % ("PASS" if ok else "FAIL"))
 text = "\n".join(lines + verdict) + "\n"
 with open(os.path.join(out, "report.md"), "w") as f:
