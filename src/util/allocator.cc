@@ -7,16 +7,28 @@
 #include <malloc.h>
 #endif
 
-#if defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define CPFLOC_HAS_ADDRESS_SANITIZER 1
+// AddressSanitizer, ThreadSanitizer and MemorySanitizer replace malloc with their own allocator:
+// glibc's tuning (mallopt, malloc_trim, mallinfo2) does not apply to the heap then.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define CPFLOC_MALLOC_REPLACED 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || __has_feature(memory_sanitizer)
+#define CPFLOC_MALLOC_REPLACED 1
 #endif
 #endif
-#ifndef CPFLOC_HAS_ADDRESS_SANITIZER
-#define CPFLOC_HAS_ADDRESS_SANITIZER 0
+#ifndef CPFLOC_MALLOC_REPLACED
+#define CPFLOC_MALLOC_REPLACED 0
 #endif
 
 namespace cpfloc {
+
+bool UsesGlibcHeap() {
+#if CPFLOC_MALLOC_REPLACED || !defined(__GLIBC__)
+  return false;
+#else
+  return true;
+#endif
+}
 
 Status RetainFreedMemory(size_t retain_bytes) {
   if (retain_bytes == 0) return Status::Ok();
@@ -25,9 +37,9 @@ Status RetainFreedMemory(size_t retain_bytes) {
     return InvalidArgumentError("retained free memory is " + std::to_string(retain_bytes) +
                                 " bytes; the limit is " + std::to_string(kMaxRetain));
   }
-#if defined(__SANITIZE_ADDRESS__) || CPFLOC_HAS_ADDRESS_SANITIZER
-  // AddressSanitizer replaces malloc (its own quarantine and reuse): glibc's thresholds do not
-  // apply, and its mallopt refuses them. Nothing to tune.
+#if CPFLOC_MALLOC_REPLACED
+  // A sanitizer's allocator (ASan's quarantine and reuse, TSan's): glibc's thresholds do not
+  // apply, and ASan's mallopt refuses them. Nothing to tune.
   return Status::Ok();
 #elif defined(__GLIBC__)
   // 32 MB is the largest mmap threshold glibc accepts on 64-bit systems.
@@ -49,8 +61,8 @@ Status LimitHeapArenas(size_t arenas) {
     return InvalidArgumentError("heap arenas is " + std::to_string(arenas) + "; the limit is " +
                                 std::to_string(kMaxArenas));
   }
-#if defined(__SANITIZE_ADDRESS__) || CPFLOC_HAS_ADDRESS_SANITIZER
-  return Status::Ok();  // not glibc's allocator (see RetainFreedMemory)
+#if CPFLOC_MALLOC_REPLACED
+  return Status::Ok();  // a sanitizer's allocator, not glibc's (see RetainFreedMemory)
 #elif defined(__GLIBC__)
   if (mallopt(M_ARENA_MAX, static_cast<int>(arenas)) != 1) return InternalError("mallopt refused M_ARENA_MAX");
   return Status::Ok();
@@ -60,7 +72,7 @@ Status LimitHeapArenas(size_t arenas) {
 }
 
 bool ReleaseFreedMemory() {
-#if defined(__SANITIZE_ADDRESS__) || CPFLOC_HAS_ADDRESS_SANITIZER
+#if CPFLOC_MALLOC_REPLACED
   return false;
 #elif defined(__GLIBC__)
   return malloc_trim(0) == 1;
@@ -71,8 +83,8 @@ bool ReleaseFreedMemory() {
 
 HeapUsage CurrentHeapUsage() {
   HeapUsage usage;
-#if defined(__SANITIZE_ADDRESS__) || CPFLOC_HAS_ADDRESS_SANITIZER
-  return usage;  // ASan's allocator, not glibc's: mallinfo2 would describe an unused heap
+#if CPFLOC_MALLOC_REPLACED
+  return usage;  // a sanitizer's allocator, not glibc's: mallinfo2 would describe an unused heap
 #elif defined(__GLIBC__) && (__GLIBC__ > 2 || (__GLIBC__ == 2 && __GLIBC_MINOR__ >= 33))
   const struct mallinfo2 info = mallinfo2();
   usage.available = true;

@@ -12,6 +12,11 @@
 
 namespace cpfloc {
 
+// False when glibc's malloc does not serve the heap: another C library, or a sanitizer that
+// replaces malloc (AddressSanitizer, ThreadSanitizer, MemorySanitizer). The functions below are
+// no-ops then, and CurrentHeapUsage is not available.
+bool UsesGlibcHeap();
+
 // Serves blocks up to 32 MB from the heap and trims only when more than `retain_bytes` are free
 // at its top. 0 leaves glibc's defaults. InvalidArgument above 1 GB; Internal when mallopt
 // refuses (or on a C library without mallopt).
@@ -21,7 +26,7 @@ Status RetainFreedMemory(size_t retain_bytes);
 // own freed memory, and ReleaseFreedMemory cannot return the top of an arena other than the
 // main one (glibc's malloc_trim only trims the main heap's top; the tops of the others shrink
 // only past M_TRIM_THRESHOLD at a free). Call it before starting threads: arenas already made
-// stay. Internal when mallopt refuses (or without glibc); a no-op under AddressSanitizer.
+// stay. Internal when mallopt refuses (or without glibc); a no-op under a sanitizer's allocator.
 Status LimitHeapArenas(size_t arenas);
 
 // Returns the freed memory of every arena to the kernel (glibc's malloc_trim(0): the main
@@ -33,7 +38,7 @@ bool ReleaseFreedMemory();
 // The C library heap as mallinfo2 sees it (all arenas): bytes handed out to the program
 // (`in_use`: a leak grows this) versus bytes freed but kept by the allocator (`retained`: the
 // RetainFreedMemory policy grows this). `available` is false without glibc's mallinfo2 or when
-// AddressSanitizer replaces malloc (its heap is not glibc's); the counts are 0 then.
+// a sanitizer replaces malloc (its heap is not glibc's); the counts are 0 then.
 struct HeapUsage {
   bool available = false;
   size_t in_use_bytes = 0;    // uordblks + hblkhd: allocated from arenas and by mmap

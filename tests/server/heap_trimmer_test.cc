@@ -47,8 +47,6 @@ uint64_t ResidentAfterOneTrim() {
   return ResidentSetBytes();
 }
 
-bool HasGlibcHeap() { return CurrentHeapUsage().available; }
-
 // The burst runs in a fresh process (a death test re-executes the binary): arenas that earlier
 // tests' threads made would otherwise stay whatever the limit.
 void BurstThenTrim(size_t arenas, bool expect_returned) {
@@ -80,7 +78,7 @@ TEST(HeapTrimmer, TrimsOnlyAboveTheRetentionBudget) {
   EXPECT_EQ(TrimAboveBytes(0), size_t{1} << 20);
   EXPECT_EQ(TrimAboveBytes(1), size_t{1} << 20);
   EXPECT_EQ(TrimAboveBytes(256), size_t{256} << 20);
-  if (!HasGlibcHeap()) GTEST_SKIP() << "not glibc's heap (AddressSanitizer?): nothing to trim";
+  if (!UsesGlibcHeap()) GTEST_SKIP() << "not glibc's heap (a sanitizer's allocator): nothing to trim";
   // A test process keeps far less than 64 GB of freed heap: a trimmer with that budget never
   // trims, however often it looks.
   HeapTrimmer trimmer(std::chrono::milliseconds(5), size_t{64} << 30);
@@ -89,7 +87,7 @@ TEST(HeapTrimmer, TrimsOnlyAboveTheRetentionBudget) {
 }
 
 TEST(HeapTrimmerDeathTest, ReturnsMemoryFreedOnSeveralThreadsWithTheServersArenas) {
-  if (!HasGlibcHeap()) GTEST_SKIP() << "not glibc's heap (AddressSanitizer?): nothing to trim";
+  if (!UsesGlibcHeap()) GTEST_SKIP() << "not glibc's heap (a sanitizer's allocator): nothing to trim";
   GTEST_FLAG_SET(death_test_style, "threadsafe");
   EXPECT_EXIT(BurstThenTrim(HeapArenasForWorkers(2), true), testing::ExitedWithCode(0), "trimmed");
 }
@@ -97,7 +95,7 @@ TEST(HeapTrimmerDeathTest, ReturnsMemoryFreedOnSeveralThreadsWithTheServersArena
 // Why the server caps the arenas: glibc's malloc_trim does not return the tops of per-thread
 // arenas, so with its default arenas most of the burst stays resident after a trim.
 TEST(HeapTrimmerDeathTest, PerThreadArenasKeepTheirMemoryAfterATrim) {
-  if (!HasGlibcHeap()) GTEST_SKIP() << "not glibc's heap (AddressSanitizer?): nothing to trim";
+  if (!UsesGlibcHeap()) GTEST_SKIP() << "not glibc's heap (a sanitizer's allocator): nothing to trim";
   GTEST_FLAG_SET(death_test_style, "threadsafe");
   EXPECT_EXIT(BurstThenTrim(0, false), testing::ExitedWithCode(0), "trimmed");
 }

@@ -18,13 +18,7 @@ TEST(RetainFreedMemory, ZeroKeepsTheDefaultsAndTooMuchIsRefused) {
 }
 
 TEST(RetainFreedMemory, LargeBlocksComeFromTheHeapAndStayAfterFree) {
-#if defined(__SANITIZE_ADDRESS__)
-  GTEST_SKIP() << "AddressSanitizer replaces glibc's malloc: its thresholds do not apply";
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-  GTEST_SKIP() << "AddressSanitizer replaces glibc's malloc: its thresholds do not apply";
-#endif
-#endif
+  if (!UsesGlibcHeap()) GTEST_SKIP() << "a sanitizer (or the C library) replaces glibc's malloc: its thresholds do not apply";
   ASSERT_TRUE(RetainFreedMemory(size_t{64} << 20).ok());
   constexpr size_t kBlock = size_t{1} << 20;  // a request's size; glibc's default would mmap it
   const struct mallinfo2 before = mallinfo2();
@@ -39,15 +33,10 @@ TEST(RetainFreedMemory, LargeBlocksComeFromTheHeapAndStayAfterFree) {
 }
 
 TEST(CurrentHeapUsage, SeparatesBytesInUseFromFreedBytesKept) {
-#if defined(__SANITIZE_ADDRESS__)
-  EXPECT_FALSE(CurrentHeapUsage().available);
-  GTEST_SKIP() << "AddressSanitizer replaces glibc's malloc: no mallinfo2 heap to report";
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-  EXPECT_FALSE(CurrentHeapUsage().available);
-  GTEST_SKIP() << "AddressSanitizer replaces glibc's malloc: no mallinfo2 heap to report";
-#endif
-#endif
+  if (!UsesGlibcHeap()) {
+    EXPECT_FALSE(CurrentHeapUsage().available);
+    GTEST_SKIP() << "a sanitizer (or the C library) replaces glibc's malloc: no mallinfo2 heap to report";
+  }
   ASSERT_TRUE(RetainFreedMemory(size_t{64} << 20).ok());  // the freed block stays in the heap
   constexpr size_t kBlock = size_t{4} << 20;
   const HeapUsage before = CurrentHeapUsage();
