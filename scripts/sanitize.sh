@@ -3,8 +3,8 @@
 #   scripts/sanitize.sh address|undefined|thread|address,undefined [ctest args...]
 # address / undefined / address,undefined: the whole suite. CPFLOC_SANITIZE_SUITES=LIST (test
 # executables, e.g. "server_tests client_tests") builds and runs only those: CI runs the input
-# and service suites this way (scripts/test.sh). thread: the concurrent parts only (server,
-# client, pipeline);
+# and service suites this way (scripts/test.sh). thread: the concurrent parts only (the
+# server and client suites, and the pipeline tests that localize on several threads, "*Threads*");
 # gRPC and protobuf come from Debian uninstrumented, so ThreadSanitizer sees only our side of
 # their synchronisation (tests/sanitizers/tsan.supp lists what that makes it report).
 # Build directory: build-<sanitizers> (override with CPFLOC_BUILD_DIR). Any finding fails.
@@ -22,7 +22,11 @@ command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
 cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCPFLOC_SANITIZE="$mode" \
   -DCPFLOC_BUILD_BENCHMARKS=OFF "${launcher[@]}"
 suites=(${CPFLOC_SANITIZE_SUITES:-})
-[ "$mode" = thread ] && [ ${#suites[@]} -eq 0 ] && suites=(server_tests client_tests pipeline_tests)
+thread_default=no
+if [ "$mode" = thread ] && [ ${#suites[@]} -eq 0 ]; then
+  suites=(server_tests client_tests pipeline_tests)
+  thread_default=yes
+fi
 if [ ${#suites[@]} -gt 0 ]; then
   cmake --build "$build_dir" -j"${CPFLOC_JOBS:-2}" --target "${suites[@]}"
 else
@@ -41,5 +45,8 @@ if [ ${#suites[@]} -gt 0 ]; then
     case "$suite" in *_replay) names+=(fuzz_regressions) ;; *) names+=("$suite") ;; esac
   done
   filter=(-R "^($(IFS='|'; echo "${names[*]}"))\.")
+  # The pipeline suite's accuracy tests are single-threaded (and take an hour under TSan): only
+  # its multi-threaded ones.
+  [ "$thread_default" = yes ] && filter=(-R '^(server_tests|client_tests)\.|^pipeline_tests\..*Threads')
 fi
 ctest --test-dir "$build_dir" --output-on-failure -j"${CPFLOC_JOBS:-2}" --timeout 1200 "${filter[@]}" "$@"
