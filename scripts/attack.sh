@@ -12,7 +12,7 @@ cd "$(dirname "$0")/.."
 export CPFLOC_BUILD_DIR=${CPFLOC_BUILD_DIR:-build}
 export CPFLOC_DATASETS=${CPFLOC_DATASETS:-$(cd .. && pwd)/shared/datasets}
 exec nice -n 10 /usr/bin/python3 - "$@" <<'PY'
-import json, os, random, shutil, signal, socket, subprocess, sys, tempfile, threading, time
+import collections, json, os, random, shutil, signal, socket, subprocess, sys, tempfile, threading, time
 sys.path.insert(0, "scripts")
 import reliability_client as rc
 
@@ -45,7 +45,8 @@ class Server:
         self.proc = subprocess.Popen(list(launcher) + [server_bin, "--listen", listen, "--metrics-listen", "127.0.0.1:0",
                                       "--port-file", ports] + args + extra_flags, stdout=self.log, stderr=subprocess.STDOUT)
         for _ in range(600):
-            if os.path.exists(ports) and open(ports).read().count("\n") >= 2:
+            wanted_lines = 3 if "--admin-listen" in args + extra_flags else 2
+            if os.path.exists(ports) and open(ports).read().count("\n") >= wanted_lines:
                 break
             if self.proc.poll() is not None:
                 raise SystemExit("server %s exited: %s" % (name, open(self.log.name).read()))
@@ -121,7 +122,10 @@ subprocess.run([cpfloc, "-q", "build", "--sparse", castle + "/map", "--database"
 good = rc.load_query(castle, pb)
 queries = [castle + "/queries/queries_with_intrinsics.txt", castle + "/queries/query_features.db"]
 
-main = Server("main", ["--workers", "2", "--model", "castle=" + model, "--model", "churn=" + model])
+# ModelAdmin is not served on the public port: the main server gets its own admin listener (line
+# 3 of its port file), as a deployment has.
+main = Server("main", ["--workers", "2", "--model", "castle=" + model, "--model", "churn=" + model,
+                       "--admin-listen", "127.0.0.1:0", "--admin-allowed-root", os.path.abspath(out)])
 unary = main.channel.unary_unary("/cpfloc.v1.Localization/Localize")
 stream = main.channel.stream_stream("/cpfloc.v1.Localization/LocalizeStream")
 
@@ -170,7 +174,16 @@ big.descriptors = bytes(20 << 20)
 s = status_of(lambda: unary(big.SerializeToString(), timeout=30))
 row("message above max_message_bytes (20 MB)", 1, "RESOURCE_EXHAUSTED", s, s == "RESOURCE_EXHAUSTED")
 
-# 4. Corrupt models, loaded three ways.
+# 4. Corrupt models, loaded three ways. A refusal counts only with a code of the model's
+# validation, so that an unreachable or unserved ModelAdmin cannot pass the row; and a good file
+# must load through the same calls first.
+validation_codes = ("INVALID_ARGUMENT", "FAILED_PRECONDITION", "DATA_LOSS", "OUT_OF_RANGE")
+good_path = os.path.join(out, "good-copy.cpfm")
+shutil.copyfile(model, good_path)
+admin_works = (status_of(lambda: main.admin_stub.LoadModel(pb.LoadModelRequest(name="good", path=good_path), timeout=60)) == "OK"
+               and status_of(lambda: main.admin_stub.ReloadModel(pb.ReloadModelRequest(name="churn", path=good_path), timeout=60)) == "OK"
+               and status_of(lambda: main.admin_stub.UnloadModel(pb.UnloadModelRequest(name="good"), timeout=60)) == "OK")
+refused_codes = collections.Counter()
 data = open(model, "rb").read()
 rng = random.Random(13)
 refused = {"LoadModel": 0, "ReloadModel": 0, "inspect --verify": 0}
@@ -191,17 +204,21 @@ for i in range(corrupt_count):
         b[pos:pos + 8] = (0xFFFFFFFFFFFFFFFF).to_bytes(8, "little")  # huge counts / offsets
     path = os.path.join(out, "corrupt-%d.cpfm" % i)
     open(path, "wb").write(bytes(b))
-    if status_of(lambda: main.admin_stub.LoadModel(pb.LoadModelRequest(name="bad%d" % i, path=path), timeout=60)) != "OK":
-        refused["LoadModel"] += 1
-    if status_of(lambda: main.admin_stub.ReloadModel(pb.ReloadModelRequest(name="churn", path=path), timeout=60)) != "OK":
-        refused["ReloadModel"] += 1
+    for call, request in (("LoadModel", lambda: main.admin_stub.LoadModel(pb.LoadModelRequest(name="bad%d" % i, path=path), timeout=60)),
+                          ("ReloadModel", lambda: main.admin_stub.ReloadModel(pb.ReloadModelRequest(name="churn", path=path), timeout=60))):
+        code = status_of(request)
+        refused_codes[code] += 1
+        if code in validation_codes:
+            refused[call] += 1
     if subprocess.run([cpfloc, "inspect", "--verify", path], capture_output=True).returncode == 1:
         refused["inspect --verify"] += 1
     os.remove(path)
 alive = main.alive() and status_of(lambda: main.stub.Localize(good, timeout=30)) == "OK"
 row("corrupt model files (truncated, bit flips, header, huge counts)", "%d x 3 ways" % corrupt_count,
-    "all refused, castle still served", ", ".join("%s %d" % kv for kv in refused.items()) + ", alive=%s" % alive,
-    alive and all(v == corrupt_count for v in refused.values()))
+    "a good copy loads; all refused by validation, castle still served",
+    "good copy %s; " % ("loaded" if admin_works else "NOT loaded") + ", ".join("%s %d" % kv for kv in refused.items())
+    + " (codes: %s), alive=%s" % (", ".join("%s %d" % kv for kv in sorted(refused_codes.items())), alive),
+    admin_works and alive and all(v == corrupt_count for v in refused.values()))
 
 # 5. SIGHUP and reload storms under load; RSS (after a warm-up load: freed memory is kept for
 # reuse up to retain_freed_memory_mb, docs/SERVER.md).
