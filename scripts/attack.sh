@@ -178,7 +178,7 @@ row("message above max_message_bytes (20 MB)", 1, "RESOURCE_EXHAUSTED", s, s == 
 # validation, so that an unreachable or unserved ModelAdmin cannot pass the row; and a good file
 # must load through the same calls first.
 validation_codes = ("INVALID_ARGUMENT", "FAILED_PRECONDITION", "DATA_LOSS", "OUT_OF_RANGE")
-good_path = os.path.join(out, "good-copy.cpfm")
+good_path = os.path.abspath(os.path.join(out, "good-copy.cpfm"))  # ModelAdmin takes absolute paths only
 shutil.copyfile(model, good_path)
 admin_works = (status_of(lambda: main.admin_stub.LoadModel(pb.LoadModelRequest(name="good", path=good_path), timeout=60)) == "OK"
                and status_of(lambda: main.admin_stub.ReloadModel(pb.ReloadModelRequest(name="churn", path=good_path), timeout=60)) == "OK"
@@ -202,7 +202,7 @@ for i in range(corrupt_count):
     else:
         pos = rng.randrange(len(b) - 8)
         b[pos:pos + 8] = (0xFFFFFFFFFFFFFFFF).to_bytes(8, "little")  # huge counts / offsets
-    path = os.path.join(out, "corrupt-%d.cpfm" % i)
+    path = os.path.abspath(os.path.join(out, "corrupt-%d.cpfm" % i))
     open(path, "wb").write(bytes(b))
     for call, request in (("LoadModel", lambda: main.admin_stub.LoadModel(pb.LoadModelRequest(name="bad%d" % i, path=path), timeout=60)),
                           ("ReloadModel", lambda: main.admin_stub.ReloadModel(pb.ReloadModelRequest(name="churn", path=path), timeout=60))):
