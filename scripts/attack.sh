@@ -246,7 +246,7 @@ row("SIGHUP + ReloadModel storm under closed-loop load (40 s)", "%d SIGHUPs, %d 
     (sighups, reloads, report["requests"]), "0 failed requests, 0 failed reloads",
     "%d failed requests, %d failed reloads" % (report["errors"], reload_failures),
     report["errors"] == 0 and reload_failures == 0)
-row("RSS across the storm", 1, "flat (< 10 %% growth)", "%.1f -> %.1f MB" % (rss_before / 1024, rss_after / 1024),
+row("RSS across the storm", 1, "flat (< 10 % growth)", "%.1f -> %.1f MB" % (rss_before / 1024, rss_after / 1024),
     rss_after <= rss_before * 1.10)
 
 # 6. The client against a server that stops mid-run (--attempts 1).
@@ -372,7 +372,7 @@ r = subprocess.run([cpfloc, "compare", "--model", model, "--sparse", castle + "/
                     castle + "/map/database.db", "--queries", queries[0], "--features", queries[1], "--reference",
                     castle + "/queries/reference_poses.txt", "--json"], capture_output=True, text=True)
 tool = subprocess.run([sys.executable, "-m", "json.tool"], input=r.stdout, capture_output=True, text=True)
-row("cpfloc compare --json | python3 -m json.tool", 1, "stdout is JSON only", "json.tool exit %d" % tool.returncode,
+row("cpfloc compare --json piped into python3 -m json.tool", 1, "stdout is JSON only", "json.tool exit %d" % tool.returncode,
     r.returncode == 0 and tool.returncode == 0)
 
 lines = ["| attack | count | must | observed | result |", "|---|---|---|---|---|"]
