@@ -48,6 +48,18 @@ admin=${CPFLOC_ADMIN_ADDRESS:-$(sed -n 3p "$out/ports.txt")}
 admin=${admin:-$address}
 echo "soak.sh: server pid $server_pid on $address (admin $admin, metrics $metrics), $minutes minute(s)"
 
+# GET PATH on the server's metrics port: the HTTP status (or "error") on the first line, then the body.
+metrics_get() {
+  python3 -c 'import sys, urllib.request, urllib.error
+try:
+    with urllib.request.urlopen("http://" + sys.argv[1] + sys.argv[2], timeout=10) as r:
+        status, body = r.status, r.read()
+except urllib.error.HTTPError as e:
+    status, body = e.code, e.read()
+except Exception:
+    status, body = "error", b""
+sys.stdout.write("%s\n%s" % (status, body.decode(errors="replace")))' "$metrics" "$1"
+}
 client=(nice -n 10 "$build/client/cpfloc-client")
 helper=(nice -n 10 /usr/bin/python3 scripts/reliability_client.py)
 common=(load --server "$address" --model castle --queries "$castle/queries/queries_with_intrinsics.txt"
@@ -84,11 +96,7 @@ for m in $(seq 1 "$minutes"); do
   settled=no
   for _ in $(seq 1 100); do
     sleep 0.2
-    ready=$(python3 -c 'import sys, urllib.request
-try:
-    print(urllib.request.urlopen("http://" + sys.argv[1] + "/readyz", timeout=5).status)
-except Exception as e:
-    print(getattr(e, "code", "error"))' "$metrics")
+    ready=$(metrics_get /readyz | head -1)
     maps=$(grep -c '\.cpfm$' "/proc/$server_pid/maps" || true)
     if [ "$ready" = 200 ] && [ "$maps" = 2 ]; then settled=yes; break; fi
   done
@@ -97,8 +105,7 @@ except Exception as e:
   # Anonymous memory (heap, stacks: where a leak shows) apart from file pages (the mapped models).
   grep -E '^(RssAnon|RssFile):' "/proc/$server_pid/status" | awk '{print $1, $2}' > "$dir/rss_parts_kb.txt"
   # The heap gauge (mallinfo2): in use (a leak grows it) vs. retained by the allocator.
-  python3 -c 'import sys, urllib.request; sys.stdout.write(urllib.request.urlopen("http://" + sys.argv[1] + "/metrics", timeout=10).read().decode())' \
-    "$metrics" > "$dir/metrics.txt" 2>/dev/null || true
+  metrics_get /metrics | tail -n +2 > "$dir/metrics.txt"
   echo "soak.sh: minute $m done (RSS $(cat "$dir/rss_kb.txt") kB)"
 done
 kill -TERM "$server_pid"

@@ -10,7 +10,7 @@ namespace cpfloc::server {
 // False when `bytes` are not one LocalizeRequest. The parse knows the message's length, so a
 // field that declares more bytes than arrived fails at once. An unbounded parse (gRPC's default,
 // ParseFromZeroCopyStream) reserves what a bytes field declares, up to protobuf's 50 MB "safe"
-// size: a 70-byte garbage request made the server allocate 20-50 MB (docs/RELIABILITY.md, Soak).
+// size: a 69-byte garbage request made the server allocate 20-50 MB (docs/RELIABILITY.md, Soak).
 bool ParseLocalizeRequest(const grpc::ByteBuffer& bytes, v1::LocalizeRequest* request);
 
 }  // namespace cpfloc::server
