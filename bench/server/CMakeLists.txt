@@ -6,3 +6,6 @@ target_link_libraries(transport_bench PRIVATE cpfloc_server cpfloc_client cpfloc
 # auth_bench: the per-call cost of token lookup, the per-client slot and message escaping.
 add_executable(auth_bench auth_bench.cc)
 target_link_libraries(auth_bench PRIVATE cpfloc_server benchmark::benchmark)
+# request_parsing_bench: the bounded LocalizeRequest parse against gRPC's default deserializer.
+add_executable(request_parsing_bench request_parsing_bench.cc)
+target_link_libraries(request_parsing_bench PRIVATE cpfloc_server benchmark::benchmark)
