@@ -7,7 +7,6 @@
 #include <poll.h>
 #include <spdlog/spdlog.h>
 #include <sys/socket.h>
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -21,12 +20,6 @@
 
 namespace cpfloc::server {
 namespace {
-
-uint64_t SocketInode(int fd) {
-  struct stat st {};
-  if (fstat(fd, &st) != 0 || !S_ISSOCK(st.st_mode)) return 0;
-  return static_cast<uint64_t>(st.st_ino);
-}
 
 std::string FormatAddress(const sockaddr_storage& address) {
   char host[NI_MAXHOST] = {0};
@@ -88,10 +81,15 @@ StatusOr<std::unique_ptr<ConnectionListener>> ConnectionListener::Bind(const std
   return listener;
 }
 
-size_t ConnectionListener::CountOpen() {
-  for (auto it = handed_over_.begin(); it != handed_over_.end();) {
-    if (SocketInode(it->first) != it->second) it = handed_over_.erase(it);
-    else ++it;
+size_t ConnectionListener::PruneEnded() {
+  std::vector<pollfd> fds;
+  fds.reserve(handed_over_.size());
+  for (int fd : handed_over_) fds.push_back({fd, POLLRDHUP, 0});
+  if (fds.empty() || poll(fds.data(), fds.size(), 0) <= 0) return handed_over_.size();
+  handed_over_.clear();
+  for (const pollfd& p : fds) {
+    if ((p.revents & (POLLHUP | POLLRDHUP | POLLERR | POLLNVAL)) != 0) close(p.fd);
+    else handed_over_.push_back(p.fd);
   }
   return handed_over_.size();
 }
@@ -121,6 +119,7 @@ void ConnectionListener::Run(grpc::Server* server) {
     if (backoff_ms > 0 && ready == 0) {
       fds[1].revents = POLLIN;  // the back-off is over: try again
     }
+    PruneEnded();  // each wake-up (at least once a second): ended connections free their slot
     if ((fds[1].revents & POLLIN) == 0) continue;
     for (;;) {
       const int connection = accept4(fd_, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
@@ -138,16 +137,27 @@ void ConnectionListener::Run(grpc::Server* server) {
         break;
       }
       backoff_ms = 0;
-      if (handed_over_.size() >= max_connections_ && CountOpen() >= max_connections_) {
+      if (handed_over_.size() >= max_connections_ && PruneEnded() >= max_connections_) {
         ++refused_;
         close(connection);
         warn(std::to_string(max_connections_) + " connections open (max_connections); refusing new ones");
         continue;
       }
+      const int duplicate = fcntl(connection, F_DUPFD_CLOEXEC, 0);
+      if (duplicate < 0) {
+        // No descriptor for it (EMFILE): like accept4's EMFILE, except that this connection
+        // cannot go back to the queue; its client sees it close and retries.
+        const std::string reason = std::strerror(errno);
+        close(connection);
+        ++accept_errors_;
+        backoff_ms = std::clamp(backoff_ms * 2, 10, 1000);
+        warn("cannot keep a connection (" + reason + "); retrying in " + std::to_string(backoff_ms) + " ms");
+        break;
+      }
       const int one = 1;
       setsockopt(connection, IPPROTO_TCP, TCP_NODELAY, &one, sizeof(one));
-      handed_over_[connection] = SocketInode(connection);
-      grpc::AddInsecureChannelFromFd(server, connection);
+      handed_over_.push_back(duplicate);
+      grpc::AddInsecureChannelFromFd(server, connection);  // gRPC owns `connection` from here
     }
   }
 }
@@ -166,15 +176,19 @@ void ConnectionListener::Stop() {
 
 size_t ConnectionListener::ShutdownConnections() {
   if (thread_.joinable()) return 0;  // the accept loop owns handed_over_ until Stop()
+  PruneEnded();
   size_t ended = 0;
-  for (const auto& [fd, inode] : handed_over_) {
-    // The same socket still (gRPC may have closed it and the number been reused).
-    if (SocketInode(fd) == inode && ::shutdown(fd, SHUT_RDWR) == 0) ++ended;
+  for (int fd : handed_over_) {
+    if (::shutdown(fd, SHUT_RDWR) == 0) ++ended;
+    close(fd);
   }
   handed_over_.clear();
   return ended;
 }
 
-ConnectionListener::~ConnectionListener() { Stop(); }
+ConnectionListener::~ConnectionListener() {
+  Stop();
+  for (int fd : handed_over_) close(fd);  // the connections stay with gRPC
+}
 
 }  // namespace cpfloc::server

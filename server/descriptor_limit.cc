@@ -19,7 +19,8 @@ size_t RaiseOpenFileLimit() {
 
 size_t AutomaticMaxConnections(size_t open_file_limit) {
   const size_t reserve = std::max<size_t>(64, open_file_limit / 4);
-  return open_file_limit > reserve + 16 ? open_file_limit - reserve : 16;
+  // Two descriptors per connection: gRPC's and the listener's duplicate (connection_listener.h).
+  return open_file_limit > reserve + 32 ? (open_file_limit - reserve) / 2 : 16;
 }
 
 }  // namespace cpfloc::server

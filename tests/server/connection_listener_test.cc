@@ -8,10 +8,12 @@
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <signal.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -81,7 +83,7 @@ std::string StartUnderFileLimit(ServerProcess* server, const std::string& dir, c
 
 TEST(ConnectionListener, KeepsAcceptingAfterTheDescriptorLimit) {
   if (!std::filesystem::exists("/usr/bin/prlimit")) GTEST_SKIP() << "/usr/bin/prlimit (util-linux) is missing";
-  // Automatic cap (128 - 64 = 64 connections), and a cap above the limit, where accept4 itself
+  // Automatic cap ((128 - 64) / 2 = 32 connections), and a cap above the limit, where accept4 itself
   // fails with EMFILE and the loop has to wait it out.
   for (const std::string max_connections : {"0", "1000"}) {
     SCOPED_TRACE("max_connections " + max_connections);
@@ -165,6 +167,71 @@ TEST(ConnectionListener, TlsListenerThatStopsAcceptingFailsReadinessAndExits) {
   EXPECT_EQ(exit_code, 3) << log;
   EXPECT_NE(log.find("stopped accepting"), std::string::npos) << log;
   std::filesystem::remove_all(dir);
+}
+
+// The process's open sockets (gRPC's own epoll and wake-up descriptors, created once per
+// process, are not sockets).
+size_t OpenSockets() {
+  size_t sockets = 0;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc/self/fd")) {
+    std::error_code error;
+    const std::string target = std::filesystem::read_symlink(entry.path(), error).string();
+    if (!error && target.rfind("socket:", 0) == 0) ++sockets;
+  }
+  return sockets;
+}
+
+// True when the peer ended `fd`'s connection within `timeout_ms` (EOF or reset), after what it
+// sent before (gRPC's HTTP/2 settings).
+bool PeerEnded(int fd, int timeout_ms) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+  while (std::chrono::steady_clock::now() < deadline) {
+    pollfd p{fd, POLLIN, 0};
+    if (poll(&p, 1, 100) != 1) continue;
+    char bytes[256];
+    const ssize_t got = recv(fd, bytes, sizeof(bytes), MSG_DONTWAIT);
+    if (got == 0 || (got < 0 && errno != EAGAIN && errno != EINTR)) return true;
+  }
+  return false;
+}
+
+// The listener watches and ends connections through duplicates of its own, never through the
+// numbers it gave gRPC (gRPC closes those on its threads, and the number can be reused at once:
+// ThreadSanitizer caught fstat racing gRPC's close). Ended connections free their slot; at
+// shutdown only the open ones are ended; no descriptor is left behind.
+TEST(ConnectionListener, EndsTheOpenConnectionsThroughItsOwnDescriptors) {
+  const size_t sockets_before = OpenSockets();
+  {
+    auto listener = ConnectionListener::Bind("127.0.0.1:0", 2);
+    ASSERT_TRUE(listener.ok()) << listener.status().ToString();
+    grpc::ServerBuilder builder;
+    auto grpc_server = builder.BuildAndStart();
+    ASSERT_NE(grpc_server, nullptr);
+    (*listener)->Start(grpc_server.get());
+    Connections gone;
+    gone.Open((*listener)->address(), 2);  // fill the cap of 2 ...
+    ASSERT_EQ(gone.fds.size(), 2u);
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    gone.CloseAll();  // ... and leave
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the loop prunes once a second
+    Connections idle;
+    idle.Open((*listener)->address(), 2);  // the two slots are free again
+    ASSERT_EQ(idle.fds.size(), 2u);
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    EXPECT_EQ((*listener)->refused_connections(), 0u);
+    (*listener)->Stop();
+    EXPECT_EQ((*listener)->open_connections(), 2u);
+    EXPECT_EQ((*listener)->ShutdownConnections(), 2u);
+    for (int fd : idle.fds) EXPECT_TRUE(PeerEnded(fd, 5000)) << "connection " << fd << " was not ended";
+    EXPECT_EQ((*listener)->open_connections(), 0u);
+    grpc_server->Shutdown(std::chrono::system_clock::now());
+  }
+  // gRPC closes its descriptors on its own threads: wait (bounded) for them to go. The test's
+  // own client sockets (`idle`) are closed by now too.
+  for (int i = 0; i < 100 && OpenSockets() > sockets_before; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_LE(OpenSockets(), sockets_before);
 }
 
 // The watchdog on its own: a socket that listens but never accepts.
