@@ -123,34 +123,43 @@ class LocalizeStreamReactor final : public grpc::ServerBidiReactor<grpc::ByteBuf
 
   // The drain: ends the stream now if it is waiting for the client's next frame. A stream
   // computing a frame ends after answering it (OnWriteDone).
+  // (The caller holds the service's stream list, which OnDone must take before it deletes this.)
   void FinishIfIdle() {
-    std::lock_guard lock(mutex_);
-    if (reading_ && !finished_) {
+    {
+      std::lock_guard lock(mutex_);
+      if (!reading_ || finished_) return;
       finished_ = true;
-      Finish(ShuttingDownStatus());
     }
+    Finish(ShuttingDownStatus());  // the pending read keeps the reactor alive until it fails
   }
 
  private:
+  // Finish() schedules OnDone, which deletes this reactor, on another thread as soon as no
+  // operation is pending: so Finish is called after the lock is released (ThreadSanitizer caught
+  // the unlock of a deleted mutex_), and nothing of the reactor is touched after it.
   void StartReading() {
     {
       std::lock_guard lock(mutex_);
       if (finished_) return;
       // Checked under the lock: a drain that began after this check finds the stream reading.
-      if (service_->draining()) {
-        finished_ = true;
-        Finish(ShuttingDownStatus());
+      if (!service_->draining()) {
+        reading_ = true;
+        // Under the lock, so that a drain finds the read already pending (it keeps the reactor
+        // alive). gRPC never runs OnReadDone inside StartRead, so this cannot deadlock.
+        StartRead(&request_bytes_);
         return;
       }
-      reading_ = true;
+      finished_ = true;
     }
-    StartRead(&request_bytes_);
+    Finish(ShuttingDownStatus());
   }
 
   void FinishOnce(const grpc::Status& status) {
-    std::lock_guard lock(mutex_);
-    if (finished_) return;
-    finished_ = true;
+    {
+      std::lock_guard lock(mutex_);
+      if (finished_) return;
+      finished_ = true;
+    }
     Finish(status);
   }
 
@@ -344,8 +353,8 @@ StatusOr<ModelManager::Handle> LocalizationService::AcquireModel(
 
 void LocalizationService::RecordRefused(const v1::LocalizeRequest& request,
                                         const grpc::Status& status) {
-  const auto known = state_.models->Acquire(request.model());
-  const std::string label = known.ok() ? request.model() : kUnknownModelLabel;
+  const auto known = state_.models->Get(request.model());  // not a handle: it would count in flight
+  const std::string label = known.ok() && known->serving ? request.model() : kUnknownModelLabel;
   state_.metrics->RecordRequest(label, CodeName(status.error_code()), 0.0);
   spdlog::warn("request id={} model={} features={} status={} queue_depth={} error={}",
                EchoUntrusted(request.request_id()), EchoUntrusted(request.model()),
