@@ -340,7 +340,6 @@ void LocalizationServer::Shutdown(std::chrono::milliseconds grace) {
   watchdog_.reset();
   watcher_for_poke_ = nullptr;
   file_watcher_.reset();
-  heap_trimmer_.reset();
   if (admin_grpc_server_) {
     if (auto* health = admin_grpc_server_->GetHealthCheckService()) health->Shutdown();
   }
@@ -395,6 +394,9 @@ void LocalizationServer::Shutdown(std::chrono::milliseconds grace) {
   if (workers_) workers_->Join();
   if (admin_) admin_->Join();
   if (metrics_server_) metrics_server_->Stop();
+  // Only now: a scrape that was rendering the metrics read its counters (ThreadSanitizer caught
+  // the reset racing RenderMetrics when it came first).
+  heap_trimmer_.reset();
   spdlog::info("shut down");
 }
 
