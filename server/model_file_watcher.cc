@@ -39,8 +39,7 @@ void ModelFileWatcher::Resync() {
     if (info.state != ModelState::kReady) continue;
     // Only while the path still names the inode that was opened: after a rename over it, the
     // mapped file is no longer at the path (SIGHUP / ReloadModel take the new one).
-    const auto served = models_->Acquire(info.spec.name);
-    if (!served.ok() || IdentifyFile(info.spec.path) != (*served)->file_identity) continue;
+    if (!info.serving || IdentifyFile(info.spec.path) != info.file_identity) continue;
     // The same inode keeps its watch descriptor; a file renamed over the path gets a new one.
     const int wd = inotify_add_watch(inotify_, info.spec.path.c_str(), IN_MODIFY | IN_CLOSE_WRITE);
     if (wd < 0) continue;
@@ -84,11 +83,9 @@ void ModelFileWatcher::Run() {
       const auto spec = watched_.find(event->wd);
       if (spec == watched_.end()) continue;
       if ((event->mask & IN_MODIFY) != 0 && refused_specs_.count(event->wd) == 0) {
-        // Released before the unload below, which waits for every holder of the version.
-        const bool serving_this_file = [&] {
-          const auto served = models_->Acquire(spec->second.name);
-          return served.ok() && (*served)->spec.path == spec->second.path;
-        }();
+        // Status, not a handle: the unload below waits for every holder of the version.
+        const auto served = models_->Get(spec->second.name);
+        const bool serving_this_file = served.ok() && served->serving && served->spec.path == spec->second.path;
         if (!serving_this_file) continue;
         spdlog::error("model {}: its file {} is being written in place while mapped; refusing the model until "
                       "the writer closes it (replace model files with a rename, docs/SERVER.md)",

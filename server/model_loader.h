@@ -4,6 +4,7 @@
 // serves it. Knows nothing about versions, states or swaps (model_manager.h).
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <memory>
 
@@ -25,7 +26,23 @@ struct FileIdentity {
 
 // One opened version. Requests hold it through a shared_ptr: the mapping lives until the last
 // request using this version has finished.
+// Set once its LoadedModel is destroyed completely, mapping and budget share given back. The
+// last handle's weak_ptr expires before the destructor runs (on the thread that dropped it), so
+// an unload that waited only for that could report "drained" while the file was still mapped.
+class ReleasedFlag {
+ public:
+  ReleasedFlag() = default;
+  ReleasedFlag(const ReleasedFlag&) = delete;
+  ReleasedFlag& operator=(const ReleasedFlag&) = delete;
+  ~ReleasedFlag() { released_->store(true, std::memory_order_release); }
+  std::shared_ptr<const std::atomic<bool>> flag() const { return released_; }
+
+ private:
+  std::shared_ptr<std::atomic<bool>> released_ = std::make_shared<std::atomic<bool>>(false);
+};
+
 struct LoadedModel {
+  ReleasedFlag released;  // first member: destroyed last
   ModelSpec spec;
   // Its share of limits.max_mapped_bytes, given back after the mapping (declared before it).
   std::unique_ptr<MappedBytesBudget::Reservation> mapped_bytes;

@@ -165,7 +165,7 @@ Status ModelManager::Reload(const std::string& name, const std::string& path,
 
 StatusOr<bool> ModelManager::Unload(const std::string& name,
                                     std::chrono::milliseconds drain_timeout) {
-  std::weak_ptr<const LoadedModel> draining;
+  std::shared_ptr<const std::atomic<bool>> released;
   {
     std::lock_guard lock(mutex_);
     auto it = entries_.find(name);
@@ -174,17 +174,20 @@ StatusOr<bool> ModelManager::Unload(const std::string& name,
     if (entry.state == ModelState::kUnloading) {
       return FailedPreconditionError("model '" + name + "' is already unloading");
     }
-    draining = entry.serving;
+    if (entry.serving) released = entry.serving->released.flag();
     entry.serving.reset();  // new requests get NotFound from here on
     entry.state = ModelState::kUnloading;
   }
   Notify(name, false);
   spdlog::info("model {}: unloading", name);
   const auto deadline = std::chrono::steady_clock::now() + drain_timeout;
-  while (!draining.expired() && std::chrono::steady_clock::now() < deadline) {
+  // Until the version is destroyed, not only unreferenced: its mapping and its share of
+  // max_mapped_bytes are given back before Unload returns (a load right after can use them).
+  auto done = [&] { return released == nullptr || released->load(std::memory_order_acquire); };
+  while (!done() && std::chrono::steady_clock::now() < deadline) {
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
-  const bool drained = draining.expired();
+  const bool drained = done();
   {
     std::lock_guard lock(mutex_);
     auto it = entries_.find(name);
@@ -274,6 +277,8 @@ ModelStatusInfo ModelManager::StatusOf(const Entry& entry) const {
     info.num_entries = model.num_entries();
     info.load_ms = entry.serving->load_ms;
     info.loaded_unix_ms = entry.serving->loaded_unix_ms;
+    info.serving = entry.state != ModelState::kUnloading;
+    info.file_identity = entry.serving->file_identity;
     // Our own reference is one of the owners.
     info.requests_in_flight = static_cast<uint64_t>(entry.serving.use_count() - 1);
   }

@@ -37,7 +37,12 @@ struct ModelStatusInfo {
   double load_ms = 0;
   int64_t loaded_unix_ms = 0;
   std::string error;             // last load error
-  uint64_t requests_in_flight = 0;  // handles held by requests on the serving version
+  // A version is being served (Acquire succeeds for it), and the file it was opened from.
+  bool serving = false;
+  FileIdentity file_identity;
+  // Handles held on the serving version: the requests running or queued on it. The server's own
+  // lookups (metrics labels, the file watcher) use this struct, not a handle, so as not to count.
+  uint64_t requests_in_flight = 0;
 };
 
 // How many models a server hosts. Failed loads are listed (state FAILED, with their error) only
