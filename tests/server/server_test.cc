@@ -641,22 +641,29 @@ TEST(ServerLimits, FullQueueAndExpiredDeadlines) {
   EXPECT_GT(exhausted, 0u);
   EXPECT_EQ((*server)->metrics().RequestCount("castle", "RESOURCE_EXHAUSTED"), exhausted);
 
-  // Deadlines shorter than the queue wait: the queued work is skipped, not computed.
+  // Deadlines shorter than the queue wait: the queued work is skipped, not computed. The
+  // deadline is 1.5 round trips of one call (at least 25 ms): long enough for the calls to reach
+  // the server, too short for the later ones to wait for the single worker, however slow this
+  // build or machine is (under ThreadSanitizer a call takes seconds).
   (*server)->Shutdown(std::chrono::seconds(5));
   config.queue_limit = 32;
   server = LocalizationServer::Start(config);
   ASSERT_TRUE(server.ok());
   stub = v1::Localization::NewStub(testing::Connect((*server)->address()));
+  const auto timed_start = std::chrono::steady_clock::now();
+  ASSERT_TRUE(Burst(stub.get(), {burst[0]}, std::chrono::seconds(60))[0].ok());
+  const auto round_trip = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - timed_start);
+  const auto deadline = std::max(std::chrono::milliseconds(25), round_trip * 3 / 2);
   size_t expired = 0;
-  for (const auto& s : Burst(stub.get(), burst, std::chrono::milliseconds(25))) {
+  for (const auto& s : Burst(stub.get(), burst, deadline)) {
     expired += s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED ? 1 : 0;
     EXPECT_TRUE(s.ok() || s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) << s.error_message();
   }
   EXPECT_GT(expired, 0u);
   (*server)->Shutdown(std::chrono::seconds(5));  // waits for the workers: counters are final
-  const uint64_t computed = (*server)->metrics().RequestCount("castle", "OK");
+  const uint64_t computed = (*server)->metrics().RequestCount("castle", "OK") - 1;  // not the timed call
   const uint64_t skipped = (*server)->metrics().RequestCount("castle", "DEADLINE_EXCEEDED");
-  EXPECT_GT(skipped, 0u);
+  EXPECT_GT(skipped, 0u) << "deadline " << deadline.count() << " ms";
   EXPECT_LT(computed, burst.size());
   // (Calls whose deadline passed before they even reached a handler are not counted at all.)
   EXPECT_LE(computed + skipped, burst.size());
