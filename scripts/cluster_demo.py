@@ -16,8 +16,8 @@ What it does (and, as a test, asserts):
   4. `cpfloc-client load` through the proxy on every model while castle-1 is SIGKILLed and
      restarted on its ports: per-model requests, failures by status, retries, p50 / p99; zero
      failed requests asserted;
-  5. (full demo only) proxy overhead on castle (sequential, through the proxy vs direct) and
-     throughput with 2 castle replicas vs 1, with the transport floor (bench/server/transport_bench
+  5. (full demo only) proxy overhead on castle (sequential, through the proxy vs direct, paired
+     per query) and throughput with 2 castle replicas vs 1, with the transport floor (bench/server/transport_bench
      --serve replicas behind the same proxy, each spending the CPU time per request that castle-1's
      worker spent), every A/B interleaved; beside each throughput figure the CPU per answered
      request of the replicas, HAProxy and the load client (where the two cores go).
@@ -318,11 +318,24 @@ class Cluster:
         except json.JSONDecodeError:
             return code, None, err
 
-    def load(self, target, model, concurrency, seconds, extra=()):
+    def single_query_lists(self, model):
+        """One query list per query of `model` (a file of one line each, in the work folder)."""
+        d = os.path.join(self.dataset(model), "queries")
+        with open(os.path.join(d, "queries_with_intrinsics.txt")) as f:
+            lines = [line for line in f if line.strip() and not line.startswith("#")]
+        lists = []
+        for i, line in enumerate(lines):
+            path = os.path.join(self.work, "%s_query_%d.txt" % (model, i))
+            with open(path, "w") as f:
+                f.write(line)
+            lists.append(["--queries", path, "--features", os.path.join(d, "query_features.db")])
+        return lists
+
+    def load(self, target, model, concurrency, seconds, extra=(), queries=None):
         return subprocess.Popen([self.client, "--quiet", "load", "--server", target, "--model", model,
-                                 *self.queries(model), "--concurrency", str(concurrency), "--max", "--duration",
-                                 str(seconds), "--json", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True)
+                                 *(queries or self.queries(model)), "--concurrency", str(concurrency), "--max",
+                                 "--duration", str(seconds), "--json", *extra], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
 
 
 def finish_load(process, what):
@@ -402,11 +415,21 @@ def interleaved(rounds, variants):
 def overhead_and_scaling(c, proxy, direct_target, seconds, rounds, replica_pids, prefix="", sequential_done=None):
     """Sequential castle p50 direct vs through the proxy (castle-2 out of rotation), and the
     throughput (4 in flight) through the proxy with 1 and 2 castle replicas; every A/B
-    interleaved over `rounds` (sequential_done() is called between the two). Beside each throughput run: the CPU milliseconds per answered
-    request of the replicas (replica_pids), the proxy and the load client, i.e. where the two
-    cores go. Keys are prefixed with `prefix`."""
-    def sequential(target):
-        return finish_load(c.load(target, "castle", 1, seconds), prefix + "sequential")["latency_ms"]["p50"]
+    interleaved over `rounds` (sequential_done() is called between the two). The overhead is
+    paired per query: each round runs every castle query alone, direct then through the proxy,
+    and the overhead is the median of those per-query differences of p50. (A p50 over all six
+    queries mixed jumps between the queries' own latencies, several ms apart, as the mix of a
+    run shifts: that noise was larger than the 0.5 ms being measured.) Beside each throughput
+    run: the CPU milliseconds per answered request of the replicas (replica_pids), the proxy and
+    the load client, i.e. where the two cores go. Keys are prefixed with `prefix`."""
+    single_queries = c.single_query_lists("castle")
+    per_query_seconds = max(1.5, seconds / 2.0)
+
+    def sequential(target, queries):
+        r = finish_load(c.load(target, "castle", 1, per_query_seconds, queries=queries), prefix + "sequential")
+        if r["errors"]:
+            fail("sequential run on %s: %d errors %s" % (target, r["errors"], r["errors_by_status"]))
+        return r["latency_ms"]["p50"]
 
     cpu_per_request = {1: [], 2: []}
 
@@ -431,13 +454,16 @@ def overhead_and_scaling(c, proxy, direct_target, seconds, rounds, replica_pids,
     idle = proxy.cpu_seconds()
     time.sleep(2)
     log("%sproxy CPU while idle: %.0f %%" % (prefix, 50 * (proxy.cpu_seconds() - idle)))
-    overhead = interleaved(rounds, {"direct": lambda: sequential(direct_target),
-                                    "proxy": lambda: sequential(proxy.address)})
+    direct, through_proxy = [], []  # p50 per (round, query), in the same order
+    for _ in range(rounds):
+        for queries in single_queries:
+            direct.append(sequential(direct_target, queries))
+            through_proxy.append(sequential(proxy.address, queries))
     if sequential_done:
         sequential_done()
     scaling = interleaved(rounds, {"one": lambda: throughput(1), "two": lambda: throughput(2)})
-    return {prefix + "p50_direct_ms": overhead["direct"], prefix + "p50_proxy_ms": overhead["proxy"],
-            prefix + "proxy_overhead_ms": [p - d for p, d in zip(overhead["proxy"], overhead["direct"])],
+    return {prefix + "p50_direct_ms": direct, prefix + "p50_proxy_ms": through_proxy,
+            prefix + "proxy_overhead_ms": [p - d for p, d in zip(through_proxy, direct)],
             prefix + "rps_one_replica": scaling["one"], prefix + "rps_two_replicas": scaling["two"],
             prefix + "scaling": [b / a for a, b in zip(scaling["one"], scaling["two"])],
             prefix + "cpu_ms_per_request_one_replica": cpu_per_request[1],
@@ -598,15 +624,16 @@ def main():
             figures.update(measure_floor(c, work_ms, castle_1, castle_2, args.seconds, args.rounds))
             med = {k: statistics.median(v) for k, v in figures.items()
                    if isinstance(v, list) and not (v and isinstance(v[0], dict))}
-            print("proxy overhead (castle, sequential, p50): direct %.2f ms, through HAProxy %.2f ms, "
-                  "overhead %.2f ms (median of %d interleaved rounds: %s)" % (
-                      med["p50_direct_ms"], med["p50_proxy_ms"], med["proxy_overhead_ms"], args.rounds,
+            pairs = len(figures["proxy_overhead_ms"])
+            print("proxy overhead (castle, sequential, p50 per query): direct %.2f ms, through HAProxy %.2f ms, "
+                  "overhead %.2f ms (median of %d query x round pairs: %s)" % (
+                      med["p50_direct_ms"], med["p50_proxy_ms"], med["proxy_overhead_ms"], pairs,
                       ", ".join("%.2f" % v for v in figures["proxy_overhead_ms"])))
             print("throughput through HAProxy, castle, 4 in flight: 1 replica %.1f req/s, 2 replicas %.1f req/s, "
                   "x%.2f (rounds %s)" % (med["rps_one_replica"], med["rps_two_replicas"], med["scaling"],
                                          ", ".join("%.2f" % v for v in figures["scaling"])))
             print("transport floor (replicas busy %.2f ms of CPU per request, same proxy and client): sequential p50 "
-                  "direct %.2f ms, through HAProxy %.2f ms, overhead %.2f ms (rounds %s); 1 replica %.1f, "
+                  "direct %.2f ms, through HAProxy %.2f ms, overhead %.2f ms (pairs %s); 1 replica %.1f, "
                   "2 replicas %.1f req/s, x%.2f (rounds %s)" % (
                       work_ms, med["floor_p50_direct_ms"], med["floor_p50_proxy_ms"], med["floor_proxy_overhead_ms"],
                       ", ".join("%.2f" % v for v in figures["floor_proxy_overhead_ms"]), med["floor_rps_one_replica"],
