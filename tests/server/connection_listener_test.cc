@@ -169,6 +169,28 @@ TEST(ConnectionListener, TlsListenerThatStopsAcceptingFailsReadinessAndExits) {
   std::filesystem::remove_all(dir);
 }
 
+// Our accept loop in front of a started gRPC server without ports of its own, as the server
+// runs its plaintext port; the listener is stopped before the server goes.
+struct ListenerInFront {
+  std::unique_ptr<ConnectionListener> listener;
+  std::unique_ptr<grpc::Server> server;
+  ~ListenerInFront() {
+    if (listener) listener->Stop();
+    if (server) server->Shutdown(std::chrono::system_clock::now());
+  }
+};
+
+std::string StartListenerInFront(size_t max_connections, ListenerInFront* out) {
+  auto listener = ConnectionListener::Bind("127.0.0.1:0", max_connections);
+  if (!listener.ok()) return listener.status().ToString();
+  grpc::ServerBuilder builder;
+  out->server = builder.BuildAndStart();
+  if (out->server == nullptr) return "gRPC server did not start";
+  out->listener = std::move(listener).value();
+  out->listener->Start(out->server.get());
+  return "";
+}
+
 // The process's open sockets (gRPC's own epoll and wake-up descriptors, created once per
 // process, are not sockets).
 size_t OpenSockets() {
@@ -202,29 +224,25 @@ bool PeerEnded(int fd, int timeout_ms) {
 TEST(ConnectionListener, EndsTheOpenConnectionsThroughItsOwnDescriptors) {
   const size_t sockets_before = OpenSockets();
   {
-    auto listener = ConnectionListener::Bind("127.0.0.1:0", 2);
-    ASSERT_TRUE(listener.ok()) << listener.status().ToString();
-    grpc::ServerBuilder builder;
-    auto grpc_server = builder.BuildAndStart();
-    ASSERT_NE(grpc_server, nullptr);
-    (*listener)->Start(grpc_server.get());
+    ListenerInFront front;
+    ASSERT_EQ(StartListenerInFront(2, &front), "");
+    ConnectionListener* listener = front.listener.get();
     Connections gone;
-    gone.Open((*listener)->address(), 2);  // fill the cap of 2 ...
+    gone.Open(listener->address(), 2);  // fill the cap of 2 ...
     ASSERT_EQ(gone.fds.size(), 2u);
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
     gone.CloseAll();  // ... and leave
     std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the loop prunes once a second
     Connections idle;
-    idle.Open((*listener)->address(), 2);  // the two slots are free again
+    idle.Open(listener->address(), 2);  // the two slots are free again
     ASSERT_EQ(idle.fds.size(), 2u);
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    EXPECT_EQ((*listener)->refused_connections(), 0u);
-    (*listener)->Stop();
-    EXPECT_EQ((*listener)->open_connections(), 2u);
-    EXPECT_EQ((*listener)->ShutdownConnections(), 2u);
+    EXPECT_EQ(listener->refused_connections(), 0u);
+    listener->Stop();
+    EXPECT_EQ(listener->open_connections(), 2u);
+    EXPECT_EQ(listener->ShutdownConnections(), 2u);
     for (int fd : idle.fds) EXPECT_TRUE(PeerEnded(fd, 5000)) << "connection " << fd << " was not ended";
-    EXPECT_EQ((*listener)->open_connections(), 0u);
-    grpc_server->Shutdown(std::chrono::system_clock::now());
+    EXPECT_EQ(listener->open_connections(), 0u);
   }
   // gRPC closes its descriptors on its own threads: wait (bounded) for them to go. The test's
   // own client sockets (`idle`) are closed by now too.
@@ -257,24 +275,19 @@ TEST(ListenerWatchdog, ReportsAQueueThatNeverDrains) {
 
 // A working listener drains its queue: no stall however many connections come and go.
 TEST(ListenerWatchdog, AWorkingListenerIsNotReported) {
-  auto listener = ConnectionListener::Bind("127.0.0.1:0", 8);
-  ASSERT_TRUE(listener.ok()) << listener.status().ToString();
-  grpc::ServerBuilder builder;
-  auto grpc_server = builder.BuildAndStart();
-  ASSERT_NE(grpc_server, nullptr);
-  (*listener)->Start(grpc_server.get());
+  ListenerInFront front;
+  ASSERT_EQ(StartListenerInFront(8, &front), "");
+  ConnectionListener* listener = front.listener.get();
   std::atomic<bool> stalled{false};
-  ListenerWatchdog watchdog((*listener)->listening_fd(), std::chrono::milliseconds(300), [&] { stalled = true; });
+  ListenerWatchdog watchdog(listener->listening_fd(), std::chrono::milliseconds(300), [&] { stalled = true; });
   for (int round = 0; round < 10; ++round) {
     Connections some;
-    some.Open((*listener)->address(), 20);  // 8 handed over, the rest closed at once
+    some.Open(listener->address(), 20);  // 8 handed over, the rest closed at once
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   EXPECT_FALSE(stalled.load());
-  EXPECT_GT((*listener)->refused_connections(), 0u);
-  (*listener)->Stop();
-  grpc_server->Shutdown(std::chrono::system_clock::now());
+  EXPECT_GT(listener->refused_connections(), 0u);
 }
 
 }  // namespace
