@@ -45,7 +45,7 @@ if [ "$mode" = thread ]; then
   export LD_LIBRARY_PATH="$tsan_deps/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
   # The swap must take: a test that loads Debian's uninstrumented gRPC reports false races.
   probe="$build_dir/tests/server/server_tests"
-  [ -x "$probe" ] || probe=$(find "$build_dir/tests" -name '*_tests' -type f -perm -u+x | head -1)
+  [ -x "$probe" ] || probe=$(find "$build_dir/tests" -name '*_tests' -type f -perm -u+x -print -quit)
   libraries=$(ldd "$probe")  # (not piped into grep -q: with pipefail, ldd's SIGPIPE would fail it)
   if ! grep -q "libgrpc.so.* => $tsan_deps/lib/" <<<"$libraries"; then
     echo "sanitize.sh: $probe does not load libgrpc from $tsan_deps/lib:" >&2
