@@ -470,38 +470,65 @@ def overhead_and_scaling(c, proxy, direct_target, seconds, rounds, replica_pids,
             prefix + "cpu_ms_per_request_two_replicas": cpu_per_request[2]}
 
 
-def measure_floor(c, work_ms, castle_1, castle_2, seconds, rounds):
+def measure_floor(c, work_ms, castle_1, castle_2, seconds, rounds, localize=False):
     """The same proxy and client in front of transport_bench --serve replicas that only stay busy
-    work_ms per request: what any gRPC server would show here (proxy overhead, 2-replica scaling)."""
-    bench = os.path.join(c.args.build_dir, "bench", "server", "transport_bench")
-    floors = []
-    for i in (1, 2):
-        port_file = os.path.join(c.work, "floor%d.port" % i)
-        if os.path.exists(port_file):
-            os.remove(port_file)
-        p = subprocess.Popen([bench, *c.queries("castle"), "--serve", port_file, "--workers", "1",
-                              "--work-ms", "%.2f" % work_ms, "--work-clock", "cpu"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        PROCESSES.append(p)
-        for _ in range(3000):
-            if os.path.exists(port_file) and os.path.getsize(port_file) > 0:
-                break
-            time.sleep(0.01)
-        with open(port_file) as f:
-            floors.append((p, f.readline().strip()))
+    work_ms per request: what any gRPC server would show here (proxy overhead, 2-replica scaling).
+    localize: the replicas localize each request in the castle model instead (transport_bench
+    --localize), so the floor also carries what two localizations at once cost each other on
+    these cores (shared caches, memory bandwidth, clock), without cpfloc-server's request path."""
+    work = ["--localize", c.models["castle"]] if localize else ["--work-ms", "%.2f" % work_ms, "--work-clock", "cpu"]
+    prefix = "lfloor_" if localize else "floor_"
+    floors = [start_floor_replica(c, "%s%d" % (prefix, i), work) for i in (1, 2)]
     # The floor servers have no /readyz: their checks look at the real replicas' probes.
     proxy = Proxy(c.work, {
         "CPFLOC_CASTLE_1": floors[0][1], "CPFLOC_CASTLE_1_HEALTH_PORT": castle_1.health_port(),
         "CPFLOC_CASTLE_2": floors[1][1], "CPFLOC_CASTLE_2_HEALTH_PORT": castle_2.health_port(),
         "CPFLOC_FOUNTAIN_SOUTH_1": floors[0][1], "CPFLOC_FOUNTAIN_SOUTH_1_HEALTH_PORT": castle_1.health_port()},
-        name="haproxy-floor")
+        name="haproxy-" + prefix.rstrip("_"))
     proxy.wait_for("shard_castle", "castle-1", "UP")
     proxy.wait_for("shard_castle", "castle-2", "UP")
     figures = overhead_and_scaling(c, proxy, floors[0][1], seconds, rounds, [p.pid for p, _ in floors],
-                                   prefix="floor_")
+                                   prefix=prefix)
     for p in [proxy.process] + [p for p, _ in floors]:
         p.send_signal(signal.SIGTERM)
         p.wait(timeout=20)
     return figures
+
+
+def start_floor_replica(c, name, work):
+    """A transport_bench --serve replica (one worker) doing `work` per request; (process, address)."""
+    bench = os.path.join(c.args.build_dir, "bench", "server", "transport_bench")
+    port_file = os.path.join(c.work, name + ".port")
+    if os.path.exists(port_file):
+        os.remove(port_file)
+    p = subprocess.Popen([bench, *c.queries("castle"), "--serve", port_file, "--workers", "1", *work],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    PROCESSES.append(p)
+    for _ in range(3000):
+        if os.path.exists(port_file) and os.path.getsize(port_file) > 0:
+            break
+        if p.poll() is not None:
+            fail("%s exited %d before serving" % (name, p.returncode))
+        time.sleep(0.01)
+    with open(port_file) as f:
+        return p, f.readline().strip()
+
+
+def check_localizing_floor(c, castle_1):
+    """The localizing floor answers the castle query with the pose cpfloc-server answers (it runs
+    the same localizer), so its throughput is that of real localizations."""
+    p, address = start_floor_replica(c, "lfloor-check", ["--localize", c.models["castle"]])
+    code, floor, err = c.localize_one(address, "castle")
+    _, served, _ = c.localize_one(castle_1.address, "castle")
+    p.send_signal(signal.SIGTERM)
+    p.wait(timeout=20)
+    if code != 0 or not floor or not floor.get("success") or not served:
+        fail("localizing floor: exit %d, %s %s" % (code, floor, err))
+    difference = max(abs(floor["cam_from_world"][k] - served["cam_from_world"][k]) for k in served["cam_from_world"])
+    if difference > 1e-9:
+        fail("localizing floor: pose differs from cpfloc-server's by %g" % difference)
+    log("localizing floor (transport_bench --localize): the castle query's pose equals cpfloc-server's (%d inliers)"
+        % floor["diagnostics"]["final_inliers"])
 
 
 def median_worker_cpu_ms(log_path, start, end):
@@ -559,6 +586,7 @@ def main():
         log("replicas castle-1 %s, castle-2 %s (not ready), fountain-south-1 %s; proxy %s" % (
             castle_1.address, castle_2.address, small.address, proxy.address))
         check_routing(c, proxy)
+        check_localizing_floor(c, castle_1)
 
         # A replica that is not ready gets no traffic; once ready (new file + SIGHUP) it does.
         r = finish_load(c.load(proxy.address, "castle", 2, 2), "castle-2 not ready")
@@ -622,6 +650,7 @@ def main():
             work_ms = median_worker_cpu_ms(castle_1_log, *sequential_log)
             figures["floor_work_ms"] = work_ms
             figures.update(measure_floor(c, work_ms, castle_1, castle_2, args.seconds, args.rounds))
+            figures.update(measure_floor(c, work_ms, castle_1, castle_2, args.seconds, args.rounds, localize=True))
             med = {k: statistics.median(v) for k, v in figures.items()
                    if isinstance(v, list) and not (v and isinstance(v[0], dict))}
             pairs = len(figures["proxy_overhead_ms"])
@@ -639,7 +668,12 @@ def main():
                       ", ".join("%.2f" % v for v in figures["floor_proxy_overhead_ms"]), med["floor_rps_one_replica"],
                       med["floor_rps_two_replicas"], med["floor_scaling"],
                       ", ".join("%.2f" % v for v in figures["floor_scaling"])))
-            for label, key in (("cpfloc", ""), ("floor", "floor_")):
+            print("localizing floor (transport_bench --localize: replicas that localize each request in castle "
+                  "without cpfloc-server's request path): overhead %.2f ms; 1 replica %.1f, 2 replicas %.1f req/s, "
+                  "x%.2f (rounds %s)" % (
+                      med["lfloor_proxy_overhead_ms"], med["lfloor_rps_one_replica"], med["lfloor_rps_two_replicas"],
+                      med["lfloor_scaling"], ", ".join("%.2f" % v for v in figures["lfloor_scaling"])))
+            for label, key in (("cpfloc", ""), ("floor", "floor_"), ("localizing floor", "lfloor_")):
                 for n in ("one_replica", "two_replicas"):
                     runs = figures[key + "cpu_ms_per_request_" + n]
                     parts = {part: statistics.median(run[part] for run in runs) for part in ("replicas", "proxy", "client")}

@@ -6,7 +6,8 @@
 //
 // transport_bench --queries LIST --features DB [--calls N] [--concurrency N]
 //                 [--client stub|bytes|spin] [--server parse|raw] [--work-ms MS]
-//                 [--work-clock cpu|wall] [--workers N] [--target tcp|unix] [--retain-mb MB] [--serve FILE]
+//                 [--work-clock cpu|wall] [--localize MODEL] [--workers N] [--target tcp|unix]
+//                 [--retain-mb MB] [--serve FILE]
 //   --client   stub: the generated stub (serializes every call); bytes: pre-serialized
 //              request, blocking wait (what cpfloc-client does); spin: pre-serialized, the
 //              client polls instead of sleeping (no wake-up of an idle client thread)
@@ -15,6 +16,10 @@
 //              (0 = answer at once on gRPC's thread)
 //   --work-clock  cpu (default): MS of the worker thread's CPU time, a fixed amount of work as a
 //              localization is; wall: until MS of wall time passed (less work when preempted)
+//   --localize MODEL  instead of --work-ms: each request is converted and localized in MODEL (a
+//              .cpfm file) on the pool, and the pose answered, as cpfloc-server's worker does but
+//              without its request path (limits, admission, metrics, logs): the floor of a server
+//              whose requests cost a real localization, with its memory traffic and cache sharing
 //   --retain-mb  util/allocator.h (0: the C library's defaults)
 //   --serve FILE  no client: serve (Localize, LocalizeStream, GetModelStatus) until SIGTERM,
 //              the address written to FILE, for a client in another process (cpfloc-client load)
@@ -42,6 +47,10 @@
 #include "cpfloc/transport.h"
 #include "cpfloc/v1/localization.grpc.pb.h"
 #include "features/query_source.h"
+#include "model/model.h"
+#include "pipeline/localizer.h"
+#include "server/grpc_status.h"
+#include "server/request_conversion.h"
 #include "util/allocator.h"
 #include "util/progress.h"
 #include "util/timer.h"
@@ -70,10 +79,11 @@ void Spin(double ms, bool wall_clock) {
 
 class ParsingService final : public v1::Localization::CallbackService {
  public:
-  ParsingService(double work_ms, bool wall_clock, size_t workers)
-      : work_ms_(work_ms), wall_clock_(wall_clock), pool_(workers) {}
+  // `localizer` (may be null): every unary request is localized instead of the busy time.
+  ParsingService(double work_ms, bool wall_clock, size_t workers, const cpfloc::Localizer* localizer)
+      : work_ms_(work_ms), wall_clock_(wall_clock), localizer_(localizer), pool_(workers) {}
 
-  // Runs `work` (then `done`) as the real server does: on the pool after the busy time.
+  // Runs `done` as the real server does: on the pool after the busy time.
   template <typename Done>
   void AfterWork(Done done) {
     if (work_ms_ <= 0.0) return done();
@@ -121,14 +131,31 @@ class ParsingService final : public v1::Localization::CallbackService {
     return reactor;
   }
 
-  grpc::ServerUnaryReactor* Localize(grpc::CallbackServerContext* context, const v1::LocalizeRequest*,
-                                     v1::LocalizeResponse*) override {
+  grpc::ServerUnaryReactor* Localize(grpc::CallbackServerContext* context, const v1::LocalizeRequest* request,
+                                     v1::LocalizeResponse* response) override {
     grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-    AfterWork([reactor] { reactor->Finish(grpc::Status::OK); });
+    if (localizer_ == nullptr) {
+      AfterWork([reactor] { reactor->Finish(grpc::Status::OK); });
+      return reactor;
+    }
+    boost::asio::post(pool_, [this, reactor, request, response] {
+      reactor->Finish(cpfloc::server::ToGrpcStatus(LocalizeOne(*request, response)));
+    });
     return reactor;
   }
+
+  cpfloc::Status LocalizeOne(const v1::LocalizeRequest& request, v1::LocalizeResponse* response) const {
+    cpfloc::server::ConvertedRequest converted;
+    if (auto s = cpfloc::server::ConvertRequest(request, localizer_->options(), {}, &converted); !s.ok()) return s;
+    auto result = localizer_->Localize(converted.query, converted.options);
+    if (!result.ok()) return result.status();
+    cpfloc::server::FillResponse(*result, /*return_inliers=*/false, response);
+    return cpfloc::Status::Ok();
+  }
+
   double work_ms_;
   bool wall_clock_;
+  const cpfloc::Localizer* localizer_;
   boost::asio::thread_pool pool_;
 };
 
@@ -188,7 +215,7 @@ int Usage() {
   std::fprintf(stderr,
                "usage: transport_bench --queries LIST --features DB [--calls N] [--concurrency N] "
                "[--client stub|bytes|spin] [--server parse|raw] [--work-ms MS] [--work-clock cpu|wall] "
-               "[--workers N] "
+               "[--localize MODEL] [--workers N] "
                "[--target tcp|unix] [--retain-mb MB] [--serve FILE]\n");
   return 2;
 }
@@ -234,8 +261,16 @@ int main(int argc, char** argv) {
     requests.push_back(std::move(request).value());
   }
 
+  std::unique_ptr<cpfloc::Localizer> localizer;
+  if (args.count("--localize")) {
+    auto model = cpfloc::Model::Open(args["--localize"]);
+    if (!model.ok()) return std::fprintf(stderr, "%s\n", model.status().ToString().c_str()), 1;
+    auto created = cpfloc::Localizer::Create(*model);
+    if (!created.ok()) return std::fprintf(stderr, "%s\n", created.status().ToString().c_str()), 1;
+    localizer = std::move(created).value();
+  }
   ParsingService parsing(std::stod(args["--work-ms"]), args["--work-clock"] == "wall",
-                         std::stoul(args["--workers"]));
+                         std::stoul(args["--workers"]), localizer.get());
   RawService raw;
   grpc::ServerBuilder builder;
   int port = 0;
@@ -317,11 +352,12 @@ int main(int argc, char** argv) {
   server->Shutdown();
   if (args["--target"] == "unix") unlink(unix_path.c_str());
   if (failed || latencies.empty()) return 1;
-  std::printf("transport_bench client=%s server=%s work_ms=%s work_clock=%s workers=%s concurrency=%d target=%s "
-              "retain_mb=%s: %zu calls, %.0f KB per request, round trip median %.3f ms, p90 %.3f ms, "
+  std::printf("transport_bench client=%s server=%s work_ms=%s work_clock=%s localize=%s workers=%s concurrency=%d "
+              "target=%s retain_mb=%s: %zu calls, %.0f KB per request, round trip median %.3f ms, p90 %.3f ms, "
               "%.1f calls/s\n",
               client_mode.c_str(), server_mode.c_str(), args["--work-ms"].c_str(),
-              args["--work-clock"].c_str(), args["--workers"].c_str(), concurrency, args["--target"].c_str(),
+              args["--work-clock"].c_str(), args.count("--localize") ? args["--localize"].c_str() : "no",
+              args["--workers"].c_str(), concurrency, args["--target"].c_str(),
               args["--retain-mb"].c_str(), latencies.size(), bytes / 1024.0 / requests.size(),
               Percentile(latencies, 0.5), Percentile(latencies, 0.9), latencies.size() / seconds);
   return 0;

@@ -22,6 +22,15 @@ spec:
     spec:
       # >= preStop pause (5 s) + shutdown_grace_seconds (20 s, server-config.yaml) + margin.
       terminationGracePeriodSeconds: 30
+      # One replica per node where the cluster allows: a node failure takes at most one, and two
+      # localizations on one node's cores cost each other ~10 % CPU each (shared caches and
+      # memory path; docs/BENCHMARKS.md "Scale-out", run K).
+      topologySpreadConstraints:
+        - maxSkew: 1
+          topologyKey: kubernetes.io/hostname
+          whenUnsatisfiable: ScheduleAnyway
+          labelSelector:
+            matchLabels: {app.kubernetes.io/name: cpfloc, cpfloc.io/shard: castle}
       securityContext: {runAsNonRoot: true, runAsUser: 999, fsGroup: 999}
       containers:
         - name: cpfloc-server

@@ -239,6 +239,15 @@ TEST_F(Manifests, ServicesBudgetsAndAutoscalersMatchTheirDeployments) {
     EXPECT_GE(h.node["spec"]["minReplicas"].as<int>(), 2) << h.name();
   }
   for (const Manifest& d : deployments) {
+    // A spread constraint whose selector misses the pods spreads nothing (and is not an error).
+    for (const auto& spread : d.node["spec"]["template"]["spec"]["topologySpreadConstraints"]) {
+      EXPECT_TRUE(Selects(spread["labelSelector"]["matchLabels"], d.node["spec"]["template"]["metadata"]["labels"]))
+          << d.name() << ": topologySpreadConstraints select other pods";
+    }
+    if (d.node["spec"]["template"]["spec"]["containers"][0]["name"].as<std::string>() == "cpfloc-server") {
+      EXPECT_TRUE(d.node["spec"]["template"]["spec"]["topologySpreadConstraints"].IsSequence())
+          << d.name() << ": replicas of a shard are not spread over nodes";
+    }
     EXPECT_TRUE(with_service.count(d.name())) << d.name() << " has no Service";
     EXPECT_TRUE(with_budget.count(d.name())) << d.name() << " has no PodDisruptionBudget";
     if (d.node["spec"]["template"]["spec"]["containers"][0]["name"].as<std::string>() == "cpfloc-server") {
