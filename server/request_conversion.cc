@@ -267,6 +267,8 @@ void FillResponse(const LocalizationResult& result, bool return_inliers,
   d->set_num_ratio_test_passed(cd.num_ratio_test_passed);
   d->set_num_pool(cd.num_pool);
   d->set_num_feature_confident(cd.num_feature_confident);
+  d->set_effective_confidence_threshold(cd.effective_confidence_threshold);
+  d->set_lowered_alpha_retry(cd.lowered_alpha_retry);
   d->set_num_images_voted(cd.num_images_voted);
   d->set_num_images_ranked(cd.num_images_ranked);
   d->set_num_visibility_confident(cd.num_visibility_confident);

@@ -76,11 +76,17 @@ StatusOr<StageAnalysis> StageAnalyzer::Analyze(const QueryView& query,
   }
   analysis.keypoints_with_correct_match = keypoints_with_correct_match.size();
 
-  // Steps 2-8.
+  // Steps 2-8, steps 5-8 at the alpha the localizer's answer came from (the paper's, or the
+  // lowered one of CascadeOptions::min_feature_confident, first or after a failure).
   const CascadeQuery cascade_query{words_, signatures_, query.keypoints_xy, query.image_width,
                                    query.image_height, {}};
-  CPFLOC_RETURN_IF_ERROR(RunFilterCascade(model_->inverted_file(), model_->visibility(),
-                                          cascade_query, cascade, cascade_scratch_, cascade_result_));
+  CPFLOC_RETURN_IF_ERROR(RunMatchingStages(model_->inverted_file(), cascade_query, cascade,
+                                           cascade_scratch_, cascade_result_));
+  const double alpha = result.cascade.effective_confidence_threshold > 0
+                           ? result.cascade.effective_confidence_threshold
+                           : cascade.confidence_threshold;
+  CPFLOC_RETURN_IF_ERROR(RunSelectionStages(model_->visibility(), cascade_query, cascade, alpha,
+                                            cascade_scratch_, cascade_result_));
   const std::vector<Match>& pool = cascade_result_.matches;
   auto count = [&](const std::vector<uint32_t>& indices, StageCounts* counts) {
     for (uint32_t i : indices) {
@@ -92,7 +98,7 @@ StatusOr<StageAnalysis> StageAnalyzer::Analyze(const QueryView& query,
     const bool correct = is_correct(m.query_index, m.point_id);
     ++analysis.pool.total;
     analysis.pool.correct += correct;
-    if (IsFeatureConfident(m, cascade.confidence_threshold)) {
+    if (IsFeatureConfident(m, cascade_result_.diagnostics.effective_confidence_threshold)) {
       ++analysis.feature_confident.total;
       analysis.feature_confident.correct += correct;
     }

@@ -15,7 +15,9 @@ struct CascadeDiagnostics {
   size_t num_matches = 0;               // step 2: h <= tau
   size_t num_ratio_test_passed = 0;     // step 3: t >= phi (all, in baseline voting)
   size_t num_pool = 0;                  // step 4: |M|
-  size_t num_feature_confident = 0;     // step 4: |FC|
+  size_t num_feature_confident = 0;     // step 4: |FC| (at the effective alpha)
+  double effective_confidence_threshold = 0;  // step 4: alpha as steps 4-7 used it (min_feature_confident)
+  bool lowered_alpha_retry = false;     // steps 5-11 ran again at the lowered alpha (the Localizer)
   size_t num_images_voted = 0;          // step 5: images with >= 1 vote
   size_t num_images_ranked = 0;         // step 5: images with >= min_votes votes
   std::vector<ImageVote> top_k_images;  // step 6: d(k), ids and scores S(d)

@@ -16,6 +16,12 @@ struct CascadeOptions {
   double image_ratio_threshold = 0.3;    // phi: reject m if t(m) < phi (step 3, Eq. 1 and 3)
   double gaussian_sigma = 16.0;          // sigma = B/4 of w(h) (step 4, Eq. 4)
   double confidence_threshold = 0.8;     // alpha: FC = {E >= alpha} (step 4), VFC / VFC-I (step 7)
+  // Beyond the paper: when fewer than this many pool matches reach alpha (noisy descriptors: E is
+  // low for correct and wrong matches alike), steps 4-7 use the score of the
+  // min_feature_confident-th best match instead, so that the best-scored matches still vote and
+  // can be selected; where alpha already keeps this many, nothing changes. 0 = the paper's fixed
+  // alpha (the `paper` preset). CascadeDiagnostics::effective_confidence_threshold says which.
+  uint32_t min_feature_confident = 100;
   uint32_t min_votes = 3;                // images with fewer locally-unique votes dropped (step 5)
   uint32_t top_k = 20;                   // k: images whose matches form VC (step 6)
   uint32_t top_k1 = 100;                 // k1 >= k: images whose matches form the pool (step 6)

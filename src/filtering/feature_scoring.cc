@@ -1,5 +1,9 @@
 #include "filtering/feature_scoring.h"
 
+#include <algorithm>
+#include <cstddef>
+#include <functional>
+
 namespace cpfloc {
 namespace {
 
@@ -24,6 +28,20 @@ FeatureScoringCounts ScoreAndCompact(const GaussianWeight& weight, double confid
 }
 
 }  // namespace
+
+double AdaptConfidenceThreshold(const std::vector<Match>& pool, double alpha, uint32_t min_confident,
+                                std::vector<double>& scores) {
+  if (min_confident == 0 || pool.empty()) return alpha;
+  size_t confident = 0;
+  for (const Match& m : pool) confident += IsFeatureConfident(m, alpha) ? 1 : 0;
+  if (confident >= min_confident) return alpha;
+  scores.clear();
+  for (const Match& m : pool) scores.push_back(m.score);
+  const size_t k = std::min<size_t>(min_confident, scores.size()) - 1;
+  std::nth_element(scores.begin(), scores.begin() + static_cast<std::ptrdiff_t>(k), scores.end(),
+                   std::greater<double>());
+  return std::min(alpha, scores[k]);
+}
 
 FeatureScoringCounts ScoreMatchesAndKeepPool(const GaussianWeight& weight,
                                              double confidence_threshold,

@@ -27,6 +27,13 @@ FeatureScoringCounts ScoreMatchesBaselineAndKeepPool(const GaussianWeight& weigh
                                                      double confidence_threshold,
                                                      std::vector<Match>& matches);
 
+// Beyond the paper (CascadeOptions::min_feature_confident): the threshold steps 4-7 use. alpha
+// when min_confident is 0 or at least min_confident pool matches reach it; otherwise the score of
+// the min_confident-th best pool match (every match when the pool is smaller), never above alpha.
+// `scores` is scratch.
+double AdaptConfidenceThreshold(const std::vector<Match>& pool, double alpha, uint32_t min_confident,
+                                std::vector<double>& scores);
+
 inline bool IsFeatureConfident(const Match& m, double confidence_threshold) {
   return m.score >= confidence_threshold;
 }

@@ -8,9 +8,8 @@
 
 namespace cpfloc {
 
-Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityView& visibility,
-                        const CascadeQuery& query, const CascadeOptions& options,
-                        CascadeScratch& scratch, CascadeResult& result) {
+Status RunMatchingStages(const InvertedFileView& inverted_file, const CascadeQuery& query,
+                         const CascadeOptions& options, CascadeScratch& scratch, CascadeResult& result) {
   result.selection.clear();
   result.visibility_pool.clear();
   CascadeDiagnostics& d = result.diagnostics;
@@ -55,11 +54,27 @@ Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityV
   }
   d.num_pool = scoring.num_pool;
   d.num_feature_confident = scoring.num_feature_confident;
+  d.effective_confidence_threshold = options.confidence_threshold;
   d.scoring_ms = timer.ElapsedMs();
+  return Status::Ok();
+}
 
-  timer.Restart();
+Status RunSelectionStages(const VisibilityView& visibility, const CascadeQuery& query,
+                          const CascadeOptions& options, double alpha, CascadeScratch& scratch,
+                          CascadeResult& result) {
+  result.selection.clear();
+  result.visibility_pool.clear();
+  CascadeDiagnostics& d = result.diagnostics;
+  for (Match& m : result.matches) m.updated_score = m.score;  // step 7 of an earlier run
+  d.effective_confidence_threshold = alpha;
+  if (alpha != options.confidence_threshold) {
+    d.num_feature_confident = 0;
+    for (const Match& m : result.matches) d.num_feature_confident += IsFeatureConfident(m, alpha) ? 1 : 0;
+  }
+
+  Timer timer;
   const VotingCounts voting =
-      VoteForImages(result.matches, visibility, options.confidence_threshold, options.min_votes,
+      VoteForImages(result.matches, visibility, alpha, options.min_votes,
                     scratch.voting, scratch.ranked_images, query.allowed_images,
                     options.visibility_prefetch);
   d.num_images_voted = voting.num_images_voted;
@@ -84,7 +99,7 @@ Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityV
     SelectAllVisibilityConfident(vis.confident, two_step);
   } else {
     SelectTwoStep(result.matches, visibility, vis.top_k_images, vis.confident,
-                  options.confidence_threshold, scratch.two_step, two_step);
+                  alpha, scratch.two_step, two_step);
   }
   d.num_vfc = two_step.vfc.size();
   d.num_vnfc = two_step.vnfc.size();
@@ -109,6 +124,17 @@ Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityV
   d.selected_per_bin = qsr.bin_selected;
   d.qsr_ms = timer.ElapsedMs();
   return Status::Ok();
+}
+
+Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityView& visibility,
+                        const CascadeQuery& query, const CascadeOptions& options,
+                        CascadeScratch& scratch, CascadeResult& result) {
+  CPFLOC_RETURN_IF_ERROR(RunMatchingStages(inverted_file, query, options, scratch, result));
+  // Beyond the paper: alpha comes down to the min_feature_confident-th best score when fewer
+  // matches reach it (cascade_options.h); steps 5-7 all use this one threshold.
+  const double alpha = AdaptConfidenceThreshold(result.matches, options.confidence_threshold,
+                                                options.min_feature_confident, scratch.scores);
+  return RunSelectionStages(visibility, query, options, alpha, scratch, result);
 }
 
 }  // namespace cpfloc

@@ -44,6 +44,7 @@ struct CascadeScratch {
   VisibilitySelection visibility_selection;
   TwoStepSelection two_step_selection;
   QsrSelection qsr_selection;
+  std::vector<double> scores;  // AdaptConfidenceThreshold
 };
 
 struct CascadeResult {
@@ -53,8 +54,21 @@ struct CascadeResult {
   CascadeDiagnostics diagnostics;
 };
 
-// Errors: invalid options (Validate), signature_bits not matching the inverted file, and the
-// input errors of MatchAgainstInvertedFile / SelectWithSpatialReconfiguration.
+// Steps 2-4: matching, the ratio test and the scores; afterwards result.matches is the pool M and
+// the diagnostics of steps 2-4 are set (|FC| at options.confidence_threshold). Errors: invalid
+// options (Validate), signature_bits not matching the inverted file, MatchAgainstInvertedFile's.
+Status RunMatchingStages(const InvertedFileView& inverted_file, const CascadeQuery& query,
+                         const CascadeOptions& options, CascadeScratch& scratch, CascadeResult& result);
+
+// Steps 5-8 on the pool of RunMatchingStages with feature-confidence threshold `alpha` (voting,
+// visibility, two-step selection, QSR); may run again on the same pool with another alpha
+// (every score it changes is reset first). Errors: SelectWithSpatialReconfiguration's.
+Status RunSelectionStages(const VisibilityView& visibility, const CascadeQuery& query,
+                          const CascadeOptions& options, double alpha, CascadeScratch& scratch,
+                          CascadeResult& result);
+
+// Steps 2-8: RunMatchingStages, then RunSelectionStages at AdaptConfidenceThreshold's alpha
+// (options.min_feature_confident). Errors: those of both.
 Status RunFilterCascade(const InvertedFileView& inverted_file, const VisibilityView& visibility,
                         const CascadeQuery& query, const CascadeOptions& options,
                         CascadeScratch& scratch, CascadeResult& result);

@@ -5,6 +5,7 @@
 #include <limits>
 #include <optional>
 
+#include "filtering/feature_scoring.h"
 #include "filtering/filter_cascade.h"
 #include "geometry/camera_model.h"
 #include "index/parallel_for.h"
@@ -299,27 +300,40 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
     }
   }
 
-  // Steps 2-8.
+  // Steps 2-4 once.
   const CascadeQuery cascade_query{scratch.words, scratch.signatures, query.keypoints_xy,
                                    query.image_width, query.image_height, allowed_images};
   CascadeResult& cascade = scratch.cascade_result;
   CascadeOptions cascade_options = options.cascade;
   cascade_options.matching_threads = options.intra_query_threads;
-  CPFLOC_RETURN_IF_ERROR(RunFilterCascade(model_->inverted_file(), model_->visibility(),
-                                          cascade_query, cascade_options, scratch.cascade, cascade));
-  result.cascade = cascade.diagnostics;
-  result.cascade.num_zero_descriptors = num_zero_descriptors;
+  CPFLOC_RETURN_IF_ERROR(RunMatchingStages(model_->inverted_file(), cascade_query, cascade_options,
+                                           scratch.cascade, cascade));
+  // Beyond the paper: the lowered alpha (CascadeOptions::min_feature_confident), from the start
+  // or only after the paper's alpha failed (lower_alpha_on_failure_only).
+  const double alpha = cascade_options.confidence_threshold;
+  const double lowered_alpha = AdaptConfidenceThreshold(
+      cascade.matches, alpha, cascade_options.min_feature_confident, scratch.cascade.scores);
+  const bool retry_lowered = options.lower_alpha_on_failure_only && lowered_alpha < alpha;
+  const LocalizationResult after_step_1 = std::move(result);
 
-  // Steps 9-11 and the refinement, each its own function (pipeline/auxiliary_pose.h,
-  // geometry_filter.h, final_pose.h); this function only moves data between them.
-  const PoseStageOptions& po = options.pose;
-  const PointsView& points = model_->points();
-  result.pose.focal_known = camera.has_value();
-  auto fail = [&](std::string reason) {
-    result.success = false;
-    result.failure_reason = std::move(reason);
-    result.pose.total_ms = total.ElapsedMs();
-    return result;
+  // Steps 5-8 at `used_alpha`, then steps 9-11 and the refinement.
+  auto from_voting = [&](double used_alpha) -> StatusOr<LocalizationResult> {
+    LocalizationResult result = after_step_1;
+    CPFLOC_RETURN_IF_ERROR(RunSelectionStages(model_->visibility(), cascade_query, cascade_options,
+                                              used_alpha, scratch.cascade, cascade));
+    result.cascade = cascade.diagnostics;
+    result.cascade.num_zero_descriptors = num_zero_descriptors;
+
+    // Steps 9-11 and the refinement, each its own function (pipeline/auxiliary_pose.h,
+    // geometry_filter.h, final_pose.h); this function only moves data between them.
+    const PoseStageOptions& po = options.pose;
+    const PointsView& points = model_->points();
+    result.pose.focal_known = camera.has_value();
+    auto fail = [&](std::string reason) {
+      result.success = false;
+      result.failure_reason = std::move(reason);
+      result.pose.total_ms = total.ElapsedMs();
+      return result;
   };
 
   // Centred (and, with intrinsics, undistorted) keypoints in pixels of the pose stages' focal,
@@ -446,6 +460,13 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
   result.pose.total_ms = total.ElapsedMs();
   SetInlierVerdict(po.min_inliers, "final pose", &result);
   return result;
+  };
+
+  CPFLOC_ASSIGN_OR_RETURN(LocalizationResult first, from_voting(retry_lowered ? alpha : lowered_alpha));
+  if (first.success || !retry_lowered) return first;
+  CPFLOC_ASSIGN_OR_RETURN(LocalizationResult second, from_voting(lowered_alpha));
+  second.cascade.lowered_alpha_retry = true;
+  return second;
 }
 
 }  // namespace cpfloc

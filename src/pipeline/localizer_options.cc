@@ -137,6 +137,7 @@ Status LocalizerOptions::Validate() const {
 LocalizerOptions LocalizerOptions::PaperPreset() {
   LocalizerOptions options;
   options.cascade.ratio_test_offset = false;
+  options.cascade.min_feature_confident = 0;  // the paper's fixed alpha
   options.pose.ransac_confidence = 1.0;
   options.pose.msac_scoring = false;
   options.pose.deduplicate_hypotheses = false;

@@ -127,6 +127,11 @@ struct LocalizerOptions {
   // descriptors were assigned with BuildOptions::build_coarse_probes (4); ours searches 2 for
   // speed, the `paper` preset the same 4 as the map (the paper assigns both the same way).
   uint32_t coarse_probes = 2;
+  // Beyond the paper, with cascade.min_feature_confident > 0: true, steps 5-11 run first at the
+  // paper's alpha and, only when that fails to localize and fewer than min_feature_confident
+  // matches reached alpha, again at the lowered alpha (the query's steps 1-4 are not repeated);
+  // false, at the lowered alpha from the start. CascadeDiagnostics::lowered_alpha_retry.
+  bool lower_alpha_on_failure_only = true;
   // Speed only (same result): threads one query's quantization, embedding and matching are split
   // over (descriptors in contiguous chunks), for latency when cores are idle; 1 = the calling
   // thread only. The server raises it per request when its queue is empty (docs/SERVER.md).

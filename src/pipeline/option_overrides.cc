@@ -53,6 +53,7 @@ const std::map<std::string, Entry, std::less<>>& Table() {
     CPFLOC_OPTION(t, "qsr_bins_y", cascade.qsr_bins_y, "QSR bins across the height (step 8)");
     CPFLOC_OPTION(t, "inferred_ratio", cascade.inferred_ratio, "beta: VFC-I share in QSR (step 8)");
     CPFLOC_OPTION(t, "ratio_test_offset", cascade.ratio_test_offset, "deviation: 1 = +1 on every ratio-test distance (ours), 0 = the paper's ratios with the authors' h = 0 guards (step 3)");
+    CPFLOC_OPTION(t, "min_feature_confident", cascade.min_feature_confident, "beyond the paper: alpha comes down to the score of the N-th best match when fewer reach it; 0 = the paper's fixed alpha (steps 4-7)");
     CPFLOC_OPTION(t, "image_distance_threshold", cascade.image_distance_threshold, "authors' rule: skip a top-k image whose votes average h above this; 0 = off (steps 6-7)");
     CPFLOC_OPTION(t, "baseline_voting", cascade.baseline_voting, "ablation: baseline voting (with baseline_hamming_threshold)");
     CPFLOC_OPTION(t, "baseline_hamming_threshold", cascade.baseline_hamming_threshold, "tau of the baseline voting (paper's best: 11)");
@@ -88,6 +89,7 @@ const std::map<std::string, Entry, std::less<>>& Table() {
     CPFLOC_OPTION(t, "min_focal_px", pose.min_focal_px, "unknown focal: P4Pf focal range, px (0: min_focal_factor)");
     CPFLOC_OPTION(t, "max_focal_px", pose.max_focal_px, "unknown focal: P4Pf focal range, px (0: max_focal_factor)");
     CPFLOC_OPTION(t, "intra_query_threads", intra_query_threads, "speed only: threads for one query's quantization, embedding and matching (same result)");
+    CPFLOC_OPTION(t, "lower_alpha_on_failure_only", lower_alpha_on_failure_only, "beyond the paper, with min_feature_confident: 1 = the lowered alpha only after the paper's alpha failed, 0 = from the start (steps 5-11)");
     CPFLOC_OPTION(t, "coarse_probes", coarse_probes, "deviation: coarse cells searched per query descriptor (step 1; 2 ours, 4 = the map's, the paper)");
     CPFLOC_OPTION(t, "prior_fallback_to_global", prior.fallback_to_global, "beyond the paper: a failed prior-restricted attempt is retried as the global search (issue 15)");
     CPFLOC_OPTION(t, "stream_radius_m", prior.stream_radius_m, "LocalizeStream: radius of the prior from the last localized frame, metres");

@@ -34,6 +34,8 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
                  {"ratio_test_passed", c.num_ratio_test_passed},
                  {"pool_M", c.num_pool},
                  {"feature_confident_FC", c.num_feature_confident},
+                 {"effective_alpha", c.effective_confidence_threshold},
+                 {"lowered_alpha_retry", c.lowered_alpha_retry},
                  {"images_voted", c.num_images_voted},
                  {"images_ranked", c.num_images_ranked},
                  {"top_k_skipped", c.num_top_k_skipped},

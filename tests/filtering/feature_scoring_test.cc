@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "filtering/gaussian_weight.h"
 
@@ -82,6 +83,42 @@ TEST(ScoreMatchesBaselineAndKeepPool, UsesTheWeightAlone) {
   ASSERT_EQ(matches.size(), 2u);
   EXPECT_NEAR(matches[0].score, 1.318809, 1e-5);
   EXPECT_DOUBLE_EQ(matches[1].score, 4.0 * std::exp(-0.25));
+}
+
+std::vector<Match> WithScores(const std::vector<double>& scores) {
+  std::vector<Match> pool;
+  for (size_t i = 0; i < scores.size(); ++i) {
+    Match m;
+    m.query_index = static_cast<uint32_t>(i);
+    m.score = m.updated_score = scores[i];
+    pool.push_back(m);
+  }
+  return pool;
+}
+
+TEST(AdaptConfidenceThreshold, KeepsAlphaWhenEnoughMatchesReachIt) {
+  std::vector<double> scratch;
+  const auto pool = WithScores({0.9, 0.85, 0.8, 0.2, 0.1});
+  EXPECT_EQ(AdaptConfidenceThreshold(pool, 0.8, 3, scratch), 0.8);  // exactly 3 reach 0.8
+  EXPECT_EQ(AdaptConfidenceThreshold(pool, 0.8, 2, scratch), 0.8);
+  EXPECT_EQ(AdaptConfidenceThreshold(pool, 0.8, 0, scratch), 0.8);  // 0: the paper's fixed alpha
+  EXPECT_EQ(AdaptConfidenceThreshold({}, 0.8, 100, scratch), 0.8);
+}
+
+TEST(AdaptConfidenceThreshold, ComesDownToTheNthBestScore) {
+  std::vector<double> scratch;
+  // Two reach alpha; the 4th best score is 0.3, so that the 4 best are confident.
+  const auto pool = WithScores({0.1, 0.95, 0.3, 0.05, 0.9, 0.4, 0.2});
+  const double alpha = AdaptConfidenceThreshold(pool, 0.8, 4, scratch);
+  EXPECT_EQ(alpha, 0.3);
+  size_t confident = 0;
+  for (const Match& m : pool) confident += IsFeatureConfident(m, alpha) ? 1 : 0;
+  EXPECT_EQ(confident, 4u);
+  // A pool smaller than the minimum: every match becomes confident (its lowest score).
+  EXPECT_EQ(AdaptConfidenceThreshold(pool, 0.8, 100, scratch), 0.05);
+  // Ties at the cut keep every tied match (>= alpha).
+  const auto tied = WithScores({0.5, 0.5, 0.5, 0.1});
+  EXPECT_EQ(AdaptConfidenceThreshold(tied, 0.8, 2, scratch), 0.5);
 }
 
 }  // namespace

@@ -51,9 +51,11 @@ TEST_F(FilterCascadeTest, RunsEveryStage) {
   // FC = the four p_i, all seen by image 0 only -> image 0: 4 votes, S = 4 * 31.152 / sqrt(8).
   // VC = all 8 (image 0 sees every point). VFC = 4, VNFC = 4, w_VFC^0 = w_VNFC^0 = 4:
   //   E'(p_{i+4}) = 0.117297 + 0.4 ln 2 = 0.394556 < 0.8 -> no VFC-I. QSR takes the 4 VFC.
-  ASSERT_TRUE(RunFilterCascade(ivf_.view, vis_.view, Query(), CascadeOptions(), scratch_, result_)
-                  .ok());
+  CascadeOptions options;
+  options.min_feature_confident = 0;  // the paper's fixed alpha, as computed above
+  ASSERT_TRUE(RunFilterCascade(ivf_.view, vis_.view, Query(), options, scratch_, result_).ok());
   const CascadeDiagnostics& d = result_.diagnostics;
+  EXPECT_EQ(d.effective_confidence_threshold, 0.8);
   EXPECT_EQ(d.num_query_descriptors, 4u);
   EXPECT_EQ(d.num_matches, 8u);
   EXPECT_EQ(d.num_ratio_test_passed, 8u);
@@ -83,6 +85,31 @@ TEST_F(FilterCascadeTest, RunsEveryStage) {
   EXPECT_EQ(result_.visibility_pool.size(), 8u);
 }
 
+TEST_F(FilterCascadeTest, TooFewConfidentMatchesLowerAlphaForVotingAndSelection) {
+  // The fixture of RunsEveryStage: only the four p_i reach alpha = 0.8. With at least 6
+  // confident matches asked for, alpha comes down to the 6th best E, 0.117297 (the p_{i+4}), so
+  // all 8 vote: image 0 gets 4 votes, image 1 (p4..p7) 4, image 2 (p7) 1 (< min_votes 3).
+  // Every VC match is then VFC and QSR takes all 8.
+  CascadeOptions options;
+  options.min_feature_confident = 6;
+  ASSERT_TRUE(RunFilterCascade(ivf_.view, vis_.view, Query(), options, scratch_, result_).ok());
+  const CascadeDiagnostics& d = result_.diagnostics;
+  EXPECT_NEAR(d.effective_confidence_threshold, 0.117297, 1e-6);
+  EXPECT_EQ(d.num_feature_confident, 8u);
+  EXPECT_EQ(d.num_images_voted, 3u);
+  EXPECT_EQ(d.num_images_ranked, 2u);
+  EXPECT_EQ(d.num_visibility_confident, 8u);
+  EXPECT_EQ(d.num_vfc, 8u);
+  EXPECT_EQ(d.num_vnfc, 0u);
+  EXPECT_EQ(d.num_selected, 8u);
+  // Asking for no more than alpha already keeps: the paper's run, unchanged.
+  options.min_feature_confident = 4;
+  ASSERT_TRUE(RunFilterCascade(ivf_.view, vis_.view, Query(), options, scratch_, result_).ok());
+  EXPECT_EQ(result_.diagnostics.effective_confidence_threshold, 0.8);
+  EXPECT_EQ(result_.diagnostics.num_feature_confident, 4u);
+  EXPECT_EQ(result_.diagnostics.num_selected, 4u);
+}
+
 TEST_F(FilterCascadeTest, BaselineVotingSendsEveryVcMatch) {
   // E = w(h): w(0) = 3.115 (FC), w(18) = 0.222865 (not FC). Same single image; every VC match
   // is taken as VFC, so QSR gets all 8.
@@ -90,6 +117,7 @@ TEST_F(FilterCascadeTest, BaselineVotingSendsEveryVcMatch) {
   CascadeOptions options;
   options.baseline_voting = true;
   options.baseline_hamming_threshold = 19;
+  options.min_feature_confident = 0;
   ASSERT_TRUE(RunFilterCascade(ivf_.view, vis_.view, Query(), options, scratch_, result_).ok());
   EXPECT_EQ(result_.diagnostics.num_feature_confident, 4u);
   EXPECT_EQ(result_.diagnostics.num_vfc, 8u);

@@ -5,6 +5,7 @@
 // changed at all. Their errors are printed for docs/BENCHMARKS.md.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cctype>
 #include <ostream>
 
@@ -179,6 +180,30 @@ const Ablation kAblations[] = {
      [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
        return sw.cascade.num_matches != ref.cascade.num_matches;
      }},
+    {"fixed alpha (the paper's; no lowering)",
+     nullptr,
+     [](LocalizerOptions& o) { o.cascade.min_feature_confident = 0; },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       // Every castle query has more than 100 matches at alpha: the lowering never acts there.
+       EXPECT_GE(ref.cascade.num_feature_confident, 100u);
+       EXPECT_EQ(ref.cascade.effective_confidence_threshold, 0.8);
+       EXPECT_EQ(sw.cascade.effective_confidence_threshold, 0.8);
+       return false;
+     },
+     /*inert_with_known_focal=*/true, /*inert=*/true},
+    {"alpha lowered from the start to keep 3000 matches",
+     nullptr,
+     [](LocalizerOptions& o) {
+       o.cascade.min_feature_confident = 3000;
+       o.lower_alpha_on_failure_only = false;
+     },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       EXPECT_FALSE(sw.cascade.lowered_alpha_retry);
+       if (ref.cascade.num_feature_confident >= 3000) return false;
+       EXPECT_LT(sw.cascade.effective_confidence_threshold, 0.8);
+       EXPECT_GE(sw.cascade.num_feature_confident, std::min<size_t>(3000, sw.cascade.num_pool));
+       return sw.cascade.num_feature_confident > ref.cascade.num_feature_confident;
+     }},
     {"image distance rule, authors' 24",
      nullptr,
      [](LocalizerOptions& o) { o.cascade.image_distance_threshold = 24; },
@@ -252,6 +277,35 @@ TEST_P(AblationTest, ChangesWhatItSwitchesAndStillLocalizesInBothFocalModes) {
     }
     if (!inert) {
       EXPECT_GT(num_changed, 0u) << "the switch changed nothing on any query";
+    }
+  }
+}
+
+// lower_alpha_on_failure_only: the lowered alpha runs only after the paper's alpha failed to
+// localize, on the same pool (steps 1-4 not repeated). Castle's queries have fewer than 3,000
+// matches reaching alpha, so min_feature_confident = 3000 lowers alpha for every one.
+TEST_F(CastleTest, LowersAlphaOnlyAfterAFailedPassAtAlpha) {
+  for (const FocalMode mode : {FocalMode::kKnown, FocalMode::kUnknown}) {
+    LocalizerOptions options = localizer_->options();
+    options.focal_mode = mode;
+    options.cascade.min_feature_confident = 3000;
+    const Results localized = LocalizeAll(*localizer_, queries_, options);
+    options.pose.min_inliers = 1000000;  // no pass can localize
+    const Results failed = LocalizeAll(*localizer_, queries_, options);
+    for (size_t i = 0; i < queries_.size(); ++i) {
+      SCOPED_TRACE(queries_[i].entry.name);
+      ASSERT_LT(localized[i].cascade.num_feature_confident, 3000u);
+      // The pass at alpha localized: no second pass.
+      EXPECT_TRUE(localized[i].success);
+      EXPECT_FALSE(localized[i].cascade.lowered_alpha_retry);
+      EXPECT_EQ(localized[i].cascade.effective_confidence_threshold, 0.8);
+      // Both passes failed; the answer is the second's, at the lowered alpha, on the same pool.
+      EXPECT_FALSE(failed[i].success);
+      EXPECT_TRUE(failed[i].cascade.lowered_alpha_retry);
+      EXPECT_LT(failed[i].cascade.effective_confidence_threshold, 0.8);
+      EXPECT_EQ(failed[i].cascade.num_pool, localized[i].cascade.num_pool);
+      EXPECT_GE(failed[i].cascade.num_feature_confident,
+                std::min<size_t>(3000, failed[i].cascade.num_pool));
     }
   }
 }
