@@ -240,7 +240,7 @@ std::vector<OptionVariant> PaperDeviationVariants() {
       {"ours (default)", "ours", "", {}},
       {"paper preset", "paper", "paper", {}},
       {"paper ratio test (no +1)", "paper_ratio_test", "", {"ratio_test_offset=false"}},
-      {"fixed alpha (no adaptive)", "fixed_alpha", "", {"min_feature_confident=0"}},
+      {"fixed alpha (paper's)", "fixed_alpha", "", {"min_feature_confident=0"}},
       {"no early stopping", "no_early_stopping", "", {"ransac_confidence=1"}},
       {"most inliers, not MSAC", "most_inliers", "", {"msac_scoring=false"}},
       {"no de-duplication", "no_deduplication", "", {"deduplicate_hypotheses=false"}},
