@@ -170,6 +170,53 @@ BENCHMARK(BM_Assign5000)
     ->MeasureProcessCPUTime()
     ->Unit(benchmark::kMillisecond);
 
+// The two integer searches (the same words) A/B: args probes, kernel index into kKernels (int8
+// only), vocabulary (0: 10k words, 1: castle 1.1k words), search (0: exact, the default; 1: the
+// re-ranking search before it), block (descriptors per block; 0: automatic).
+void BM_Int8Search(benchmark::State& state) {
+  const Fixture& f = GetFixture();
+  const TrainedVocabulary& vocabulary = state.range(2) == 0 ? f.vocabulary : f.castle;
+  QuantizerOptions options;
+  options.coarse_probes = static_cast<uint32_t>(state.range(0));
+  options.kernel = kKernels[state.range(1)];
+  options.block_descriptors = static_cast<uint32_t>(state.range(4));
+  auto quantizer = Quantizer::Create(vocabulary.view(), options);
+  if (!quantizer.ok()) {
+    state.SkipWithError(quantizer.status().ToString().c_str());
+    return;
+  }
+  const Int8Search search = state.range(3) == 0 ? Int8Search::kExact : Int8Search::kReranked;
+  const size_t n = f.queries.size() / 128;
+  std::vector<uint32_t> words(n), reference(n);
+  (void)quantizer->AssignBatch(f.queries, n, reference, nullptr, 0,
+                               search == Int8Search::kExact ? Int8Search::kReranked
+                                                            : Int8Search::kExact);
+  QuantizerScratch scratch;
+  for (auto _ : state) {
+    (void)quantizer->AssignBatch(f.queries, n, words, &scratch, 0, search);
+    benchmark::DoNotOptimize(words.data());
+  }
+  size_t same = 0;
+  for (size_t i = 0; i < n; ++i) same += words[i] == reference[i];
+  state.SetItemsProcessed(state.iterations() * n);
+  state.counters["words"] = vocabulary.num_words;
+  state.counters["equal_to_other_search"] = static_cast<double>(same) / n;
+  state.counters["reranked_per_desc"] =
+      static_cast<double>(scratch.int8.reranked) / (static_cast<double>(state.iterations()) * n);
+  if (scratch.int8.rows > 0) {
+    state.counters["rows_k_candidates"] =
+        static_cast<double>(scratch.int8.rows_k_candidates) / static_cast<double>(scratch.int8.rows);
+  }
+  state.SetLabel(std::string(QuantizerKernelName(quantizer->kernel())) +
+                 (search == Int8Search::kExact ? " exact" : " reranked"));
+}
+BENCHMARK(BM_Int8Search)
+    ->ArgsProduct({{2}, {2, 3, 4}, {0, 1}, {0, 1}, {0}})
+    ->Args({2, 2, 0, 0, 1024})
+    ->ArgNames({"probes", "kernel", "castle", "reranked", "block"})
+    ->MeasureProcessCPUTime()
+    ->Unit(benchmark::kMillisecond);
+
 void BM_AssignSingle(benchmark::State& state) {
   const Fixture& f = GetFixture();
   QuantizerOptions options;

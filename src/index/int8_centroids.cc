@@ -37,25 +37,32 @@ Int8Centroids::Int8Centroids(std::span<const float> centroids,
   const size_t total_panels = group_panel_offsets_.back();
   const size_t num_centroids = centroids.size() / kDim;
   panels_.assign(total_panels * kInt8PanelBytes, 0);
+  low_panels_.assign(total_panels * kInt8PanelBytes, 0);
+  slot_exact_norm_.assign(total_panels * kInt8PanelWidth, kExactPaddingNorm);
   slot_norm_.assign(total_panels * kInt8PanelWidth, kPaddingNorm);
   slot_weight_.assign(total_panels * kInt8PanelWidth, 0.0f);
   norm_.resize(num_centroids);
   low_.resize(num_centroids * kDim);
   for (uint32_t g = 0; g < num_groups; ++g) {
     int8_t* panels = panels_.data() + static_cast<size_t>(group_panel_offsets_[g]) * kInt8PanelBytes;
+    int8_t* low_panels =
+        low_panels_.data() + static_cast<size_t>(group_panel_offsets_[g]) * kInt8PanelBytes;
     for (uint32_t i = 0; i < group_size_[g]; ++i) {
       const uint32_t index = group_first_[g] + i;
       const float* c = centroids.data() + static_cast<size_t>(index) * kDim;
-      int8_t* panel = panels + static_cast<size_t>(i / kInt8PanelWidth) * kInt8PanelBytes;
+      const size_t panel_offset = static_cast<size_t>(i / kInt8PanelWidth) * kInt8PanelBytes;
+      int8_t* panel = panels + panel_offset;
+      int8_t* low_panel = low_panels + panel_offset;
       const uint32_t lane = i % kInt8PanelWidth;
       double norm = 0.0, error_sum = 0.0, error_square_sum = 0.0;
       for (int d = 0; d < kDim; ++d) {
         const double coarse = std::nearbyint(static_cast<double>(c[d]));       // 0..255
         const double fine = std::nearbyint(static_cast<double>(c[d]) * 128.0);  // 0..32640
-        panel[(d / 4) * 4 * kInt8PanelWidth + lane * 4 + d % 4] =
-            static_cast<int8_t>(static_cast<int>(coarse) - 128);
-        low_[static_cast<size_t>(index) * kDim + d] =
-            static_cast<int8_t>(static_cast<int>(fine) - 128 * static_cast<int>(coarse));
+        const size_t at = (d / 4) * 4 * kInt8PanelWidth + lane * 4 + d % 4;
+        panel[at] = static_cast<int8_t>(static_cast<int>(coarse) - 128);
+        const auto low = static_cast<int8_t>(static_cast<int>(fine) - 128 * static_cast<int>(coarse));
+        low_[static_cast<size_t>(index) * kDim + d] = low;
+        low_panel[at] = low;
         norm += static_cast<double>(c[d]) * c[d];
         const double error = fine / 128.0 - coarse;
         error_sum += error;
@@ -68,6 +75,7 @@ Int8Centroids::Int8Centroids(std::span<const float> centroids,
       norm_[index] = norm;
       const size_t slot = SlotBase(g) + i;
       slot_norm_[slot] = static_cast<float>(norm);
+      slot_exact_norm_[slot] = norm;
       slot_weight_[slot] = static_cast<float>(2.0 * (128.0 + mean_error));
     }
   }
@@ -142,6 +150,8 @@ void SelectFromRow(const Int8Kernels& kernels, const Int8Centroids& centroids, u
     }
   }
   s.reranked += num_candidates;
+  ++s.rows;
+  s.rows_k_candidates += num_candidates == k;
   const uint32_t first = centroids.group_first(group);
   // x.round(c) = dot + 128 sum(x); F = |c|^2 - 2 x.round(128 c) / 128.
   const int64_t offset = 128 * static_cast<int64_t>(query.sum);
@@ -207,6 +217,91 @@ void NearestKInGroup(const Int8Kernels& kernels, const Int8Centroids& centroids,
     for (int q = 0; q < n; ++q) {
       SelectFromRow(kernels, centroids, group, queries[ids[i + q]], s.dots.data() + q * slots, k,
                     best + (i + q) * k, best_score + (i + q) * k, s);
+    }
+  }
+}
+
+namespace {
+
+// The k smallest of scores[0..size) by (score, index), best first (k <= size).
+void SmallestK(const double* scores, uint32_t size, uint32_t k, uint32_t* best,
+               double* best_score, std::vector<uint32_t>& order) {
+  if (k <= 8) {
+    // Sorted insertion in index order; strict < keeps the lower index first on ties.
+    uint32_t filled = 0;
+    for (uint32_t j = 0; j < size; ++j) {
+      const double score = scores[j];
+      if (filled == k && !(score < best_score[k - 1])) continue;
+      uint32_t pos = filled < k ? filled++ : k - 1;
+      while (pos > 0 && score < best_score[pos - 1]) {
+        best[pos] = best[pos - 1];
+        best_score[pos] = best_score[pos - 1];
+        --pos;
+      }
+      best[pos] = j;
+      best_score[pos] = score;
+    }
+    return;
+  }
+  order.resize(size);
+  for (uint32_t j = 0; j < size; ++j) order[j] = j;
+  std::partial_sort(order.begin(), order.begin() + k, order.end(), [scores](uint32_t a, uint32_t b) {
+    return scores[a] < scores[b] || (scores[a] == scores[b] && a < b);
+  });
+  for (uint32_t i = 0; i < k; ++i) {
+    best[i] = order[i];
+    best_score[i] = scores[order[i]];
+  }
+}
+
+}  // namespace
+
+void NearestKInGroupExact(const Int8Kernels& kernels, const Int8Centroids& centroids,
+                          uint32_t group, const Int8Query* queries, const uint32_t* ids,
+                          size_t num_ids, uint32_t k, uint32_t* best, double* best_score,
+                          Int8SearchScratch& s) {
+  const uint32_t num_panels = centroids.group_num_panels(group);
+  const uint32_t slots = num_panels * kInt8PanelWidth;
+  const uint32_t size = centroids.group_size(group);
+  const int8_t* panels = centroids.group_panels(group);
+  const int8_t* low_panels = centroids.group_low_panels(group);
+  const double* norms = centroids.group_exact_norms(group);
+  const bool fused = k == 1 && kernels.nearest_exact_tile != nullptr;
+  if (!fused) {
+    s.dots.resize(static_cast<size_t>(kInt8TileQueries) * centroids.max_group_slots());
+    s.low_dots.resize(s.dots.size());
+    s.scores.resize(centroids.max_group_slots());
+  }
+  for (size_t i = 0; i < num_ids; i += kInt8TileQueries) {
+    const int n = static_cast<int>(std::min<size_t>(kInt8TileQueries, num_ids - i));
+    const uint8_t* bytes[kInt8TileQueries];
+    const int16_t* widened[kInt8TileQueries];
+    int32_t sums[kInt8TileQueries];
+    for (int q = 0; q < n; ++q) {
+      const Int8Query& query = queries[ids[i + q]];
+      bytes[q] = query.bytes;
+      widened[q] = query.widened;
+      sums[q] = query.sum;
+    }
+    if (fused) {
+      kernels.nearest_exact_tile(bytes, n, panels, low_panels, static_cast<int>(num_panels), norms,
+                                 sums, best + i, best_score + i);
+      continue;
+    }
+    kernels.dot_tile(bytes, widened, n, panels, static_cast<int>(num_panels), s.dots.data(), slots);
+    kernels.dot_tile(bytes, widened, n, low_panels, static_cast<int>(num_panels),
+                     s.low_dots.data(), slots);
+    for (int q = 0; q < n; ++q) {
+      const int32_t* dots = s.dots.data() + q * slots;
+      const int32_t* low_dots = s.low_dots.data() + q * slots;
+      uint32_t* out = best + (i + q) * k;
+      double* out_score = best_score + (i + q) * k;
+      if (k == 1) {
+        out[0] = kernels.finish_exact(dots, low_dots, norms, sums[q], slots, nullptr, out_score);
+        continue;
+      }
+      kernels.finish_exact(dots, low_dots, norms, sums[q], slots, s.scores.data(), out_score);
+      SmallestK(s.scores.data(), size, k, out, out_score, s.candidates);
     }
   }
 }

@@ -10,6 +10,11 @@
 // bound of the k-th smallest A is re-ranked by F, so the k smallest F are found exactly; F itself
 // is |c|^2 - 2 x.c up to 2 |x| |c - round(128 c)/128| (about 1 for RootSIFT; float rounding in
 // the float kernel is of the same order).
+//
+// The exact search (NearestKInGroupExact) needs no bound: the low values are also stored as
+// panels, a second int8 pass gives x.low for every centroid, and F is evaluated for all of them
+// with the same double arithmetic as the re-ranking, so both searches return the k smallest F
+// (ties: the lower index) and agree wherever the bound above holds, i.e. always.
 #pragma once
 
 #include <cstddef>
@@ -20,6 +25,10 @@
 #include "index/int8_kernels.h"
 
 namespace cpfloc::index_internal {
+
+// Norm of padding slots in the exact search: F there is about 1e300, above every real F
+// (|F| < 2^25), and finite.
+inline constexpr double kExactPaddingNorm = 1e300;
 
 class Int8Centroids {
  public:
@@ -41,6 +50,12 @@ class Int8Centroids {
   const int8_t* group_panels(uint32_t g) const {
     return panels_.data() + static_cast<size_t>(group_panel_offsets_[g]) * kInt8PanelBytes;
   }
+  // The low values of group g in the same panel layout (padding slots 0).
+  const int8_t* group_low_panels(uint32_t g) const {
+    return low_panels_.data() + static_cast<size_t>(group_panel_offsets_[g]) * kInt8PanelBytes;
+  }
+  // |c|^2 in double per slot of group g (padding slots: kExactPaddingNorm).
+  const double* group_exact_norms(uint32_t g) const { return slot_exact_norm_.data() + SlotBase(g); }
   // Per slot of group g (padding slots: norm 1e30, weight 0).
   const float* group_norms(uint32_t g) const { return slot_norm_.data() + SlotBase(g); }
   const float* group_weights(uint32_t g) const { return slot_weight_.data() + SlotBase(g); }
@@ -56,6 +71,8 @@ class Int8Centroids {
   }
 
   std::vector<int8_t> panels_;
+  std::vector<int8_t> low_panels_;
+  std::vector<double> slot_exact_norm_;
   std::vector<float> slot_norm_;    // |c|^2
   std::vector<float> slot_weight_;  // 2 (128 + mean(e)): folds the -128 offset and mean(e) in
   std::vector<double> group_spread_;
@@ -81,11 +98,16 @@ void PrepareInt8Query(const uint8_t* descriptor, int16_t* widened, Int8Query* qu
 // Reusable buffers of the integer search.
 struct Int8SearchScratch {
   std::vector<int32_t> dots;     // kInt8TileQueries x max slots
+  std::vector<int32_t> low_dots;  // the same for the low panels (exact search)
+  std::vector<double> scores;     // one row of F (exact search, k > 1)
   std::vector<float> approx;     // one row
   std::vector<float> kth;        // one row (selection copy for large k)
   std::vector<uint32_t> candidates;
   std::vector<double> candidate_scores;
   uint64_t reranked = 0;  // candidates scored by F so far (statistics for the benchmark)
+  uint64_t rows = 0;                // rows searched by the re-ranking search (statistics)
+  uint64_t rows_k_candidates = 0;   // of those, rows with exactly k candidates (the bound alone
+                                    // decided them: nothing to re-rank)
 };
 
 // For each listed query (queries[ids[i]]), the `k` centroids of group g with the smallest F,
@@ -94,5 +116,13 @@ struct Int8SearchScratch {
 void NearestKInGroup(const Int8Kernels& kernels, const Int8Centroids& centroids, uint32_t group,
                      const Int8Query* queries, const uint32_t* ids, size_t num_ids, uint32_t k,
                      uint32_t* best, double* best_score, Int8SearchScratch& scratch);
+
+// The same result from F evaluated for every centroid of the group (no bound, no candidates):
+// kernels.nearest_exact_tile (the selection fused into the tile) where it exists and k == 1,
+// else dot_tile over both panel sets and kernels.finish_exact per row.
+void NearestKInGroupExact(const Int8Kernels& kernels, const Int8Centroids& centroids,
+                          uint32_t group, const Int8Query* queries, const uint32_t* ids,
+                          size_t num_ids, uint32_t k, uint32_t* best, double* best_score,
+                          Int8SearchScratch& scratch);
 
 }  // namespace cpfloc::index_internal

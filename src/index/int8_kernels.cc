@@ -2,7 +2,9 @@
 
 #include <immintrin.h>
 
+#include <algorithm>
 #include <cstring>
+#include <limits>
 
 namespace cpfloc::index_internal {
 namespace {
@@ -171,6 +173,24 @@ int32_t LowDotPortable(const uint8_t* x, const int8_t* low) {
   return sum;
 }
 
+uint32_t FinishExactPortable(const int32_t* dots, const int32_t* low_dots, const double* norms,
+                             int32_t sum, uint32_t slots, double* scores, double* best_score) {
+  const double offset = 128.0 * sum;
+  double best_value = 0.0;
+  uint32_t best_index = 0;
+  for (uint32_t s = 0; s < slots; ++s) {
+    const double coarse_dot = static_cast<double>(dots[s]) + offset;
+    const double score = norms[s] - 2.0 * coarse_dot - static_cast<double>(low_dots[s]) / 64.0;
+    if (scores != nullptr) scores[s] = score;
+    if (s == 0 || score < best_value) {
+      best_value = score;
+      best_index = s;
+    }
+  }
+  *best_score = best_value;
+  return best_index;
+}
+
 __attribute__((target("avx2,fma"))) float FinishRowAvx2(const int32_t* dots, const float* norms,
                                                         const float* weights, int32_t sum,
                                                         uint32_t slots, float* approx) {
@@ -275,6 +295,160 @@ __attribute__((target("avx512f,avx512bw,avx512vnni"))) int32_t LowDotAvx512(cons
   return _mm512_reduce_add_epi32(acc);
 }
 
+// F of 16 slots (one panel) from their dots and low dots, as two vectors of 8 doubles: exactly
+// FinishExactPortable's arithmetic (the integers and the products by 2 and 1/64 are exact, so
+// each lane rounds where the scalar code does, twice).
+struct Scores16 {
+  __m512d lo, hi;  // slots 0-7, 8-15
+};
+
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) inline __m512d ExactScores8(
+    __m256i dots, __m256i low_dots, const double* norms, __m512d offset) {
+  const __m512d coarse_dot = _mm512_add_pd(_mm512_cvtepi32_pd(dots), offset);
+  const __m512d a = _mm512_sub_pd(_mm512_loadu_pd(norms), _mm512_add_pd(coarse_dot, coarse_dot));
+  return _mm512_sub_pd(a, _mm512_mul_pd(_mm512_cvtepi32_pd(low_dots), _mm512_set1_pd(1.0 / 64.0)));
+}
+
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) inline Scores16 ExactScores16(
+    __m512i dots, __m512i low_dots, const double* norms, __m512d offset) {
+  return {ExactScores8(_mm512_castsi512_si256(dots), _mm512_castsi512_si256(low_dots), norms,
+                       offset),
+          ExactScores8(_mm512_extracti64x4_epi64(dots, 1), _mm512_extracti64x4_epi64(low_dots, 1),
+                       norms + 8, offset)};
+}
+
+// Running per-lane minimum of F and its slot (slots as doubles: exact below 2^53). Strict <
+// keeps the earlier slot of a lane on ties; Reduce takes the lowest slot among equal minima.
+struct ArgMin16 {
+  __m512d value[2];
+  __m512d slot[2];
+};
+
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) inline void ArgMinInit(ArgMin16* m) {
+  m->value[0] = m->value[1] = _mm512_set1_pd(std::numeric_limits<double>::infinity());
+  m->slot[0] = m->slot[1] = _mm512_setzero_pd();
+}
+
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) inline void ArgMinUpdate(
+    ArgMin16* m, const Scores16& scores, uint32_t first_slot) {
+  const __m512d base = _mm512_set1_pd(static_cast<double>(first_slot));
+  const __m512d lanes0 = _mm512_setr_pd(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m512d lanes1 = _mm512_setr_pd(8, 9, 10, 11, 12, 13, 14, 15);
+  const __mmask8 less0 = _mm512_cmp_pd_mask(scores.lo, m->value[0], _CMP_LT_OQ);
+  const __mmask8 less1 = _mm512_cmp_pd_mask(scores.hi, m->value[1], _CMP_LT_OQ);
+  m->value[0] = _mm512_mask_mov_pd(m->value[0], less0, scores.lo);
+  m->value[1] = _mm512_mask_mov_pd(m->value[1], less1, scores.hi);
+  m->slot[0] = _mm512_mask_mov_pd(m->slot[0], less0, _mm512_add_pd(base, lanes0));
+  m->slot[1] = _mm512_mask_mov_pd(m->slot[1], less1, _mm512_add_pd(base, lanes1));
+}
+
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) inline uint32_t ArgMinReduce(
+    const ArgMin16& m, double* best_score) {
+  const double best = std::min(_mm512_reduce_min_pd(m.value[0]), _mm512_reduce_min_pd(m.value[1]));
+  const __m512d target = _mm512_set1_pd(best);
+  const __mmask8 at0 = _mm512_cmp_pd_mask(m.value[0], target, _CMP_EQ_OQ);
+  const __mmask8 at1 = _mm512_cmp_pd_mask(m.value[1], target, _CMP_EQ_OQ);
+  const double slot = std::min(_mm512_mask_reduce_min_pd(at0, m.slot[0]),
+                               _mm512_mask_reduce_min_pd(at1, m.slot[1]));
+  *best_score = best;
+  return static_cast<uint32_t>(slot);
+}
+
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) uint32_t FinishExactAvx512(
+    const int32_t* dots, const int32_t* low_dots, const double* norms, int32_t sum,
+    uint32_t slots, double* scores, double* best_score) {
+  const __m512d offset = _mm512_set1_pd(128.0 * sum);
+  ArgMin16 m;
+  ArgMinInit(&m);
+  for (uint32_t s = 0; s < slots; s += kInt8PanelWidth) {
+    const Scores16 f = ExactScores16(_mm512_loadu_si512(dots + s), _mm512_loadu_si512(low_dots + s),
+                                     norms + s, offset);
+    if (scores != nullptr) {
+      _mm512_storeu_pd(scores + s, f.lo);
+      _mm512_storeu_pd(scores + s + 8, f.hi);
+    }
+    ArgMinUpdate(&m, f, s);
+  }
+  return ArgMinReduce(m, best_score);
+}
+
+// NQ queries x NP panels: the dots against the panels and against the low panels accumulate
+// side by side (one broadcast of each query quad feeds both), then F and the running minimum.
+template <int NQ, int NP>
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) inline void ExactTileVnni(
+    const uint8_t* const* queries, const int8_t* panels, const int8_t* low_panels,
+    const double* norms, const __m512d* offsets, int panel_index, ArgMin16* minima) {
+  __m512i acc[NQ][NP], low_acc[NQ][NP];
+  for (int q = 0; q < NQ; ++q) {
+    for (int p = 0; p < NP; ++p) acc[q][p] = low_acc[q][p] = _mm512_setzero_si512();
+  }
+  const size_t base = static_cast<size_t>(panel_index) * kInt8PanelBytes;
+  for (int k = 0; k < kQuads; ++k) {
+    __m512i column[NP], low_column[NP];
+    for (int p = 0; p < NP; ++p) {
+      column[p] = _mm512_loadu_si512(panels + base + p * kInt8PanelBytes + k * 4 * kInt8PanelWidth);
+      low_column[p] =
+          _mm512_loadu_si512(low_panels + base + p * kInt8PanelBytes + k * 4 * kInt8PanelWidth);
+    }
+    for (int q = 0; q < NQ; ++q) {
+      int32_t quad;
+      std::memcpy(&quad, queries[q] + 4 * k, 4);
+      const __m512i xq = _mm512_set1_epi32(quad);
+      for (int p = 0; p < NP; ++p) {
+        acc[q][p] = _mm512_dpbusd_epi32(acc[q][p], xq, column[p]);
+        low_acc[q][p] = _mm512_dpbusd_epi32(low_acc[q][p], xq, low_column[p]);
+      }
+    }
+  }
+  for (int q = 0; q < NQ; ++q) {
+    for (int p = 0; p < NP; ++p) {
+      const uint32_t first_slot = static_cast<uint32_t>((panel_index + p) * kInt8PanelWidth);
+      ArgMinUpdate(&minima[q], ExactScores16(acc[q][p], low_acc[q][p], norms + first_slot, offsets[q]),
+                   first_slot);
+    }
+  }
+}
+
+template <int NQ>
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) void NearestExactVnniRows(
+    const uint8_t* const* queries, const int8_t* panels, const int8_t* low_panels,
+    int num_panels, const double* norms, const int32_t* sums, uint32_t* best,
+    double* best_score) {
+  // 2 panels per tile: 16 accumulators + 4 columns + the broadcast fit the 32 zmm registers.
+  ArgMin16 minima[NQ];
+  __m512d offsets[NQ];
+  for (int q = 0; q < NQ; ++q) {
+    ArgMinInit(&minima[q]);
+    offsets[q] = _mm512_set1_pd(128.0 * sums[q]);
+  }
+  int p = 0;
+  for (; p + 2 <= num_panels; p += 2) {
+    ExactTileVnni<NQ, 2>(queries, panels, low_panels, norms, offsets, p, minima);
+  }
+  if (p < num_panels) ExactTileVnni<NQ, 1>(queries, panels, low_panels, norms, offsets, p, minima);
+  for (int q = 0; q < NQ; ++q) best[q] = ArgMinReduce(minima[q], &best_score[q]);
+}
+
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) void NearestExactTileVnni(
+    const uint8_t* const* queries, int num_queries, const int8_t* panels,
+    const int8_t* low_panels, int num_panels, const double* norms, const int32_t* sums,
+    uint32_t* best, double* best_score) {
+  switch (num_queries) {
+    case 1:
+      NearestExactVnniRows<1>(queries, panels, low_panels, num_panels, norms, sums, best, best_score);
+      break;
+    case 2:
+      NearestExactVnniRows<2>(queries, panels, low_panels, num_panels, norms, sums, best, best_score);
+      break;
+    case 3:
+      NearestExactVnniRows<3>(queries, panels, low_panels, num_panels, norms, sums, best, best_score);
+      break;
+    default:
+      NearestExactVnniRows<4>(queries, panels, low_panels, num_panels, norms, sums, best, best_score);
+      break;
+  }
+}
+
 }  // namespace
 
 bool CpuHasAvx512Vnni() {
@@ -285,20 +459,29 @@ bool CpuHasAvx512Vnni() {
 }
 
 const Int8Kernels& PortableInt8Kernels() {
-  static const Int8Kernels kernels{&DotTilePortable, &FinishRowPortable, &CollectBelowPortable,
-                                          &LowDotPortable, "int8-portable", false, false};
+  static const Int8Kernels kernels{&DotTilePortable,    &FinishRowPortable,
+                                   &CollectBelowPortable, &LowDotPortable,
+                                   &FinishExactPortable,  nullptr,
+                                   "int8-portable",       false,
+                                   false};
   return kernels;
 }
 
 const Int8Kernels* Avx2Int8Kernels() {
-  static const Int8Kernels kernels{&DotTileAvx2, &FinishRowAvx2, &CollectBelowAvx2,
-                                          &LowDotAvx2, "int8-avx2", true, true};
+  static const Int8Kernels kernels{&DotTileAvx2,        &FinishRowAvx2,
+                                   &CollectBelowAvx2,    &LowDotAvx2,
+                                   &FinishExactPortable, nullptr,
+                                   "int8-avx2",          true,
+                                   true};
   return CpuHasAvx2Fma() ? &kernels : nullptr;
 }
 
 const Int8Kernels* Avx512VnniInt8Kernels() {
-  static const Int8Kernels kernels{&DotTileVnni, &FinishRowAvx512, &CollectBelowAvx512,
-                                          &LowDotAvx512, "int8-avx512vnni", true, false};
+  static const Int8Kernels kernels{&DotTileVnni,        &FinishRowAvx512,
+                                   &CollectBelowAvx512, &LowDotAvx512,
+                                   &FinishExactAvx512,  &NearestExactTileVnni,
+                                   "int8-avx512vnni",   true,
+                                   false};
   return CpuHasAvx512Vnni() ? &kernels : nullptr;
 }
 

@@ -38,11 +38,29 @@ using CollectBelowFn = uint32_t (*)(const float* values, uint32_t count, float t
 // sum_d x[d] * low[d] over 128 dims (low: int8).
 using LowDotFn = int32_t (*)(const uint8_t* x, const int8_t* low);
 
+// The exact search (int8_centroids.h): for s < slots, with dots / low_dots from dot_tile over a
+// group's panels / low panels,
+//   F[s] = norms[s] - 2 (dots[s] + 128 sum) - low_dots[s] / 64   (double, left to right)
+// the re-ranking's score; writes F to scores when non-null, the smallest F to *best_score and
+// returns its slot (the lowest on ties).
+using FinishExactFn = uint32_t (*)(const int32_t* dots, const int32_t* low_dots,
+                                   const double* norms, int32_t sum, uint32_t slots,
+                                   double* scores, double* best_score);
+
+// The same fused into the tile: for q < num_queries, the slot of the smallest F of query q
+// against num_panels panels and low panels (best[q], best_score[q]); sums[q] = sum(queries[q]).
+using NearestExactTileFn = void (*)(const uint8_t* const* queries, int num_queries,
+                                    const int8_t* panels, const int8_t* low_panels,
+                                    int num_panels, const double* norms, const int32_t* sums,
+                                    uint32_t* best, double* best_score);
+
 struct Int8Kernels {
   DotTileFn dot_tile;
   FinishRowFn finish_row;
   CollectBelowFn collect_below;
   LowDotFn low_dot;
+  FinishExactFn finish_exact;
+  NearestExactTileFn nearest_exact_tile;  // null: dot_tile twice + finish_exact
   const char* name;  // "int8-portable", "int8-avx2", "int8-avx512vnni"
   bool simd;
   bool reads_queries16;  // dot_tile reads the widened rows (else they may be left unset)

@@ -30,9 +30,16 @@ void PickBestOverProbes(const uint32_t* words, const Score* scores, size_t count
 // Descriptors per block: enough that each probed cell collects several queries (full register
 // tiles), few enough that their float rows (512 B each) stay in L2.
 constexpr size_t kBlock = 1024;
+// The exact integer search keeps 128 B per descriptor (+ 256 B widened for AVX2): 8192 of them
+// in L2, and a cell's panels (4 KB per 16 words) are read once per block for all of them.
+constexpr size_t kExactBlock = 8192;
 }  // namespace
 
 Status QuantizerOptions::Validate() const {
+  if (block_descriptors > (1u << 20)) {
+    return InvalidArgumentError("QuantizerOptions.block_descriptors is " +
+                                std::to_string(block_descriptors) + "; must be <= 1048576");
+  }
   if (coarse_probes == 0 || coarse_probes > 65535) {
     return InvalidArgumentError("QuantizerOptions.coarse_probes is " +
                                 std::to_string(coarse_probes) + "; must be in [1, 65535]");
@@ -102,6 +109,8 @@ StatusOr<Quantizer> Quantizer::Create(const VocabularyView& vocabulary,
   quantizer.num_coarse_ = num_coarse;
   quantizer.probes_ = std::min(options.coarse_probes, num_coarse);
   quantizer.kernel_ = kernel;
+  quantizer.exact_int8_scores_ = options.exact_int8_scores;
+  quantizer.block_descriptors_ = options.block_descriptors;
   switch (kernel) {
     case QuantizerKernel::kFloatPortable:
       quantizer.kernels_ = &index_internal::PortableKernels();
@@ -160,7 +169,7 @@ uint32_t Quantizer::Assign(const uint8_t* descriptor) const {
   thread_local QuantizerScratch scratch;
   uint32_t word = 0;
   if (int8_kernels_ != nullptr) {
-    AssignBlockInt8(descriptor, 1, probes_, &word, scratch);
+    AssignBlockInt8(descriptor, 1, probes_, exact_int8_scores_, &word, scratch);
   } else {
     AssignBlock(descriptor, 1, probes_, &word, scratch);
   }
@@ -169,7 +178,7 @@ uint32_t Quantizer::Assign(const uint8_t* descriptor) const {
 
 Status Quantizer::AssignBatch(std::span<const uint8_t> descriptors, size_t count,
                               std::span<uint32_t> words_out, QuantizerScratch* scratch,
-                              uint32_t coarse_probes) const {
+                              uint32_t coarse_probes, Int8Search search) const {
   if (descriptors.size() / kDim < count) {
     return InvalidArgumentError("AssignBatch: descriptors hold " +
                                 std::to_string(descriptors.size()) + " bytes; " +
@@ -183,10 +192,16 @@ Status Quantizer::AssignBatch(std::span<const uint8_t> descriptors, size_t count
   const uint32_t probes = coarse_probes == 0 ? probes_ : std::min(coarse_probes, num_coarse_);
   QuantizerScratch local;
   QuantizerScratch& s = scratch != nullptr ? *scratch : local;
-  for (size_t begin = 0; begin < count; begin += kBlock) {
-    const size_t n = std::min(kBlock, count - begin);
+  const bool exact = search == Int8Search::kConfigured ? exact_int8_scores_
+                                                       : search == Int8Search::kExact;
+  const size_t block = block_descriptors_ != 0                   ? block_descriptors_
+                       : int8_kernels_ != nullptr && exact ? kExactBlock
+                                                                 : kBlock;
+  for (size_t begin = 0; begin < count; begin += block) {
+    const size_t n = std::min(block, count - begin);
     if (int8_kernels_ != nullptr) {
-      AssignBlockInt8(descriptors.data() + begin * kDim, n, probes, words_out.data() + begin, s);
+      AssignBlockInt8(descriptors.data() + begin * kDim, n, probes, exact,
+                      words_out.data() + begin, s);
     } else {
       AssignBlock(descriptors.data() + begin * kDim, n, probes, words_out.data() + begin, s);
     }
@@ -210,7 +225,7 @@ void Quantizer::GroupPairsByCell(size_t count, uint32_t probes, QuantizerScratch
 }
 
 void Quantizer::AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32_t probes,
-                                uint32_t* words_out, QuantizerScratch& s) const {
+                                bool exact, uint32_t* words_out, QuantizerScratch& s) const {
   const index_internal::Int8Kernels& kernels = *int8_kernels_;
   const bool widen = kernels.reads_queries16;
   s.widened.resize(widen ? count * kDim : 0);
@@ -223,12 +238,15 @@ void Quantizer::AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32
     s.query_ids[i] = static_cast<uint32_t>(i);
   }
 
+  // Both searches return the k smallest 1/128-precision scores (int8_centroids.h).
+  const auto nearest =
+      exact ? &index_internal::NearestKInGroupExact : &index_internal::NearestKInGroup;
+
   // Coarse stage: the `probes` best cells of each descriptor, best first.
   s.probes.resize(count * probes);
   s.probe_score.resize(count * probes);
-  index_internal::NearestKInGroup(kernels, coarse_int8_, 0, s.int8_queries.data(),
-                                  s.query_ids.data(), count, probes, s.probes.data(),
-                                  s.probe_score.data(), s.int8);
+  nearest(kernels, coarse_int8_, 0, s.int8_queries.data(), s.query_ids.data(), count, probes,
+          s.probes.data(), s.probe_score.data(), s.int8);
 
   GroupPairsByCell(count, probes, s);
 
@@ -241,10 +259,8 @@ void Quantizer::AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32
   for (uint32_t c = 0; c < num_coarse_; ++c) {
     const uint32_t begin = s.cell_offsets[c], end = s.cell_offsets[c + 1];
     if (begin == end) continue;
-    index_internal::NearestKInGroup(kernels, words_int8_, c, s.int8_queries.data(),
-                                    s.query_ids.data() + begin, end - begin, 1,
-                                    s.cell_best.data() + begin, s.cell_best_fine.data() + begin,
-                                    s.int8);
+    nearest(kernels, words_int8_, c, s.int8_queries.data(), s.query_ids.data() + begin,
+            end - begin, 1, s.cell_best.data() + begin, s.cell_best_fine.data() + begin, s.int8);
   }
 
   // Back to (descriptor, probe rank) order; the best over the probes (ties: better-ranked cell).

@@ -1,9 +1,11 @@
 // Nearest visual word of RootSIFT descriptors over a two-level vocabulary (METHOD.md online
 // step 1): the `coarse_probes` nearest coarse cells, then the nearest word among their words.
 // Squared L2 through dot products with precomputed centroid norms. The default integer search
-// scores uint8 descriptors against centroids rounded to int8 (AVX-512 VNNI / AVX2 / portable,
-// identical results), then re-ranks the few candidates the rounding could reorder with 1/128
-// precision (int8_centroids.h); the float search is the reference it is compared against.
+// scores uint8 descriptors against centroids at 1/128 precision, exactly, with two int8 passes
+// (the rounded centroids and the remainders; AVX-512 VNNI / AVX2 / portable, identical
+// results); the search before it scored the rounded centroids only and re-ranked the candidates
+// the rounding could reorder (same words, int8_centroids.h). The float search is the reference
+// both are compared against.
 #pragma once
 
 #include <cstddef>
@@ -28,6 +30,10 @@ enum class QuantizerKernel {
 };
 const char* QuantizerKernelName(QuantizerKernel kernel);
 
+// Which integer search a call uses (QuantizerOptions::exact_int8_scores); no effect on the float
+// search.
+enum class Int8Search { kConfigured, kExact, kReranked };
+
 struct QuantizerOptions {
   // Coarse cells searched per descriptor. 2 finds the exact nearest word for ~90% of real
   // RootSIFT descriptors at 100 x 100 words (recall table in bench/index/quantizer_bench.cc);
@@ -37,6 +43,16 @@ struct QuantizerOptions {
   // kAuto picks the best available (portable only when !allow_simd); an explicit kernel the CPU
   // or the vocabulary cannot run makes Create fail.
   QuantizerKernel kernel = QuantizerKernel::kAuto;
+  // Integer search only, speed only (the same words either way, int8_centroids.h): true = the
+  // 1/128-precision score of every centroid from a second int8 pass, nearest-word selection
+  // fused into the AVX-512 tile kernel; false = the first pass, a bound, and re-ranking of the
+  // candidates within it (the search before issue 16's quantization work).
+  // (AssignBatch can override it per call.)
+  bool exact_int8_scores = true;
+  // Descriptors grouped by probed cell per block; 0 = automatic (1024 for the float search and
+  // the re-ranking search, whose rows must stay in L2; 8192 for the exact search, whose
+  // descriptors are 128 B each, so that each cell's panels are read once for more of them).
+  uint32_t block_descriptors = 0;
 
   Status Validate() const;
 };
@@ -75,6 +91,7 @@ class Quantizer {
   uint32_t num_coarse() const { return num_coarse_; }
   // Effective probes: min(options.coarse_probes, num_coarse).
   uint32_t coarse_probes() const { return probes_; }
+  bool exact_int8_scores() const { return exact_int8_scores_; }
   bool uses_simd() const;
   QuantizerKernel kernel() const { return kernel_; }
 
@@ -83,17 +100,18 @@ class Quantizer {
   uint32_t Assign(const uint8_t* descriptor) const;
   // words_out[i] = Assign(descriptors + 128 i) for i < count. Fails only on short spans.
   // coarse_probes > 0 searches that many cells (at most num_coarse) instead of the configured
-  // count, for this call only.
+  // count, and `search` other than kConfigured picks the integer search, for this call only.
   Status AssignBatch(std::span<const uint8_t> descriptors, size_t count,
                      std::span<uint32_t> words_out, QuantizerScratch* scratch = nullptr,
-                     uint32_t coarse_probes = 0) const;
+                     uint32_t coarse_probes = 0,
+                     Int8Search search = Int8Search::kConfigured) const;
 
  private:
   Quantizer() = default;
   // One block of at most kBlock descriptors.
   void AssignBlock(const uint8_t* descriptors, size_t count, uint32_t probes,
                    uint32_t* words_out, QuantizerScratch& scratch) const;
-  void AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32_t probes,
+  void AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32_t probes, bool exact,
                        uint32_t* words_out, QuantizerScratch& scratch) const;
   // Groups the (descriptor, probe rank) pairs of s.probes by cell into s.cell_offsets /
   // s.cell_queries (descriptors in block order within a cell).
@@ -103,6 +121,8 @@ class Quantizer {
   uint32_t probes_ = 1;
   uint32_t num_coarse_ = 0;
   QuantizerKernel kernel_ = QuantizerKernel::kAuto;
+  bool exact_int8_scores_ = true;
+  uint32_t block_descriptors_ = 0;  // 0: automatic
   // Float search (kernels_ non-null) or integer search (int8_kernels_ non-null).
   const index_internal::Kernels* kernels_ = nullptr;
   const index_internal::Int8Kernels* int8_kernels_ = nullptr;

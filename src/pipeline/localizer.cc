@@ -279,7 +279,9 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
     QuantizerScratch& qs = chunks == 1 ? scratch.quantizer : worker_scratch;
     return quantizer_.AssignBatch(query.descriptors.subspan(begin * 128), end - begin,
                                   std::span<uint32_t>(scratch.words).subspan(begin), &qs,
-                                  options.coarse_probes);
+                                  options.coarse_probes,
+                                  options.quantizer_exact_scores ? Int8Search::kExact
+                                                                 : Int8Search::kReranked);
   }));
   result.pose.quantization_ms = step.ElapsedMs();
   step.Restart();

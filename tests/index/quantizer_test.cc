@@ -2,8 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
-
 #include <cstdio>
 #include <random>
 #include <vector>
@@ -193,6 +193,160 @@ TEST(QuantizerTest, Int8KernelsAgreeForEveryProbeCount) {
   }
 }
 
+// The integer kernels this CPU has, portable first.
+std::vector<QuantizerKernel> AvailableInt8Kernels(const VocabularyView& vocabulary) {
+  std::vector<QuantizerKernel> out;
+  for (const QuantizerKernel kernel : {QuantizerKernel::kInt8Portable, QuantizerKernel::kInt8Avx2,
+                                       QuantizerKernel::kInt8Avx512Vnni}) {
+    QuantizerOptions options;
+    options.kernel = kernel;
+    if (Quantizer::Create(vocabulary, options).ok()) out.push_back(kernel);
+  }
+  return out;
+}
+
+std::vector<uint32_t> AssignAll(const Quantizer& quantizer, const std::vector<uint8_t>& queries,
+                                Int8Search search) {
+  const size_t n = queries.size() / 128;
+  std::vector<uint32_t> words(n);
+  QuantizerScratch scratch;
+  EXPECT_TRUE(quantizer.AssignBatch(queries, n, words, &scratch, 0, search).ok());
+  return words;
+}
+
+// The 1/128-precision score F of int8_centroids.h, straight from its definition, in the
+// re-ranking's arithmetic: |c|^2 - 2 x.round(c) - x.(round(128 c) - 128 round(c)) / 64.
+double FineScore(const uint8_t* x, const float* c) {
+  double norm = 0.0;
+  int64_t coarse_dot = 0, low_dot = 0;
+  for (int d = 0; d < 128; ++d) {
+    norm += static_cast<double>(c[d]) * c[d];
+    const double coarse = std::nearbyint(static_cast<double>(c[d]));
+    const double fine = std::nearbyint(static_cast<double>(c[d]) * 128.0);
+    coarse_dot += x[d] * static_cast<int64_t>(coarse);
+    low_dot += x[d] * (static_cast<int64_t>(fine) - 128 * static_cast<int64_t>(coarse));
+  }
+  return norm - 2.0 * static_cast<double>(coarse_dot) - static_cast<double>(low_dot) / 64.0;
+}
+
+// The exact search (every score computed, the selection fused into the AVX-512 tile) returns
+// the re-ranking search's words: every integer kernel, probe count and block size, on random
+// vocabularies with uneven cells.
+TEST(QuantizerTest, ExactInt8SearchEqualsRerankedSearch) {
+  std::mt19937 rng(21);
+  const TrainedVocabulary vocabulary = RandomVocabulary(23, rng);
+  const std::vector<uint8_t> queries = RandomDescriptors(1500, rng);
+  const size_t n = queries.size() / 128;
+  for (const uint32_t probes : {1u, 2u, 3u, 5u, 9u, 23u}) {
+    std::vector<uint32_t> reference;
+    for (const QuantizerKernel kernel : AvailableInt8Kernels(vocabulary.view())) {
+      for (const uint32_t block : {0u, 1u, 7u, 1024u}) {
+        QuantizerOptions options;
+        options.coarse_probes = probes;
+        options.kernel = kernel;
+        options.block_descriptors = block;
+        auto quantizer = Quantizer::Create(vocabulary.view(), options);
+        ASSERT_TRUE(quantizer.ok());
+        EXPECT_TRUE(quantizer->exact_int8_scores());
+        const std::vector<uint32_t> reranked = AssignAll(*quantizer, queries, Int8Search::kReranked);
+        const std::vector<uint32_t> exact = AssignAll(*quantizer, queries, Int8Search::kExact);
+        EXPECT_EQ(AssignAll(*quantizer, queries, Int8Search::kConfigured), exact);
+        if (reference.empty()) reference = reranked;
+        EXPECT_EQ(reranked, reference) << QuantizerKernelName(kernel) << " probes " << probes;
+        EXPECT_EQ(exact, reference) << QuantizerKernelName(kernel) << " probes " << probes
+                                    << " block " << block;
+        for (size_t i = 0; i < n; i += 97) {
+          EXPECT_EQ(quantizer->Assign(queries.data() + i * 128), exact[i]);
+        }
+      }
+    }
+    // With every cell probed, the word has the smallest F over the whole vocabulary.
+    if (probes == 23) {
+      for (size_t i = 0; i < n; ++i) {
+        const uint8_t* q = queries.data() + i * 128;
+        double best = 1e300;
+        for (uint32_t w = 0; w < vocabulary.num_words; ++w) {
+          best = std::min(best, FineScore(q, vocabulary.word_centroids.data() + w * 128));
+        }
+        ASSERT_EQ(FineScore(q, vocabulary.word_centroids.data() + reference[i] * 128), best)
+            << "descriptor " << i;
+      }
+    }
+  }
+}
+
+// Exact ties: copies of one word at other lanes and panels of its cell, and a second cell with the
+// same coarse centroid holding another copy. Both searches, every integer kernel: the lowest
+// index within the cell, and the better-ranked (lower) cell across cells.
+TEST(QuantizerTest, ExactInt8SearchBreaksTiesLikeTheRerankedSearch) {
+  std::mt19937 rng(22);
+  TrainedVocabulary vocabulary = RandomVocabulary(6, rng);
+  // Cells 0 and 1 get 40 words each (3 panels of 16).
+  TrainedVocabulary tied;
+  std::uniform_int_distribution<int> value(0, 255);
+  tied.coarse_word_offsets.push_back(0);
+  for (uint32_t c = 0; c < 6; ++c) {
+    tied.coarse_centroids.insert(tied.coarse_centroids.end(),
+                                 vocabulary.coarse_centroids.begin() + c * 128,
+                                 vocabulary.coarse_centroids.begin() + (c + 1) * 128);
+    const uint32_t size = c < 2 ? 40 : vocabulary.coarse_word_offsets[c + 1] -
+                                           vocabulary.coarse_word_offsets[c];
+    for (uint32_t i = 0; i < size * 128; ++i) {
+      tied.word_centroids.push_back(value(rng) * 0.5f + 30.0f);
+    }
+    tied.coarse_word_offsets.push_back(tied.coarse_word_offsets.back() + size);
+  }
+  tied.num_words = tied.coarse_word_offsets.back();
+  const uint32_t original = 5;
+  for (const uint32_t copy : {21u, 37u, 40u + 2u, 40u + 30u}) {  // cell 0 panels 1, 2; cell 1
+    std::copy_n(tied.word_centroids.begin() + original * 128, 128,
+                tied.word_centroids.begin() + copy * 128);
+  }
+  // Cells 0 and 1 are the nearest cells of descriptors near the tied word (a tie: cell 0 first).
+  for (const uint32_t cell : {0u, 1u}) {
+    std::copy_n(tied.word_centroids.begin() + original * 128, 128,
+                tied.coarse_centroids.begin() + cell * 128);
+  }
+  // Descriptors at the tied word (rounded, +-2 noise) and random ones.
+  std::vector<uint8_t> queries = RandomDescriptors(200, rng);
+  std::uniform_int_distribution<int> noise(-2, 2);
+  for (int i = 0; i < 200; ++i) {
+    for (int d = 0; d < 128; ++d) {
+      const int v = static_cast<int>(std::lround(tied.word_centroids[original * 128 + d])) +
+                    (i == 0 ? 0 : noise(rng));
+      queries.push_back(static_cast<uint8_t>(std::clamp(v, 0, 255)));
+    }
+  }
+  const size_t n = queries.size() / 128;
+  for (const uint32_t probes : {1u, 2u, 6u}) {
+    for (const QuantizerKernel kernel : AvailableInt8Kernels(tied.view())) {
+      QuantizerOptions options;
+      options.coarse_probes = probes;
+      options.kernel = kernel;
+      auto quantizer = Quantizer::Create(tied.view(), options);
+      ASSERT_TRUE(quantizer.ok());
+      const std::vector<uint32_t> exact = AssignAll(*quantizer, queries, Int8Search::kExact);
+      EXPECT_EQ(exact, AssignAll(*quantizer, queries, Int8Search::kReranked))
+          << QuantizerKernelName(kernel) << " probes " << probes;
+      size_t at_original = 0;
+      for (size_t i = 200; i < n; ++i) {
+        const uint8_t* q = queries.data() + i * 128;
+        const double original_score = FineScore(q, tied.word_centroids.data() + original * 128);
+        bool original_is_nearest = true;
+        for (uint32_t w = 0; w < tied.num_words; ++w) {
+          original_is_nearest &= FineScore(q, tied.word_centroids.data() + w * 128) >= original_score;
+        }
+        if (!original_is_nearest) continue;
+        // Cell 0 ranks before cell 1 (same coarse score, lower index); within it the lowest
+        // of the copies 5, 21, 37; cell 1's copies 42, 70 lose the tie across cells.
+        ++at_original;
+        EXPECT_EQ(exact[i], original) << "descriptor " << i << " probes " << probes;
+      }
+      EXPECT_GT(at_original, 150u) << "most descriptors near the tied word have it as nearest";
+    }
+  }
+}
+
 TEST(QuantizerTest, OutOfRangeCentroidsFallBackToFloat) {
   std::mt19937 rng(13);
   TrainedVocabulary vocabulary = RandomVocabulary(4, rng);
@@ -252,6 +406,18 @@ TEST(QuantizerTest, CastleInt8MatchesFloatReference) {
                 QuantizerKernelName(reference_options.kernel), same,
                 static_cast<double>(same) / n);
     EXPECT_GE(static_cast<double>(same), 0.999 * n);
+    // The exact and the re-ranking integer searches agree on every descriptor, every kernel.
+    EXPECT_TRUE(quantizer->exact_int8_scores());
+    for (const QuantizerKernel kernel : AvailableInt8Kernels(vocabulary->view())) {
+      QuantizerOptions int8_options = options;
+      int8_options.kernel = kernel;
+      auto int8 = Quantizer::Create(vocabulary->view(), int8_options);
+      ASSERT_TRUE(int8.ok());
+      EXPECT_EQ(AssignAll(*int8, queries, Int8Search::kExact), words)
+          << QuantizerKernelName(kernel) << " probes " << probes;
+      EXPECT_EQ(AssignAll(*int8, queries, Int8Search::kReranked), words)
+          << QuantizerKernelName(kernel) << " probes " << probes;
+    }
   }
 }
 
