@@ -170,9 +170,9 @@ BENCHMARK(BM_Assign5000)
     ->MeasureProcessCPUTime()
     ->Unit(benchmark::kMillisecond);
 
-// The two integer searches (the same words) A/B: args probes, kernel index into kKernels (int8
-// only), vocabulary (0: 10k words, 1: castle 1.1k words), search (0: exact, the default; 1: the
-// re-ranking search before it), block (descriptors per block; 0: automatic).
+// The integer searches (the same words) A/B: args probes, kernel index into kKernels (int8
+// only), vocabulary (0: 10k words, 1: castle 1.1k words), search (0: kCandidates, the search
+// before; 1: kFusedRow, the default; 2: kAllPanels), block (descriptors per block; 0: automatic).
 void BM_Int8Search(benchmark::State& state) {
   const Fixture& f = GetFixture();
   const TrainedVocabulary& vocabulary = state.range(2) == 0 ? f.vocabulary : f.castle;
@@ -185,12 +185,12 @@ void BM_Int8Search(benchmark::State& state) {
     state.SkipWithError(quantizer.status().ToString().c_str());
     return;
   }
-  const Int8Search search = state.range(3) == 0 ? Int8Search::kExact : Int8Search::kReranked;
+  constexpr Int8Search kSearches[] = {Int8Search::kCandidates, Int8Search::kFusedRow,
+                                      Int8Search::kAllPanels};
+  const Int8Search search = kSearches[state.range(3)];
   const size_t n = f.queries.size() / 128;
   std::vector<uint32_t> words(n), reference(n);
-  (void)quantizer->AssignBatch(f.queries, n, reference, nullptr, 0,
-                               search == Int8Search::kExact ? Int8Search::kReranked
-                                                            : Int8Search::kExact);
+  (void)quantizer->AssignBatch(f.queries, n, reference, nullptr, 0, Int8Search::kCandidates);
   QuantizerScratch scratch;
   for (auto _ : state) {
     (void)quantizer->AssignBatch(f.queries, n, words, &scratch, 0, search);
@@ -200,20 +200,21 @@ void BM_Int8Search(benchmark::State& state) {
   for (size_t i = 0; i < n; ++i) same += words[i] == reference[i];
   state.SetItemsProcessed(state.iterations() * n);
   state.counters["words"] = vocabulary.num_words;
-  state.counters["equal_to_other_search"] = static_cast<double>(same) / n;
-  state.counters["reranked_per_desc"] =
+  state.counters["equal_to_candidates"] = static_cast<double>(same) / n;
+  state.counters["candidates_per_desc"] =
       static_cast<double>(scratch.int8.reranked) / (static_cast<double>(state.iterations()) * n);
   if (scratch.int8.rows > 0) {
     state.counters["rows_k_candidates"] =
         static_cast<double>(scratch.int8.rows_k_candidates) / static_cast<double>(scratch.int8.rows);
   }
-  state.SetLabel(std::string(QuantizerKernelName(quantizer->kernel())) +
-                 (search == Int8Search::kExact ? " exact" : " reranked"));
+  state.SetLabel(std::string(QuantizerKernelName(quantizer->kernel())) + " " +
+                 Int8SearchName(search));
 }
 BENCHMARK(BM_Int8Search)
-    ->ArgsProduct({{2}, {2, 3, 4}, {0, 1}, {0, 1}, {0}})
-    ->Args({2, 2, 0, 0, 1024})
-    ->ArgNames({"probes", "kernel", "castle", "reranked", "block"})
+    ->ArgsProduct({{2}, {2, 3, 4}, {0, 1}, {0, 1, 2}, {0}})
+    ->Args({2, 2, 0, 0, 8192})
+    ->Args({2, 2, 0, 1, 8192})
+    ->ArgNames({"probes", "kernel", "castle", "search", "block"})
     ->MeasureProcessCPUTime()
     ->Unit(benchmark::kMillisecond);
 

@@ -78,14 +78,21 @@ std::array<double, 3> Quartiles(std::vector<double> values) {
 std::vector<std::pair<std::string, double>> StageTimes(const LocalizationResult& r) {
   const auto& c = r.cascade;
   const auto& p = r.pose;
-  return {{"quantization", p.quantization_ms}, {"embedding", p.embedding_ms},
-          {"matching", c.matching_ms},
-          {"ratio_test", c.ratio_test_ms},     {"scoring", c.scoring_ms},
-          {"voting", c.voting_ms},             {"visibility (top-k)", c.visibility_ms},
-          {"two_step", c.two_step_ms},         {"qsr", c.qsr_ms},
-          {"auxiliary_pose", p.auxiliary_pose_ms}, {"geometry_filter", p.geometry_filter_ms},
-          {"final_pose", p.final_pose_ms},     {"refinement", p.refinement_ms},
-          {"total", p.total_ms}};
+  std::vector<std::pair<std::string, double>> stages{
+      {"quantization", p.quantization_ms}, {"embedding", p.embedding_ms},
+      {"matching", c.matching_ms},
+      {"ratio_test", c.ratio_test_ms},     {"scoring", c.scoring_ms},
+      {"voting", c.voting_ms},             {"visibility (top-k)", c.visibility_ms},
+      {"two_step", c.two_step_ms},         {"qsr", c.qsr_ms},
+      {"auxiliary_pose", p.auxiliary_pose_ms}, {"geometry_filter", p.geometry_filter_ms},
+      {"final_pose", p.final_pose_ms},     {"refinement", p.refinement_ms}};
+  // The query's time outside every stage timer (per query, so that its median is not the gap
+  // between the median total and the sum of the stage medians).
+  double timed = 0.0;
+  for (const auto& [name, ms] : stages) timed += ms;
+  stages.emplace_back("other (total - stages)", p.total_ms - timed);
+  stages.emplace_back("total", p.total_ms);
+  return stages;
 }
 
 // The part of a model that holds the queries' own scene: the first reconstruction of a map made

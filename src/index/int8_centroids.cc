@@ -99,10 +99,12 @@ void PrepareInt8Query(const uint8_t* descriptor, int16_t* widened, Int8Query* qu
 
 namespace {
 
-// The k best of one query's dot row (see NearestKInGroup).
-void SelectFromRow(const Int8Kernels& kernels, const Int8Centroids& centroids, uint32_t group,
-                   const Int8Query& query, const int32_t* dots, uint32_t k, uint32_t* best,
-                   double* best_score, Int8SearchScratch& s) {
+// The candidates of one query's dot row: the centroids whose first-pass score A lies within
+// the bound of the k-th smallest A (they include the k smallest F; see the header), ascending,
+// in candidates (room for max_group_slots() + 16); returns how many (>= k).
+uint32_t BoundCandidates(const Int8Kernels& kernels, const Int8Centroids& centroids,
+                         uint32_t group, const Int8Query& query, const int32_t* dots, uint32_t k,
+                         uint32_t* candidates, Int8SearchScratch& s) {
   const uint32_t size = centroids.group_size(group);
   const uint32_t slots = centroids.group_num_panels(group) * kInt8PanelWidth;
   float* approx = s.approx.data();
@@ -111,7 +113,7 @@ void SelectFromRow(const Int8Kernels& kernels, const Int8Centroids& centroids, u
   const double margin =
       4.0 * static_cast<double>(query.radius) * centroids.group_spread(group) + kScoreSlack;
   uint32_t num_candidates =
-      kernels.collect_below(approx, size, static_cast<float>(kth + margin), s.candidates.data());
+      kernels.collect_below(approx, size, static_cast<float>(kth + margin), candidates);
   if (k > 1) {
     // The k-th smallest A lies among the values within some margin of the minimum: widen the
     // margin until >= k values are inside (usually at once), then select among those few.
@@ -120,7 +122,7 @@ void SelectFromRow(const Int8Kernels& kernels, const Int8Centroids& centroids, u
     while (n < k) {
       window *= 4.0;
       const float limit = window < 1e12 ? static_cast<float>(kth + window) : 3.0e38f;
-      n = kernels.collect_below(approx, size, limit, s.candidates.data());
+      n = kernels.collect_below(approx, size, limit, candidates);
     }
     float* values = s.kth.data();
     float kth_value;
@@ -128,7 +130,7 @@ void SelectFromRow(const Int8Kernels& kernels, const Int8Centroids& centroids, u
       // Few values: sorted insertion of the k smallest.
       uint32_t filled = 0;
       for (uint32_t i = 0; i < n; ++i) {
-        const float v = approx[s.candidates[i]];
+        const float v = approx[candidates[i]];
         if (filled == k && !(v < values[k - 1])) continue;
         uint32_t pos = filled < k ? filled++ : k - 1;
         while (pos > 0 && v < values[pos - 1]) {
@@ -139,19 +141,28 @@ void SelectFromRow(const Int8Kernels& kernels, const Int8Centroids& centroids, u
       }
       kth_value = values[k - 1];
     } else {
-      for (uint32_t i = 0; i < n; ++i) values[i] = approx[s.candidates[i]];
+      for (uint32_t i = 0; i < n; ++i) values[i] = approx[candidates[i]];
       std::nth_element(values, values + (k - 1), values + n);
       kth_value = values[k - 1];
     }
     if (kth_value > kth || n != num_candidates) {
       kth = kth_value;
       num_candidates = kernels.collect_below(approx, size, static_cast<float>(kth + margin),
-                                             s.candidates.data());
+                                             candidates);
     }
   }
   s.reranked += num_candidates;
   ++s.rows;
   s.rows_k_candidates += num_candidates == k;
+  return num_candidates;
+}
+
+// The k best of one query's dot row (see NearestKInGroup) among its candidates, each re-ranked
+// by F (one low_dot each).
+void RerankCandidates(const Int8Kernels& kernels, const Int8Centroids& centroids, uint32_t group,
+                      const Int8Query& query, const int32_t* dots, uint32_t k,
+                      const uint32_t* candidates, uint32_t num_candidates, uint32_t* best,
+                      double* best_score) {
   const uint32_t first = centroids.group_first(group);
   // x.round(c) = dot + 128 sum(x); F = |c|^2 - 2 x.round(128 c) / 128.
   const int64_t offset = 128 * static_cast<int64_t>(query.sum);
@@ -160,7 +171,7 @@ void SelectFromRow(const Int8Kernels& kernels, const Int8Centroids& centroids, u
     double best_value = 0.0;
     uint32_t best_index = 0;
     for (uint32_t i = 0; i < num_candidates; ++i) {
-      const uint32_t j = s.candidates[i];
+      const uint32_t j = candidates[i];
       const int64_t coarse_dot = dots[j] + offset;
       const int32_t low_dot = kernels.low_dot(query.bytes, centroids.low_row(first + j));
       const double score = centroids.norm(first + j) - 2.0 * static_cast<double>(coarse_dot) -
@@ -175,7 +186,7 @@ void SelectFromRow(const Int8Kernels& kernels, const Int8Centroids& centroids, u
   }
   uint32_t filled = 0;
   for (uint32_t i = 0; i < num_candidates; ++i) {
-    const uint32_t j = s.candidates[i];
+    const uint32_t j = candidates[i];
     const int64_t coarse_dot = dots[j] + offset;
     const int32_t low_dot = kernels.low_dot(query.bytes, centroids.low_row(first + j));
     const double score = centroids.norm(first + j) - 2.0 * static_cast<double>(coarse_dot) -
@@ -197,7 +208,8 @@ void SelectFromRow(const Int8Kernels& kernels, const Int8Centroids& centroids, u
 
 void NearestKInGroup(const Int8Kernels& kernels, const Int8Centroids& centroids, uint32_t group,
                      const Int8Query* queries, const uint32_t* ids, size_t num_ids, uint32_t k,
-                     uint32_t* best, double* best_score, Int8SearchScratch& s) {
+                     uint32_t* best, double* best_score, Int8SearchScratch& s,
+                     Int8Rerank rerank) {
   const uint32_t num_panels = centroids.group_num_panels(group);
   const uint32_t slots = num_panels * kInt8PanelWidth;
   s.dots.resize(static_cast<size_t>(kInt8TileQueries) * centroids.max_group_slots());
@@ -205,6 +217,7 @@ void NearestKInGroup(const Int8Kernels& kernels, const Int8Centroids& centroids,
   s.kth.resize(centroids.max_group_slots());
   s.candidates.resize(centroids.max_group_slots() + kInt8PanelWidth);
   const int8_t* panels = centroids.group_panels(group);
+  const uint32_t first = centroids.group_first(group);
   for (size_t i = 0; i < num_ids; i += kInt8TileQueries) {
     const int n = static_cast<int>(std::min<size_t>(kInt8TileQueries, num_ids - i));
     const uint8_t* bytes[kInt8TileQueries];
@@ -214,9 +227,30 @@ void NearestKInGroup(const Int8Kernels& kernels, const Int8Centroids& centroids,
       widened[q] = queries[ids[i + q]].widened;
     }
     kernels.dot_tile(bytes, widened, n, panels, static_cast<int>(num_panels), s.dots.data(), slots);
+    if (rerank == Int8Rerank::kFusedRow && k == 1 && kernels.select_row != nullptr) {
+      const double spread = centroids.group_spread(group);
+      for (int q = 0; q < n; ++q) {
+        const Int8Query& query = queries[ids[i + q]];
+        const double margin = 4.0 * static_cast<double>(query.radius) * spread + kScoreSlack;
+        uint32_t count;
+        best[i + q] = kernels.select_row(
+            s.dots.data() + q * slots, centroids.group_norms(group), centroids.group_weights(group),
+            query.sum, slots, centroids.group_size(group), margin, query.bytes,
+            centroids.low_row(first), centroids.norms_from(first), s.approx.data(),
+            s.candidates.data(), &count, best_score + i + q);
+        s.reranked += count;
+        ++s.rows;
+        s.rows_k_candidates += count == 1;
+      }
+      continue;
+    }
     for (int q = 0; q < n; ++q) {
-      SelectFromRow(kernels, centroids, group, queries[ids[i + q]], s.dots.data() + q * slots, k,
-                    best + (i + q) * k, best_score + (i + q) * k, s);
+      const Int8Query& query = queries[ids[i + q]];
+      const int32_t* dots = s.dots.data() + q * slots;
+      const uint32_t count =
+          BoundCandidates(kernels, centroids, group, query, dots, k, s.candidates.data(), s);
+      RerankCandidates(kernels, centroids, group, query, dots, k, s.candidates.data(), count,
+                       best + (i + q) * k, best_score + (i + q) * k);
     }
   }
 }

@@ -63,6 +63,7 @@ class Int8Centroids {
   double group_spread(uint32_t g) const { return group_spread_[g]; }
   // Per centroid (index within the whole set).
   double norm(uint32_t c) const { return norm_[c]; }
+  const double* norms_from(uint32_t c) const { return norm_.data() + c; }
   const int8_t* low_row(uint32_t c) const { return low_.data() + static_cast<size_t>(c) * kDim; }
 
  private:
@@ -102,7 +103,7 @@ struct Int8SearchScratch {
   std::vector<double> scores;     // one row of F (exact search, k > 1)
   std::vector<float> approx;     // one row
   std::vector<float> kth;        // one row (selection copy for large k)
-  std::vector<uint32_t> candidates;
+  std::vector<uint32_t> candidates;  // per query of a tile
   std::vector<double> candidate_scores;
   uint64_t reranked = 0;  // candidates scored by F so far (statistics for the benchmark)
   uint64_t rows = 0;                // rows searched by the re-ranking search (statistics)
@@ -110,12 +111,18 @@ struct Int8SearchScratch {
                                     // decided them: nothing to re-rank)
 };
 
+// How NearestKInGroup selects from a row (the same result either way): finish_row,
+// collect_below and one low_dot call per candidate (the search before issue 16's quantization
+// work), or, for k = 1 where the kernels have it, one select_row call doing all of it inline.
+enum class Int8Rerank { kSeparateCalls, kFusedRow };
+
 // For each listed query (queries[ids[i]]), the `k` centroids of group g with the smallest F,
 // best first (ties: lower index), written to best[i * k ..] (indices within the group) and
 // best_score[i * k ..] (their F). k <= group_size(g).
 void NearestKInGroup(const Int8Kernels& kernels, const Int8Centroids& centroids, uint32_t group,
                      const Int8Query* queries, const uint32_t* ids, size_t num_ids, uint32_t k,
-                     uint32_t* best, double* best_score, Int8SearchScratch& scratch);
+                     uint32_t* best, double* best_score, Int8SearchScratch& scratch,
+                     Int8Rerank rerank = Int8Rerank::kFusedRow);
 
 // The same result from F evaluated for every centroid of the group (no bound, no candidates):
 // kernels.nearest_exact_tile (the selection fused into the tile) where it exists and k == 1,

@@ -295,6 +295,33 @@ __attribute__((target("avx512f,avx512bw,avx512vnni"))) int32_t LowDotAvx512(cons
   return _mm512_reduce_add_epi32(acc);
 }
 
+__attribute__((target("avx512f,avx512bw,avx512vnni,popcnt"))) uint32_t SelectRowAvx512(
+    const int32_t* dots, const float* norms, const float* weights, int32_t sum, uint32_t slots,
+    uint32_t size, double margin, const uint8_t* x, const int8_t* low_rows,
+    const double* exact_norms, float* approx, uint32_t* candidates, uint32_t* num_candidates,
+    double* best_score) {
+  // The same functions as the separate calls, inlined: the same A, threshold and candidates.
+  const double kth = FinishRowAvx512(dots, norms, weights, sum, slots, approx);
+  const uint32_t count =
+      CollectBelowAvx512(approx, size, static_cast<float>(kth + margin), candidates);
+  *num_candidates = count;
+  const int64_t offset = 128 * static_cast<int64_t>(sum);
+  double best_value = 0.0;
+  uint32_t best_index = 0;
+  for (uint32_t i = 0; i < count; ++i) {
+    const uint32_t j = candidates[i];
+    const int64_t coarse_dot = dots[j] + offset;
+    const int32_t low_dot = LowDotAvx512(x, low_rows + static_cast<size_t>(j) * kDim);
+    const double score = exact_norms[j] - 2.0 * static_cast<double>(coarse_dot) -
+                         static_cast<double>(low_dot) / 64.0;
+    const bool better = i == 0 || score < best_value;
+    best_value = better ? score : best_value;
+    best_index = better ? j : best_index;
+  }
+  *best_score = best_value;
+  return best_index;
+}
+
 // F of 16 slots (one panel) from their dots and low dots, as two vectors of 8 doubles: exactly
 // FinishExactPortable's arithmetic (the integers and the products by 2 and 1/64 are exact, so
 // each lane rounds where the scalar code does, twice).
@@ -462,7 +489,7 @@ const Int8Kernels& PortableInt8Kernels() {
   static const Int8Kernels kernels{&DotTilePortable,    &FinishRowPortable,
                                    &CollectBelowPortable, &LowDotPortable,
                                    &FinishExactPortable,  nullptr,
-                                   "int8-portable",       false,
+                                   nullptr,               "int8-portable",       false,
                                    false};
   return kernels;
 }
@@ -471,7 +498,7 @@ const Int8Kernels* Avx2Int8Kernels() {
   static const Int8Kernels kernels{&DotTileAvx2,        &FinishRowAvx2,
                                    &CollectBelowAvx2,    &LowDotAvx2,
                                    &FinishExactPortable, nullptr,
-                                   "int8-avx2",          true,
+                                   nullptr,              "int8-avx2",          true,
                                    true};
   return CpuHasAvx2Fma() ? &kernels : nullptr;
 }
@@ -480,7 +507,7 @@ const Int8Kernels* Avx512VnniInt8Kernels() {
   static const Int8Kernels kernels{&DotTileVnni,        &FinishRowAvx512,
                                    &CollectBelowAvx512, &LowDotAvx512,
                                    &FinishExactAvx512,  &NearestExactTileVnni,
-                                   "int8-avx512vnni",   true,
+                                   &SelectRowAvx512,    "int8-avx512vnni",   true,
                                    false};
   return CpuHasAvx512Vnni() ? &kernels : nullptr;
 }

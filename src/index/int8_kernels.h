@@ -54,6 +54,18 @@ using NearestExactTileFn = void (*)(const uint8_t* const* queries, int num_queri
                                     int num_panels, const double* norms, const int32_t* sums,
                                     uint32_t* best, double* best_score);
 
+// The words' row selection (k = 1) in one call, the same result as finish_row, collect_below
+// and a low_dot per candidate (int8_centroids.cc, BoundCandidates + RerankCandidates): A into
+// approx, the candidates A <= float(min A + margin) into candidates (room for slots + 16, their
+// count to *num_candidates), each re-ranked by F = exact_norms[j] - 2 (dots[j] + 128 sum) -
+// x.low_rows[j] / 64 (strict <: the lowest index on ties); returns the best index, its F in
+// *best_score.
+using SelectRowFn = uint32_t (*)(const int32_t* dots, const float* norms, const float* weights,
+                                 int32_t sum, uint32_t slots, uint32_t size, double margin,
+                                 const uint8_t* x, const int8_t* low_rows,
+                                 const double* exact_norms, float* approx, uint32_t* candidates,
+                                 uint32_t* num_candidates, double* best_score);
+
 struct Int8Kernels {
   DotTileFn dot_tile;
   FinishRowFn finish_row;
@@ -61,6 +73,7 @@ struct Int8Kernels {
   LowDotFn low_dot;
   FinishExactFn finish_exact;
   NearestExactTileFn nearest_exact_tile;  // null: dot_tile twice + finish_exact
+  SelectRowFn select_row;                 // null: the separate calls
   const char* name;  // "int8-portable", "int8-avx2", "int8-avx512vnni"
   bool simd;
   bool reads_queries16;  // dot_tile reads the widened rows (else they may be left unset)

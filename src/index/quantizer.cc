@@ -30,12 +30,18 @@ void PickBestOverProbes(const uint32_t* words, const Score* scores, size_t count
 // Descriptors per block: enough that each probed cell collects several queries (full register
 // tiles), few enough that their float rows (512 B each) stay in L2.
 constexpr size_t kBlock = 1024;
-// The exact integer search keeps 128 B per descriptor (+ 256 B widened for AVX2): 8192 of them
-// in L2, and a cell's panels (4 KB per 16 words) are read once per block for all of them.
-constexpr size_t kExactBlock = 8192;
+// The integer search holds 128 B per descriptor (+ 256 B widened for AVX2), so a larger block
+// fits in L2 too, and each probed cell's panels are read once for 8x more descriptors (-5 % in
+// bench/index/quantizer_bench.cc); the search before issue 16's work kept 1024.
+constexpr size_t kInt8Block = 8192;
 }  // namespace
 
 Status QuantizerOptions::Validate() const {
+  if (int8_search == Int8Search::kConfigured) {
+    return InvalidArgumentError(
+        "QuantizerOptions.int8_search is kConfigured; must be kCandidates, kFusedRow or "
+        "kAllPanels");
+  }
   if (block_descriptors > (1u << 20)) {
     return InvalidArgumentError("QuantizerOptions.block_descriptors is " +
                                 std::to_string(block_descriptors) + "; must be <= 1048576");
@@ -109,7 +115,7 @@ StatusOr<Quantizer> Quantizer::Create(const VocabularyView& vocabulary,
   quantizer.num_coarse_ = num_coarse;
   quantizer.probes_ = std::min(options.coarse_probes, num_coarse);
   quantizer.kernel_ = kernel;
-  quantizer.exact_int8_scores_ = options.exact_int8_scores;
+  quantizer.int8_search_ = options.int8_search;
   quantizer.block_descriptors_ = options.block_descriptors;
   switch (kernel) {
     case QuantizerKernel::kFloatPortable:
@@ -152,6 +158,16 @@ bool Quantizer::uses_simd() const {
   return kernels_ != nullptr ? kernels_->simd : int8_kernels_->simd;
 }
 
+const char* Int8SearchName(Int8Search search) {
+  switch (search) {
+    case Int8Search::kConfigured: return "configured";
+    case Int8Search::kCandidates: return "candidates";
+    case Int8Search::kFusedRow: return "fused-row";
+    case Int8Search::kAllPanels: return "all-panels";
+  }
+  return "unknown";
+}
+
 const char* QuantizerKernelName(QuantizerKernel kernel) {
   switch (kernel) {
     case QuantizerKernel::kAuto: return "auto";
@@ -169,7 +185,7 @@ uint32_t Quantizer::Assign(const uint8_t* descriptor) const {
   thread_local QuantizerScratch scratch;
   uint32_t word = 0;
   if (int8_kernels_ != nullptr) {
-    AssignBlockInt8(descriptor, 1, probes_, exact_int8_scores_, &word, scratch);
+    AssignBlockInt8(descriptor, 1, probes_, int8_search_, &word, scratch);
   } else {
     AssignBlock(descriptor, 1, probes_, &word, scratch);
   }
@@ -192,15 +208,15 @@ Status Quantizer::AssignBatch(std::span<const uint8_t> descriptors, size_t count
   const uint32_t probes = coarse_probes == 0 ? probes_ : std::min(coarse_probes, num_coarse_);
   QuantizerScratch local;
   QuantizerScratch& s = scratch != nullptr ? *scratch : local;
-  const bool exact = search == Int8Search::kConfigured ? exact_int8_scores_
-                                                       : search == Int8Search::kExact;
-  const size_t block = block_descriptors_ != 0                   ? block_descriptors_
-                       : int8_kernels_ != nullptr && exact ? kExactBlock
-                                                                 : kBlock;
+  if (search == Int8Search::kConfigured) search = int8_search_;
+  const size_t block = block_descriptors_ != 0 ? block_descriptors_
+                       : int8_kernels_ != nullptr && search != Int8Search::kCandidates
+                           ? kInt8Block
+                           : kBlock;
   for (size_t begin = 0; begin < count; begin += block) {
     const size_t n = std::min(block, count - begin);
     if (int8_kernels_ != nullptr) {
-      AssignBlockInt8(descriptors.data() + begin * kDim, n, probes, exact,
+      AssignBlockInt8(descriptors.data() + begin * kDim, n, probes, search,
                       words_out.data() + begin, s);
     } else {
       AssignBlock(descriptors.data() + begin * kDim, n, probes, words_out.data() + begin, s);
@@ -225,7 +241,8 @@ void Quantizer::GroupPairsByCell(size_t count, uint32_t probes, QuantizerScratch
 }
 
 void Quantizer::AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32_t probes,
-                                bool exact, uint32_t* words_out, QuantizerScratch& s) const {
+                                Int8Search search, uint32_t* words_out,
+                                QuantizerScratch& s) const {
   const index_internal::Int8Kernels& kernels = *int8_kernels_;
   const bool widen = kernels.reads_queries16;
   s.widened.resize(widen ? count * kDim : 0);
@@ -238,15 +255,27 @@ void Quantizer::AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32
     s.query_ids[i] = static_cast<uint32_t>(i);
   }
 
-  // Both searches return the k smallest 1/128-precision scores (int8_centroids.h).
-  const auto nearest =
-      exact ? &index_internal::NearestKInGroupExact : &index_internal::NearestKInGroup;
+  // Every search returns the k smallest 1/128-precision scores (int8_centroids.h).
+  auto nearest = [&](const index_internal::Int8Centroids& centroids, uint32_t group,
+                     const uint32_t* ids, size_t num_ids, uint32_t k, uint32_t* best,
+                     double* best_score) {
+    if (search == Int8Search::kAllPanels) {
+      index_internal::NearestKInGroupExact(kernels, centroids, group, s.int8_queries.data(), ids,
+                                           num_ids, k, best, best_score, s.int8);
+    } else {
+      index_internal::NearestKInGroup(kernels, centroids, group, s.int8_queries.data(), ids,
+                                      num_ids, k, best, best_score, s.int8,
+                                      search == Int8Search::kFusedRow
+                                          ? index_internal::Int8Rerank::kFusedRow
+                                          : index_internal::Int8Rerank::kSeparateCalls);
+    }
+  };
 
   // Coarse stage: the `probes` best cells of each descriptor, best first.
   s.probes.resize(count * probes);
   s.probe_score.resize(count * probes);
-  nearest(kernels, coarse_int8_, 0, s.int8_queries.data(), s.query_ids.data(), count, probes,
-          s.probes.data(), s.probe_score.data(), s.int8);
+  nearest(coarse_int8_, 0, s.query_ids.data(), count, probes, s.probes.data(),
+          s.probe_score.data());
 
   GroupPairsByCell(count, probes, s);
 
@@ -259,8 +288,8 @@ void Quantizer::AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32
   for (uint32_t c = 0; c < num_coarse_; ++c) {
     const uint32_t begin = s.cell_offsets[c], end = s.cell_offsets[c + 1];
     if (begin == end) continue;
-    nearest(kernels, words_int8_, c, s.int8_queries.data(), s.query_ids.data() + begin,
-            end - begin, 1, s.cell_best.data() + begin, s.cell_best_fine.data() + begin, s.int8);
+    nearest(words_int8_, c, s.query_ids.data() + begin, end - begin, 1,
+            s.cell_best.data() + begin, s.cell_best_fine.data() + begin);
   }
 
   // Back to (descriptor, probe rank) order; the best over the probes (ties: better-ranked cell).

@@ -1,11 +1,11 @@
 // Nearest visual word of RootSIFT descriptors over a two-level vocabulary (METHOD.md online
 // step 1): the `coarse_probes` nearest coarse cells, then the nearest word among their words.
 // Squared L2 through dot products with precomputed centroid norms. The default integer search
-// scores uint8 descriptors against centroids at 1/128 precision, exactly, with two int8 passes
-// (the rounded centroids and the remainders; AVX-512 VNNI / AVX2 / portable, identical
-// results); the search before it scored the rounded centroids only and re-ranked the candidates
-// the rounding could reorder (same words, int8_centroids.h). The float search is the reference
-// both are compared against.
+// scores uint8 descriptors against centroids rounded to int8 (AVX-512 VNNI / AVX2 / portable,
+// identical results), then re-ranks the few candidates the rounding could reorder with 1/128
+// precision (int8_centroids.h); or, without the bound, scores every centroid at 1/128 precision
+// with a second int8 pass (the same words either way). The float search is the reference they
+// are compared against.
 #pragma once
 
 #include <cstddef>
@@ -30,9 +30,16 @@ enum class QuantizerKernel {
 };
 const char* QuantizerKernelName(QuantizerKernel kernel);
 
-// Which integer search a call uses (QuantizerOptions::exact_int8_scores); no effect on the float
-// search.
-enum class Int8Search { kConfigured, kExact, kReranked };
+// How the integer search re-ranks by the 1/128-precision score F (speed only: the same words
+// every way, int8_centroids.h); no effect on the float search.
+enum class Int8Search {
+  kConfigured,  // AssignBatch: QuantizerOptions::int8_search
+  kCandidates,  // one low_dot per candidate the bound leaves, query by query (the search before
+                // issue 16's quantization work)
+  kFusedRow,    // the same, the words' row selection in one AVX-512 call (select_row) inline
+  kAllPanels,   // a second int8 pass over every panel, argmin fused into the AVX-512 tile; no bound
+};
+const char* Int8SearchName(Int8Search search);
 
 struct QuantizerOptions {
   // Coarse cells searched per descriptor. 2 finds the exact nearest word for ~90% of real
@@ -43,15 +50,11 @@ struct QuantizerOptions {
   // kAuto picks the best available (portable only when !allow_simd); an explicit kernel the CPU
   // or the vocabulary cannot run makes Create fail.
   QuantizerKernel kernel = QuantizerKernel::kAuto;
-  // Integer search only, speed only (the same words either way, int8_centroids.h): true = the
-  // 1/128-precision score of every centroid from a second int8 pass, nearest-word selection
-  // fused into the AVX-512 tile kernel; false = the first pass, a bound, and re-ranking of the
-  // candidates within it (the search before issue 16's quantization work).
-  // (AssignBatch can override it per call.)
-  bool exact_int8_scores = true;
-  // Descriptors grouped by probed cell per block; 0 = automatic (1024 for the float search and
-  // the re-ranking search, whose rows must stay in L2; 8192 for the exact search, whose
-  // descriptors are 128 B each, so that each cell's panels are read once for more of them).
+  // Integer search only, speed only (AssignBatch can override it per call).
+  Int8Search int8_search = Int8Search::kFusedRow;
+  // Descriptors grouped by probed cell per block; 0 = automatic (float search and kCandidates:
+  // 1024, enough that every probed cell gets several full register tiles, few enough that the
+  // float rows stay in L2; the other integer searches 8192, their rows being 128 B).
   uint32_t block_descriptors = 0;
 
   Status Validate() const;
@@ -91,7 +94,7 @@ class Quantizer {
   uint32_t num_coarse() const { return num_coarse_; }
   // Effective probes: min(options.coarse_probes, num_coarse).
   uint32_t coarse_probes() const { return probes_; }
-  bool exact_int8_scores() const { return exact_int8_scores_; }
+  Int8Search int8_search() const { return int8_search_; }
   bool uses_simd() const;
   QuantizerKernel kernel() const { return kernel_; }
 
@@ -111,8 +114,8 @@ class Quantizer {
   // One block of at most kBlock descriptors.
   void AssignBlock(const uint8_t* descriptors, size_t count, uint32_t probes,
                    uint32_t* words_out, QuantizerScratch& scratch) const;
-  void AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32_t probes, bool exact,
-                       uint32_t* words_out, QuantizerScratch& scratch) const;
+  void AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32_t probes,
+                       Int8Search search, uint32_t* words_out, QuantizerScratch& scratch) const;
   // Groups the (descriptor, probe rank) pairs of s.probes by cell into s.cell_offsets /
   // s.cell_queries (descriptors in block order within a cell).
   void GroupPairsByCell(size_t count, uint32_t probes, QuantizerScratch& s) const;
@@ -121,7 +124,7 @@ class Quantizer {
   uint32_t probes_ = 1;
   uint32_t num_coarse_ = 0;
   QuantizerKernel kernel_ = QuantizerKernel::kAuto;
-  bool exact_int8_scores_ = true;
+  Int8Search int8_search_ = Int8Search::kFusedRow;
   uint32_t block_descriptors_ = 0;  // 0: automatic
   // Float search (kernels_ non-null) or integer search (int8_kernels_ non-null).
   const index_internal::Kernels* kernels_ = nullptr;

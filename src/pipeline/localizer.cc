@@ -140,6 +140,15 @@ void GatherCorrespondences(const CascadeResult& cascade, std::span<const uint32_
   }
 }
 
+// LocalizerOptions::quantizer_search as the quantizer's enum.
+Int8Search QuantizerSearch(const LocalizerOptions& options) {
+  switch (options.quantizer_search) {
+    case 0: return Int8Search::kCandidates;
+    case 2: return Int8Search::kAllPanels;
+    default: return Int8Search::kFusedRow;
+  }
+}
+
 }  // namespace
 
 StatusOr<std::unique_ptr<Localizer>> Localizer::Create(std::shared_ptr<const Model> model,
@@ -280,8 +289,7 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
     return quantizer_.AssignBatch(query.descriptors.subspan(begin * 128), end - begin,
                                   std::span<uint32_t>(scratch.words).subspan(begin), &qs,
                                   options.coarse_probes,
-                                  options.quantizer_exact_scores ? Int8Search::kExact
-                                                                 : Int8Search::kReranked);
+                                  QuantizerSearch(options));
   }));
   result.pose.quantization_ms = step.ElapsedMs();
   step.Restart();

@@ -131,11 +131,11 @@ struct LocalizerOptions {
   // over (descriptors in contiguous chunks), for latency when cores are idle; 1 = the calling
   // thread only. The server raises it per request when its queue is empty (docs/SERVER.md).
   uint32_t intra_query_threads = 1;
-  // Speed only (same words, hence the same result): step 1's integer search scores every
-  // probed word exactly at 1/128 precision with two int8 passes, the selection fused into the
-  // tile kernel; false = one int8 pass and re-ranking of the candidates a bound cannot rule out
-  // (the quantizer before; index/int8_centroids.h).
-  bool quantizer_exact_scores = true;
+  // Speed only (same words, hence the same result): how step 1's integer search re-ranks the
+  // candidates of its int8 pass at 1/128 precision (index/quantizer.h Int8Search): 0 = query by
+  // query, one kernel call per step (the quantizer before), 1 = the words' row selection in one
+  // AVX-512 call, 2 = a second int8 pass over every panel, no bound.
+  uint32_t quantizer_search = 1;
   // Request limits (validation, not the method).
   uint32_t max_features = 100000;
   uint32_t max_image_dimension = 100000;

@@ -88,7 +88,7 @@ const std::map<std::string, Entry, std::less<>>& Table() {
     CPFLOC_OPTION(t, "min_focal_px", pose.min_focal_px, "unknown focal: P4Pf focal range, px (0: min_focal_factor)");
     CPFLOC_OPTION(t, "max_focal_px", pose.max_focal_px, "unknown focal: P4Pf focal range, px (0: max_focal_factor)");
     CPFLOC_OPTION(t, "intra_query_threads", intra_query_threads, "speed only: threads for one query's quantization, embedding and matching (same result)");
-    CPFLOC_OPTION(t, "quantizer_exact_scores", quantizer_exact_scores, "speed only: 1 = step 1 scores every probed word exactly with two int8 passes, 0 = one pass + re-ranking of the candidates (same words)");
+    CPFLOC_OPTION(t, "quantizer_search", quantizer_search, "speed only: step 1's re-ranking at 1/128 precision, 0 = query by query (before), 1 = the words' row selection in one AVX-512 call, 2 = second int8 pass over every panel, no bound (same words)");
     CPFLOC_OPTION(t, "coarse_probes", coarse_probes, "deviation: coarse cells searched per query descriptor (step 1; 2 ours, 4 = the map's, the paper)");
     CPFLOC_OPTION(t, "prior_fallback_to_global", prior.fallback_to_global, "beyond the paper: a failed prior-restricted attempt is retried as the global search (issue 15)");
     CPFLOC_OPTION(t, "stream_radius_m", prior.stream_radius_m, "LocalizeStream: radius of the prior from the last localized frame, metres");

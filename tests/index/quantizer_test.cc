@@ -107,6 +107,9 @@ TEST(QuantizerTest, RejectsInconsistentViews) {
   QuantizerOptions options;
   options.coarse_probes = 0;
   EXPECT_FALSE(options.Validate().ok());
+  options = QuantizerOptions{};
+  options.int8_search = Int8Search::kConfigured;
+  EXPECT_NE(options.Validate().message().find("int8_search"), std::string::npos);
   vocabulary = RandomVocabulary(3, rng);
   auto quantizer = Quantizer::Create(vocabulary.view());
   ASSERT_TRUE(quantizer.ok());
@@ -229,10 +232,10 @@ double FineScore(const uint8_t* x, const float* c) {
   return norm - 2.0 * static_cast<double>(coarse_dot) - static_cast<double>(low_dot) / 64.0;
 }
 
-// The exact search (every score computed, the selection fused into the AVX-512 tile) returns
-// the re-ranking search's words: every integer kernel, probe count and block size, on random
-// vocabularies with uneven cells.
-TEST(QuantizerTest, ExactInt8SearchEqualsRerankedSearch) {
+// The three integer searches (one low_dot per candidate, the panels holding candidates, every
+// panel without the bound) return the same words: every integer kernel, probe count and block
+// size, on random vocabularies with uneven cells.
+TEST(QuantizerTest, Int8SearchesAgree) {
   std::mt19937 rng(21);
   const TrainedVocabulary vocabulary = RandomVocabulary(23, rng);
   const std::vector<uint8_t> queries = RandomDescriptors(1500, rng);
@@ -240,23 +243,25 @@ TEST(QuantizerTest, ExactInt8SearchEqualsRerankedSearch) {
   for (const uint32_t probes : {1u, 2u, 3u, 5u, 9u, 23u}) {
     std::vector<uint32_t> reference;
     for (const QuantizerKernel kernel : AvailableInt8Kernels(vocabulary.view())) {
-      for (const uint32_t block : {0u, 1u, 7u, 1024u}) {
+      for (const uint32_t block : {0u, 1u, 7u, 4096u}) {
         QuantizerOptions options;
         options.coarse_probes = probes;
         options.kernel = kernel;
         options.block_descriptors = block;
         auto quantizer = Quantizer::Create(vocabulary.view(), options);
         ASSERT_TRUE(quantizer.ok());
-        EXPECT_TRUE(quantizer->exact_int8_scores());
-        const std::vector<uint32_t> reranked = AssignAll(*quantizer, queries, Int8Search::kReranked);
-        const std::vector<uint32_t> exact = AssignAll(*quantizer, queries, Int8Search::kExact);
-        EXPECT_EQ(AssignAll(*quantizer, queries, Int8Search::kConfigured), exact);
-        if (reference.empty()) reference = reranked;
-        EXPECT_EQ(reranked, reference) << QuantizerKernelName(kernel) << " probes " << probes;
-        EXPECT_EQ(exact, reference) << QuantizerKernelName(kernel) << " probes " << probes
-                                    << " block " << block;
+        EXPECT_EQ(quantizer->int8_search(), Int8Search::kFusedRow);
+        const std::vector<uint32_t> panels = AssignAll(*quantizer, queries, Int8Search::kFusedRow);
+        EXPECT_EQ(AssignAll(*quantizer, queries, Int8Search::kConfigured), panels);
+        if (reference.empty()) reference = panels;
+        for (const Int8Search search :
+             {Int8Search::kCandidates, Int8Search::kFusedRow, Int8Search::kAllPanels}) {
+          EXPECT_EQ(AssignAll(*quantizer, queries, search), reference)
+              << QuantizerKernelName(kernel) << " " << Int8SearchName(search) << " probes "
+              << probes << " block " << block;
+        }
         for (size_t i = 0; i < n; i += 97) {
-          EXPECT_EQ(quantizer->Assign(queries.data() + i * 128), exact[i]);
+          EXPECT_EQ(quantizer->Assign(queries.data() + i * 128), panels[i]);
         }
       }
     }
@@ -276,9 +281,9 @@ TEST(QuantizerTest, ExactInt8SearchEqualsRerankedSearch) {
 }
 
 // Exact ties: copies of one word at other lanes and panels of its cell, and a second cell with the
-// same coarse centroid holding another copy. Both searches, every integer kernel: the lowest
-// index within the cell, and the better-ranked (lower) cell across cells.
-TEST(QuantizerTest, ExactInt8SearchBreaksTiesLikeTheRerankedSearch) {
+// same coarse centroid holding another copy. Every search and integer kernel: the lowest index
+// within the cell, and the better-ranked (lower) cell across cells.
+TEST(QuantizerTest, Int8SearchesBreakTiesAlike) {
   std::mt19937 rng(22);
   TrainedVocabulary vocabulary = RandomVocabulary(6, rng);
   // Cells 0 and 1 get 40 words each (3 panels of 16).
@@ -325,9 +330,11 @@ TEST(QuantizerTest, ExactInt8SearchBreaksTiesLikeTheRerankedSearch) {
       options.kernel = kernel;
       auto quantizer = Quantizer::Create(tied.view(), options);
       ASSERT_TRUE(quantizer.ok());
-      const std::vector<uint32_t> exact = AssignAll(*quantizer, queries, Int8Search::kExact);
-      EXPECT_EQ(exact, AssignAll(*quantizer, queries, Int8Search::kReranked))
-          << QuantizerKernelName(kernel) << " probes " << probes;
+      const std::vector<uint32_t> exact = AssignAll(*quantizer, queries, Int8Search::kFusedRow);
+      for (const Int8Search search : {Int8Search::kCandidates, Int8Search::kAllPanels}) {
+        EXPECT_EQ(AssignAll(*quantizer, queries, search), exact)
+            << QuantizerKernelName(kernel) << " " << Int8SearchName(search) << " probes " << probes;
+      }
       size_t at_original = 0;
       for (size_t i = 200; i < n; ++i) {
         const uint8_t* q = queries.data() + i * 128;
@@ -406,17 +413,17 @@ TEST(QuantizerTest, CastleInt8MatchesFloatReference) {
                 QuantizerKernelName(reference_options.kernel), same,
                 static_cast<double>(same) / n);
     EXPECT_GE(static_cast<double>(same), 0.999 * n);
-    // The exact and the re-ranking integer searches agree on every descriptor, every kernel.
-    EXPECT_TRUE(quantizer->exact_int8_scores());
+    // The three integer searches agree on every descriptor, every kernel.
     for (const QuantizerKernel kernel : AvailableInt8Kernels(vocabulary->view())) {
       QuantizerOptions int8_options = options;
       int8_options.kernel = kernel;
       auto int8 = Quantizer::Create(vocabulary->view(), int8_options);
       ASSERT_TRUE(int8.ok());
-      EXPECT_EQ(AssignAll(*int8, queries, Int8Search::kExact), words)
-          << QuantizerKernelName(kernel) << " probes " << probes;
-      EXPECT_EQ(AssignAll(*int8, queries, Int8Search::kReranked), words)
-          << QuantizerKernelName(kernel) << " probes " << probes;
+      for (const Int8Search search :
+           {Int8Search::kCandidates, Int8Search::kFusedRow, Int8Search::kAllPanels}) {
+        EXPECT_EQ(AssignAll(*int8, queries, search), words)
+            << QuantizerKernelName(kernel) << " " << Int8SearchName(search) << " probes " << probes;
+      }
     }
   }
 }

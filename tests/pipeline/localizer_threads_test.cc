@@ -95,8 +95,10 @@ TEST_F(CastleTest, IntraQueryThreadsAndMatchingSwitchesReproduceTheDefaultResult
     variants.back().cascade.matching_simd = false;
     variants.push_back(base);
     variants.back().cascade.visibility_prefetch = false;
-    variants.push_back(base);
-    variants.back().quantizer_exact_scores = false;
+    for (const uint32_t search : {0u, 2u}) {
+      variants.push_back(base);
+      variants.back().quantizer_search = search;
+    }
     for (size_t v = 0; v < variants.size(); ++v) {
       const auto got = LocalizeAll(*localizer_, queries_, variants[v]);
       ASSERT_EQ(got.size(), expected.size());
