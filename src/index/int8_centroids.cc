@@ -104,14 +104,27 @@ namespace {
 // in candidates (room for max_group_slots() + 16); returns how many (>= k).
 uint32_t BoundCandidates(const Int8Kernels& kernels, const Int8Centroids& centroids,
                          uint32_t group, const Int8Query& query, const int32_t* dots, uint32_t k,
-                         uint32_t* candidates, Int8SearchScratch& s) {
+                         uint32_t* candidates, Int8SearchScratch& s, bool fused = false) {
   const uint32_t size = centroids.group_size(group);
   const uint32_t slots = centroids.group_num_panels(group) * kInt8PanelWidth;
   float* approx = s.approx.data();
-  double kth = kernels.finish_row(dots, centroids.group_norms(group),
-                                  centroids.group_weights(group), query.sum, slots, approx);
   const double margin =
       4.0 * static_cast<double>(query.radius) * centroids.group_spread(group) + kScoreSlack;
+  if (fused && k == 2 && kernels.finish_row_two != nullptr) {
+    // The second smallest A straight from the row: the same threshold, hence the same
+    // candidates, as the widening and selection below.
+    float second;
+    kernels.finish_row_two(dots, centroids.group_norms(group), centroids.group_weights(group),
+                           query.sum, slots, approx, &second);
+    const uint32_t num_candidates = kernels.collect_below(
+        approx, size, static_cast<float>(static_cast<double>(second) + margin), candidates);
+    s.reranked += num_candidates;
+    ++s.rows;
+    s.rows_k_candidates += num_candidates == k;
+    return num_candidates;
+  }
+  double kth = kernels.finish_row(dots, centroids.group_norms(group),
+                                  centroids.group_weights(group), query.sum, slots, approx);
   uint32_t num_candidates =
       kernels.collect_below(approx, size, static_cast<float>(kth + margin), candidates);
   if (k > 1) {
@@ -247,8 +260,9 @@ void NearestKInGroup(const Int8Kernels& kernels, const Int8Centroids& centroids,
     for (int q = 0; q < n; ++q) {
       const Int8Query& query = queries[ids[i + q]];
       const int32_t* dots = s.dots.data() + q * slots;
-      const uint32_t count =
-          BoundCandidates(kernels, centroids, group, query, dots, k, s.candidates.data(), s);
+      const uint32_t count = BoundCandidates(kernels, centroids, group, query, dots, k,
+                                             s.candidates.data(), s,
+                                             rerank == Int8Rerank::kFusedRow);
       RerankCandidates(kernels, centroids, group, query, dots, k, s.candidates.data(), count,
                        best + (i + q) * k, best_score + (i + q) * k);
     }

@@ -113,7 +113,8 @@ struct Int8SearchScratch {
 
 // How NearestKInGroup selects from a row (the same result either way): finish_row,
 // collect_below and one low_dot call per candidate (the search before issue 16's quantization
-// work), or, for k = 1 where the kernels have it, one select_row call doing all of it inline.
+// work), or, where the kernels have them, one select_row call doing all of it inline (k = 1)
+// and the k-th smallest A straight from finish_row_two (k = 2).
 enum class Int8Rerank { kSeparateCalls, kFusedRow };
 
 // For each listed query (queries[ids[i]]), the `k` centroids of group g with the smallest F,

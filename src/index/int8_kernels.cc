@@ -295,6 +295,33 @@ __attribute__((target("avx512f,avx512bw,avx512vnni"))) int32_t LowDotAvx512(cons
   return _mm512_reduce_add_epi32(acc);
 }
 
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) float FinishRowTwoAvx512(
+    const int32_t* dots, const float* norms, const float* weights, int32_t sum, uint32_t slots,
+    float* approx, float* second) {
+  // FinishRowAvx512's arithmetic, with the two smallest per lane kept.
+  const __m512 sum_v = _mm512_set1_ps(static_cast<float>(sum));
+  const __m512 two = _mm512_set1_ps(2.0f);
+  __m512 first_min = _mm512_set1_ps(3.0e38f), second_min = first_min;
+  for (uint32_t s = 0; s < slots; s += 16) {
+    const __m512 dot = _mm512_cvtepi32_ps(_mm512_loadu_si512(dots + s));
+    const __m512 a = _mm512_sub_ps(
+        _mm512_loadu_ps(norms + s),
+        _mm512_fmadd_ps(sum_v, _mm512_loadu_ps(weights + s), _mm512_mul_ps(two, dot)));
+    _mm512_storeu_ps(approx + s, a);
+    second_min = _mm512_min_ps(second_min, _mm512_max_ps(first_min, a));
+    first_min = _mm512_min_ps(first_min, a);
+  }
+  // The second smallest of the row: the smaller of the lanes' second minima and the second
+  // smallest lane minimum (one lane holding the smallest removed).
+  const float smallest = _mm512_reduce_min_ps(first_min);
+  const __mmask16 at = _mm512_cmp_ps_mask(first_min, _mm512_set1_ps(smallest), _CMP_EQ_OQ);
+  const __mmask16 one = static_cast<__mmask16>(at & (~at + 1));  // the lowest such lane
+  const float other_lanes =
+      _mm512_reduce_min_ps(_mm512_mask_mov_ps(first_min, one, _mm512_set1_ps(3.0e38f)));
+  *second = std::min(other_lanes, _mm512_reduce_min_ps(second_min));
+  return smallest;
+}
+
 __attribute__((target("avx512f,avx512bw,avx512vnni,popcnt"))) uint32_t SelectRowAvx512(
     const int32_t* dots, const float* norms, const float* weights, int32_t sum, uint32_t slots,
     uint32_t size, double margin, const uint8_t* x, const int8_t* low_rows,
@@ -489,7 +516,8 @@ const Int8Kernels& PortableInt8Kernels() {
   static const Int8Kernels kernels{&DotTilePortable,    &FinishRowPortable,
                                    &CollectBelowPortable, &LowDotPortable,
                                    &FinishExactPortable,  nullptr,
-                                   nullptr,               "int8-portable",       false,
+                                   nullptr,               nullptr,
+                                   "int8-portable",       false,
                                    false};
   return kernels;
 }
@@ -498,7 +526,8 @@ const Int8Kernels* Avx2Int8Kernels() {
   static const Int8Kernels kernels{&DotTileAvx2,        &FinishRowAvx2,
                                    &CollectBelowAvx2,    &LowDotAvx2,
                                    &FinishExactPortable, nullptr,
-                                   nullptr,              "int8-avx2",          true,
+                                   nullptr,              nullptr,
+                                   "int8-avx2",          true,
                                    true};
   return CpuHasAvx2Fma() ? &kernels : nullptr;
 }
@@ -507,7 +536,8 @@ const Int8Kernels* Avx512VnniInt8Kernels() {
   static const Int8Kernels kernels{&DotTileVnni,        &FinishRowAvx512,
                                    &CollectBelowAvx512, &LowDotAvx512,
                                    &FinishExactAvx512,  &NearestExactTileVnni,
-                                   &SelectRowAvx512,    "int8-avx512vnni",   true,
+                                   &SelectRowAvx512,    &FinishRowTwoAvx512,
+                                   "int8-avx512vnni",   true,
                                    false};
   return CpuHasAvx512Vnni() ? &kernels : nullptr;
 }

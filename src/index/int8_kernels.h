@@ -29,6 +29,10 @@ using DotTileFn = void (*)(const uint8_t* const* queries, const int16_t* const* 
 // returns the smallest approx.
 using FinishRowFn = float (*)(const int32_t* dots, const float* norms, const float* weights,
                               int32_t sum, uint32_t slots, float* approx);
+// The same approx; returns the smallest and writes the second smallest (counting equal values
+// twice) to *second (slots >= 2).
+using FinishRowTwoFn = float (*)(const int32_t* dots, const float* norms, const float* weights,
+                                 int32_t sum, uint32_t slots, float* approx, float* second);
 
 // Writes the indices s < count with values[s] <= threshold to out, ascending; returns how many.
 // `out` must hold count + 16 entries (vector versions store whole registers).
@@ -74,6 +78,7 @@ struct Int8Kernels {
   FinishExactFn finish_exact;
   NearestExactTileFn nearest_exact_tile;  // null: dot_tile twice + finish_exact
   SelectRowFn select_row;                 // null: the separate calls
+  FinishRowTwoFn finish_row_two;          // null: the k-th smallest A found by selection
   const char* name;  // "int8-portable", "int8-avx2", "int8-avx512vnni"
   bool simd;
   bool reads_queries16;  // dot_tile reads the widened rows (else they may be left unset)

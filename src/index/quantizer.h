@@ -36,7 +36,8 @@ enum class Int8Search {
   kConfigured,  // AssignBatch: QuantizerOptions::int8_search
   kCandidates,  // one low_dot per candidate the bound leaves, query by query (the search before
                 // issue 16's quantization work)
-  kFusedRow,    // the same, the words' row selection in one AVX-512 call (select_row) inline
+  kFusedRow,    // the same, the words' row selection in one AVX-512 call (select_row) inline,
+                // the coarse row's second smallest first-pass score straight from the row
   kAllPanels,   // a second int8 pass over every panel, argmin fused into the AVX-512 tile; no bound
 };
 const char* Int8SearchName(Int8Search search);
