@@ -1,8 +1,9 @@
 // Vocabulary figures: training time (10k words from ~1M descriptors), Assign of 5,000 query
 // descriptors for each quantizer kernel x 1-3 coarse probes at 10k words (100 x 100) and at the
 // castle's ~1.1k words (34 cells), with the share of words equal to the float reference and the
-// integer search's re-ranked candidates per descriptor; the recall of each probe count against
-// the exhaustive search, and the Hamming-embedding signature batch.
+// integer search's re-ranked candidates per descriptor; the integer searches (Int8Search, the same
+// words) A/B per kernel; the recall of each probe count against the exhaustive search, and the
+// Hamming-embedding signature batch.
 //
 // Data: the castle map's descriptors (144,540 RootSIFT) from $CPFLOC_DATASETS (default
 // ../shared/datasets beside the checkout); the 1M training set
@@ -133,6 +134,25 @@ constexpr QuantizerKernel kKernels[] = {
     QuantizerKernel::kFloatAvx2, QuantizerKernel::kFloatPortable, QuantizerKernel::kInt8Avx512Vnni,
     QuantizerKernel::kInt8Avx2, QuantizerKernel::kInt8Portable};
 
+// Items, the share of words equal to `reference` (counter `equal_name`), the integer search's
+// candidates per descriptor and its rows with exactly k candidates (the bound decided them).
+void SetAssignCounters(const std::vector<uint32_t>& words, const std::vector<uint32_t>& reference,
+                       const char* equal_name, const QuantizerScratch& scratch,
+                       const TrainedVocabulary& vocabulary, benchmark::State& state) {
+  const size_t n = words.size();
+  size_t same = 0;
+  for (size_t i = 0; i < n; ++i) same += words[i] == reference[i];
+  state.SetItemsProcessed(state.iterations() * n);
+  state.counters["words"] = vocabulary.num_words;
+  state.counters[equal_name] = static_cast<double>(same) / n;
+  state.counters["candidates_per_desc"] =
+      static_cast<double>(scratch.int8.reranked) / (static_cast<double>(state.iterations()) * n);
+  if (scratch.int8.rows > 0) {
+    state.counters["rows_k_candidates"] =
+        static_cast<double>(scratch.int8.rows_k_candidates) / static_cast<double>(scratch.int8.rows);
+  }
+}
+
 // Args: probes, kernel index into kKernels, vocabulary (0: 10k words, 1: castle 1.1k words).
 void BM_Assign5000(benchmark::State& state) {
   const Fixture& f = GetFixture();
@@ -155,13 +175,7 @@ void BM_Assign5000(benchmark::State& state) {
     (void)quantizer->AssignBatch(f.queries, n, words, &scratch);
     benchmark::DoNotOptimize(words.data());
   }
-  size_t same = 0;
-  for (size_t i = 0; i < n; ++i) same += words[i] == reference[i];
-  state.SetItemsProcessed(state.iterations() * n);
-  state.counters["words"] = vocabulary.num_words;
-  state.counters["equal_to_float"] = static_cast<double>(same) / n;
-  state.counters["reranked_per_desc"] =
-      static_cast<double>(scratch.int8.reranked) / (static_cast<double>(state.iterations()) * n);
+  SetAssignCounters(words, reference, "equal_to_float", scratch, vocabulary, state);
   state.SetLabel(QuantizerKernelName(quantizer->kernel()));
 }
 BENCHMARK(BM_Assign5000)
@@ -196,17 +210,7 @@ void BM_Int8Search(benchmark::State& state) {
     (void)quantizer->AssignBatch(f.queries, n, words, &scratch, 0, search);
     benchmark::DoNotOptimize(words.data());
   }
-  size_t same = 0;
-  for (size_t i = 0; i < n; ++i) same += words[i] == reference[i];
-  state.SetItemsProcessed(state.iterations() * n);
-  state.counters["words"] = vocabulary.num_words;
-  state.counters["equal_to_candidates"] = static_cast<double>(same) / n;
-  state.counters["candidates_per_desc"] =
-      static_cast<double>(scratch.int8.reranked) / (static_cast<double>(state.iterations()) * n);
-  if (scratch.int8.rows > 0) {
-    state.counters["rows_k_candidates"] =
-        static_cast<double>(scratch.int8.rows_k_candidates) / static_cast<double>(scratch.int8.rows);
-  }
+  SetAssignCounters(words, reference, "equal_to_candidates", scratch, vocabulary, state);
   state.SetLabel(std::string(QuantizerKernelName(quantizer->kernel())) + " " +
                  Int8SearchName(search));
 }

@@ -11,6 +11,22 @@ constexpr float kPaddingNorm = 1e30f;
 // Float rounding of A (each of its 4 operations on values < 2^25 rounds by < 2) and of the bound.
 constexpr double kScoreSlack = 32.0;
 
+// Sorted insertion of (score, index) into the k best so far (*filled of them); strict < keeps
+// the earlier index first on ties, so indices offered in ascending order give the lexicographic
+// (score, index) order.
+inline void InsertIntoBest(double score, uint32_t index, uint32_t k, uint32_t* filled,
+                           uint32_t* best, double* best_score) {
+  if (*filled == k && !(score < best_score[k - 1])) return;
+  uint32_t pos = *filled < k ? (*filled)++ : k - 1;
+  while (pos > 0 && score < best_score[pos - 1]) {
+    best[pos] = best[pos - 1];
+    best_score[pos] = best_score[pos - 1];
+    --pos;
+  }
+  best[pos] = index;
+  best_score[pos] = score;
+}
+
 }  // namespace
 
 bool Int8Centroids::CentroidsFitInt8(std::span<const float> centroids) {
@@ -204,16 +220,7 @@ void RerankCandidates(const Int8Kernels& kernels, const Int8Centroids& centroids
     const int32_t low_dot = kernels.low_dot(query.bytes, centroids.low_row(first + j));
     const double score = centroids.norm(first + j) - 2.0 * static_cast<double>(coarse_dot) -
                          static_cast<double>(low_dot) / 64.0;
-    // Sorted insertion into the k best; strict < keeps the lower index first on ties.
-    if (filled == k && !(score < best_score[k - 1])) continue;
-    uint32_t pos = filled < k ? filled++ : k - 1;
-    while (pos > 0 && score < best_score[pos - 1]) {
-      best[pos] = best[pos - 1];
-      best_score[pos] = best_score[pos - 1];
-      --pos;
-    }
-    best[pos] = j;
-    best_score[pos] = score;
+    InsertIntoBest(score, j, k, &filled, best, best_score);
   }
 }
 
@@ -277,18 +284,7 @@ void SmallestK(const double* scores, uint32_t size, uint32_t k, uint32_t* best,
   if (k <= 8) {
     // Sorted insertion in index order; strict < keeps the lower index first on ties.
     uint32_t filled = 0;
-    for (uint32_t j = 0; j < size; ++j) {
-      const double score = scores[j];
-      if (filled == k && !(score < best_score[k - 1])) continue;
-      uint32_t pos = filled < k ? filled++ : k - 1;
-      while (pos > 0 && score < best_score[pos - 1]) {
-        best[pos] = best[pos - 1];
-        best_score[pos] = best_score[pos - 1];
-        --pos;
-      }
-      best[pos] = j;
-      best_score[pos] = score;
-    }
+    for (uint32_t j = 0; j < size; ++j) InsertIntoBest(scores[j], j, k, &filled, best, best_score);
     return;
   }
   order.resize(size);

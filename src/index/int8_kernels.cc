@@ -246,17 +246,23 @@ __attribute__((target("avx2"))) int32_t LowDotAvx2(const uint8_t* x, const int8_
   return _mm_cvtsi128_si32(s);
 }
 
+// A = norms - (2 dots + sum weights) of 16 slots (FinishRowAvx512 and FinishRowTwoAvx512: the
+// same instructions, hence the same values).
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) inline __m512 Approx16(
+    const int32_t* dots, const float* norms, const float* weights, __m512 sum_v) {
+  const __m512 dot = _mm512_cvtepi32_ps(_mm512_loadu_si512(dots));
+  return _mm512_sub_ps(_mm512_loadu_ps(norms),
+                       _mm512_fmadd_ps(sum_v, _mm512_loadu_ps(weights),
+                                       _mm512_mul_ps(_mm512_set1_ps(2.0f), dot)));
+}
+
 __attribute__((target("avx512f,avx512bw,avx512vnni"))) float FinishRowAvx512(
     const int32_t* dots, const float* norms, const float* weights, int32_t sum, uint32_t slots,
     float* approx) {
   const __m512 sum_v = _mm512_set1_ps(static_cast<float>(sum));
-  const __m512 two = _mm512_set1_ps(2.0f);
   __m512 minimum = _mm512_set1_ps(3.0e38f);
   for (uint32_t s = 0; s < slots; s += 16) {
-    const __m512 dot = _mm512_cvtepi32_ps(_mm512_loadu_si512(dots + s));
-    const __m512 a = _mm512_sub_ps(
-        _mm512_loadu_ps(norms + s),
-        _mm512_fmadd_ps(sum_v, _mm512_loadu_ps(weights + s), _mm512_mul_ps(two, dot)));
+    const __m512 a = Approx16(dots + s, norms + s, weights + s, sum_v);
     _mm512_storeu_ps(approx + s, a);
     minimum = _mm512_min_ps(minimum, a);
   }
@@ -300,13 +306,9 @@ __attribute__((target("avx512f,avx512bw,avx512vnni"))) float FinishRowTwoAvx512(
     float* approx, float* second) {
   // FinishRowAvx512's arithmetic, with the two smallest per lane kept.
   const __m512 sum_v = _mm512_set1_ps(static_cast<float>(sum));
-  const __m512 two = _mm512_set1_ps(2.0f);
   __m512 first_min = _mm512_set1_ps(3.0e38f), second_min = first_min;
   for (uint32_t s = 0; s < slots; s += 16) {
-    const __m512 dot = _mm512_cvtepi32_ps(_mm512_loadu_si512(dots + s));
-    const __m512 a = _mm512_sub_ps(
-        _mm512_loadu_ps(norms + s),
-        _mm512_fmadd_ps(sum_v, _mm512_loadu_ps(weights + s), _mm512_mul_ps(two, dot)));
+    const __m512 a = Approx16(dots + s, norms + s, weights + s, sum_v);
     _mm512_storeu_ps(approx + s, a);
     second_min = _mm512_min_ps(second_min, _mm512_max_ps(first_min, a));
     first_min = _mm512_min_ps(first_min, a);
