@@ -80,7 +80,7 @@ std::vector<std::pair<std::string, double>> StageTimes(const LocalizationResult&
   const auto& p = r.pose;
   std::vector<std::pair<std::string, double>> stages{
       {"quantization", p.quantization_ms}, {"embedding", p.embedding_ms},
-      {"matching", c.matching_ms},
+      {"keypoints", p.keypoints_ms},       {"matching", c.matching_ms},
       {"ratio_test", c.ratio_test_ms},     {"scoring", c.scoring_ms},
       {"voting", c.voting_ms},             {"visibility (top-k)", c.visibility_ms},
       {"two_step", c.two_step_ms},         {"qsr", c.qsr_ms},

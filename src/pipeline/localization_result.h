@@ -37,6 +37,9 @@ struct PoseDiagnostics {
   double focal_depth_correlation = 0;
   double quantization_ms = 0;             // step 1: nearest visual words
   double embedding_ms = 0;                // step 1: Hamming signatures
+  // The all-zero descriptor scan and the centring / undistortion of the keypoints the pose
+  // stages read (before step 9, and again with the estimated focal for an unknown one).
+  double keypoints_ms = 0;
   double auxiliary_pose_ms = 0;
   double geometry_filter_ms = 0;
   double final_pose_ms = 0;

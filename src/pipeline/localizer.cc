@@ -300,6 +300,7 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
         std::span<uint64_t>(scratch.signatures).subspan(begin * words_per_signature));
   }));
   result.pose.embedding_ms = step.ElapsedMs();
+  step.Restart();
   // An all-zero row is no descriptor (ValidateQuery allows a few): it matches nothing.
   size_t num_zero_descriptors = 0;
   for (size_t i = 0; i < n; ++i) {
@@ -308,6 +309,7 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
       ++num_zero_descriptors;
     }
   }
+  result.pose.keypoints_ms = step.ElapsedMs();
 
   // Steps 2-8.
   const CascadeQuery cascade_query{scratch.words, scratch.signatures, query.keypoints_xy,
@@ -334,7 +336,9 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
 
   // Centred (and, with intrinsics, undistorted) keypoints in pixels of the pose stages' focal,
   // only for the keypoints of the QSR selection and of the visibility pool.
+  step.Restart();
   CentreNeededKeypoints(query, cascade, camera, request_camera, options.principal_point, scratch);
+  result.pose.keypoints_ms += step.ElapsedMs();
 
   // Step 9: auxiliary pose on the QSR selection, with the principal focal length.
   step.Restart();
@@ -393,7 +397,9 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
   // undistorted now that f is estimated (distortion acts on coordinates divided by f).
   if (!camera && query.intrinsics != nullptr &&
       options.principal_point == UnknownFocalPrincipalPoint::kFromIntrinsics) {
+    step.Restart();
     CPFLOC_RETURN_IF_ERROR(UndistortWithEstimatedFocal(query, focal, scratch));
+    result.pose.keypoints_ms += step.ElapsedMs();
   }
 
   // Step 10: geometry-wise filter of the visibility pool under the aux pose.

@@ -74,6 +74,7 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
   }
   j["timings_ms"] = {{"quantization", r.pose.quantization_ms},
                      {"embedding", r.pose.embedding_ms},
+                     {"keypoints", r.pose.keypoints_ms},
                      {"matching", c.matching_ms},
                      {"ratio_test", c.ratio_test_ms},
                      {"scoring", c.scoring_ms},

@@ -86,7 +86,8 @@ void ExpectConsistentCounts(const std::string& name, const LocalizationResult& r
     }
   }
   // Timings: non-negative, and the stages fit into the total.
-  const double stages[] = {p.quantization_ms, p.embedding_ms, c.matching_ms,  c.ratio_test_ms,
+  const double stages[] = {p.quantization_ms, p.embedding_ms, p.keypoints_ms, c.matching_ms,
+                           c.ratio_test_ms,
                            c.scoring_ms,      c.voting_ms,    c.visibility_ms,
                            c.two_step_ms,     c.qsr_ms,       p.auxiliary_pose_ms,
                            p.geometry_filter_ms, p.final_pose_ms, p.refinement_ms};
@@ -187,7 +188,8 @@ TEST_F(CastleTest, JsonCarriesThePoseCountsTopKAndTimings) {
                           "pfl_hypothesis_inliers", "auxiliary_iterations", "final_iterations"}) {
     EXPECT_TRUE(j.at("pose").contains(key)) << key;
   }
-  for (const char* key : {"quantization", "embedding", "matching", "ratio_test", "scoring", "voting",
+  for (const char* key : {"quantization", "embedding", "keypoints", "matching", "ratio_test",
+                          "scoring", "voting",
                           "visibility", "two_step", "qsr", "auxiliary_pose", "geometry_filter",
                           "final_pose", "refinement", "total"}) {
     ASSERT_TRUE(j.at("timings_ms").contains(key)) << key;
