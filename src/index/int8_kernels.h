@@ -29,6 +29,10 @@ using DotTileFn = void (*)(const uint8_t* const* queries, const int16_t* const* 
 // returns the smallest approx.
 using FinishRowFn = float (*)(const int32_t* dots, const float* norms, const float* weights,
                               int32_t sum, uint32_t slots, float* approx);
+// The same approx; returns the smallest and writes the second smallest (counting equal values
+// twice) to *second (slots >= 2).
+using FinishRowTwoFn = float (*)(const int32_t* dots, const float* norms, const float* weights,
+                                 int32_t sum, uint32_t slots, float* approx, float* second);
 
 // Writes the indices s < count with values[s] <= threshold to out, ascending; returns how many.
 // `out` must hold count + 16 entries (vector versions store whole registers).
@@ -38,11 +42,43 @@ using CollectBelowFn = uint32_t (*)(const float* values, uint32_t count, float t
 // sum_d x[d] * low[d] over 128 dims (low: int8).
 using LowDotFn = int32_t (*)(const uint8_t* x, const int8_t* low);
 
+// The exact search (int8_centroids.h): for s < slots, with dots / low_dots from dot_tile over a
+// group's panels / low panels,
+//   F[s] = norms[s] - 2 (dots[s] + 128 sum) - low_dots[s] / 64   (double, left to right)
+// the re-ranking's score; writes F to scores when non-null, the smallest F to *best_score and
+// returns its slot (the lowest on ties).
+using FinishExactFn = uint32_t (*)(const int32_t* dots, const int32_t* low_dots,
+                                   const double* norms, int32_t sum, uint32_t slots,
+                                   double* scores, double* best_score);
+
+// The same fused into the tile: for q < num_queries, the slot of the smallest F of query q
+// against num_panels panels and low panels (best[q], best_score[q]); sums[q] = sum(queries[q]).
+using NearestExactTileFn = void (*)(const uint8_t* const* queries, int num_queries,
+                                    const int8_t* panels, const int8_t* low_panels,
+                                    int num_panels, const double* norms, const int32_t* sums,
+                                    uint32_t* best, double* best_score);
+
+// The words' row selection (k = 1) in one call, the same result as finish_row, collect_below
+// and a low_dot per candidate (int8_centroids.cc, BoundCandidates + RerankCandidates): A into
+// approx, the candidates A <= float(min A + margin) into candidates (room for slots + 16, their
+// count to *num_candidates), each re-ranked by F = exact_norms[j] - 2 (dots[j] + 128 sum) -
+// x.low_rows[j] / 64 (strict <: the lowest index on ties); returns the best index, its F in
+// *best_score.
+using SelectRowFn = uint32_t (*)(const int32_t* dots, const float* norms, const float* weights,
+                                 int32_t sum, uint32_t slots, uint32_t size, double margin,
+                                 const uint8_t* x, const int8_t* low_rows,
+                                 const double* exact_norms, float* approx, uint32_t* candidates,
+                                 uint32_t* num_candidates, double* best_score);
+
 struct Int8Kernels {
   DotTileFn dot_tile;
   FinishRowFn finish_row;
   CollectBelowFn collect_below;
   LowDotFn low_dot;
+  FinishExactFn finish_exact;
+  NearestExactTileFn nearest_exact_tile;  // null: dot_tile twice + finish_exact
+  SelectRowFn select_row;                 // null: the separate calls
+  FinishRowTwoFn finish_row_two;          // null: the k-th smallest A found by selection
   const char* name;  // "int8-portable", "int8-avx2", "int8-avx512vnni"
   bool simd;
   bool reads_queries16;  // dot_tile reads the widened rows (else they may be left unset)

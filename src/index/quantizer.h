@@ -3,7 +3,9 @@
 // Squared L2 through dot products with precomputed centroid norms. The default integer search
 // scores uint8 descriptors against centroids rounded to int8 (AVX-512 VNNI / AVX2 / portable,
 // identical results), then re-ranks the few candidates the rounding could reorder with 1/128
-// precision (int8_centroids.h); the float search is the reference it is compared against.
+// precision (int8_centroids.h); or, without the bound, scores every centroid at 1/128 precision
+// with a second int8 pass (the same words either way). The float search is the reference they
+// are compared against.
 #pragma once
 
 #include <cstddef>
@@ -28,6 +30,18 @@ enum class QuantizerKernel {
 };
 const char* QuantizerKernelName(QuantizerKernel kernel);
 
+// How the integer search re-ranks by the 1/128-precision score F (speed only: the same words
+// every way, int8_centroids.h); no effect on the float search.
+enum class Int8Search {
+  kConfigured,  // AssignBatch: QuantizerOptions::int8_search
+  kCandidates,  // one low_dot per candidate the bound leaves, query by query (the search before
+                // issue 16's quantization work)
+  kFusedRow,    // the same, the words' row selection in one AVX-512 call (select_row) inline,
+                // the coarse row's second smallest first-pass score straight from the row
+  kAllPanels,   // a second int8 pass over every panel, argmin fused into the AVX-512 tile; no bound
+};
+const char* Int8SearchName(Int8Search search);
+
 struct QuantizerOptions {
   // Coarse cells searched per descriptor. 2 finds the exact nearest word for ~90% of real
   // RootSIFT descriptors at 100 x 100 words (recall table in bench/index/quantizer_bench.cc);
@@ -37,6 +51,12 @@ struct QuantizerOptions {
   // kAuto picks the best available (portable only when !allow_simd); an explicit kernel the CPU
   // or the vocabulary cannot run makes Create fail.
   QuantizerKernel kernel = QuantizerKernel::kAuto;
+  // Integer search only, speed only (AssignBatch can override it per call).
+  Int8Search int8_search = Int8Search::kFusedRow;
+  // Descriptors grouped by probed cell per block; 0 = automatic (float search and kCandidates:
+  // 1024, enough that every probed cell gets several full register tiles, few enough that the
+  // float rows stay in L2; the other integer searches 8192, their rows being 128 B).
+  uint32_t block_descriptors = 0;
 
   Status Validate() const;
 };
@@ -75,6 +95,7 @@ class Quantizer {
   uint32_t num_coarse() const { return num_coarse_; }
   // Effective probes: min(options.coarse_probes, num_coarse).
   uint32_t coarse_probes() const { return probes_; }
+  Int8Search int8_search() const { return int8_search_; }
   bool uses_simd() const;
   QuantizerKernel kernel() const { return kernel_; }
 
@@ -83,10 +104,11 @@ class Quantizer {
   uint32_t Assign(const uint8_t* descriptor) const;
   // words_out[i] = Assign(descriptors + 128 i) for i < count. Fails only on short spans.
   // coarse_probes > 0 searches that many cells (at most num_coarse) instead of the configured
-  // count, for this call only.
+  // count, and `search` other than kConfigured picks the integer search, for this call only.
   Status AssignBatch(std::span<const uint8_t> descriptors, size_t count,
                      std::span<uint32_t> words_out, QuantizerScratch* scratch = nullptr,
-                     uint32_t coarse_probes = 0) const;
+                     uint32_t coarse_probes = 0,
+                     Int8Search search = Int8Search::kConfigured) const;
 
  private:
   Quantizer() = default;
@@ -94,7 +116,7 @@ class Quantizer {
   void AssignBlock(const uint8_t* descriptors, size_t count, uint32_t probes,
                    uint32_t* words_out, QuantizerScratch& scratch) const;
   void AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32_t probes,
-                       uint32_t* words_out, QuantizerScratch& scratch) const;
+                       Int8Search search, uint32_t* words_out, QuantizerScratch& scratch) const;
   // Groups the (descriptor, probe rank) pairs of s.probes by cell into s.cell_offsets /
   // s.cell_queries (descriptors in block order within a cell).
   void GroupPairsByCell(size_t count, uint32_t probes, QuantizerScratch& s) const;
@@ -103,6 +125,8 @@ class Quantizer {
   uint32_t probes_ = 1;
   uint32_t num_coarse_ = 0;
   QuantizerKernel kernel_ = QuantizerKernel::kAuto;
+  Int8Search int8_search_ = Int8Search::kFusedRow;
+  uint32_t block_descriptors_ = 0;  // 0: automatic
   // Float search (kernels_ non-null) or integer search (int8_kernels_ non-null).
   const index_internal::Kernels* kernels_ = nullptr;
   const index_internal::Int8Kernels* int8_kernels_ = nullptr;

@@ -141,6 +141,15 @@ void GatherCorrespondences(const CascadeResult& cascade, std::span<const uint32_
   }
 }
 
+// LocalizerOptions::quantizer_search as the quantizer's enum.
+Int8Search QuantizerSearch(const LocalizerOptions& options) {
+  switch (options.quantizer_search) {
+    case 0: return Int8Search::kCandidates;
+    case 2: return Int8Search::kAllPanels;
+    default: return Int8Search::kFusedRow;
+  }
+}
+
 }  // namespace
 
 StatusOr<std::unique_ptr<Localizer>> Localizer::Create(std::shared_ptr<const Model> model,
@@ -280,7 +289,8 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
     QuantizerScratch& qs = chunks == 1 ? scratch.quantizer : worker_scratch;
     return quantizer_.AssignBatch(query.descriptors.subspan(begin * 128), end - begin,
                                   std::span<uint32_t>(scratch.words).subspan(begin), &qs,
-                                  options.coarse_probes);
+                                  options.coarse_probes,
+                                  QuantizerSearch(options));
   }));
   result.pose.quantization_ms = step.ElapsedMs();
   step.Restart();
@@ -291,6 +301,7 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
         std::span<uint64_t>(scratch.signatures).subspan(begin * words_per_signature));
   }));
   result.pose.embedding_ms = step.ElapsedMs();
+  step.Restart();
   // An all-zero row is no descriptor (ValidateQuery allows a few): it matches nothing.
   size_t num_zero_descriptors = 0;
   for (size_t i = 0; i < n; ++i) {
@@ -299,6 +310,7 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
       ++num_zero_descriptors;
     }
   }
+  result.pose.keypoints_ms = step.ElapsedMs();
 
   // Steps 2-4 once.
   const CascadeQuery cascade_query{scratch.words, scratch.signatures, query.keypoints_xy,
@@ -338,7 +350,9 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
 
   // Centred (and, with intrinsics, undistorted) keypoints in pixels of the pose stages' focal,
   // only for the keypoints of the QSR selection and of the visibility pool.
+  step.Restart();
   CentreNeededKeypoints(query, cascade, camera, request_camera, options.principal_point, scratch);
+  result.pose.keypoints_ms += step.ElapsedMs();
 
   // Step 9: auxiliary pose on the QSR selection, with the principal focal length.
   step.Restart();
@@ -397,7 +411,9 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
   // undistorted now that f is estimated (distortion acts on coordinates divided by f).
   if (!camera && query.intrinsics != nullptr &&
       options.principal_point == UnknownFocalPrincipalPoint::kFromIntrinsics) {
+    step.Restart();
     CPFLOC_RETURN_IF_ERROR(UndistortWithEstimatedFocal(query, focal, scratch));
+    result.pose.keypoints_ms += step.ElapsedMs();
   }
 
   // Step 10: geometry-wise filter of the visibility pool under the aux pose.
