@@ -1,9 +1,9 @@
 // What two busy cores of this machine cost each other: a fixed amount of work, timed on the
 // thread's CPU clock, once on one thread alone and once on two threads at the same time. ALU work
 // (a register-only LCG) shows whether the clock drops when both cores are busy; dependent random
-// reads over a buffer larger than the caches show what a shared cache and memory path cost. The
-// scale-out benchmark (docs/BENCHMARKS.md, "Scale-out") reads its 2-replica throughput against
-// this: a localization is partly the second kind of work.
+// reads over a buffer (--buffer-mb) show what sharing the caches and the memory path costs. The
+// scale-out benchmark (docs/BENCHMARKS.md, "Scale-out", run K) uses it to look for why a
+// localization costs more CPU when two run at once.
 //
 // core_sharing_bench [--reps N] [--buffer-mb MB]
 #include <algorithm>

@@ -23,8 +23,8 @@ spec:
       # >= preStop pause (5 s) + shutdown_grace_seconds (20 s, server-config.yaml) + margin.
       terminationGracePeriodSeconds: 30
       # One replica per node where the cluster allows: a node failure takes at most one, and two
-      # localizations on one node's cores cost each other ~10 % CPU each (shared caches and
-      # memory path; docs/BENCHMARKS.md "Scale-out", run K).
+      # localizations on one node's cores cost ~10 % more CPU each (docs/BENCHMARKS.md
+      # "Scale-out", run K).
       topologySpreadConstraints:
         - maxSkew: 1
           topologyKey: kubernetes.io/hostname
