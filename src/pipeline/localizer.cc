@@ -346,136 +346,136 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
       result.failure_reason = std::move(reason);
       result.pose.total_ms = total.ElapsedMs();
       return result;
-  };
+    };
 
-  // Centred (and, with intrinsics, undistorted) keypoints in pixels of the pose stages' focal,
-  // only for the keypoints of the QSR selection and of the visibility pool.
-  step.Restart();
-  CentreNeededKeypoints(query, cascade, camera, request_camera, options.principal_point, scratch);
-  result.pose.keypoints_ms += step.ElapsedMs();
+    // Centred (and, with intrinsics, undistorted) keypoints in pixels of the pose stages' focal,
+    // only for the keypoints of the QSR selection and of the visibility pool.
+    step.Restart();
+    CentreNeededKeypoints(query, cascade, camera, request_camera, options.principal_point, scratch);
+    result.pose.keypoints_ms += step.ElapsedMs();
 
-  // Step 9: auxiliary pose on the QSR selection, with the principal focal length.
-  step.Restart();
-  GatherCorrespondences(cascade, cascade.selection, points, scratch.centred_keypoints,
-                        &scratch.points2d, &scratch.points3d, &scratch.keypoint_ids);
-  std::optional<double> known_focal;
-  if (camera) known_focal = camera->mean_focal();
-  const double max_dimension = std::max(query.image_width, query.image_height);
-  CPFLOC_ASSIGN_OR_RETURN(AuxiliaryPose aux,
-                          EstimateAuxiliaryPose(scratch.points2d, scratch.points3d,
-                                                scratch.keypoint_ids, known_focal, max_dimension,
-                                                po, constraint));
-  result.pose.auxiliary_iterations = aux.iterations;
-  result.pose.auxiliary_lo_runs = aux.lo_runs;
-  if (!aux.success) return fail(aux.failure_reason);
-  PoseStageTrace& trace = result.pose_trace;
-  if (options.record_pose_trace) {
-    trace.auxiliary_points2d = scratch.points2d;
-    trace.auxiliary_points3d = scratch.points3d;
-    trace.auxiliary_keypoint_ids = scratch.keypoint_ids;
-  }
-  // Unknown focal with the request's distortion: P4Pf fits a pinhole, so step 9 runs again on
-  // its selection undistorted with the first pass's f (the distortion acts on coordinates
-  // divided by f; an f a few % off moves them by a few % of the distortion: second order).
-  const bool distorted = !camera && request_camera && request_camera->has_distortion() &&
-                         options.principal_point == UnknownFocalPrincipalPoint::kFromIntrinsics;
-  if (distorted && po.pfl_undistort_selection) {
-    CPFLOC_RETURN_IF_ERROR(UndistortWithEstimatedFocal(query, aux.focal, scratch));
+    // Step 9: auxiliary pose on the QSR selection, with the principal focal length.
+    step.Restart();
     GatherCorrespondences(cascade, cascade.selection, points, scratch.centred_keypoints,
                           &scratch.points2d, &scratch.points3d, &scratch.keypoint_ids);
-    CPFLOC_ASSIGN_OR_RETURN(AuxiliaryPose undistorted,
+    std::optional<double> known_focal;
+    if (camera) known_focal = camera->mean_focal();
+    const double max_dimension = std::max(query.image_width, query.image_height);
+    CPFLOC_ASSIGN_OR_RETURN(AuxiliaryPose aux,
                             EstimateAuxiliaryPose(scratch.points2d, scratch.points3d,
                                                   scratch.keypoint_ids, known_focal, max_dimension,
                                                   po, constraint));
-    result.pose.auxiliary_undistorted = undistorted.success;
-    // A second pass that finds nothing keeps the first (its pose is on the distorted keypoints,
-    // as without the second pass).
-    if (undistorted.success) aux = std::move(undistorted);
-  }
-  result.pose.auxiliary_inliers = aux.num_inliers;
-  for (const auto& h : aux.hypotheses) {
-    result.pose.pfl_hypothesis_focals.push_back(h.focal);
-    result.pose.pfl_hypothesis_inliers.push_back(h.num_inliers);
-  }
-  const double focal = aux.focal;
-  result.pose.principal_focal_length = focal;
-  if (options.record_pose_trace) {
-    trace.recorded = true;
-    trace.local_origin = Eigen::Vector3d(points.origin[0], points.origin[1], points.origin[2]);
-    trace.auxiliary_cam_from_local = aux.cam_from_local;
-    for (const auto& h : aux.hypotheses) trace.pfl_hypothesis_poses.push_back(h.cam_from_world);
-  }
-  result.pose.auxiliary_pose_ms = step.ElapsedMs();
-
-  // With an unknown focal but a known principal point and distortion, the keypoints can be
-  // undistorted now that f is estimated (distortion acts on coordinates divided by f).
-  if (!camera && query.intrinsics != nullptr &&
-      options.principal_point == UnknownFocalPrincipalPoint::kFromIntrinsics) {
-    step.Restart();
-    CPFLOC_RETURN_IF_ERROR(UndistortWithEstimatedFocal(query, focal, scratch));
-    result.pose.keypoints_ms += step.ElapsedMs();
-  }
-
-  // Step 10: geometry-wise filter of the visibility pool under the aux pose.
-  step.Restart();
-  GatherCorrespondences(cascade, cascade.visibility_pool, points, scratch.centred_keypoints,
-                        &scratch.pool2d, &scratch.pool3d, &scratch.pool_keypoint_ids);
-  const GeometryFilterResult filtered =
-      FilterByGeometry(aux.cam_from_local, focal, scratch.pool2d, scratch.pool3d, po);
-  result.pose.num_geometry_filtered = filtered.kept.size();
-  result.pose.geometry_filter_ms = step.ElapsedMs();
-  if (!filtered.success) return fail(filtered.failure_reason);
-
-  // Step 11: final P3P RANSAC with focal f.
-  step.Restart();
-  scratch.points2d.clear();
-  scratch.points3d.clear();
-  scratch.keypoint_ids.clear();
-  for (uint32_t k : filtered.kept) {
-    scratch.points2d.push_back(scratch.pool2d[k]);
-    scratch.points3d.push_back(scratch.pool3d[k]);
-    scratch.keypoint_ids.push_back(scratch.pool_keypoint_ids[k]);
-  }
-  if (options.record_pose_trace) {
-    trace.final_points2d = scratch.points2d;
-    trace.final_points3d = scratch.points3d;
-    trace.final_keypoint_ids = scratch.keypoint_ids;
-  }
-  CPFLOC_ASSIGN_OR_RETURN(FinalPose final_pose,
-                          EstimateFinalPose(scratch.points2d, scratch.points3d,
-                                            scratch.keypoint_ids, focal, po, constraint));
-  result.pose.final_iterations = final_pose.iterations;
-  result.pose.final_lo_runs = final_pose.lo_runs;
-  result.pose.final_pose_ms = step.ElapsedMs();
-  if (!final_pose.success) return fail(final_pose.failure_reason);
-
-  // Beyond the paper: refinement of the final pose (and of f when it was estimated).
-  if (po.refine_final_pose) {
-    step.Restart();
-    CPFLOC_ASSIGN_OR_RETURN(
-        const RefinementResult refinement,
-        RefineFinalPose(scratch.points2d, scratch.points3d, po.refine_focal && !camera,
-                        max_dimension, po, &final_pose));
-    result.pose.refined = refinement.kept;
-    result.pose.refinement_rejection = refinement.rejection;
-    result.pose.refinement_ms = step.ElapsedMs();
-    if (constraint != nullptr && !constraint->Admits(final_pose.cam_from_local)) {
-      return fail("refinement: the refined pose contradicts the prior");
+    result.pose.auxiliary_iterations = aux.iterations;
+    result.pose.auxiliary_lo_runs = aux.lo_runs;
+    if (!aux.success) return fail(aux.failure_reason);
+    PoseStageTrace& trace = result.pose_trace;
+    if (options.record_pose_trace) {
+      trace.auxiliary_points2d = scratch.points2d;
+      trace.auxiliary_points3d = scratch.points3d;
+      trace.auxiliary_keypoint_ids = scratch.keypoint_ids;
     }
-  }
-  result.pose.final_inliers = final_pose.inliers.size();
+    // Unknown focal with the request's distortion: P4Pf fits a pinhole, so step 9 runs again on
+    // its selection undistorted with the first pass's f (the distortion acts on coordinates
+    // divided by f; an f a few % off moves them by a few % of the distortion: second order).
+    const bool distorted = !camera && request_camera && request_camera->has_distortion() &&
+                           options.principal_point == UnknownFocalPrincipalPoint::kFromIntrinsics;
+    if (distorted && po.pfl_undistort_selection) {
+      CPFLOC_RETURN_IF_ERROR(UndistortWithEstimatedFocal(query, aux.focal, scratch));
+      GatherCorrespondences(cascade, cascade.selection, points, scratch.centred_keypoints,
+                            &scratch.points2d, &scratch.points3d, &scratch.keypoint_ids);
+      CPFLOC_ASSIGN_OR_RETURN(AuxiliaryPose undistorted,
+                              EstimateAuxiliaryPose(scratch.points2d, scratch.points3d,
+                                                    scratch.keypoint_ids, known_focal, max_dimension,
+                                                    po, constraint));
+      result.pose.auxiliary_undistorted = undistorted.success;
+      // A second pass that finds nothing keeps the first (its pose is on the distorted keypoints,
+      // as without the second pass).
+      if (undistorted.success) aux = std::move(undistorted);
+    }
+    result.pose.auxiliary_inliers = aux.num_inliers;
+    for (const auto& h : aux.hypotheses) {
+      result.pose.pfl_hypothesis_focals.push_back(h.focal);
+      result.pose.pfl_hypothesis_inliers.push_back(h.num_inliers);
+    }
+    const double focal = aux.focal;
+    result.pose.principal_focal_length = focal;
+    if (options.record_pose_trace) {
+      trace.recorded = true;
+      trace.local_origin = Eigen::Vector3d(points.origin[0], points.origin[1], points.origin[2]);
+      trace.auxiliary_cam_from_local = aux.cam_from_local;
+      for (const auto& h : aux.hypotheses) trace.pfl_hypothesis_poses.push_back(h.cam_from_world);
+    }
+    result.pose.auxiliary_pose_ms = step.ElapsedMs();
 
-  SetWorldPose(final_pose.cam_from_local, points.origin, final_pose.focal, &result);
-  SetPoseUncertainty(final_pose.uncertainty, &result);
-  result.num_inliers = final_pose.inliers.size();
-  for (size_t i : final_pose.inliers) {
-    const Match& match = cascade.matches[cascade.visibility_pool[filtered.kept[i]]];
-    result.inlier_query_indices.push_back(match.query_index);
-    result.inlier_point_ids.push_back(match.point_id);
-  }
-  result.pose.total_ms = total.ElapsedMs();
-  SetInlierVerdict(po.min_inliers, "final pose", &result);
-  return result;
+    // With an unknown focal but a known principal point and distortion, the keypoints can be
+    // undistorted now that f is estimated (distortion acts on coordinates divided by f).
+    if (!camera && query.intrinsics != nullptr &&
+        options.principal_point == UnknownFocalPrincipalPoint::kFromIntrinsics) {
+      step.Restart();
+      CPFLOC_RETURN_IF_ERROR(UndistortWithEstimatedFocal(query, focal, scratch));
+      result.pose.keypoints_ms += step.ElapsedMs();
+    }
+
+    // Step 10: geometry-wise filter of the visibility pool under the aux pose.
+    step.Restart();
+    GatherCorrespondences(cascade, cascade.visibility_pool, points, scratch.centred_keypoints,
+                          &scratch.pool2d, &scratch.pool3d, &scratch.pool_keypoint_ids);
+    const GeometryFilterResult filtered =
+        FilterByGeometry(aux.cam_from_local, focal, scratch.pool2d, scratch.pool3d, po);
+    result.pose.num_geometry_filtered = filtered.kept.size();
+    result.pose.geometry_filter_ms = step.ElapsedMs();
+    if (!filtered.success) return fail(filtered.failure_reason);
+
+    // Step 11: final P3P RANSAC with focal f.
+    step.Restart();
+    scratch.points2d.clear();
+    scratch.points3d.clear();
+    scratch.keypoint_ids.clear();
+    for (uint32_t k : filtered.kept) {
+      scratch.points2d.push_back(scratch.pool2d[k]);
+      scratch.points3d.push_back(scratch.pool3d[k]);
+      scratch.keypoint_ids.push_back(scratch.pool_keypoint_ids[k]);
+    }
+    if (options.record_pose_trace) {
+      trace.final_points2d = scratch.points2d;
+      trace.final_points3d = scratch.points3d;
+      trace.final_keypoint_ids = scratch.keypoint_ids;
+    }
+    CPFLOC_ASSIGN_OR_RETURN(FinalPose final_pose,
+                            EstimateFinalPose(scratch.points2d, scratch.points3d,
+                                              scratch.keypoint_ids, focal, po, constraint));
+    result.pose.final_iterations = final_pose.iterations;
+    result.pose.final_lo_runs = final_pose.lo_runs;
+    result.pose.final_pose_ms = step.ElapsedMs();
+    if (!final_pose.success) return fail(final_pose.failure_reason);
+
+    // Beyond the paper: refinement of the final pose (and of f when it was estimated).
+    if (po.refine_final_pose) {
+      step.Restart();
+      CPFLOC_ASSIGN_OR_RETURN(
+          const RefinementResult refinement,
+          RefineFinalPose(scratch.points2d, scratch.points3d, po.refine_focal && !camera,
+                          max_dimension, po, &final_pose));
+      result.pose.refined = refinement.kept;
+      result.pose.refinement_rejection = refinement.rejection;
+      result.pose.refinement_ms = step.ElapsedMs();
+      if (constraint != nullptr && !constraint->Admits(final_pose.cam_from_local)) {
+        return fail("refinement: the refined pose contradicts the prior");
+      }
+    }
+    result.pose.final_inliers = final_pose.inliers.size();
+
+    SetWorldPose(final_pose.cam_from_local, points.origin, final_pose.focal, &result);
+    SetPoseUncertainty(final_pose.uncertainty, &result);
+    result.num_inliers = final_pose.inliers.size();
+    for (size_t i : final_pose.inliers) {
+      const Match& match = cascade.matches[cascade.visibility_pool[filtered.kept[i]]];
+      result.inlier_query_indices.push_back(match.query_index);
+      result.inlier_point_ids.push_back(match.point_id);
+    }
+    result.pose.total_ms = total.ElapsedMs();
+    SetInlierVerdict(po.min_inliers, "final pose", &result);
+    return result;
   };
 
   CPFLOC_ASSIGN_OR_RETURN(LocalizationResult first, from_voting(retry_lowered ? alpha : lowered_alpha));
