@@ -475,7 +475,7 @@ def measure_floor(c, work_ms, castle_1, castle_2, seconds, rounds, localize=Fals
     work_ms per request: what any gRPC server would show here (proxy overhead, 2-replica scaling).
     localize: the replicas localize each request in the castle model instead (transport_bench
     --localize), so the floor also carries what two localizations at once cost each other on
-    these cores (shared caches, memory bandwidth, clock), without cpfloc-server's request path."""
+    these cores, without cpfloc-server's request path."""
     work = ["--localize", c.models["castle"]] if localize else ["--work-ms", "%.2f" % work_ms, "--work-clock", "cpu"]
     prefix = "lfloor_" if localize else "floor_"
     floors = [start_floor_replica(c, "%s%d" % (prefix, i), work) for i in (1, 2)]

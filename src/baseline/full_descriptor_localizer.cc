@@ -142,12 +142,7 @@ StatusOr<LocalizationResult> FullDescriptorLocalizer::Localize(const QueryView& 
   match_query.resize(kept);
   match_point.resize(kept);
   result.pose.focal_known = camera.has_value();
-  auto fail = [&](std::string reason) {
-    result.success = false;
-    result.failure_reason = std::move(reason);
-    result.pose.total_ms = total.ElapsedMs();
-    return result;
-  };
+  auto fail = [&](std::string reason) { return Failed(std::move(reason), total.ElapsedMs(), &result); };
   const size_t sample = camera ? 3 : 4;
   if (points2d.size() < std::max(sample, static_cast<size_t>(po.min_inliers))) {
     return fail("ratio test: " + std::to_string(points2d.size()) + " matches, need at least " +

@@ -341,12 +341,7 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
     const PoseStageOptions& po = options.pose;
     const PointsView& points = model_->points();
     result.pose.focal_known = camera.has_value();
-    auto fail = [&](std::string reason) {
-      result.success = false;
-      result.failure_reason = std::move(reason);
-      result.pose.total_ms = total.ElapsedMs();
-      return result;
-    };
+    auto fail = [&](std::string reason) { return Failed(std::move(reason), total.ElapsedMs(), &result); };
 
     // Centred (and, with intrinsics, undistorted) keypoints in pixels of the pose stages' focal,
     // only for the keypoints of the QSR selection and of the visibility pool.

@@ -1,6 +1,7 @@
 #include "pipeline/pose_finalization.h"
 
 #include <string>
+#include <utility>
 
 #include "geometry/absolute_pose_estimators.h"
 #include "geometry/pose_refinement.h"
@@ -55,6 +56,13 @@ void SetPoseUncertainty(const PoseUncertainty& uncertainty, LocalizationResult* 
   result->depth_stddev_m = uncertainty.valid ? uncertainty.axial_stddev : 0.0;
   result->pose.refinement_pixel_sigma = uncertainty.valid ? uncertainty.pixel_sigma : 0.0;
   result->pose.focal_depth_correlation = uncertainty.valid ? uncertainty.focal_axial_correlation : 0.0;
+}
+
+LocalizationResult Failed(std::string reason, double total_ms, LocalizationResult* result) {
+  result->success = false;
+  result->failure_reason = std::move(reason);
+  result->pose.total_ms = total_ms;
+  return *result;
 }
 
 void SetInlierVerdict(size_t min_inliers, const char* stage, LocalizationResult* result) {

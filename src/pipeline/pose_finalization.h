@@ -4,6 +4,7 @@
 #pragma once
 
 #include <span>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -33,6 +34,10 @@ void SetWorldPose(const CameraPose& cam_from_local, const double origin[3], doub
 
 // The refinement's uncertainty into the result (focal and depth sigmas; 0 when not valid).
 void SetPoseUncertainty(const PoseUncertainty& uncertainty, LocalizationResult* result);
+
+// A query that stops at some stage: success false, `reason`, and the time spent so far; returns
+// a copy of the result (what a localizer answers).
+LocalizationResult Failed(std::string reason, double total_ms, LocalizationResult* result);
 
 // The verdict of METHOD.md step 11: localized with >= min_inliers final inliers; otherwise a
 // failure reason naming `stage` and the count.
