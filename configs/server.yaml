@@ -101,8 +101,12 @@ localizer:
   # Pose priors (issue 15, docs/LOCALIZER.md "Pose priors"): retry a failed prior-restricted
   # attempt as the global search; LocalizeStream's prior from the last localized frame: radius
   # stream_radius_m + stream_radius_growth_m_per_s x seconds since that frame, at most
-  # stream_max_radius_m.
+  # stream_max_radius_m. prior_hamming_slack: step 2's Hamming threshold may grow by this many
+  # bits inside a prior's region (within the whole map's match count at tau): more true matches
+  # for noisy frames (a vehicle stream: +18 points localized on the hard trajectory), at the cost
+  # of matching at tau + slack over the whole map (Dubrovnik size: 3 -> 61 ms); 0 = off.
   prior_fallback: true
+  prior_hamming_slack: 0
   stream_radius_m: 20
   stream_radius_growth_m_per_s: 10
   stream_max_radius_m: 500

@@ -9,7 +9,11 @@
 # trajectory: the hard-curve synthetic scene (100k points, 300 images, castle descriptors,
 #             fountain clutter) with a vehicle trajectory of 100 frames at 0.995 query outliers
 #             (global search localizes 49 % of scattered queries there): global vs the stream's
-#             sequential priors vs per-frame GPS priors, through cpfloc-server + cpfloc-client.
+#             sequential priors vs per-frame GPS priors, through cpfloc-server + cpfloc-client
+#             (CPFLOC_TRAJECTORY_OUTLIERS: the outlier share; CPFLOC_PRIOR_HAMMING_SLACK: the
+#             server's localizer.prior_hamming_slack, default 8 here, 0 = the server's default).
+#             The dubrovnik runs take `--param prior_hamming_slack=$CPFLOC_PRIOR_HAMMING_SLACK`
+#             (default 0) for their prior rounds.
 # real:       castle-P30 and south_building with a prior at each reference centre (20 m): the
 #             largest centre difference against no prior.
 # Output: out/prior_bench/*.txt and a summary on stdout. CPFLOC_BUILD_DIR: default build.
@@ -120,7 +124,7 @@ if printf '%s\n' "${what[@]}" | grep -qx dubrovnik; then
     for mode in global prior; do
       log "dubrovnik: round $round $mode"
       extra=()
-      [ "$mode" = prior ] && extra=(--priors "$out/dubrovnik_priors.txt")
+      [ "$mode" = prior ] && extra=(--priors "$out/dubrovnik_priors.txt" --param "prior_hamming_slack=${CPFLOC_PRIOR_HAMMING_SLACK:-0}")
       "$cpfloc" -q localize --model "$model" --queries "$scene/queries/queries_with_intrinsics.txt" \
         --features "$scene/queries/query_features.db" --focal known --out "$out/dubrovnik_${mode}_$round.txt" \
         --diagnostics "$out/dubrovnik_${mode}_$round.jsonl" "${extra[@]}" > /dev/null
@@ -145,8 +149,11 @@ if printf '%s\n' "${what[@]}" | grep -qx trajectory; then
   "$cpfloc" -q localize --model "$dir.cpfm" --queries "$q/queries_with_intrinsics.txt" --features "$q/query_features.db" \
     --focal known --out "$out/traj_offline.txt" --diagnostics "$out/traj_offline.jsonl" > /dev/null
   rm -f "$out/ports.txt"
-  "$server_bin" --listen 127.0.0.1:0 --model "traj=$dir.cpfm" --port-file "$out/ports.txt" \
-    > "$out/server.log" 2>&1 &
+  # The server's prior options: CPFLOC_PRIOR_HAMMING_SLACK bits of step-2 slack inside a prior's
+  # region (default 8 here, the server's default is 0; docs/LOCALIZER.md "Pose priors").
+  printf 'localizer:\n  prior_hamming_slack: %s\n' "${CPFLOC_PRIOR_HAMMING_SLACK:-8}" > "$out/traj_server.yaml"
+  "$server_bin" --config "$out/traj_server.yaml" --listen 127.0.0.1:0 --model "traj=$dir.cpfm" \
+    --port-file "$out/ports.txt" > "$out/server.log" 2>&1 &
   server_pid=$!
   for _ in $(seq 1 600); do [ -s "$out/ports.txt" ] && break; sleep 0.1; done
   address=$(head -1 "$out/ports.txt")
@@ -161,7 +168,7 @@ if printf '%s\n' "${what[@]}" | grep -qx trajectory; then
   run_client gps --priors "$q/priors.txt"
   run_client stream_gps --stream --timestamps "$q/timestamps.txt" --priors "$q/priors.txt"
   kill "$server_pid"; wait "$server_pid" || true
-  echo "== trajectory ${CPFLOC_TRAJECTORY:-vehicle}, query outliers ${CPFLOC_TRAJECTORY_OUTLIERS:-0.995} (load $(cut -d' ' -f1-3 /proc/loadavg))"
+  echo "== trajectory ${CPFLOC_TRAJECTORY:-vehicle}, query outliers ${CPFLOC_TRAJECTORY_OUTLIERS:-0.995}, prior_hamming_slack ${CPFLOC_PRIOR_HAMMING_SLACK:-8} (load $(cut -d' ' -f1-3 /proc/loadavg))"
   summarize "$q/reference_poses.txt" offline_global="$out/traj_offline.jsonl" server_global="$out/traj_global.jsonl" \
     stream="$out/traj_stream.jsonl" gps_priors="$out/traj_gps.jsonl" stream_and_gps="$out/traj_stream_gps.jsonl"
   rm -rf "$dir" "$dir.cpfm"

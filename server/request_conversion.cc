@@ -269,6 +269,7 @@ void FillResponse(const LocalizationResult& result, bool return_inliers,
   d->set_num_feature_confident(cd.num_feature_confident);
   d->set_effective_confidence_threshold(cd.effective_confidence_threshold);
   d->set_lowered_alpha_retry(cd.lowered_alpha_retry);
+  d->set_prior_hamming_threshold(cd.prior_hamming_threshold);
   d->set_num_images_voted(cd.num_images_voted);
   d->set_num_images_ranked(cd.num_images_ranked);
   d->set_num_visibility_confident(cd.num_visibility_confident);

@@ -74,6 +74,7 @@ nlohmann::json CurveRecordToJson(const CurveRecord& r) {
     }
     j["stages"] = stages;
     j["median_keypoints_with_correct_match"] = r.stages->median_keypoints_with_correct_match;
+    j["num_queries_matchable"] = r.stages->num_queries_matchable;
   }
   return j;
 }
@@ -107,6 +108,9 @@ StatusOr<CurveRecord> CurveRecordFromJson(const nlohmann::json& j) {
       }
       stages.median_keypoints_with_correct_match =
           j.at("median_keypoints_with_correct_match").get<double>();
+      if (j.contains("num_queries_matchable")) {
+        stages.num_queries_matchable = j.at("num_queries_matchable").get<int>();
+      }
       r.stages = std::move(stages);
     }
   } catch (const nlohmann::json::exception& e) {

@@ -158,7 +158,7 @@ std::string RenderStageTable(const std::vector<CurveRecord>& group, double value
         out += " " + stage + " |";
         rule += "---|";
       }
-      out += " keypoints with a correct match | localized |\n" + rule + "---|---|\n";
+      out += " keypoints with a correct match | matchable | localized |\n" + rule + "---|---|---|\n";
     }
     out += "| " + r.method + " |";
     char cell[96];
@@ -166,8 +166,12 @@ std::string RenderStageTable(const std::vector<CurveRecord>& group, double value
       std::snprintf(cell, sizeof(cell), " %g / %g |", r.stages->median_correct[s], r.stages->median_total[s]);
       out += cell;
     }
-    std::snprintf(cell, sizeof(cell), " %g | %zu/%zu |\n", r.stages->median_keypoints_with_correct_match,
-                  r.num_localized, r.num_queries);
+    char matchable[32] = "—";
+    if (r.stages->num_queries_matchable >= 0) {
+      std::snprintf(matchable, sizeof(matchable), "%d/%zu", r.stages->num_queries_matchable, r.num_queries);
+    }
+    std::snprintf(cell, sizeof(cell), " %g | %s | %zu/%zu |\n", r.stages->median_keypoints_with_correct_match,
+                  matchable, r.num_localized, r.num_queries);
     out += cell;
   }
   return out;

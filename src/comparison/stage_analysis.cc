@@ -115,7 +115,7 @@ StatusOr<StageAnalysis> StageAnalyzer::Analyze(const QueryView& query,
   return analysis;
 }
 
-StageSummary SummarizeStages(const std::vector<StageAnalysis>& analyses) {
+StageSummary SummarizeStages(const std::vector<StageAnalysis>& analyses, size_t min_inliers) {
   StageSummary summary;
   using Member = StageCounts StageAnalysis::*;
   const std::pair<const char*, Member> stages[] = {
@@ -145,6 +145,9 @@ StageSummary SummarizeStages(const std::vector<StageAnalysis>& analyses) {
   std::vector<double> possible;
   for (const StageAnalysis& a : analyses) possible.push_back(static_cast<double>(a.keypoints_with_correct_match));
   summary.median_keypoints_with_correct_match = median(possible);
+  summary.num_queries_matchable = static_cast<int>(
+      std::count_if(analyses.begin(), analyses.end(),
+                    [&](const StageAnalysis& a) { return a.keypoints_with_correct_match >= min_inliers; }));
   return summary;
 }
 

@@ -87,7 +87,13 @@ struct StageSummary {
   std::vector<double> median_total;
   std::vector<double> median_correct;
   double median_keypoints_with_correct_match = 0;
+  // Queries with at least `min_inliers` keypoints holding a correct step-2 match: the most any
+  // variant that works on step 2's matches (the cascade, a prior, a looser filter) could localize
+  // (-1: not counted, e.g. a record written before this field).
+  int num_queries_matchable = -1;
 };
-StageSummary SummarizeStages(const std::vector<StageAnalysis>& analyses);
+// `min_inliers`: the verdict's inlier count (PoseStageOptions::min_inliers) for
+// num_queries_matchable.
+StageSummary SummarizeStages(const std::vector<StageAnalysis>& analyses, size_t min_inliers);
 
 }  // namespace cpfloc

@@ -7,6 +7,7 @@ add_library(cpfloc_filtering STATIC
   visibility_selection.cc
   two_step_selection.cc
   spatial_reconfiguration.cc
+  prior_region_matching.cc
   filter_cascade.cc)
 target_include_directories(cpfloc_filtering PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(cpfloc_filtering PUBLIC cpfloc_matching cpfloc_util)

@@ -1,5 +1,6 @@
 #include "filtering/filter_cascade.h"
 
+#include <algorithm>
 #include <string>
 
 #include "filtering/feature_scoring.h"
@@ -27,16 +28,29 @@ Status RunMatchingStages(const InvertedFileView& inverted_file, const CascadeQue
   d.num_query_descriptors = query.words.size();
 
   Timer timer;
+  // With a pose prior, matching reaches tau + slack and KeepPriorRegionMatches keeps what the
+  // region's budget allows (baseline voting keeps its own tau).
+  const uint32_t tau = options.effective_hamming_threshold();
+  const uint32_t slack = std::min(query.prior_hamming_slack, options.signature_bits - std::min(tau, options.signature_bits));
+  const bool prior_region = !query.allowed_images.empty() && query.prior_visibility != nullptr &&
+                            slack > 0 && !options.baseline_voting;
   CPFLOC_RETURN_IF_ERROR(MatchAgainstInvertedFile(inverted_file, query.words, query.signatures,
-                                                  options.effective_hamming_threshold(), scratch.matching,
-                                                  result.matches,
+                                                  prior_region ? tau + slack : tau,
+                                                  scratch.matching, result.matches,
                                                   {options.grouped_matching, options.matching_simd,
                                                    options.matching_threads}));
+  uint32_t used_tau = tau;
+  if (prior_region) {
+    used_tau = KeepPriorRegionMatches(*query.prior_visibility, query.allowed_images, tau, slack,
+                                      scratch.prior_region, result.matches);
+  }
+  d.prior_hamming_threshold = used_tau;
   d.num_matches = result.matches.size();
   d.matching_ms = timer.ElapsedMs();
 
   timer.Restart();
-  const GaussianWeight weight(options.gaussian_sigma, options.effective_hamming_threshold());
+  // w(h) up to the threshold used (above tau only for the prior's region).
+  const GaussianWeight weight(options.gaussian_sigma, used_tau);
   FeatureScoringCounts scoring;
   if (options.baseline_voting) {
     d.num_ratio_test_passed = result.matches.size();

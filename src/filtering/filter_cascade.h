@@ -11,6 +11,7 @@
 #include "filtering/cascade_diagnostics.h"
 #include "filtering/cascade_options.h"
 #include "filtering/image_voting.h"
+#include "filtering/prior_region_matching.h"
 #include "filtering/spatial_reconfiguration.h"
 #include "filtering/two_step_selection.h"
 #include "filtering/visibility_selection.h"
@@ -31,10 +32,17 @@ struct CascadeQuery {
   // Beyond the paper (a pose prior): one flag per map image; when non-empty only flagged images
   // are voted for (VoteForImages), hence considered by the visibility stages.
   std::span<const uint8_t> allowed_images;
+  // Beyond the paper (issue 15), with allowed_images: step 2's tau may grow by up to
+  // prior_hamming_slack bits (never beyond B) for points an allowed image sees (the model's
+  // visibility graph), while the region's matches stay within the whole map's count at tau
+  // (filtering/prior_region_matching.h); null or 0 keeps tau everywhere.
+  const VisibilityView* prior_visibility = nullptr;
+  uint32_t prior_hamming_slack = 0;
 };
 
 struct CascadeScratch {
   MatchingScratch matching;
+  PriorRegionMatchingScratch prior_region;
   RatioTestScratch ratio_test;
   VotingScratch voting;
   VisibilityScratch visibility;

@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <optional>
+#include <span>
 
 #include "filtering/feature_scoring.h"
 #include "filtering/filter_cascade.h"
@@ -34,6 +36,7 @@ struct LocalizerScratch {
   std::vector<Eigen::Vector2d> pool2d;             // the visibility pool's correspondences
   std::vector<Eigen::Vector3d> pool3d;
   std::vector<uint32_t> pool_keypoint_ids;
+  std::vector<uint32_t> whole_pool;                // 0 .. |M| - 1 (geometry_filter_whole_pool)
 };
 
 LocalizerScratch& ThreadScratch() {
@@ -71,17 +74,18 @@ StatusOr<CameraModel> CameraWithFocal(const QueryView& query, double focal) {
 }
 
 // Centred (and, with a known camera, undistorted) pixels of the keypoints the pose stages read:
-// those of the QSR selection and of the visibility pool. Undistortion is iterative, and doing
-// it for all keypoints cost ~1 ms of a castle query.
+// those of the QSR selection and of step 10's input. Undistortion is iterative, and doing it for
+// all keypoints cost ~1 ms of a castle query.
 void CentreNeededKeypoints(const QueryView& query, const CascadeResult& cascade,
+                           std::span<const uint32_t> step10_matches,
                            const std::optional<CameraModel>& camera,
                            const std::optional<CameraModel>& request_camera,
                            UnknownFocalPrincipalPoint principal_point, LocalizerScratch& scratch) {
   scratch.centred_keypoints.assign(query.num_features(),
                                    Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN()));
   scratch.needed_keypoints.clear();
-  for (const std::vector<uint32_t>* list : {&cascade.selection, &cascade.visibility_pool}) {
-    for (uint32_t m : *list) scratch.needed_keypoints.push_back(cascade.matches[m].query_index);
+  for (const std::span<const uint32_t> list : {std::span<const uint32_t>(cascade.selection), step10_matches}) {
+    for (uint32_t m : list) scratch.needed_keypoints.push_back(cascade.matches[m].query_index);
   }
   std::sort(scratch.needed_keypoints.begin(), scratch.needed_keypoints.end());
   scratch.needed_keypoints.erase(std::unique(scratch.needed_keypoints.begin(), scratch.needed_keypoints.end()),
@@ -314,7 +318,9 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
 
   // Steps 2-4 once.
   const CascadeQuery cascade_query{scratch.words, scratch.signatures, query.keypoints_xy,
-                                   query.image_width, query.image_height, allowed_images};
+                                   query.image_width, query.image_height, allowed_images,
+                                   allowed_images.empty() ? nullptr : &model_->visibility(),
+                                   options.prior.hamming_slack};
   CascadeResult& cascade = scratch.cascade_result;
   CascadeOptions cascade_options = options.cascade;
   cascade_options.matching_threads = options.intra_query_threads;
@@ -329,7 +335,7 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
   const LocalizationResult after_step_1 = std::move(result);
 
   // Steps 5-8 at `used_alpha`, then steps 9-11 and the refinement.
-  auto from_voting = [&](double used_alpha) -> StatusOr<LocalizationResult> {
+  auto from_voting = [&](double used_alpha, bool retry) -> StatusOr<LocalizationResult> {
     LocalizationResult result = after_step_1;
     CPFLOC_RETURN_IF_ERROR(RunSelectionStages(model_->visibility(), cascade_query, cascade_options,
                                               used_alpha, scratch.cascade, cascade));
@@ -338,15 +344,26 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
 
     // Steps 9-11 and the refinement, each its own function (pipeline/auxiliary_pose.h,
     // geometry_filter.h, final_pose.h); this function only moves data between them.
-    const PoseStageOptions& po = options.pose;
+    PoseStageOptions po = options.pose;
+    if (retry && options.lowered_alpha_auxiliary_ransac_iterations > 0) {
+      po.auxiliary_ransac_iterations = options.lowered_alpha_auxiliary_ransac_iterations;
+    }
     const PointsView& points = model_->points();
     result.pose.focal_known = camera.has_value();
     auto fail = [&](std::string reason) { return Failed(std::move(reason), total.ElapsedMs(), &result); };
 
     // Centred (and, with intrinsics, undistorted) keypoints in pixels of the pose stages' focal,
     // only for the keypoints of the QSR selection and of the visibility pool.
+    // Step 10's input: M^{d(k1)} (the paper) or the whole pool M.
+    std::span<const uint32_t> step10_matches = cascade.visibility_pool;
+    if (po.geometry_filter_whole_pool) {
+      scratch.whole_pool.resize(cascade.matches.size());
+      std::iota(scratch.whole_pool.begin(), scratch.whole_pool.end(), 0u);
+      step10_matches = scratch.whole_pool;
+    }
     step.Restart();
-    CentreNeededKeypoints(query, cascade, camera, request_camera, options.principal_point, scratch);
+    CentreNeededKeypoints(query, cascade, step10_matches, camera, request_camera,
+                          options.principal_point, scratch);
     result.pose.keypoints_ms += step.ElapsedMs();
 
     // Step 9: auxiliary pose on the QSR selection, with the principal focal length.
@@ -413,7 +430,7 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
 
     // Step 10: geometry-wise filter of the visibility pool under the aux pose.
     step.Restart();
-    GatherCorrespondences(cascade, cascade.visibility_pool, points, scratch.centred_keypoints,
+    GatherCorrespondences(cascade, step10_matches, points, scratch.centred_keypoints,
                           &scratch.pool2d, &scratch.pool3d, &scratch.pool_keypoint_ids);
     const GeometryFilterResult filtered =
         FilterByGeometry(aux.cam_from_local, focal, scratch.pool2d, scratch.pool3d, po);
@@ -464,7 +481,7 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
     SetPoseUncertainty(final_pose.uncertainty, &result);
     result.num_inliers = final_pose.inliers.size();
     for (size_t i : final_pose.inliers) {
-      const Match& match = cascade.matches[cascade.visibility_pool[filtered.kept[i]]];
+      const Match& match = cascade.matches[step10_matches[filtered.kept[i]]];
       result.inlier_query_indices.push_back(match.query_index);
       result.inlier_point_ids.push_back(match.point_id);
     }
@@ -473,9 +490,9 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
     return result;
   };
 
-  CPFLOC_ASSIGN_OR_RETURN(LocalizationResult first, from_voting(retry_lowered ? alpha : lowered_alpha));
+  CPFLOC_ASSIGN_OR_RETURN(LocalizationResult first, from_voting(retry_lowered ? alpha : lowered_alpha, false));
   if (first.success || !retry_lowered) return first;
-  CPFLOC_ASSIGN_OR_RETURN(LocalizationResult second, from_voting(lowered_alpha));
+  CPFLOC_ASSIGN_OR_RETURN(LocalizationResult second, from_voting(lowered_alpha, true));
   second.cascade.lowered_alpha_retry = true;
   return second;
 }

@@ -110,6 +110,10 @@ Status PriorOptions::Validate() const {
                                 std::to_string(stream_radius_growth_m_per_s) +
                                 "; must be in [0, 1e5]");
   }
+  if (hamming_slack > 128) {
+    return InvalidArgumentError("prior.hamming_slack is " + std::to_string(hamming_slack) +
+                                "; must be in [0, 128] (bits)");
+  }
   if (stream_max_radius_m < stream_radius_m) {
     return InvalidArgumentError("prior.stream_max_radius_m is " + std::to_string(stream_max_radius_m) +
                                 "; must be >= stream_radius_m = " + std::to_string(stream_radius_m));
@@ -133,6 +137,11 @@ Status LocalizerOptions::Validate() const {
     return InvalidArgumentError("intra_query_threads is " + std::to_string(intra_query_threads) +
                                 "; must be in [1, " + std::to_string(kMaxIntraQueryThreads) + "]");
   }
+  if (lowered_alpha_auxiliary_ransac_iterations > 1'000'000) {
+    return InvalidArgumentError("lowered_alpha_auxiliary_ransac_iterations is " +
+                                std::to_string(lowered_alpha_auxiliary_ransac_iterations) +
+                                "; must be in [0, 1000000] (0: auxiliary_ransac_iterations)");
+  }
   if (max_features < 1) return InvalidArgumentError("max_features is 0; must be >= 1");
   if (max_image_dimension < 1) return InvalidArgumentError("max_image_dimension is 0; must be >= 1");
   return Status::Ok();
@@ -153,6 +162,7 @@ LocalizerOptions LocalizerOptions::PaperPreset() {
   options.pose.pfl_undistort_selection = true;
   options.pose.refine_final_pose = false;
   options.pose.local_optimization = false;
+  options.pose.geometry_filter_whole_pool = false;  // step 10 on M^{d(k1)}
   options.coarse_probes = kPaperCoarseProbes;
   return options;
 }

@@ -52,6 +52,10 @@ struct PoseStageOptions {
   bool deduplicate_hypotheses = true;
   // Step 10: keep pool matches M^{d(k1)} whose reprojection error under the aux pose < theta.
   double geometry_filter_threshold_px = 10.0;  // theta
+  // Deviation: true (ours) filters the whole pool M (every match past the ratio test), not only
+  // M^{d(k1)}: correct matches of points that no top-k1 image sees (short tracks, few keypoints)
+  // come back once the aux pose is known. false is the paper's step 10.
+  bool geometry_filter_whole_pool = true;
   // Step 11: P3P RANSAC with focal f on the geometry-filtered matches.
   uint32_t final_ransac_iterations = 1000;
   double final_inlier_threshold_px = 4.0;
@@ -112,6 +116,12 @@ struct PriorOptions {
   double stream_radius_m = 20.0;
   double stream_radius_growth_m_per_s = 10.0;
   double stream_max_radius_m = 500.0;
+  // Step 2 inside the prior's region: tau may grow by up to this many bits for points a kept
+  // image sees, while the region's matches stay within the whole map's count at tau
+  // (filtering/prior_region_matching.h). Off by default: matching then runs at tau + slack over
+  // the whole inverted file, which at city scale emits ~50x the matches (docs/BENCHMARKS.md
+  // "Pose priors": Dubrovnik-size matching 3.3 -> 61 ms at 8 bits); 0 = the global search's tau.
+  uint32_t hamming_slack = 0;
 
   Status Validate() const;
   bool operator==(const PriorOptions&) const = default;
@@ -132,6 +142,11 @@ struct LocalizerOptions {
   // matches reached alpha, again at the lowered alpha (the query's steps 1-4 are not repeated);
   // false, at the lowered alpha from the start. CascadeDiagnostics::lowered_alpha_retry.
   bool lower_alpha_on_failure_only = true;
+  // Beyond the paper: the aux RANSAC's iteration cap (step 9) in that lowered-alpha retry; 0 keeps
+  // pose.auxiliary_ransac_iterations. The retry's selection holds fewer correct matches (P4Pf
+  // draws an all-inlier sample with probability w^4: 0.2 % at w = 21 %), and early stopping
+  // (ransac_confidence) still ends a clean selection after a handful of samples.
+  uint32_t lowered_alpha_auxiliary_ransac_iterations = 10000;
   // Speed only (same result): threads one query's quantization, embedding and matching are split
   // over (descriptors in contiguous chunks), for latency when cores are idle; 1 = the calling
   // thread only. The server raises it per request when its queue is empty (docs/SERVER.md).

@@ -46,6 +46,7 @@ const std::map<std::string, Entry, std::less<>>& Table() {
     CPFLOC_OPTION(t, "gaussian_sigma", cascade.gaussian_sigma, "sigma of w(h) (step 4, default B/4)");
     CPFLOC_OPTION(t, "confidence_threshold", cascade.confidence_threshold, "alpha: FC / VFC threshold (steps 4, 7)");
     CPFLOC_OPTION(t, "min_votes", cascade.min_votes, "images with fewer votes dropped (step 5)");
+    CPFLOC_OPTION(t, "prior_hamming_slack", prior.hamming_slack, "beyond the paper, with a pose prior: step 2's tau may grow by this many bits inside the prior's region, within the whole map's match count at tau (0 = off, the default)");
     CPFLOC_OPTION(t, "top_k", cascade.top_k, "k: images forming VC (step 6)");
     CPFLOC_OPTION(t, "top_k1", cascade.top_k1, "k1: images forming the pool (step 6)");
     CPFLOC_OPTION(t, "qsr_budget", cascade.qsr_budget, "N: QSR selection size (step 8)");
@@ -68,6 +69,7 @@ const std::map<std::string, Entry, std::less<>>& Table() {
     CPFLOC_OPTION(t, "pfl_min_iterations", pose.pfl_min_iterations, "aux RANSAC minimum iterations with PFL");
     CPFLOC_OPTION(t, "principal_focal_length", pose.principal_focal_length, "false: ablation without PFL");
     CPFLOC_OPTION(t, "geometry_filter_threshold_px", pose.geometry_filter_threshold_px, "theta (step 10)");
+    CPFLOC_OPTION(t, "geometry_filter_whole_pool", pose.geometry_filter_whole_pool, "deviation: 1 = step 10 filters the whole pool M (ours), 0 = only M^{d(k1)} (the paper)");
     CPFLOC_OPTION(t, "final_ransac_iterations", pose.final_ransac_iterations, "final RANSAC iterations (step 11)");
     CPFLOC_OPTION(t, "final_inlier_threshold_px", pose.final_inlier_threshold_px, "final inlier threshold (step 11)");
     CPFLOC_OPTION(t, "min_inliers", pose.min_inliers, "localized if inliers >= this (step 11)");
@@ -90,6 +92,7 @@ const std::map<std::string, Entry, std::less<>>& Table() {
     CPFLOC_OPTION(t, "max_focal_px", pose.max_focal_px, "unknown focal: P4Pf focal range, px (0: max_focal_factor)");
     CPFLOC_OPTION(t, "intra_query_threads", intra_query_threads, "speed only: threads for one query's quantization, embedding and matching (same result)");
     CPFLOC_OPTION(t, "lower_alpha_on_failure_only", lower_alpha_on_failure_only, "beyond the paper, with min_feature_confident: 1 = the lowered alpha only after the paper's alpha failed, 0 = from the start (steps 5-11)");
+    CPFLOC_OPTION(t, "lowered_alpha_auxiliary_ransac_iterations", lowered_alpha_auxiliary_ransac_iterations, "beyond the paper: aux RANSAC iteration cap (step 9) in the lowered-alpha retry (0 = auxiliary_ransac_iterations)");
     CPFLOC_OPTION(t, "quantizer_search", quantizer_search, "speed only: step 1's re-ranking at 1/128 precision, 0 = query by query (before), 1 = the words' row selection in one AVX-512 call, 2 = second int8 pass over every panel, no bound (same words)");
     CPFLOC_OPTION(t, "coarse_probes", coarse_probes, "deviation: coarse cells searched per query descriptor (step 1; 2 ours, 4 = the map's, the paper)");
     CPFLOC_OPTION(t, "prior_fallback_to_global", prior.fallback_to_global, "beyond the paper: a failed prior-restricted attempt is retried as the global search (issue 15)");

@@ -36,6 +36,7 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
                  {"feature_confident_FC", c.num_feature_confident},
                  {"effective_alpha", c.effective_confidence_threshold},
                  {"lowered_alpha_retry", c.lowered_alpha_retry},
+                 {"prior_hamming_threshold", c.prior_hamming_threshold},
                  {"images_voted", c.num_images_voted},
                  {"images_ranked", c.num_images_ranked},
                  {"top_k_skipped", c.num_top_k_skipped},

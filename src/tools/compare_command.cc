@@ -241,6 +241,8 @@ std::vector<OptionVariant> PaperDeviationVariants() {
       {"paper preset", "paper", "paper", {}},
       {"paper ratio test (no +1)", "paper_ratio_test", "", {"ratio_test_offset=false"}},
       {"fixed alpha (paper's)", "fixed_alpha", "", {"min_feature_confident=0"}},
+      {"step 10 on M^d(k1) (paper's)", "step10_visibility_pool", "", {"geometry_filter_whole_pool=false"}},
+      {"retry aux cap 1000", "retry_aux_cap_1000", "", {"lowered_alpha_auxiliary_ransac_iterations=0"}},
       {"no early stopping", "no_early_stopping", "", {"ransac_confidence=1"}},
       {"most inliers, not MSAC", "most_inliers", "", {"msac_scoring=false"}},
       {"no de-duplication", "no_deduplication", "", {"deduplicate_hypotheses=false"}},

@@ -130,7 +130,7 @@ StatusOr<std::vector<Setting>> LoadSettings(const MethodsCommandOptions& o) {
 
 // Stage analysis of one CPF method over a query set (its localization results given).
 StatusOr<StageSummary> AnalyzeStages(StageAnalyzer& analyzer, const QuerySet& set,
-                                     const MethodOutcome& outcome) {
+                                     const MethodOutcome& outcome, size_t min_inliers) {
   std::map<std::string, const colmap::NamedPose*> references;
   for (const auto& pose : set.references) references[pose.name] = &pose;
   std::vector<StageAnalysis> analyses;
@@ -144,7 +144,7 @@ StatusOr<StageSummary> AnalyzeStages(StageAnalyzer& analyzer, const QuerySet& se
                                              it->second->cam_from_world_translation, outcome.results[i]));
     analyses.push_back(analysis);
   }
-  return SummarizeStages(analyses);
+  return SummarizeStages(analyses, min_inliers);
 }
 
 Status RunMethodsSweep(const MethodsCommandOptions& o) {
@@ -199,7 +199,8 @@ Status RunMethodsSweep(const MethodsCommandOptions& o) {
     for (size_t m = 0; m < outcomes.size(); ++m) {
       std::optional<StageSummary> stages;
       if (analyzers[m] != nullptr) {
-        CPFLOC_ASSIGN_OR_RETURN(stages, AnalyzeStages(*analyzers[m], setting.set, outcomes[m]));
+        CPFLOC_ASSIGN_OR_RETURN(stages, AnalyzeStages(*analyzers[m], setting.set, outcomes[m],
+                                                      methods[m]->options().pose.min_inliers));
       }
       records.push_back(MakeCurveRecord(label, outcomes[m], stages));
       reports_by_focal[records.back().focal].push_back(outcomes[m].report);

@@ -39,6 +39,7 @@ TEST(CurveRecordTest, JsonRoundTripKeepsEveryField) {
   stages.median_total = {5000, 100};
   stages.median_correct = {900, 60};
   stages.median_keypoints_with_correct_match = 850;
+  stages.num_queries_matchable = 16;
   r.stages = stages;
   auto back = CurveRecordFromJson(nlohmann::json::parse(CurveRecordToJson(r).dump()));
   ASSERT_TRUE(back.ok()) << back.status().ToString();
@@ -54,6 +55,7 @@ TEST(CurveRecordTest, JsonRoundTripKeepsEveryField) {
   ASSERT_TRUE(back->stages.has_value());
   EXPECT_EQ(back->stages->stage_names, stages.stage_names);  // pipeline order kept
   EXPECT_EQ(back->stages->median_correct, stages.median_correct);
+  EXPECT_EQ(back->stages->num_queries_matchable, 16);
   EXPECT_DOUBLE_EQ(back->localized_share(), 0.85);
 }
 

@@ -208,8 +208,11 @@ TEST_F(MethodRunnerTest, StageAnalysisAgreesWithTheLocalizerDiagnostics) {
       }
       analyses.push_back(*a);
     }
-    const StageSummary summary = SummarizeStages(analyses);
+    const StageSummary summary = SummarizeStages(analyses, 12);
     ASSERT_EQ(summary.stage_names.size(), 8u);
+    // Every query of the easy scene has far more than 12 keypoints with a correct match.
+    EXPECT_EQ(summary.num_queries_matchable, static_cast<int>(analyses.size()));
+    EXPECT_EQ(SummarizeStages(analyses, 1000000).num_queries_matchable, 0);
     EXPECT_EQ(summary.stage_names.front(), "matches");
     EXPECT_EQ(summary.stage_names.back(), "final_inliers");
   }
@@ -254,6 +257,35 @@ TEST_F(MethodRunnerTest, CoarseProbesVariantGetsItsOwnLocalizer) {
     differ += (*outcomes)[0].results[i].cascade.num_matches != (*outcomes)[1].results[i].cascade.num_matches;
   }
   EXPECT_GT(differ, 0u);
+}
+
+// Step 10 on the whole pool M (ours) against the paper's M^{d(k1)}: with k1 = 4 of the scene's
+// 30 images the visibility pool leaves matches out; the aux pose is the same, so the whole pool
+// keeps a superset under it (and no query that localized with the paper's pool is lost).
+TEST_F(MethodRunnerTest, WholePoolStepTenKeepsASupersetOfTheVisibilityPoolsMatches) {
+  auto whole = MethodLocalizer::Create({"whole", MethodEngine::kCpf, "dubrovnik", {"top_k=4", "top_k1=4"}},
+                                       FocalMode::kKnown, scene_->model, nullptr);
+  auto paper = MethodLocalizer::Create(
+      {"paper_step10", MethodEngine::kCpf, "dubrovnik", {"top_k=4", "top_k1=4", "geometry_filter_whole_pool=0"}},
+      FocalMode::kKnown, scene_->model, nullptr);
+  ASSERT_TRUE(whole.ok() && paper.ok());
+  ASSERT_TRUE((*whole)->options().pose.geometry_filter_whole_pool);
+  ASSERT_FALSE((*paper)->options().pose.geometry_filter_whole_pool);
+  auto outcomes = RunMethods({whole->get(), paper->get()}, scene_->queries);
+  ASSERT_TRUE(outcomes.ok()) << outcomes.status().ToString();
+  size_t more = 0;
+  for (size_t i = 0; i < scene_->queries.queries.size(); ++i) {
+    const LocalizationResult& w = (*outcomes)[0].results[i];
+    const LocalizationResult& p = (*outcomes)[1].results[i];
+    SCOPED_TRACE(scene_->queries.entries[i].name);
+    ASSERT_LT(p.cascade.num_visibility_pool, p.cascade.num_pool);  // k1 = 4 leaves matches out
+    EXPECT_EQ(w.pose.auxiliary_inliers, p.pose.auxiliary_inliers);
+    EXPECT_GE(w.pose.num_geometry_filtered, p.pose.num_geometry_filtered);
+    EXPECT_LE(p.pose.num_geometry_filtered, p.cascade.num_visibility_pool);
+    more += w.pose.num_geometry_filtered > p.pose.num_geometry_filtered;
+  }
+  EXPECT_GT(more, 0u);
+  EXPECT_GE((*outcomes)[0].report.num_localized, (*outcomes)[1].report.num_localized);
 }
 
 TEST_F(MethodRunnerTest, FullDescriptorsNeedTheBaselineModel) {

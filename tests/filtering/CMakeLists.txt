@@ -7,4 +7,5 @@ cpfloc_add_test(filtering_tests
     two_step_selection_test.cc
     spatial_reconfiguration_test.cc
     filter_cascade_test.cc
+    prior_region_matching_test.cc
   LIBS cpfloc_filtering)

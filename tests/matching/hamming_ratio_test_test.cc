@@ -5,16 +5,12 @@
 #include <cmath>
 #include <vector>
 
+#include "matching/view_fixtures.h"
+
 namespace cpfloc {
 namespace {
 
-Match M(uint32_t q, uint32_t p, uint32_t h) {
-  Match m;
-  m.query_index = q;
-  m.point_id = p;
-  m.hamming_distance = h;
-  return m;
-}
+constexpr auto M = testing::MatchAt;
 
 TEST(BilateralHammingRatioTest, HandComputedWithExactMatchesAndShiftedDistances) {
   // Shifted distances h~ = h + 1.

@@ -6,6 +6,7 @@
 #include <utility>
 #include <vector>
 
+#include "matching/match.h"
 #include "model/views.h"
 
 namespace cpfloc::testing {
@@ -76,6 +77,15 @@ struct VisibilityFixture {
   VisibilityFixture(const VisibilityFixture&) = delete;
   VisibilityFixture& operator=(const VisibilityFixture&) = delete;
 };
+
+// A step-2 match of query descriptor `query` to point `point` at Hamming distance `h`.
+inline Match MatchAt(uint32_t query, uint32_t point, uint32_t h) {
+  Match m;
+  m.query_index = query;
+  m.point_id = point;
+  m.hamming_distance = h;
+  return m;
+}
 
 // A signature whose lowest `h` bits are set: its distance to 0 is h.
 inline uint64_t LowBits(uint32_t h) { return h >= 64 ? ~0ull : ((1ull << h) - 1); }

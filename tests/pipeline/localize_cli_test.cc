@@ -163,7 +163,7 @@ TEST_F(LocalizeCliTest, PaperPresetAndItsSwitchesByName) {
                        " --param msac_scoring=1 --param deduplicate_hypotheses=1"
                        " --param pfl_lower_median=0 --param refine_final_pose=1"
                        " --param coarse_probes=2 --param pfl_one_hypothesis_per_sample=0"
-                       " --param pfl_undistort_selection=0",
+                       " --param pfl_undistort_selection=0 --param geometry_filter_whole_pool=1",
                        &defaults);
 }
 

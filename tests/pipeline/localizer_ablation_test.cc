@@ -98,6 +98,22 @@ const Ablation kAblations[] = {
        return !ref.pose.pfl_hypothesis_focals.empty() && sw.pose.pfl_hypothesis_focals.empty();
      },
      /*inert_with_known_focal=*/true},
+    {"step 10 on the visibility pool M^{d(k1)} (the paper's)",
+     nullptr,
+     [](LocalizerOptions& o) { o.pose.geometry_filter_whole_pool = false; },
+     [](const LocalizationResult& ref, const LocalizationResult& sw, FocalMode) {
+       // Step 9 is the same; step 10 filters a subset of the whole pool under the same aux pose.
+       EXPECT_EQ(sw.pose.auxiliary_inliers, ref.pose.auxiliary_inliers);
+       EXPECT_EQ(sw.pose.principal_focal_length, ref.pose.principal_focal_length);
+       EXPECT_LE(sw.pose.num_geometry_filtered, ref.pose.num_geometry_filtered);
+       EXPECT_LE(sw.pose.num_geometry_filtered, sw.cascade.num_visibility_pool);
+       EXPECT_LE(ref.pose.num_geometry_filtered, ref.cascade.num_pool);
+       // Castle's 24 map images are all within k1 = 100: the visibility pool is the whole pool
+       // (the change is tested where it acts, MethodRunnerTest.WholePoolStepTen...).
+       EXPECT_EQ(ref.cascade.num_visibility_pool, ref.cascade.num_pool);
+       return sw.pose.num_geometry_filtered < ref.pose.num_geometry_filtered;
+     },
+     /*inert_with_known_focal=*/true, /*inert=*/true},
     {"without refinement",
      nullptr,
      [](LocalizerOptions& o) { o.pose.refine_final_pose = false; },
@@ -308,6 +324,40 @@ TEST_F(CastleTest, LowersAlphaOnlyAfterAFailedPassAtAlpha) {
                 std::min<size_t>(3000, failed[i].cascade.num_pool));
     }
   }
+}
+
+// lowered_alpha_auxiliary_ransac_iterations caps step 9 of the retry only; with fixed iteration
+// counts (ransac_confidence = 1) each pass draws exactly its cap.
+TEST_F(CastleTest, LoweredAlphaRetryHasItsOwnAuxiliaryIterationCap) {
+  for (const FocalMode mode : {FocalMode::kKnown, FocalMode::kUnknown}) {
+    LocalizerOptions options = localizer_->options();
+    options.focal_mode = mode;
+    options.cascade.min_feature_confident = 3000;
+    options.pose.ransac_confidence = 1.0;
+    options.pose.auxiliary_ransac_iterations = 200;
+    options.lowered_alpha_auxiliary_ransac_iterations = 700;
+    ASSERT_TRUE(options.Validate().ok());
+    const Results localized = LocalizeAll(*localizer_, queries_, options);
+    options.pose.min_inliers = 1000000;  // no pass can localize: the answer is the retry's
+    const Results retried = LocalizeAll(*localizer_, queries_, options);
+    options.lowered_alpha_auxiliary_ransac_iterations = 0;  // the first pass's cap
+    const Results same_cap = LocalizeAll(*localizer_, queries_, options);
+    for (size_t i = 0; i < queries_.size(); ++i) {
+      SCOPED_TRACE(queries_[i].entry.name);
+      ASSERT_FALSE(localized[i].cascade.lowered_alpha_retry);
+      EXPECT_EQ(localized[i].pose.auxiliary_iterations, 200u);
+      ASSERT_TRUE(retried[i].cascade.lowered_alpha_retry);
+      EXPECT_EQ(retried[i].pose.auxiliary_iterations, 700u);
+      ASSERT_TRUE(same_cap[i].cascade.lowered_alpha_retry);
+      EXPECT_EQ(same_cap[i].pose.auxiliary_iterations, 200u);
+    }
+  }
+  LocalizerOptions options;
+  options.lowered_alpha_auxiliary_ransac_iterations = 1'000'001;
+  const Status status = options.Validate();
+  EXPECT_FALSE(status.ok());
+  EXPECT_NE(status.message().find("lowered_alpha_auxiliary_ransac_iterations is 1000001"),
+            std::string::npos);
 }
 
 std::string AblationName(const ::testing::TestParamInfo<Ablation>& info) {

@@ -58,7 +58,9 @@ void ExpectConsistentCounts(const std::string& name, const LocalizationResult& r
     EXPECT_LT(r.inlier_point_ids[i], model.num_points());
   }
   EXPECT_GE(p.auxiliary_iterations, 1u);
-  EXPECT_LE(p.auxiliary_iterations, options.pose.auxiliary_ransac_iterations);
+  EXPECT_LE(p.auxiliary_iterations, c.lowered_alpha_retry && options.lowered_alpha_auxiliary_ransac_iterations > 0
+                                        ? options.lowered_alpha_auxiliary_ransac_iterations
+                                        : options.pose.auxiliary_ransac_iterations);
   EXPECT_GE(p.final_iterations, 1u);
   EXPECT_LE(p.final_iterations, options.pose.final_ransac_iterations);
   if (!p.focal_known && options.pose.principal_focal_length) {

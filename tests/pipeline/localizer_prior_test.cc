@@ -56,6 +56,46 @@ TEST_F(CastleTest, PriorAtTheReferenceCentreGivesTheSamePoses) {
   ExpectSamePosesWithPriorAtReference(*localizer_, queries_, references_);
 }
 
+// With prior.hamming_slack, step 2's tau widens inside the prior's region as far as the region's
+// matches stay within the map's count at tau: every match at tau is kept, the extra ones are of
+// region points. The default (0) is the global search's matching.
+TEST_F(CastleTest, PriorWidensTheHammingThresholdWithinTheMapsBudget) {
+  ASSERT_EQ(localizer_->options().prior.hamming_slack, 0u);
+  LocalizerOptions slack = localizer_->options();
+  slack.prior.hamming_slack = 8;
+  ASSERT_TRUE(slack.Validate().ok());
+  size_t widened = 0;
+  for (const NamedQuery& named : queries_) {
+    SCOPED_TRACE(named.entry.name);
+    const auto global = localizer_->Localize(named.query.view(), slack);
+    ASSERT_TRUE(global.ok() && global->success);
+    EXPECT_EQ(global->cascade.prior_hamming_threshold, 19u);  // no prior: tau
+    NamedQuery q = named;
+    q.query.prior = PriorAt(Centre(references_.at(q.entry.name)), 20.0);
+    const auto prior = localizer_->Localize(q.query.view(), slack);
+    ASSERT_TRUE(prior.ok() && prior->success && prior->prior.used);
+    ASSERT_GT(prior->prior.images_kept, 0u);
+    EXPECT_GE(prior->cascade.prior_hamming_threshold, 19u);
+    EXPECT_LE(prior->cascade.prior_hamming_threshold, 27u);
+    EXPECT_GE(prior->cascade.num_matches, global->cascade.num_matches);
+    // The region's extra matches never exceed the map's matches at tau.
+    EXPECT_LE(prior->cascade.num_matches, 2 * global->cascade.num_matches);
+    widened += prior->cascade.prior_hamming_threshold > 19;
+    // The camera is where it was without the wider tau (within the prior tests' 1 cm).
+    EXPECT_LT((prior->camera_center - global->camera_center).norm(), 0.01);
+
+    const auto same_tau = localizer_->Localize(q.query.view());  // the default, slack 0
+    ASSERT_TRUE(same_tau.ok() && same_tau->success);
+    EXPECT_EQ(same_tau->cascade.prior_hamming_threshold, 19u);
+    EXPECT_EQ(same_tau->cascade.num_matches, global->cascade.num_matches);
+  }
+  EXPECT_GT(widened, 0u) << "the prior (8 of castle's 24 images) never widened tau";
+  slack.prior.hamming_slack = 129;
+  const Status bad = slack.Validate();
+  EXPECT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("prior.hamming_slack is 129"), std::string::npos) << bad.ToString();
+}
+
 TEST(SouthBuildingPriorTest, PriorAtTheReferenceCentreGivesTheSamePoses) {
   CPFLOC_REQUIRE_DATASET(dir, kSouthBuildingDataset);
   const MapModel* map = GetMapModel("south_building", {dir});

@@ -420,6 +420,8 @@ TEST_F(ServerTest, PriorsAreReportedAndTheStreamCarriesTheLastPose) {
   EXPECT_GT(near.diagnostics().prior_images_kept(), 0u);
   EXPECT_FALSE(near.diagnostics().prior_from_stream());
   EXPECT_EQ(near.diagnostics().prior_radius_m(), 20);
+  EXPECT_EQ(global.diagnostics().prior_hamming_threshold(), 19u);  // tau
+  EXPECT_GE(near.diagnostics().prior_hamming_threshold(), 19u);    // tau, or wider in the region
 
   with_prior.mutable_prior()->mutable_position()->set_x(global.camera_center().x() + 1e6);
   v1::LocalizeResponse off;

@@ -1,0 +1,65 @@
+// KeepPriorRegionMatches: the wider tau applies to the prior region's points only, and only as far
+// as the region's matches stay within the whole map's count at tau.
+#include "filtering/prior_region_matching.h"
+
+#include <gtest/gtest.h>
+
+#include "matching/view_fixtures.h"
+
+namespace cpfloc {
+namespace {
+
+constexpr auto At = testing::MatchAt;
+
+// Points 0-3 are seen by image 0 (inside the prior), points 4-7 by image 1 (outside); point 8 by
+// both.
+testing::VisibilityFixture Scene() {
+  return testing::VisibilityFixture({{0}, {0}, {0}, {0}, {1}, {1}, {1}, {1}, {1, 0}}, 2);
+}
+
+TEST(PriorRegionMatchingTest, WidensInsideTheRegionWithinTheMapsBudgetAtTau) {
+  const auto visibility = Scene();
+  const std::vector<uint8_t> allowed = {1, 0};
+  // At tau = 10 the map has 4 matches (budget 4); the region holds 1 of them (point 0).
+  std::vector<Match> matches = {At(0, 0, 5),  At(1, 4, 6),  At(2, 5, 9),  At(3, 6, 10),
+                                At(4, 1, 11), At(5, 8, 12), At(6, 7, 12), At(7, 2, 13),
+                                At(8, 3, 14)};
+  PriorRegionMatchingScratch scratch;
+  const uint32_t tau = KeepPriorRegionMatches(visibility.view, allowed, 10, 8, scratch, matches);
+  // Region counts: 1 at <= 10, +1 at 11 (point 1), +1 at 12 (point 8, seen by image 0 too), +1 at
+  // 13 (point 2) = 4 = the budget; 14 would make 5.
+  EXPECT_EQ(tau, 13u);
+  ASSERT_EQ(matches.size(), 7u);
+  for (const Match& m : matches) {
+    EXPECT_TRUE(m.hamming_distance <= 10 || m.point_id == 1 || m.point_id == 8 || m.point_id == 2)
+        << "point " << m.point_id << " at h " << m.hamming_distance;
+    EXPECT_NE(m.point_id, 7u);  // outside the region at h 12 > tau
+    EXPECT_NE(m.point_id, 3u);  // inside, but beyond the budget
+  }
+  // The order of the kept matches is the input's.
+  EXPECT_EQ(matches.front().point_id, 0u);
+  EXPECT_EQ(matches.back().point_id, 2u);
+}
+
+TEST(PriorRegionMatchingTest, SlackCapsTheWideningAndZeroSlackKeepsTau) {
+  const auto visibility = Scene();
+  const std::vector<uint8_t> allowed = {1, 0};
+  const std::vector<Match> input = {At(0, 4, 1), At(1, 5, 2), At(2, 6, 3), At(3, 7, 4),
+                                    At(4, 0, 6), At(5, 1, 7), At(6, 2, 9)};
+  PriorRegionMatchingScratch scratch;
+  std::vector<Match> matches = input;
+  // Budget 4 at tau = 4, the region has none there: slack 3 allows up to 7 (points 0 and 1).
+  EXPECT_EQ(KeepPriorRegionMatches(visibility.view, allowed, 4, 3, scratch, matches), 7u);
+  EXPECT_EQ(matches.size(), 6u);
+  matches = input;
+  EXPECT_EQ(KeepPriorRegionMatches(visibility.view, allowed, 4, 0, scratch, matches), 4u);
+  EXPECT_EQ(matches.size(), 4u);
+  // No allowed image: nothing is in the region, tau stays and the wider matches go.
+  matches = input;
+  EXPECT_EQ(KeepPriorRegionMatches(visibility.view, std::vector<uint8_t>{0, 0}, 4, 3, scratch, matches),
+            7u);  // widening is free when the region is empty ...
+  EXPECT_EQ(matches.size(), 4u);  // ... and keeps nothing beyond tau
+}
+
+}  // namespace
+}  // namespace cpfloc
