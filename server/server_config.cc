@@ -163,8 +163,8 @@ Status ParseNode(const YAML::Node& root, ServerConfig* config) {
   }
   if (const YAML::Node localizer = root["localizer"]) {
     CPFLOC_RETURN_IF_ERROR(CheckKeys(localizer, "localizer",
-                                     {"preset", "verify_checksums", "prior_fallback", "prior_hamming_slack", "stream_radius_m",
-                                      "stream_radius_growth_m_per_s", "stream_max_radius_m"}));
+                                     {"preset", "verify_checksums", "prior_fallback", "prior_hamming_slack",
+                                      "stream_radius_m", "stream_radius_growth_m_per_s", "stream_max_radius_m"}));
     CPFLOC_RETURN_IF_ERROR(Read(localizer, "preset", &config->localizer_preset));
     CPFLOC_RETURN_IF_ERROR(Read(localizer, "prior_fallback", &config->prior.fallback_to_global));
     CPFLOC_RETURN_IF_ERROR(Read(localizer, "prior_hamming_slack", &config->prior.hamming_slack));

@@ -13,7 +13,7 @@ struct CascadeDiagnostics {
   size_t num_query_descriptors = 0;
   size_t num_zero_descriptors = 0;      // all-zero rows, left out of matching
   size_t num_matches = 0;               // step 2: h <= tau
-  // Step 2's tau inside a pose prior's region (CascadeOptions::prior_hamming_slack); tau without one.
+  // Step 2's tau inside a pose prior's region (CascadeQuery::prior_hamming_slack); tau without one.
   uint32_t prior_hamming_threshold = 0;
   size_t num_ratio_test_passed = 0;     // step 3: t >= phi (all, in baseline voting)
   size_t num_pool = 0;                  // step 4: |M|

@@ -31,7 +31,8 @@ Status RunMatchingStages(const InvertedFileView& inverted_file, const CascadeQue
   // With a pose prior, matching reaches tau + slack and KeepPriorRegionMatches keeps what the
   // region's budget allows (baseline voting keeps its own tau).
   const uint32_t tau = options.effective_hamming_threshold();
-  const uint32_t slack = std::min(query.prior_hamming_slack, options.signature_bits - std::min(tau, options.signature_bits));
+  const uint32_t slack =
+      std::min(query.prior_hamming_slack, options.signature_bits - std::min(tau, options.signature_bits));
   const bool prior_region = !query.allowed_images.empty() && query.prior_visibility != nullptr &&
                             slack > 0 && !options.baseline_voting;
   CPFLOC_RETURN_IF_ERROR(MatchAgainstInvertedFile(inverted_file, query.words, query.signatures,

@@ -33,7 +33,7 @@ struct LocalizerScratch {
   std::vector<Eigen::Vector2d> points2d;           // a stage's correspondences
   std::vector<Eigen::Vector3d> points3d;
   std::vector<uint32_t> keypoint_ids;              // their query keypoints
-  std::vector<Eigen::Vector2d> pool2d;             // the visibility pool's correspondences
+  std::vector<Eigen::Vector2d> pool2d;             // step 10 input's correspondences
   std::vector<Eigen::Vector3d> pool3d;
   std::vector<uint32_t> pool_keypoint_ids;
   std::vector<uint32_t> whole_pool;                // 0 .. |M| - 1 (geometry_filter_whole_pool)
@@ -352,8 +352,6 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
     result.pose.focal_known = camera.has_value();
     auto fail = [&](std::string reason) { return Failed(std::move(reason), total.ElapsedMs(), &result); };
 
-    // Centred (and, with intrinsics, undistorted) keypoints in pixels of the pose stages' focal,
-    // only for the keypoints of the QSR selection and of the visibility pool.
     // Step 10's input: M^{d(k1)} (the paper) or the whole pool M.
     std::span<const uint32_t> step10_matches = cascade.visibility_pool;
     if (po.geometry_filter_whole_pool) {
@@ -361,6 +359,8 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
       std::iota(scratch.whole_pool.begin(), scratch.whole_pool.end(), 0u);
       step10_matches = scratch.whole_pool;
     }
+    // Centred (and, with intrinsics, undistorted) keypoints in pixels of the pose stages' focal,
+    // only for the keypoints of the QSR selection and of step 10's input.
     step.Restart();
     CentreNeededKeypoints(query, cascade, step10_matches, camera, request_camera,
                           options.principal_point, scratch);
@@ -428,7 +428,7 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
       result.pose.keypoints_ms += step.ElapsedMs();
     }
 
-    // Step 10: geometry-wise filter of the visibility pool under the aux pose.
+    // Step 10: geometry-wise filter of its input under the aux pose.
     step.Restart();
     GatherCorrespondences(cascade, step10_matches, points, scratch.centred_keypoints,
                           &scratch.pool2d, &scratch.pool3d, &scratch.pool_keypoint_ids);

@@ -24,7 +24,7 @@ retain_freed_memory_mb: 0
 tls: {cert_file: /etc/c.pem, key_file: /etc/k.pem, client_ca_file: /etc/ca.pem}
 listener_stall_seconds: 4
 limits: {max_features_per_request: 900, max_image_dimension: 4000, max_message_bytes: 2000000, max_connections: 77}
-localizer: {preset: aachen, verify_checksums: false}
+localizer: {preset: aachen, verify_checksums: false, prior_hamming_slack: 8}
 models:
   list:
     - {name: a, path: /m/a.cpfm}
@@ -45,6 +45,7 @@ models:
   EXPECT_DOUBLE_EQ(config->listener_stall_seconds, 4.0);
   EXPECT_EQ(config->localizer_preset, "aachen");
   EXPECT_FALSE(config->verify_checksums);
+  EXPECT_EQ(config->prior.hamming_slack, 8u);
   ASSERT_EQ(config->models.size(), 2u);
   EXPECT_EQ(config->models[0].version, "1");
   EXPECT_EQ(config->models[1].version, "7");
@@ -90,6 +91,11 @@ TEST(ServerConfig, ErrorsNameTheKey) {
   auto twice = ParseServerConfig("models: {list: [{name: a, path: x}, {name: a, path: y}]}\n", "c.yaml");
   ASSERT_FALSE(twice.ok());
   EXPECT_NE(twice.status().message().find("twice"), std::string::npos);
+  auto slack = ParseServerConfig("localizer: {prior_hamming_slack: 200}\n", "c.yaml");
+  ASSERT_FALSE(slack.ok());
+  EXPECT_NE(slack.status().message().find("prior.hamming_slack is 200"), std::string::npos)
+      << slack.status().message();
+  EXPECT_EQ(ParseServerConfig("listen: a:1\n", "c.yaml")->prior.hamming_slack, 0u);  // off by default
   auto preset = ParseServerConfig("localizer: {preset: nowhere}\n", "c.yaml");
   EXPECT_FALSE(preset.ok());
   EXPECT_FALSE(ParseServerConfig("workers: [1, 2]\n", "c.yaml").ok());
