@@ -11,10 +11,11 @@
 #   south_building (real, 32 queries): keeping a share of the keypoints, adding keypoints with real
 #     castle descriptors (to the full query, and to one that kept 6 % of its keypoints).
 # Then `cpfloc curves`: one PNG per knob, curves.md (tables), curves.tsv, in $out/curves.
-# Not run in CI. Running time at these sizes on the shared 2-core machine under nice -n 10
-# (load 2-8): about 1 h 50 min, 1 h 42 min of it synthetic (6,097 s; a scene knob value takes
-# 1-4 min), south_building 8 min (481 s) — docs/BENCHMARKS.md "Breaking-point curves". Disk:
-# one 260 MB scene at a time.
+# Not run in CI. Running time at these sizes on the shared 2-core machine: 55 min (3,319 s, the
+# 10 methods of today's file, load 2-4, 2026-12-24; a scene knob value takes about 1 min,
+# south_building 6 min); the first run, 7 methods under load 2-8, took 1 h 50 min —
+# docs/BENCHMARKS.md "Breaking-point curves". Disk: one 260 MB scene at a time. The figures are
+# reduced with pngquant when it is installed (apt-get install pngquant).
 # Usage: bash scripts/hard_benchmarks.sh [all|synth|south|report] [KNOB ...]  (or focal|crops|before_after)
 #   KNOB ...: run only these knobs (e.g. repeated_prototype_noise); their records replace the
 #   knob's old ones in $out/records_*.jsonl, the other knobs' records are kept.
