@@ -18,8 +18,8 @@
 # Environment: CPFLOC_BUILD_DIR (build), CPFLOC_DATASETS (../shared/datasets),
 #   CPFLOC_SCALE_DIR (out/scale), CPFLOC_SCALE_REPEATS (3), CPFLOC_SCALE_KEEP=1 keeps the
 #   synthetic scenes and the two largest models (deleted after each series by default).
-# Cost on the 2-core machine of docs/BENCHMARKS.md (measured on a busy day, load 7-14): 42-50 min
-# per series, most of it the 3 M-point synthesis (13-18 min) and the 5 M-point build (11 min),
+# Cost on the 2-core machine of docs/BENCHMARKS.md: 7 min per series on a quiet day (load ~1.3,
+# 2026-12-25); 42-50 min on a busy one (load 7-14), most of it the 3 M-point synthesis (13-18 min) and the 5 M-point build (11 min),
 # both under `nice`; peak disk ~5.1 GB per series (synthetic scenes 0.19 + 1.7 + 2.8 GB in binary
 # COLMAP without outlier keypoints, models 0.4 GB); peak RAM 5.7 GB (the 5 M-point build). Not
 # run in CI.
