@@ -143,15 +143,7 @@ struct RandomQuery {
       keypoints.push_back(y(rng));
     }
   }
-  CascadeQuery View() const {
-    CascadeQuery query;
-    query.words = words;
-    query.signatures = signatures;
-    query.keypoints_xy = keypoints;
-    query.image_width = 1600;
-    query.image_height = 1200;
-    return query;
-  }
+  CascadeQuery View() const { return {words, signatures, keypoints, 1600, 1200}; }
 };
 
 const RandomModel& Model(uint32_t bits) {

@@ -32,15 +32,7 @@ class FilterCascadeTest : public ::testing::Test {
       keypoints_.push_back(10);
     }
   }
-  CascadeQuery Query() const {
-    CascadeQuery query;
-    query.words = words_;
-    query.signatures = signatures_;
-    query.keypoints_xy = keypoints_;
-    query.image_width = 400;
-    query.image_height = 400;
-    return query;
-  }
+  CascadeQuery Query() const { return {words_, signatures_, keypoints_, 400, 400}; }
 
   InvertedFileFixture ivf_;
   VisibilityFixture vis_;
