@@ -261,7 +261,7 @@ TEST_F(MethodRunnerTest, CoarseProbesVariantGetsItsOwnLocalizer) {
 
 // Step 10 on the whole pool M (ours) against the paper's M^{d(k1)}: with k1 = 4 of the scene's
 // 30 images the visibility pool leaves matches out; the aux pose is the same, so the whole pool
-// keeps a superset under it (and no query that localized with the paper's pool is lost).
+// keeps a superset under it, and at least as many queries localize.
 TEST_F(MethodRunnerTest, WholePoolStepTenKeepsASupersetOfTheVisibilityPoolsMatches) {
   auto whole = MethodLocalizer::Create({"whole", MethodEngine::kCpf, "dubrovnik", {"top_k=4", "top_k1=4"}},
                                        FocalMode::kKnown, scene_->model, nullptr);
