@@ -103,10 +103,12 @@ localizer:
   # stream_radius_m + stream_radius_growth_m_per_s x seconds since that frame, at most
   # stream_max_radius_m. prior_hamming_slack: step 2's Hamming threshold may grow by this many
   # bits inside a prior's region (within the whole map's match count at tau): more true matches
-  # for noisy frames (a vehicle stream: +18 points localized on the hard trajectory), at the cost
-  # of matching at tau + slack over the whole map (Dubrovnik size: 3 -> 61 ms); 0 = off.
+  # for noisy frames (a vehicle stream: more frames localized on the hard trajectory); 0 = off.
+  # prior_slack_on_failure_only: the slack only in a second restricted attempt after the one at
+  # tau failed, so a frame that localizes at tau pays nothing for it.
   prior_fallback: true
-  prior_hamming_slack: 0
+  prior_hamming_slack: 8
+  prior_slack_on_failure_only: true
   stream_radius_m: 20
   stream_radius_growth_m_per_s: 10
   stream_max_radius_m: 500

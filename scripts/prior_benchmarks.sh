@@ -5,15 +5,17 @@
 #             1890000 --images 6044 --track-length 5 --queries 100 --features-per-query 5000
 #             --descriptor-source CASTLE_DB` folder; ~4 GB, generated into out/ when unset and
 #             deleted after), known focal, GPS-like priors (reference centre + 5 m noise per
-#             horizontal axis, radius 50 m): global vs prior, interleaved A B A B in one run.
+#             horizontal axis, radius 50 m): global vs prior, interleaved A B A B ... in one run
+#             (CPFLOC_DUBROVNIK_ROUNDS rounds, default 5), with the floor of a prior applied to
+#             images: the global runs' stages a prior cannot shorten.
 # trajectory: the hard-curve synthetic scene (100k points, 300 images, castle descriptors,
 #             fountain clutter) with a vehicle trajectory of 100 frames at 0.995 query outliers
 #             (global search localizes 49 % of scattered queries there): global vs the stream's
 #             sequential priors vs per-frame GPS priors, through cpfloc-server + cpfloc-client
-#             (CPFLOC_TRAJECTORY_OUTLIERS: the outlier share; CPFLOC_PRIOR_HAMMING_SLACK: the
-#             server's localizer.prior_hamming_slack, default 8 here, 0 = the server's default).
-#             The dubrovnik runs take `--param prior_hamming_slack=$CPFLOC_PRIOR_HAMMING_SLACK`
-#             (default 0) for their prior rounds.
+#             (CPFLOC_TRAJECTORY_OUTLIERS: the outlier share). Both sections use the defaults
+#             (prior_hamming_slack 8 after a failure at tau) unless CPFLOC_PRIOR_HAMMING_SLACK
+#             (bits) or CPFLOC_PRIOR_SLACK_ON_FAILURE_ONLY (0/1) override them: the server's
+#             localizer.prior_* keys, `--param prior_*` for the dubrovnik prior rounds.
 # real:       castle-P30 and south_building with a prior at each reference centre (20 m): the
 #             largest centre difference against no prior.
 # Output: out/prior_bench/*.txt and a summary on stdout. CPFLOC_BUILD_DIR: default build.
@@ -73,7 +75,7 @@ for line in open(sys.argv[1]):
         ref[p[0]] = centre(list(map(float, p[1:8])))
 for arg in sys.argv[2:]:
     label, path = arg.split("=", 1)
-    times, errors, localized, total, used, kept, fell = [], [], 0, 0, 0, [], 0
+    times, errors, localized, total, used, kept, fell, retried = [], [], 0, 0, 0, [], 0, 0
     for line in open(path):
         j = json.loads(line)
         total += 1
@@ -84,10 +86,12 @@ for arg in sys.argv[2:]:
         d = j.get("diagnostics", {})
         if pr is None and d.get("prior_given"):  # cpfloc-client's diagnostics
             pr = {"used": d.get("prior_used", False), "fell_back": d.get("prior_fell_back", False),
+                  "slack_retry": d.get("prior_slack_retry", False),
                   "images_kept": int(d.get("prior_images_kept", 0))}
         if pr:
             used += pr.get("used", False)
             fell += pr.get("fell_back", False)
+            retried += pr.get("slack_retry", False)
             kept.append(pr.get("images_kept", 0))
         if j.get("success") and j["name"] in ref:
             c = np.array(j["camera_center"])
@@ -98,8 +102,8 @@ for arg in sys.argv[2:]:
     print("%-28s localized %3d/%d within 0.25 m (%d answered), median err %.2f cm, median time %.1f ms, "
           "p90 %.1f ms%s" % (label, localized, total, len(errors), 100 * np.median(errors), np.median(times),
                              np.percentile(times, 90),
-                             "" if not kept else ", prior used %d, fell back %d, images kept median %d"
-                             % (used, fell, np.median(kept))))
+                             "" if not kept else ", prior used %d, slack retried %d, fell back %d, images kept median %d"
+                             % (used, retried, fell, np.median(kept))))
 PY
 }
 
@@ -120,20 +124,48 @@ if printf '%s\n' "${what[@]}" | grep -qx dubrovnik; then
       --out "$model" --threads 2 > "$out/dubrovnik_build.txt" 2>&1
   fi
   make_priors "$scene/queries/reference_poses.txt" "$out/dubrovnik_priors.txt" 50 5 1
-  for round in 1 2; do
+  rounds=${CPFLOC_DUBROVNIK_ROUNDS:-5}
+  for round in $(seq 1 "$rounds"); do
     for mode in global prior; do
       log "dubrovnik: round $round $mode"
       extra=()
-      [ "$mode" = prior ] && extra=(--priors "$out/dubrovnik_priors.txt" --param "prior_hamming_slack=${CPFLOC_PRIOR_HAMMING_SLACK:-0}")
+      if [ "$mode" = prior ]; then
+        extra=(--priors "$out/dubrovnik_priors.txt")
+        [ -n "${CPFLOC_PRIOR_HAMMING_SLACK:-}" ] && extra+=(--param "prior_hamming_slack=$CPFLOC_PRIOR_HAMMING_SLACK")
+        [ -n "${CPFLOC_PRIOR_SLACK_ON_FAILURE_ONLY:-}" ] && extra+=(--param "prior_slack_on_failure_only=$CPFLOC_PRIOR_SLACK_ON_FAILURE_ONLY")
+      fi
       "$cpfloc" -q localize --model "$model" --queries "$scene/queries/queries_with_intrinsics.txt" \
         --features "$scene/queries/query_features.db" --focal known --out "$out/dubrovnik_${mode}_$round.txt" \
         --diagnostics "$out/dubrovnik_${mode}_$round.jsonl" "${extra[@]}" > /dev/null
     done
   done
   echo "== dubrovnik (load $(cut -d' ' -f1-3 /proc/loadavg))"
-  summarize "$scene/queries/reference_poses.txt" \
-    global_1="$out/dubrovnik_global_1.jsonl" prior_1="$out/dubrovnik_prior_1.jsonl" \
-    global_2="$out/dubrovnik_global_2.jsonl" prior_2="$out/dubrovnik_prior_2.jsonl"
+  runs=()
+  for round in $(seq 1 "$rounds"); do
+    runs+=(global_$round="$out/dubrovnik_global_$round.jsonl" prior_$round="$out/dubrovnik_prior_$round.jsonl")
+  done
+  summarize "$scene/queries/reference_poses.txt" "${runs[@]}"
+  # The floor of a prior applied to images (voting on): the stages it cannot shorten, per query
+  # of the global runs, against their total (same run).
+  # Also the prior / global ratio of each round's medians (A B interleaved) and their median.
+  "$py" - "$out" "$rounds" <<'PY'
+import json, sys
+import numpy as np
+out, rounds = sys.argv[1], int(sys.argv[2])
+image_stages = ("voting", "visibility", "two_step", "qsr", "auxiliary_pose")
+def timings(path):
+    return [t for t in (json.loads(line).get("timings_ms", {}) for line in open(path)) if "total" in t]
+ratios, floors = [], []
+for r in range(1, rounds + 1):
+    g, p = timings("%s/dubrovnik_global_%d.jsonl" % (out, r)), timings("%s/dubrovnik_prior_%d.jsonl" % (out, r))
+    total = np.median([t["total"] for t in g])
+    rest = np.median([t["total"] - sum(t.get(k, 0.0) for k in image_stages) for t in g])
+    ratios.append(np.median([t["total"] for t in p]) / total)
+    floors.append(rest / total)
+    print("round %d: prior / global %.2fx; floor (stages a prior cannot shorten) %.1f of %.1f ms = %.2fx"
+          % (r, ratios[-1], rest, total, floors[-1]))
+print("median over %d rounds: prior / global %.2fx, floor %.2fx (target <= 0.5x)" % (rounds, np.median(ratios), np.median(floors)))
+PY
   [ -n "$generated" ] && rm -rf "$scene"
 fi
 
@@ -149,9 +181,13 @@ if printf '%s\n' "${what[@]}" | grep -qx trajectory; then
   "$cpfloc" -q localize --model "$dir.cpfm" --queries "$q/queries_with_intrinsics.txt" --features "$q/query_features.db" \
     --focal known --out "$out/traj_offline.txt" --diagnostics "$out/traj_offline.jsonl" > /dev/null
   rm -f "$out/ports.txt"
-  # The server's prior options: CPFLOC_PRIOR_HAMMING_SLACK bits of step-2 slack inside a prior's
-  # region (default 8 here, the server's default is 0; docs/LOCALIZER.md "Pose priors").
-  printf 'localizer:\n  prior_hamming_slack: %s\n' "${CPFLOC_PRIOR_HAMMING_SLACK:-8}" > "$out/traj_server.yaml"
+  # The server's prior options (docs/LOCALIZER.md "Pose priors"): its defaults unless overridden.
+  {
+    echo "localizer:"
+    [ -n "${CPFLOC_PRIOR_HAMMING_SLACK:-}" ] && echo "  prior_hamming_slack: $CPFLOC_PRIOR_HAMMING_SLACK"
+    [ -n "${CPFLOC_PRIOR_SLACK_ON_FAILURE_ONLY:-}" ] && echo "  prior_slack_on_failure_only: $( [ "$CPFLOC_PRIOR_SLACK_ON_FAILURE_ONLY" = 1 ] && echo true || echo false)"
+    echo "  prior_fallback: true"
+  } > "$out/traj_server.yaml"
   "$server_bin" --config "$out/traj_server.yaml" --listen 127.0.0.1:0 --model "traj=$dir.cpfm" \
     --port-file "$out/ports.txt" > "$out/server.log" 2>&1 &
   server_pid=$!
@@ -168,7 +204,7 @@ if printf '%s\n' "${what[@]}" | grep -qx trajectory; then
   run_client gps --priors "$q/priors.txt"
   run_client stream_gps --stream --timestamps "$q/timestamps.txt" --priors "$q/priors.txt"
   kill "$server_pid"; wait "$server_pid" || true
-  echo "== trajectory ${CPFLOC_TRAJECTORY:-vehicle}, query outliers ${CPFLOC_TRAJECTORY_OUTLIERS:-0.995}, prior_hamming_slack ${CPFLOC_PRIOR_HAMMING_SLACK:-8} (load $(cut -d' ' -f1-3 /proc/loadavg))"
+  echo "== trajectory ${CPFLOC_TRAJECTORY:-vehicle}, query outliers ${CPFLOC_TRAJECTORY_OUTLIERS:-0.995}, prior_hamming_slack ${CPFLOC_PRIOR_HAMMING_SLACK:-default 8}, slack on failure only ${CPFLOC_PRIOR_SLACK_ON_FAILURE_ONLY:-default 1} (load $(cut -d' ' -f1-3 /proc/loadavg))"
   summarize "$q/reference_poses.txt" offline_global="$out/traj_offline.jsonl" server_global="$out/traj_global.jsonl" \
     stream="$out/traj_stream.jsonl" gps_priors="$out/traj_gps.jsonl" stream_and_gps="$out/traj_stream_gps.jsonl"
   rm -rf "$dir" "$dir.cpfm"

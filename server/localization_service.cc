@@ -223,6 +223,7 @@ void FillModelStatus(const ModelStatusInfo& info, bool with_path, v1::ModelStatu
   }
   if (with_path) out->set_path(info.spec.path);
   out->set_file_bytes(info.file_bytes);
+  out->set_derived_bytes(info.derived_bytes);
   out->set_num_points(info.num_points);
   out->set_num_images(info.num_images);
   out->set_num_words(info.num_words);

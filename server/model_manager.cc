@@ -93,9 +93,11 @@ Status ModelManager::Load(const ModelSpec& spec) {
     entry.serving = *loaded;
     entry.state = ModelState::kReady;
     entry.error.clear();
-    spdlog::info("model {} version {}: ready ({} points, {} images, {} bytes mapped, {:.1f} ms)",
+    spdlog::info("model {} version {}: ready ({} points, {} images, {} bytes mapped, {} bytes derived, "
+                 "{:.1f} ms)",
                  spec.name, spec.version, (*loaded)->model->num_points(),
-                 (*loaded)->model->num_images(), (*loaded)->model->file_size(), (*loaded)->load_ms);
+                 (*loaded)->model->num_images(), (*loaded)->model->file_size(),
+                 (*loaded)->model->derived_bytes(), (*loaded)->load_ms);
   }
   Notify(spec.name, true);
   return Status::Ok();
@@ -271,6 +273,7 @@ ModelStatusInfo ModelManager::StatusOf(const Entry& entry) const {
     const Model& model = *entry.serving->model;
     info.spec = entry.serving->spec;
     info.file_bytes = model.file_size();
+    info.derived_bytes = model.derived_bytes();
     info.num_points = model.num_points();
     info.num_images = model.num_images();
     info.num_words = model.num_words();

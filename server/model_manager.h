@@ -32,6 +32,7 @@ struct ModelStatusInfo {
   ModelSpec spec;
   ModelState state = ModelState::kLoading;
   uint64_t file_bytes = 0;
+  uint64_t derived_bytes = 0;  // heap memory derived at open (Model::derived_bytes)
   uint32_t num_points = 0, num_images = 0, num_words = 0;
   uint64_t num_entries = 0;
   double load_ms = 0;

@@ -120,6 +120,12 @@ std::string ServerMetrics::Render(const ServerGauges& gauges) const {
     out << "cpfloc_model_mapped_bytes{model=\"" << Escape(m.spec.name) << "\",version=\""
         << Escape(m.spec.version) << "\"} " << m.file_bytes << "\n";
   }
+  out << "# HELP cpfloc_model_derived_bytes Heap memory a model derived at open (image -> point index).\n"
+         "# TYPE cpfloc_model_derived_bytes gauge\n";
+  for (const auto& m : gauges.models) {
+    out << "cpfloc_model_derived_bytes{model=\"" << Escape(m.spec.name) << "\",version=\""
+        << Escape(m.spec.version) << "\"} " << m.derived_bytes << "\n";
+  }
   out << "# HELP cpfloc_model_requests_in_flight Requests holding the serving version.\n"
          "# TYPE cpfloc_model_requests_in_flight gauge\n";
   for (const auto& m : gauges.models) {

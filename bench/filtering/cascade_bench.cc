@@ -143,7 +143,15 @@ struct RandomQuery {
       keypoints.push_back(y(rng));
     }
   }
-  CascadeQuery View() const { return {words, signatures, keypoints, 1600, 1200}; }
+  CascadeQuery View() const {
+    CascadeQuery query;
+    query.words = words;
+    query.signatures = signatures;
+    query.keypoints_xy = keypoints;
+    query.image_width = 1600;
+    query.image_height = 1200;
+    return query;
+  }
 };
 
 const RandomModel& Model(uint32_t bits) {

@@ -13,7 +13,9 @@ void ReusedVocabulary::MoveVocabularyInto(ModelContent& content) {
 
 StatusOr<ReusedVocabulary> LoadReusedVocabulary(const std::string& model_path) {
   const std::string context = "--vocabulary-from '" + model_path + "'";
-  auto model = Model::Open(model_path, ModelOpenOptions{});
+  ModelOpenOptions open_options;
+  open_options.build_image_point_index = false;  // only the vocabulary and embedding are read
+  auto model = Model::Open(model_path, open_options);
   if (!model.ok()) return model.status().WithContext(context);
   const VocabularyView& vocabulary = (*model)->vocabulary();
   if (vocabulary.num_words == 0) {

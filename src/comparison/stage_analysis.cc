@@ -78,8 +78,12 @@ StatusOr<StageAnalysis> StageAnalyzer::Analyze(const QueryView& query,
 
   // Steps 2-8, steps 5-8 at the alpha the localizer's answer came from (the paper's, or the
   // lowered one of CascadeOptions::min_feature_confident, first or after a failure).
-  const CascadeQuery cascade_query{words_, signatures_, query.keypoints_xy, query.image_width,
-                                   query.image_height, {}};
+  CascadeQuery cascade_query;
+  cascade_query.words = words_;
+  cascade_query.signatures = signatures_;
+  cascade_query.keypoints_xy = query.keypoints_xy;
+  cascade_query.image_width = query.image_width;
+  cascade_query.image_height = query.image_height;
   CPFLOC_RETURN_IF_ERROR(RunMatchingStages(model_->inverted_file(), cascade_query, cascade,
                                            cascade_scratch_, cascade_result_));
   const double alpha = result.cascade.effective_confidence_threshold > 0

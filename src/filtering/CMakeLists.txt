@@ -10,4 +10,4 @@ add_library(cpfloc_filtering STATIC
   prior_region_matching.cc
   filter_cascade.cc)
 target_include_directories(cpfloc_filtering PUBLIC ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(cpfloc_filtering PUBLIC cpfloc_matching cpfloc_util)
+target_link_libraries(cpfloc_filtering PUBLIC cpfloc_matching cpfloc_model cpfloc_util)

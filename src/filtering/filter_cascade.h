@@ -33,10 +33,10 @@ struct CascadeQuery {
   // are voted for (VoteForImages), hence considered by the visibility stages.
   std::span<const uint8_t> allowed_images;
   // Beyond the paper (issue 15), with allowed_images: step 2's tau may grow by up to
-  // prior_hamming_slack bits (never beyond B) for points an allowed image sees (the model's
-  // visibility graph), while the region's matches stay within the whole map's count at tau
-  // (filtering/prior_region_matching.h); null or 0 keeps tau everywhere.
-  const VisibilityView* prior_visibility = nullptr;
+  // prior_hamming_slack bits (never beyond B) for the points an allowed image sees (one bit per
+  // point, MarkRegionPoints), while the region's matches stay within the whole map's count at
+  // tau (filtering/prior_region_matching.h); empty or 0 keeps tau everywhere.
+  std::span<const uint64_t> prior_region_points;
   uint32_t prior_hamming_slack = 0;
 };
 

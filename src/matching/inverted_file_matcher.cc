@@ -109,19 +109,32 @@ uint32_t ScanWord(const uint64_t* signatures, uint32_t words_per_signature, uint
                          hamming_threshold, entries, distances);
 }
 
-// Appends the `count` hits of descriptor `query_index` to `out` as matches, ordered by point and
-// with a duplicated (q, p) kept once at its smaller distance.
+// The hits a pose prior's region admits (MatchingOptions::region_points); default: all.
+struct HitFilter {
+  const uint64_t* region_points = nullptr;
+  size_t num_region_words = 0;  // a point beyond the bits is outside the region
+  uint32_t region_threshold = 0;
+  bool Keeps(uint32_t point, uint32_t distance) const {
+    if (region_points == nullptr || distance <= region_threshold) return true;
+    const size_t word = point >> 6;
+    return word < num_region_words && ((region_points[word] >> (point & 63)) & 1) != 0;
+  }
+};
+
+// Appends the `count` hits of descriptor `query_index` that `filter` keeps to `out` as matches,
+// ordered by point and with a duplicated (q, p) kept once at its smaller distance.
 void AppendHits(const InvertedFileView& inverted_file, uint32_t query_index, const uint32_t* entries,
-                const uint32_t* distances, uint32_t count, std::vector<Match>& out) {
+                const uint32_t* distances, uint32_t count, const HitFilter& filter,
+                std::vector<Match>& out) {
   const size_t first = out.size();
   for (uint32_t c = 0; c < count; ++c) {
     Match m;
     m.query_index = query_index;
     m.point_id = inverted_file.entry_point_ids[entries[c]];
     m.hamming_distance = distances[c];
-    out.push_back(m);
+    if (filter.Keeps(m.point_id, m.hamming_distance)) out.push_back(m);
   }
-  if (count > 1) {
+  if (out.size() - first > 1) {
     // Order by point, then distance, so a duplicated (q, p) keeps its smaller distance.
     auto run_begin = out.begin() + static_cast<std::ptrdiff_t>(first);
     std::sort(run_begin, out.end(), [](const Match& a, const Match& b) {
@@ -145,7 +158,7 @@ void EnsureCandidateSlots(size_t needed, MatchingScratch& scratch) {
 // The original loop: one scan per descriptor, in query order.
 void MatchPerDescriptor(const InvertedFileView& inverted_file, std::span<const uint32_t> query_words,
                         std::span<const uint64_t> query_signatures, uint32_t hamming_threshold,
-                        MatchingScratch& scratch, std::vector<Match>& matches) {
+                        const HitFilter& filter, MatchingScratch& scratch, std::vector<Match>& matches) {
   const uint32_t words_per_signature = inverted_file.words_per_signature;
   const uint64_t* signatures = inverted_file.entry_signatures.data();
   for (size_t i = 0; i < query_words.size(); ++i) {
@@ -159,7 +172,9 @@ void MatchPerDescriptor(const InvertedFileView& inverted_file, std::span<const u
     const uint32_t count = ScanWord(signatures, words_per_signature, begin, end,
                                     query_signatures.data() + i * words_per_signature,
                                     hamming_threshold, entries, distances);
-    if (count > 0) AppendHits(inverted_file, static_cast<uint32_t>(i), entries, distances, count, matches);
+    if (count > 0) {
+      AppendHits(inverted_file, static_cast<uint32_t>(i), entries, distances, count, filter, matches);
+    }
   }
 }
 
@@ -168,7 +183,8 @@ void MatchPerDescriptor(const InvertedFileView& inverted_file, std::span<const u
 // back in query order.
 void MatchGroupedByWord(const InvertedFileView& inverted_file, std::span<const uint32_t> query_words,
                         std::span<const uint64_t> query_signatures, uint32_t hamming_threshold,
-                        bool simd, MatchingScratch& scratch, std::vector<Match>& matches) {
+                        bool simd, const HitFilter& filter, MatchingScratch& scratch,
+                        std::vector<Match>& matches) {
   const uint32_t words_per_signature = inverted_file.words_per_signature;
   const uint64_t* signatures = inverted_file.entry_signatures.data();
   const size_t n = query_words.size();
@@ -226,7 +242,7 @@ void MatchGroupedByWord(const InvertedFileView& inverted_file, std::span<const u
         const size_t before = scratch.hits.size();
         if (hit_counts[d] > 0) {
           AppendHits(inverted_file, i, entries + d * stride, distances + d * stride, hit_counts[d],
-                     scratch.hits);
+                     filter, scratch.hits);
         }
         scratch.descriptor_hit_begin[i] = static_cast<uint32_t>(before);
         scratch.descriptor_hit_count[i] = static_cast<uint32_t>(scratch.hits.size() - before);
@@ -274,15 +290,21 @@ Status MatchAgainstInvertedFile(const InvertedFileView& inverted_file,
                                   std::to_string(inverted_file.num_words));
     }
   }
+  HitFilter filter;
+  if (!options.region_points.empty()) {
+    filter.region_points = options.region_points.data();
+    filter.num_region_words = options.region_points.size();
+    filter.region_threshold = options.region_threshold;
+  }
   const bool simd = options.allow_simd && CpuHasAvx512Popcount();
   auto match_range = [&](size_t begin, size_t end, MatchingScratch& s, std::vector<Match>& out) {
     const auto words = query_words.subspan(begin, end - begin);
     const auto sigs = query_signatures.subspan(begin * words_per_signature,
                                                (end - begin) * words_per_signature);
     if (options.group_by_word) {
-      MatchGroupedByWord(inverted_file, words, sigs, hamming_threshold, simd, s, out);
+      MatchGroupedByWord(inverted_file, words, sigs, hamming_threshold, simd, filter, s, out);
     } else {
-      MatchPerDescriptor(inverted_file, words, sigs, hamming_threshold, s, out);
+      MatchPerDescriptor(inverted_file, words, sigs, hamming_threshold, filter, s, out);
     }
   };
   const size_t n = query_words.size();

@@ -27,6 +27,13 @@ struct MatchingOptions {
   // > 1: the descriptors are split into that many contiguous chunks matched on their own threads
   // (each with its own thread's scratch), the matches concatenated in chunk order.
   uint32_t num_threads = 1;
+  // Beyond the paper (a pose prior's step-2 slack, filtering/prior_region_matching.h): when
+  // non-empty, one bit per model point (point p: bit p % 64 of word p / 64; a point beyond the
+  // span is outside), and a hit farther than `region_threshold` is kept only for a point whose
+  // bit is set. Dropped at the hit, so a threshold widened for the prior's region costs no match
+  // copies outside it.
+  std::span<const uint64_t> region_points;
+  uint32_t region_threshold = 0;
 };
 
 // True when the CPU runs the AVX-512 VPOPCNTQ scan (avx512f + avx512vl + avx512vpopcntdq).
@@ -46,7 +53,8 @@ struct MatchingScratch {
 };
 
 // Appends to `matches` (cleared first) one match {q <-> p} for every entry of q's word whose
-// Hamming distance to s_q is <= hamming_threshold (tau). Matches come out grouped by query index,
+// Hamming distance to s_q is <= hamming_threshold (tau) (and, with options.region_points, that
+// is within region_threshold or of a region point). Matches come out grouped by query index,
 // ascending; within a query by point id, ascending. A point has at most one entry per word; if a
 // malformed inverted file lists it twice in a word, the pair (q, p) is kept once with the smaller
 // distance. A point with entries in several words is matched through whichever word q falls in.

@@ -7,6 +7,7 @@ add_library(cpfloc_model STATIC
   model_writer.cc
   model.cc
   inspect.cc
-  image_centre_index.cc)
+  image_centre_index.cc
+  image_point_index.cc)
 target_include_directories(cpfloc_model PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(cpfloc_model PUBLIC cpfloc_util nlohmann_json::nlohmann_json Eigen3::Eigen)

@@ -119,6 +119,7 @@ InspectReport BuildInspectReport(const Model& model) {
   report.path = model.path();
   report.format_version = model.format_version();
   report.file_size = model.file_size();
+  report.derived_bytes = model.derived_bytes();
   report.num_points = model.num_points();
   report.num_images = model.num_images();
   report.num_cameras = static_cast<uint32_t>(model.cameras().size());
@@ -242,6 +243,13 @@ std::string RenderInspectText(const InspectReport& report) {
   }
   groups.push_back({"total", FormatBytes(report.file_size), "100.0%", ""});
   out += "\n" + RenderTable(groups, {false, true, true, true});
+  if (report.derived_bytes > 0) {
+    out += "\n  derived at open, beyond the file: image -> point index " +
+           FormatBytes(report.derived_bytes) + " (" +
+           FormatFixed(static_cast<double>(report.derived_bytes) /
+                           std::max<uint64_t>(1, report.num_observations), 2) +
+           " B per observation)\n";
+  }
 
   std::vector<std::vector<std::string>> sections = {
       {"tag", "section", "type", "count", "bytes", "share", "cost"}};
@@ -260,6 +268,7 @@ nlohmann::json RenderInspectJson(const InspectReport& report) {
   out["path"] = report.path;
   out["format_version"] = report.format_version;
   out["file_size"] = report.file_size;
+  out["derived_bytes"] = report.derived_bytes;
   out["counts"] = {{"points", report.num_points},
                    {"images", report.num_images},
                    {"cameras", report.num_cameras},

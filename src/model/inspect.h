@@ -54,6 +54,7 @@ struct InspectReport {
   std::string path;
   uint32_t format_version = 0;
   uint64_t file_size = 0;
+  uint64_t derived_bytes = 0;  // heap memory derived at open (Model::derived_bytes)
   uint32_t num_points = 0;
   uint32_t num_images = 0;
   uint32_t num_cameras = 0;

@@ -48,6 +48,9 @@ class ModelLoader {
     CPFLOC_RETURN_IF_ERROR(ReadImages());
     CPFLOC_RETURN_IF_ERROR(ReadMetadata());
     CPFLOC_RETURN_IF_ERROR(ReadImageCentreIndex());
+    if (options_.build_image_point_index && !model_->image_centre_index_.empty()) {
+      model_->image_point_index_ = ImagePointIndex::Build(model_->visibility_);
+    }
     model_->format_version_ = header_.format_version;
     model_->file_ = std::move(file_);
     return std::shared_ptr<const Model>(std::move(model_));

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "model/image_centre_index.h"
+#include "model/image_point_index.h"
 #include "model/model_content.h"
 #include "model/views.h"
 #include "util/mapped_file.h"
@@ -29,6 +30,11 @@ struct ModelOpenOptions {
   // (about as much as paging the file in, which serving needs anyway). Turn it off for quick
   // looks at trusted files (inspection, tests, repeated reopening).
   bool verify_checksums = true;
+  // Derive the image -> point index (model/image_point_index.h) when the model has an
+  // image-centre index, i.e. can take pose priors: the prior's step-2 slack reads it. About 2 B
+  // of memory per observation and one pass over the visibility graph at open (~60 ms and 18 MiB
+  // at Dubrovnik scale); off for tools that never localize with a prior.
+  bool build_image_point_index = true;
 };
 
 // One section as stored, for inspection.
@@ -62,6 +68,9 @@ class Model {
   const PointsView& points() const { return points_; }
   // The spatial index of the image centres (format version 2); empty for a version-1 file.
   const ImageCentreIndexView& image_centre_index() const { return image_centre_index_; }
+  // The points each image sees, derived at open (ModelOpenOptions::build_image_point_index);
+  // empty without an image-centre index or when not asked for. Not part of the file.
+  const ImagePointIndex& image_point_index() const { return image_point_index_; }
 
   uint32_t num_points() const { return points_.num_points; }
   uint32_t num_images() const { return visibility_.num_images; }
@@ -81,6 +90,8 @@ class Model {
 
   uint32_t format_version() const { return format_version_; }
   uint64_t file_size() const { return file_->size(); }
+  // Heap memory derived at open, beyond the mapping (the image -> point index).
+  uint64_t derived_bytes() const { return image_point_index_.bytes(); }
   const std::string& path() const { return file_->path(); }
   const std::vector<ModelSectionInfo>& sections() const { return sections_; }
 
@@ -98,6 +109,7 @@ class Model {
   VisibilityView visibility_;
   PointsView points_;
   ImageCentreIndexView image_centre_index_;
+  ImagePointIndex image_point_index_;
   std::span<const std::byte> image_records_;  // num_images x ImageRecord
   std::string_view image_names_;
   std::span<const uint32_t> point_colmap_ids32_;

@@ -74,6 +74,8 @@ struct PriorDiagnostics {
   bool used = false;              // the answer comes from the prior-restricted attempt
   size_t images_kept = 0;         // map images whose centres lie within the radius
   bool matched_no_image = false;  // no map image within the radius (a prior off the map)
+  bool slack_retry = false;       // the restricted attempt at tau failed and ran again with step
+                                  // 2's slack (PriorOptions::slack_on_failure_only)
   bool fell_back = false;         // the restricted attempt failed; the answer is the global search's
   std::string restricted_failure; // when fell_back or !used: why the restricted attempt failed
   double restricted_ms = 0;       // the restricted attempt's time when it fell back (included in

@@ -37,6 +37,7 @@ struct LocalizerScratch {
   std::vector<Eigen::Vector3d> pool3d;
   std::vector<uint32_t> pool_keypoint_ids;
   std::vector<uint32_t> whole_pool;                // 0 .. |M| - 1 (geometry_filter_whole_pool)
+  std::vector<uint64_t> region_points;             // a prior's points, one bit each (its slack)
 };
 
 LocalizerScratch& ThreadScratch() {
@@ -202,8 +203,14 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     return InvalidArgumentError("focal mode is 'known' but the query carries no intrinsics");
   }
 
+  // Step 1 once: every attempt below (prior-restricted, widened, global) reuses its words and
+  // signatures.
+  CPFLOC_ASSIGN_OR_RETURN(const EmbeddedQuery embedded, EmbedQuery(query, options));
   if (query.prior == nullptr) {
-    return Attempt(query, options, camera, request_camera, {}, nullptr);
+    CPFLOC_ASSIGN_OR_RETURN(LocalizationResult result,
+                            Attempt(query, options, embedded, camera, request_camera, {}, nullptr, 0));
+    result.pose.total_ms += embedded.total_ms;
+    return result;
   }
 
   // Beyond the paper (issue 15): a pose prior restricts voting to the images within its radius
@@ -233,12 +240,25 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     prior.restricted_failure = "prior: no map image within " + std::to_string(query.prior->radius_m) +
                                " m of the prior position";
   } else {
+    // Step 2's slack inside the region: on the first restricted attempt, or (the default) only
+    // on a second one after the first, at tau, failed.
+    const uint32_t slack = options.prior.hamming_slack;
+    const bool slack_first = slack > 0 && !options.prior.slack_on_failure_only;
     CPFLOC_ASSIGN_OR_RETURN(LocalizationResult restricted,
-                            Attempt(query, options, camera, request_camera, allowed, &constraint));
+                            Attempt(query, options, embedded, camera, request_camera, allowed,
+                                    &constraint, slack_first ? slack : 0));
+    if (!restricted.success && slack > 0 && !slack_first) {
+      const double first_ms = restricted.pose.total_ms;
+      CPFLOC_ASSIGN_OR_RETURN(restricted, Attempt(query, options, embedded, camera, request_camera,
+                                                  allowed, &constraint, slack));
+      restricted.pose.total_ms += first_ms;  // the query's time includes the failed attempt
+      prior.slack_retry = true;
+    }
     if (restricted.success || !options.prior.fallback_to_global) {
       restricted.prior = prior;
       restricted.prior.used = true;
       if (!restricted.success) restricted.prior.restricted_failure = restricted.failure_reason;
+      restricted.pose.total_ms += embedded.total_ms;
       return restricted;
     }
     prior.restricted_failure = restricted.failure_reason;
@@ -248,25 +268,23 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     LocalizationResult result;
     result.failure_reason = prior.restricted_failure;
     result.prior = prior;
+    result.pose.total_ms = embedded.total_ms;
     return result;
   }
   CPFLOC_ASSIGN_OR_RETURN(LocalizationResult global,
-                          Attempt(query, options, camera, request_camera, {}, nullptr));
+                          Attempt(query, options, embedded, camera, request_camera, {}, nullptr, 0));
   prior.fell_back = true;
-  global.pose.total_ms += prior.restricted_ms;  // the query's time includes the failed attempt
+  // The query's time includes step 1 and the failed attempts.
+  global.pose.total_ms += embedded.total_ms + prior.restricted_ms;
   global.prior = prior;
   return global;
 }
 
-StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
-                                                const LocalizerOptions& options,
-                                                const std::optional<CameraModel>& camera,
-                                                const std::optional<CameraModel>& request_camera,
-                                                std::span<const uint8_t> allowed_images,
-                                                const PoseConstraint* constraint) const {
+StatusOr<Localizer::EmbeddedQuery> Localizer::EmbedQuery(const QueryView& query,
+                                                          const LocalizerOptions& options) const {
   Timer total;
   LocalizerScratch& scratch = ThreadScratch();
-  LocalizationResult result;
+  EmbeddedQuery embedded;
   const size_t n = query.num_features();
 
   // Step 1: quantize + embed.
@@ -296,7 +314,7 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
                                   options.coarse_probes,
                                   QuantizerSearch(options));
   }));
-  result.pose.quantization_ms = step.ElapsedMs();
+  embedded.quantization_ms = step.ElapsedMs();
   step.Restart();
   CPFLOC_RETURN_IF_ERROR(for_chunks([&](size_t begin, size_t end) {
     return embedder_.ComputeSignatures(
@@ -304,28 +322,59 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
         query.descriptors.subspan(begin * 128), end - begin,
         std::span<uint64_t>(scratch.signatures).subspan(begin * words_per_signature));
   }));
-  result.pose.embedding_ms = step.ElapsedMs();
+  embedded.embedding_ms = step.ElapsedMs();
   step.Restart();
   // An all-zero row is no descriptor (ValidateQuery allows a few): it matches nothing.
-  size_t num_zero_descriptors = 0;
   for (size_t i = 0; i < n; ++i) {
     if (IsZeroDescriptor(query.descriptors.data() + i * 128)) {
       scratch.words[i] = kNoWord;
-      ++num_zero_descriptors;
+      ++embedded.num_zero_descriptors;
     }
   }
-  result.pose.keypoints_ms = step.ElapsedMs();
+  embedded.keypoints_ms = step.ElapsedMs();
+  embedded.total_ms = total.ElapsedMs();
+  return embedded;
+}
 
-  // Steps 2-4 once.
+StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
+                                                const LocalizerOptions& options,
+                                                const EmbeddedQuery& embedded,
+                                                const std::optional<CameraModel>& camera,
+                                                const std::optional<CameraModel>& request_camera,
+                                                std::span<const uint8_t> allowed_images,
+                                                const PoseConstraint* constraint,
+                                                uint32_t hamming_slack) const {
+  Timer total;
+  LocalizerScratch& scratch = ThreadScratch();
+  LocalizationResult result;
+  result.pose.quantization_ms = embedded.quantization_ms;
+  result.pose.embedding_ms = embedded.embedding_ms;
+  result.pose.keypoints_ms = embedded.keypoints_ms;
+  const size_t num_zero_descriptors = embedded.num_zero_descriptors;
+  Timer step;
+
+  // Steps 2-4 once. With a prior's slack, step 2 first marks the points the prior's images see
+  // (counted in its time).
+  std::span<const uint64_t> region_points;
+  if (!allowed_images.empty() && hamming_slack > 0) {
+    if (!model_->image_point_index().empty()) {
+      MarkRegionPoints(model_->image_point_index(), allowed_images, model_->num_points(),
+                       scratch.region_points);
+    } else {
+      MarkRegionPoints(model_->visibility(), allowed_images, scratch.region_points);
+    }
+    region_points = scratch.region_points;
+  }
+  const double region_ms = step.ElapsedMs();
   const CascadeQuery cascade_query{scratch.words, scratch.signatures, query.keypoints_xy,
                                    query.image_width, query.image_height, allowed_images,
-                                   allowed_images.empty() ? nullptr : &model_->visibility(),
-                                   options.prior.hamming_slack};
+                                   region_points, hamming_slack};
   CascadeResult& cascade = scratch.cascade_result;
   CascadeOptions cascade_options = options.cascade;
   cascade_options.matching_threads = options.intra_query_threads;
   CPFLOC_RETURN_IF_ERROR(RunMatchingStages(model_->inverted_file(), cascade_query, cascade_options,
                                            scratch.cascade, cascade));
+  cascade.diagnostics.matching_ms += region_ms;
   // Beyond the paper: the lowered alpha (CascadeOptions::min_feature_confident), from the start
   // or only after the paper's alpha failed (lower_alpha_on_failure_only).
   const double alpha = cascade_options.confidence_threshold;

@@ -53,13 +53,28 @@ class Localizer {
         quantizer_(std::move(quantizer)),
         embedder_(std::move(embedder)) {}
 
-  // Steps 1-11 once: voting restricted to `allowed_images` (empty: all) and RANSAC to poses
-  // `constraint` admits (nullptr: any).
+  // Step 1 (quantization, embedding, the zero-descriptor scan) into the calling thread's
+  // scratch, where the attempts below read it.
+  struct EmbeddedQuery {
+    double quantization_ms = 0;
+    double embedding_ms = 0;
+    double keypoints_ms = 0;
+    double total_ms = 0;
+    size_t num_zero_descriptors = 0;
+  };
+  StatusOr<EmbeddedQuery> EmbedQuery(const QueryView& query, const LocalizerOptions& options) const;
+
+  // Steps 2-11 once on the thread's step-1 output: voting restricted to `allowed_images` (empty:
+  // all), step 2's tau widened by up to `hamming_slack` bits inside their region
+  // (filtering/prior_region_matching.h; 0: tau everywhere) and RANSAC limited to poses
+  // `constraint` admits (nullptr: any). total_ms excludes step 1.
   StatusOr<LocalizationResult> Attempt(const QueryView& query, const LocalizerOptions& options,
+                                       const EmbeddedQuery& embedded,
                                        const std::optional<CameraModel>& camera,
                                        const std::optional<CameraModel>& request_camera,
                                        std::span<const uint8_t> allowed_images,
-                                       const PoseConstraint* constraint) const;
+                                       const PoseConstraint* constraint,
+                                       uint32_t hamming_slack) const;
 
   std::shared_ptr<const Model> model_;
   LocalizerOptions options_;

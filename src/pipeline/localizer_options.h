@@ -118,10 +118,12 @@ struct PriorOptions {
   double stream_max_radius_m = 500.0;
   // Step 2 inside the prior's region: tau may grow by up to this many bits for points a kept
   // image sees, while the region's matches stay within the whole map's count at tau
-  // (filtering/prior_region_matching.h). Off by default: matching then runs at tau + slack over
-  // the whole inverted file, which at city scale emits ~50x the matches (docs/BENCHMARKS.md
-  // "Pose priors": Dubrovnik-size matching 3.3 -> 61 ms at 8 bits); 0 = the global search's tau.
-  uint32_t hamming_slack = 0;
+  // (filtering/prior_region_matching.h); 0 = the global search's tau everywhere. The cap only:
+  // the budget decides how far tau grows (docs/LOCALIZER.md "Pose priors").
+  uint32_t hamming_slack = 8;
+  // true: the restricted attempt runs at tau first and only a failed one runs again with the
+  // slack (a localizable query pays nothing for it); false: the slack from the first attempt.
+  bool slack_on_failure_only = true;
 
   Status Validate() const;
   bool operator==(const PriorOptions&) const = default;

@@ -71,6 +71,7 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
     j["prior"] = {{"used", r.prior.used},
                   {"images_kept", r.prior.images_kept},
                   {"matched_no_image", r.prior.matched_no_image},
+                  {"slack_retry", r.prior.slack_retry},
                   {"fell_back", r.prior.fell_back},
                   {"restricted_ms", r.prior.restricted_ms}};
     if (!r.prior.restricted_failure.empty()) j["prior"]["restricted_failure"] = r.prior.restricted_failure;

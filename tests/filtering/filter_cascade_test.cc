@@ -32,7 +32,14 @@ class FilterCascadeTest : public ::testing::Test {
       keypoints_.push_back(10);
     }
   }
-  CascadeQuery Query() const { return {words_, signatures_, keypoints_, 400, 400}; }
+  CascadeQuery Query() const {
+    CascadeQuery query;
+    query.words = words_;
+    query.signatures = signatures_;
+    query.keypoints_xy = keypoints_;
+    query.image_width = query.image_height = 400;
+    return query;
+  }
 
   InvertedFileFixture ivf_;
   VisibilityFixture vis_;

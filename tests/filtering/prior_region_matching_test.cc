@@ -1,5 +1,5 @@
-// KeepPriorRegionMatches: the wider tau applies to the prior region's points only, and only as far
-// as the region's matches stay within the whole map's count at tau.
+// MarkRegionPoints and KeepPriorRegionMatches: the wider tau applies to the prior region's points
+// only, and only as far as the region's matches stay within the whole map's count at tau.
 #include "filtering/prior_region_matching.h"
 
 #include <gtest/gtest.h>
@@ -17,6 +17,28 @@ testing::VisibilityFixture Scene() {
   return testing::VisibilityFixture({{0}, {0}, {0}, {0}, {1}, {1}, {1}, {1}, {1, 0}}, 2);
 }
 
+// The region of `allowed` over Scene(), marked through the image -> point index.
+std::vector<uint64_t> Region(const testing::VisibilityFixture& visibility, const std::vector<uint8_t>& allowed) {
+  std::vector<uint64_t> region;
+  MarkRegionPoints(ImagePointIndex::Build(visibility.view), allowed, visibility.view.num_points, region);
+  return region;
+}
+
+TEST(PriorRegionMatchingTest, MarksThePointsTheAllowedImagesSeeByEitherDirection) {
+  const auto visibility = Scene();
+  const std::vector<uint8_t> allowed = {1, 0};
+  const std::vector<uint64_t> region = Region(visibility, allowed);
+  ASSERT_EQ(region.size(), 1u);
+  EXPECT_EQ(region[0], 0b100001111u);  // points 0-3 and 8
+  std::vector<uint64_t> from_visibility = {~0ull, ~0ull};  // cleared and resized first
+  MarkRegionPoints(visibility.view, allowed, from_visibility);
+  EXPECT_EQ(from_visibility, region);
+  for (uint32_t p = 0; p < 9; ++p) EXPECT_EQ(IsRegionPoint(region, p), p < 4 || p == 8) << p;
+  EXPECT_FALSE(IsRegionPoint(region, 64));  // beyond the bits: outside
+  EXPECT_EQ(Region(visibility, {0, 1})[0], 0b111110000u);
+  EXPECT_EQ(Region(visibility, {0, 0})[0], 0u);
+}
+
 TEST(PriorRegionMatchingTest, WidensInsideTheRegionWithinTheMapsBudgetAtTau) {
   const auto visibility = Scene();
   const std::vector<uint8_t> allowed = {1, 0};
@@ -25,7 +47,7 @@ TEST(PriorRegionMatchingTest, WidensInsideTheRegionWithinTheMapsBudgetAtTau) {
                                 At(4, 1, 11), At(5, 8, 12), At(6, 7, 12), At(7, 2, 13),
                                 At(8, 3, 14)};
   PriorRegionMatchingScratch scratch;
-  const uint32_t tau = KeepPriorRegionMatches(visibility.view, allowed, 10, 8, scratch, matches);
+  const uint32_t tau = KeepPriorRegionMatches(Region(visibility, allowed), 10, 8, scratch, matches);
   // Region counts: 1 at <= 10, +1 at 11 (point 1), +1 at 12 (point 8, seen by image 0 too), +1 at
   // 13 (point 2) = 4 = the budget; 14 would make 5.
   EXPECT_EQ(tau, 13u);
@@ -49,15 +71,15 @@ TEST(PriorRegionMatchingTest, SlackCapsTheWideningAndZeroSlackKeepsTau) {
   PriorRegionMatchingScratch scratch;
   std::vector<Match> matches = input;
   // Budget 4 at tau = 4, the region has none there: slack 3 allows up to 7 (points 0 and 1).
-  EXPECT_EQ(KeepPriorRegionMatches(visibility.view, allowed, 4, 3, scratch, matches), 7u);
+  const std::vector<uint64_t> region = Region(visibility, allowed);
+  EXPECT_EQ(KeepPriorRegionMatches(region, 4, 3, scratch, matches), 7u);
   EXPECT_EQ(matches.size(), 6u);
   matches = input;
-  EXPECT_EQ(KeepPriorRegionMatches(visibility.view, allowed, 4, 0, scratch, matches), 4u);
+  EXPECT_EQ(KeepPriorRegionMatches(region, 4, 0, scratch, matches), 4u);
   EXPECT_EQ(matches.size(), 4u);
   // No allowed image: nothing is in the region, tau stays and the wider matches go.
   matches = input;
-  EXPECT_EQ(KeepPriorRegionMatches(visibility.view, std::vector<uint8_t>{0, 0}, 4, 3, scratch, matches),
-            7u);  // widening is free when the region is empty ...
+  EXPECT_EQ(KeepPriorRegionMatches(Region(visibility, {0, 0}), 4, 3, scratch, matches), 7u);  // widening is free when the region is empty ...
   EXPECT_EQ(matches.size(), 4u);  // ... and keeps nothing beyond tau
 }
 

@@ -16,6 +16,13 @@ struct Expected {
   uint32_t query, point, h;
 };
 
+MatchingOptions Scan(bool group_by_word, bool allow_simd) {
+  MatchingOptions options;
+  options.group_by_word = group_by_word;
+  options.allow_simd = allow_simd;
+  return options;
+}
+
 void ExpectMatches(const std::vector<Match>& got, const std::vector<Expected>& want) {
   ASSERT_EQ(got.size(), want.size());
   for (size_t i = 0; i < want.size(); ++i) {
@@ -147,12 +154,12 @@ TEST(MatchAgainstInvertedFile, EveryScanGivesTheSameMatches) {
     MatchingScratch scratch;
     std::vector<Match> reference, got;
     ASSERT_TRUE(MatchAgainstInvertedFile(ivf.view, words, signatures, tau, scratch, reference,
-                                         {.group_by_word = false, .allow_simd = false})
+                                         Scan(false, false))
                     .ok());
     ASSERT_GT(reference.size(), 1000u);
     for (const bool simd : {false, true}) {
       ASSERT_TRUE(MatchAgainstInvertedFile(ivf.view, words, signatures, tau, scratch, got,
-                                           {.group_by_word = true, .allow_simd = simd})
+                                           Scan(true, simd))
                       .ok());
       ASSERT_EQ(got.size(), reference.size()) << "B = " << 64 * words_per_signature << " simd " << simd;
       for (size_t k = 0; k < got.size(); ++k) {
@@ -163,6 +170,63 @@ TEST(MatchAgainstInvertedFile, EveryScanGivesTheSameMatches) {
     }
   }
   std::printf("AVX-512 VPOPCNTQ scan %s on this CPU\n", CpuHasAvx512Popcount() ? "tested" : "not available");
+}
+
+// A pose prior's region (MatchingOptions::region_points): beyond region_threshold only region
+// points' hits come out, exactly the unfiltered matches with the others removed, in every scan.
+TEST(MatchAgainstInvertedFile, RegionFilterDropsOnlyHitsBeyondItsThresholdOutsideTheRegion) {
+  std::mt19937_64 random(11);
+  const uint32_t num_words = 30, num_points = 3000, tau = 20, wide = 28;
+  std::vector<std::vector<InvertedFileFixture::Entry>> lists(num_words);
+  auto signature = [&] {
+    uint64_t s = 0;
+    for (int f = 0; f < 26; ++f) s ^= uint64_t{1} << (random() % 64);
+    return s;
+  };
+  for (uint32_t w = 0; w < num_words; ++w) {
+    const uint32_t length = w % 6 == 0 ? 0 : static_cast<uint32_t>(random() % 200);
+    for (uint32_t e = 0; e < length; ++e) lists[w].push_back({static_cast<uint32_t>(random() % num_points), {signature()}});
+    if (length > 2) lists[w].push_back({lists[w][0].point_id, {signature()}});  // duplicate
+  }
+  const InvertedFileFixture ivf(lists, 1);
+  std::vector<uint32_t> words;
+  std::vector<uint64_t> signatures;
+  for (uint32_t i = 0; i < 600; ++i) {
+    words.push_back(static_cast<uint32_t>(random() % num_words));
+    signatures.push_back(signature());
+  }
+  // Every third point is in the region; points >= 2944 lie beyond the bits (outside).
+  std::vector<uint64_t> region(2944 / 64, 0);
+  for (uint32_t p = 0; p < 2944; p += 3) region[p >> 6] |= uint64_t{1} << (p & 63);
+  auto in_region = [&](uint32_t p) { return p < 2944 && p % 3 == 0; };
+
+  MatchingScratch scratch;
+  std::vector<Match> reference, got;
+  ASSERT_TRUE(MatchAgainstInvertedFile(ivf.view, words, signatures, wide, scratch, reference).ok());
+  const size_t unfiltered = reference.size();
+  std::erase_if(reference, [&](const Match& m) { return m.hamming_distance > tau && !in_region(m.point_id); });
+  ASSERT_GT(reference.size(), 200u);
+  ASSERT_LT(reference.size(), unfiltered);  // the filter has something to drop
+  size_t beyond_tau = 0;
+  for (const Match& m : reference) beyond_tau += m.hamming_distance > tau ? 1 : 0;
+  ASSERT_GT(beyond_tau, 20u);  // ... and something to keep
+  for (const bool grouped : {false, true}) {
+    for (const bool simd : {false, true}) {
+      for (const uint32_t threads : {1u, 2u}) {
+        MatchingOptions options = Scan(grouped, simd);
+        options.num_threads = threads;
+        options.region_points = region;
+        options.region_threshold = tau;
+        ASSERT_TRUE(MatchAgainstInvertedFile(ivf.view, words, signatures, wide, scratch, got, options).ok());
+        ASSERT_EQ(got.size(), reference.size()) << grouped << simd << threads;
+        for (size_t k = 0; k < got.size(); ++k) {
+          ASSERT_EQ(got[k].query_index, reference[k].query_index) << k;
+          ASSERT_EQ(got[k].point_id, reference[k].point_id) << k;
+          ASSERT_EQ(got[k].hamming_distance, reference[k].hamming_distance) << k;
+        }
+      }
+    }
+  }
 }
 
 }  // namespace

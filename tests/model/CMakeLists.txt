@@ -7,4 +7,5 @@ cpfloc_add_test(model_tests
     model_writer_test.cc
     inspect_test.cc
     image_centre_index_test.cc
+    image_point_index_test.cc
   LIBS cpfloc_model)

@@ -45,6 +45,18 @@ TEST_P(InspectTest, ReportMatchesTheContent) {
   EXPECT_EQ(report.signature_bits, bits);
   EXPECT_EQ(report.image_id_type, "u16");
   EXPECT_EQ(report.metadata_json, content.metadata_json);
+  // The image -> point index derived at open (the fixture has an image-centre index): one
+  // 16-bit code per observation at least, and what the model holds.
+  ASSERT_FALSE((*model)->image_centre_index().empty());
+  EXPECT_EQ(report.derived_bytes, (*model)->derived_bytes());
+  EXPECT_GE(report.derived_bytes, content.num_observations() * 2);
+  EXPECT_NE(RenderInspectText(report).find("image -> point index"), std::string::npos);
+  ModelOpenOptions without;
+  without.build_image_point_index = false;
+  auto bare = Model::Open(path, without);
+  ASSERT_TRUE(bare.ok());
+  EXPECT_EQ((*bare)->derived_bytes(), 0u);
+  EXPECT_TRUE((*bare)->image_point_index().empty());
 
   // Inverted file: offsets + point ids + signatures, per (point, word) entry.
   const InspectGroupRow& inverted = Group(report, "inverted file");

@@ -56,13 +56,15 @@ TEST_F(CastleTest, PriorAtTheReferenceCentreGivesTheSamePoses) {
   ExpectSamePosesWithPriorAtReference(*localizer_, queries_, references_);
 }
 
-// With prior.hamming_slack, step 2's tau widens inside the prior's region as far as the region's
-// matches stay within the map's count at tau: every match at tau is kept, the extra ones are of
-// region points. The default (0) is the global search's matching.
+// With prior.hamming_slack from the first attempt (slack_on_failure_only = false), step 2's tau
+// widens inside the prior's region as far as the region's matches stay within the map's count
+// at tau: every match at tau is kept, the extra ones are of region points. With the default
+// (the slack only after a failure) a query that localizes at tau is matched as without it.
 TEST_F(CastleTest, PriorWidensTheHammingThresholdWithinTheMapsBudget) {
-  ASSERT_EQ(localizer_->options().prior.hamming_slack, 0u);
+  ASSERT_EQ(localizer_->options().prior.hamming_slack, 8u);
+  ASSERT_TRUE(localizer_->options().prior.slack_on_failure_only);
   LocalizerOptions slack = localizer_->options();
-  slack.prior.hamming_slack = 8;
+  slack.prior.slack_on_failure_only = false;
   ASSERT_TRUE(slack.Validate().ok());
   size_t widened = 0;
   for (const NamedQuery& named : queries_) {
@@ -75,6 +77,7 @@ TEST_F(CastleTest, PriorWidensTheHammingThresholdWithinTheMapsBudget) {
     const auto prior = localizer_->Localize(q.query.view(), slack);
     ASSERT_TRUE(prior.ok() && prior->success && prior->prior.used);
     ASSERT_GT(prior->prior.images_kept, 0u);
+    EXPECT_FALSE(prior->prior.slack_retry);  // widened in its only attempt
     EXPECT_GE(prior->cascade.prior_hamming_threshold, 19u);
     EXPECT_LE(prior->cascade.prior_hamming_threshold, 27u);
     EXPECT_GE(prior->cascade.num_matches, global->cascade.num_matches);
@@ -84,16 +87,52 @@ TEST_F(CastleTest, PriorWidensTheHammingThresholdWithinTheMapsBudget) {
     // The camera is where it was without the wider tau (within the prior tests' 1 cm).
     EXPECT_LT((prior->camera_center - global->camera_center).norm(), 0.01);
 
-    const auto same_tau = localizer_->Localize(q.query.view());  // the default, slack 0
-    ASSERT_TRUE(same_tau.ok() && same_tau->success);
-    EXPECT_EQ(same_tau->cascade.prior_hamming_threshold, 19u);
-    EXPECT_EQ(same_tau->cascade.num_matches, global->cascade.num_matches);
+    const auto by_default = localizer_->Localize(q.query.view());  // localizes at tau: no retry
+    ASSERT_TRUE(by_default.ok() && by_default->success);
+    EXPECT_FALSE(by_default->prior.slack_retry);
+    EXPECT_EQ(by_default->cascade.prior_hamming_threshold, 19u);
+    EXPECT_EQ(by_default->cascade.num_matches, global->cascade.num_matches);
   }
   EXPECT_GT(widened, 0u) << "the prior (8 of castle's 24 images) never widened tau";
   slack.prior.hamming_slack = 129;
   const Status bad = slack.Validate();
   EXPECT_FALSE(bad.ok());
   EXPECT_NE(bad.message().find("prior.hamming_slack is 129"), std::string::npos) << bad.ToString();
+}
+
+// The default order with a prior: the restricted attempt at tau, then (failed) again with the
+// slack, then the global search; the answer says which ran and counts every attempt's time.
+// An inlier bar no castle query reaches makes every attempt fail.
+TEST_F(CastleTest, FailedPriorAttemptRetriesWithTheSlackBeforeTheGlobalSearch) {
+  LocalizerOptions unreachable = localizer_->options();
+  unreachable.pose.min_inliers = 100000;
+  ASSERT_TRUE(unreachable.Validate().ok()) << unreachable.Validate().ToString();
+  LocalizerOptions no_slack = unreachable;
+  no_slack.prior.hamming_slack = 0;
+  NamedQuery q = queries_.front();
+  q.query.prior = PriorAt(Centre(references_.at(q.entry.name)), 20.0);
+  const auto retried = localizer_->Localize(q.query.view(), unreachable);
+  ASSERT_TRUE(retried.ok()) << retried.status().ToString();
+  EXPECT_FALSE(retried->success);
+  EXPECT_TRUE(retried->prior.given);
+  EXPECT_TRUE(retried->prior.slack_retry);
+  EXPECT_TRUE(retried->prior.fell_back);
+  EXPECT_EQ(retried->cascade.prior_hamming_threshold, 19u);  // the answer is the global search's
+  EXPECT_GT(retried->prior.restricted_ms, 0.0);
+  EXPECT_GT(retried->pose.total_ms, retried->prior.restricted_ms);
+  const auto single = localizer_->Localize(q.query.view(), no_slack);
+  ASSERT_TRUE(single.ok());
+  EXPECT_FALSE(single->prior.slack_retry);
+  EXPECT_TRUE(single->prior.fell_back);
+  // Without the fallback the answer is the widened attempt's.
+  LocalizerOptions no_fallback = unreachable;
+  no_fallback.prior.fallback_to_global = false;
+  const auto widened = localizer_->Localize(q.query.view(), no_fallback);
+  ASSERT_TRUE(widened.ok());
+  EXPECT_TRUE(widened->prior.used && widened->prior.slack_retry);
+  EXPECT_FALSE(widened->prior.fell_back);
+  EXPECT_GT(widened->cascade.prior_hamming_threshold, 19u);
+  EXPECT_LE(widened->cascade.prior_hamming_threshold, 27u);
 }
 
 TEST(SouthBuildingPriorTest, PriorAtTheReferenceCentreGivesTheSamePoses) {

@@ -24,7 +24,7 @@ retain_freed_memory_mb: 0
 tls: {cert_file: /etc/c.pem, key_file: /etc/k.pem, client_ca_file: /etc/ca.pem}
 listener_stall_seconds: 4
 limits: {max_features_per_request: 900, max_image_dimension: 4000, max_message_bytes: 2000000, max_connections: 77}
-localizer: {preset: aachen, verify_checksums: false, prior_hamming_slack: 8}
+localizer: {preset: aachen, verify_checksums: false, prior_hamming_slack: 4, prior_slack_on_failure_only: false}
 models:
   list:
     - {name: a, path: /m/a.cpfm}
@@ -45,7 +45,8 @@ models:
   EXPECT_DOUBLE_EQ(config->listener_stall_seconds, 4.0);
   EXPECT_EQ(config->localizer_preset, "aachen");
   EXPECT_FALSE(config->verify_checksums);
-  EXPECT_EQ(config->prior.hamming_slack, 8u);
+  EXPECT_EQ(config->prior.hamming_slack, 4u);
+  EXPECT_FALSE(config->prior.slack_on_failure_only);
   ASSERT_EQ(config->models.size(), 2u);
   EXPECT_EQ(config->models[0].version, "1");
   EXPECT_EQ(config->models[1].version, "7");
@@ -95,7 +96,9 @@ TEST(ServerConfig, ErrorsNameTheKey) {
   ASSERT_FALSE(slack.ok());
   EXPECT_NE(slack.status().message().find("prior.hamming_slack is 200"), std::string::npos)
       << slack.status().message();
-  EXPECT_EQ(ParseServerConfig("listen: a:1\n", "c.yaml")->prior.hamming_slack, 0u);  // off by default
+  // The defaults: 8 bits of slack, only after the attempt at tau failed.
+  EXPECT_EQ(ParseServerConfig("listen: a:1\n", "c.yaml")->prior.hamming_slack, 8u);
+  EXPECT_TRUE(ParseServerConfig("listen: a:1\n", "c.yaml")->prior.slack_on_failure_only);
   auto preset = ParseServerConfig("localizer: {preset: nowhere}\n", "c.yaml");
   EXPECT_FALSE(preset.ok());
   EXPECT_FALSE(ParseServerConfig("workers: [1, 2]\n", "c.yaml").ok());
@@ -252,9 +255,13 @@ TEST(ModelRepository, VersionOrderIsTotalAndNumericAtAnyLength) {
   for (const auto& a : labels) {
     EXPECT_FALSE(VersionLess(a, a)) << a;
     for (const auto& b : labels) {
-      if (a != b) EXPECT_NE(VersionLess(a, b), VersionLess(b, a)) << a << " " << b;
+      if (a != b) {
+        EXPECT_NE(VersionLess(a, b), VersionLess(b, a)) << a << " " << b;
+      }
       for (const auto& c : labels) {
-        if (VersionLess(a, b) && VersionLess(b, c)) EXPECT_TRUE(VersionLess(a, c)) << a << b << c;
+        if (VersionLess(a, b) && VersionLess(b, c)) {
+          EXPECT_TRUE(VersionLess(a, c)) << a << b << c;
+        }
       }
     }
   }

@@ -531,6 +531,7 @@ TEST_F(ServerTest, MetricsCountTheRequests) {
   EXPECT_EQ(testing::MetricValue(http, "cpfloc_request_latency_seconds_count{model=\"castle\"}"), 4);
   EXPECT_EQ(testing::MetricValue(http, "cpfloc_queue_depth"), 0);
   EXPECT_GT(testing::MetricValue(http, "cpfloc_model_mapped_bytes{model=\"castle\",version=\"1\"}"), 0);
+  EXPECT_GT(testing::MetricValue(http, "cpfloc_model_derived_bytes{model=\"castle\",version=\"1\"}"), 0);
   EXPECT_GT(testing::MetricValue(http, "cpfloc_process_resident_bytes"), 0);
   if (CurrentHeapUsage().available) {  // glibc's heap (not under AddressSanitizer)
     EXPECT_GT(testing::MetricValue(http, "cpfloc_heap_bytes{state=\"in_use\"}"), 0);
