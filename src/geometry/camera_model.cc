@@ -183,6 +183,56 @@ Eigen::Vector2d CameraModel::Distort(const Eigen::Vector2d& p) const {
   return p;
 }
 
+Eigen::Vector2d CameraModel::DistortWithJacobian(const Eigen::Vector2d& p, Eigen::Matrix2d* jacobian) const {
+  const double x = p.x(), y = p.y();
+  const double r2 = x * x + y * y;
+  const std::vector<double>& k = params_;
+  // Radial models: p * s(r^2), whose Jacobian is s I + 2 s'(r^2) p p^T; the tangential terms
+  // of the OpenCV models add their own.
+  double s = 1.0, ds = 0.0;  // s(r^2) and ds / d(r^2)
+  double p1 = 0.0, p2 = 0.0;
+  switch (model_id_) {
+    case CameraModelId::kSimplePinhole:
+    case CameraModelId::kPinhole:
+      break;
+    case CameraModelId::kSimpleRadial:
+      s = 1.0 + k[3] * r2;
+      ds = k[3];
+      break;
+    case CameraModelId::kRadial:
+      s = 1.0 + k[3] * r2 + k[4] * r2 * r2;
+      ds = k[3] + 2.0 * k[4] * r2;
+      break;
+    case CameraModelId::kOpenCv:
+      s = 1.0 + k[4] * r2 + k[5] * r2 * r2;
+      ds = k[4] + 2.0 * k[5] * r2;
+      p1 = k[6];
+      p2 = k[7];
+      break;
+    case CameraModelId::kFullOpenCv: {
+      const double r4 = r2 * r2, r6 = r4 * r2;
+      const double numerator = 1.0 + k[4] * r2 + k[5] * r4 + k[8] * r6;
+      const double denominator = 1.0 + k[9] * r2 + k[10] * r4 + k[11] * r6;
+      const double d_numerator = k[4] + 2.0 * k[5] * r2 + 3.0 * k[8] * r4;
+      const double d_denominator = k[9] + 2.0 * k[10] * r2 + 3.0 * k[11] * r4;
+      s = numerator / denominator;
+      ds = (d_numerator * denominator - numerator * d_denominator) / (denominator * denominator);
+      p1 = k[6];
+      p2 = k[7];
+      break;
+    }
+  }
+  *jacobian << s + 2.0 * ds * x * x, 2.0 * ds * x * y,
+               2.0 * ds * x * y, s + 2.0 * ds * y * y;
+  if (p1 == 0.0 && p2 == 0.0) return p * s;
+  (*jacobian)(0, 0) += 2.0 * p1 * y + 6.0 * p2 * x;
+  (*jacobian)(0, 1) += 2.0 * p1 * x + 2.0 * p2 * y;
+  (*jacobian)(1, 0) += 2.0 * p2 * y + 2.0 * p1 * x;
+  (*jacobian)(1, 1) += 2.0 * p2 * x + 6.0 * p1 * y;
+  return {x * s + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+          y * s + 2.0 * p2 * x * y + p1 * (r2 + 2.0 * y * y)};
+}
+
 Eigen::Vector2d CameraModel::NormalizedToImage(const Eigen::Vector2d& normalized) const {
   const Eigen::Vector2d distorted = Distort(normalized);
   const Eigen::Vector2d pp = principal_point();
@@ -194,24 +244,14 @@ std::optional<Eigen::Vector2d> CameraModel::ImageToNormalized(const Eigen::Vecto
   const Eigen::Vector2d distorted((pixel.x() - pp.x()) / focal_x(),
                                   (pixel.y() - pp.y()) / focal_y());
   if (!has_distortion()) return distorted;
-  // Newton on Distort(u) = distorted with a central-difference Jacobian, starting at the
-  // distorted point (distortion is a small perturbation of identity in realistic cameras).
-  const auto jacobian_at = [this](const Eigen::Vector2d& u) {
-    const double h = 1e-7 * std::max(1.0, u.norm());
-    Eigen::Matrix2d jacobian;
-    for (int c = 0; c < 2; ++c) {
-      Eigen::Vector2d step = Eigen::Vector2d::Zero();
-      step[c] = h;
-      jacobian.col(c) = (Distort(u + step) - Distort(u - step)) / (2.0 * h);
-    }
-    return jacobian;
-  };
+  // Newton on Distort(u) = distorted with the analytic Jacobian, starting at the distorted point
+  // (distortion is a small perturbation of identity in realistic cameras).
   Eigen::Vector2d u = distorted;
+  Eigen::Matrix2d jacobian;
   constexpr int kMaxIterations = 100;
   for (int iteration = 0; iteration < kMaxIterations; ++iteration) {
-    const Eigen::Vector2d residual = Distort(u) - distorted;
+    const Eigen::Vector2d residual = DistortWithJacobian(u, &jacobian) - distorted;
     if (residual.squaredNorm() < 1e-28) break;
-    const Eigen::Matrix2d jacobian = jacobian_at(u);
     const double det = jacobian.determinant();
     if (!std::isfinite(det) || std::abs(det) < 1e-12) break;
     const Eigen::Vector2d delta = jacobian.inverse() * residual;
@@ -223,11 +263,10 @@ std::optional<Eigen::Vector2d> CameraModel::ImageToNormalized(const Eigen::Vecto
   // a lens has: orientation kept and not turned around (Jacobian with positive determinant and
   // trace, the point on the same side of the centre). A pixel beyond the fold of a
   // non-monotonic distortion only has such mirrored preimages, and no meaningful position.
-  const Eigen::Vector2d residual = Distort(u) - distorted;
+  const Eigen::Vector2d residual = DistortWithJacobian(u, &jacobian) - distorted;
   if (!u.allFinite() || !(residual.squaredNorm() <= 1e-20 * std::max(1.0, distorted.squaredNorm()))) {
     return std::nullopt;
   }
-  const Eigen::Matrix2d jacobian = jacobian_at(u);
   if (!(jacobian.determinant() > 0.0) || !(jacobian.trace() > 0.0) || u.dot(distorted) < 0.0) {
     return std::nullopt;
   }

@@ -68,6 +68,9 @@ class CameraModel {
 
   // Distortion in normalized coordinates: undistorted -> distorted.
   Eigen::Vector2d Distort(const Eigen::Vector2d& undistorted) const;
+  // The same and its analytic 2x2 Jacobian d distorted / d undistorted (the undistortion's
+  // Newton step; identity for the pinhole models).
+  Eigen::Vector2d DistortWithJacobian(const Eigen::Vector2d& undistorted, Eigen::Matrix2d* jacobian) const;
 
  private:
   CameraModel() = default;

@@ -30,6 +30,7 @@ struct LocalizerScratch {
   CascadeResult cascade_result;
   std::vector<Eigen::Vector2d> centred_keypoints;  // per query keypoint (NaN where not needed)
   std::vector<uint32_t> needed_keypoints;          // the query indices the pose stages read
+  std::vector<uint8_t> keypoint_needed;            // per query keypoint: in needed_keypoints
   std::vector<Eigen::Vector2d> points2d;           // a stage's correspondences
   std::vector<Eigen::Vector3d> points3d;
   std::vector<uint32_t> keypoint_ids;              // their query keypoints
@@ -84,13 +85,16 @@ void CentreNeededKeypoints(const QueryView& query, const CascadeResult& cascade,
                            UnknownFocalPrincipalPoint principal_point, LocalizerScratch& scratch) {
   scratch.centred_keypoints.assign(query.num_features(),
                                    Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN()));
-  scratch.needed_keypoints.clear();
+  // Ascending and distinct, by a flag per keypoint (the whole pool lists most keypoints several
+  // times: a flag pass is O(n) where sorting them was the stage's largest cost).
+  scratch.keypoint_needed.assign(query.num_features(), 0);
   for (const std::span<const uint32_t> list : {std::span<const uint32_t>(cascade.selection), step10_matches}) {
-    for (uint32_t m : list) scratch.needed_keypoints.push_back(cascade.matches[m].query_index);
+    for (uint32_t m : list) scratch.keypoint_needed[cascade.matches[m].query_index] = 1;
   }
-  std::sort(scratch.needed_keypoints.begin(), scratch.needed_keypoints.end());
-  scratch.needed_keypoints.erase(std::unique(scratch.needed_keypoints.begin(), scratch.needed_keypoints.end()),
-                                 scratch.needed_keypoints.end());
+  scratch.needed_keypoints.clear();
+  for (uint32_t i = 0; i < scratch.keypoint_needed.size(); ++i) {
+    if (scratch.keypoint_needed[i] != 0) scratch.needed_keypoints.push_back(i);
+  }
   if (camera) {
     const double focal = camera->mean_focal();
     // A keypoint whose undistortion fails stays NaN: the pose stages skip it.

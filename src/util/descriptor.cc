@@ -39,12 +39,13 @@ DescriptorKind DetectDescriptorKind(std::span<const uint8_t> descriptors, size_t
 }
 
 double DescriptorL1L2Ratio(const uint8_t* x) {
-  double l1 = 0.0, l2 = 0.0;
+  // Integer sums (exact, as the double ones were; at most 128 x 255^2) vectorize.
+  uint32_t l1 = 0, l2 = 0;
   for (int i = 0; i < kDescriptorDim; ++i) {
     l1 += x[i];
-    l2 += static_cast<double>(x[i]) * x[i];
+    l2 += static_cast<uint32_t>(x[i]) * x[i];
   }
-  return l2 > 0.0 ? l1 / std::sqrt(l2) : 0.0;
+  return l2 > 0 ? static_cast<double>(l1) / std::sqrt(static_cast<double>(l2)) : 0.0;
 }
 
 }  // namespace cpfloc

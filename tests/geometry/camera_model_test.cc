@@ -54,6 +54,38 @@ TEST(CameraModelTest, UndistortionInvertsDistortionInNormalizedCoordinates) {
   }
 }
 
+// The undistortion's Newton step uses DistortWithJacobian: its value is Distort's, its Jacobian
+// the central difference of Distort (to the difference's own error) for every model.
+TEST(CameraModelTest, AnalyticDistortionJacobianMatchesCentralDifferences) {
+  std::mt19937_64 rng(8);
+  std::uniform_real_distribution<double> n(-0.7, 0.7);
+  for (const ModelCase& model : RealisticModels()) {
+    const CameraModel camera = *CameraModel::Create(model.name, 1280, 960, model.params);
+    double worst_value = 0.0, worst_jacobian = 0.0;
+    for (int i = 0; i < 500; ++i) {
+      const Eigen::Vector2d p(n(rng), n(rng));
+      Eigen::Matrix2d jacobian;
+      const Eigen::Vector2d value = camera.DistortWithJacobian(p, &jacobian);
+      worst_value = std::max(worst_value, (value - camera.Distort(p)).norm());
+      Eigen::Matrix2d numeric;
+      constexpr double h = 1e-6;
+      for (int c = 0; c < 2; ++c) {
+        Eigen::Vector2d step = Eigen::Vector2d::Zero();
+        step[c] = h;
+        numeric.col(c) = (camera.Distort(p + step) - camera.Distort(p - step)) / (2 * h);
+      }
+      worst_jacobian = std::max(worst_jacobian, (jacobian - numeric).cwiseAbs().maxCoeff());
+    }
+    EXPECT_LT(worst_value, 1e-15) << model.name;
+    EXPECT_LT(worst_jacobian, 1e-8) << model.name;
+    if (!camera.has_distortion()) {
+      Eigen::Matrix2d jacobian;
+      camera.DistortWithJacobian(Eigen::Vector2d(0.3, -0.2), &jacobian);
+      EXPECT_TRUE(jacobian.isIdentity()) << model.name;
+    }
+  }
+}
+
 TEST(CameraModelTest, PinholeFollowsColmapPixelConvention) {
   const CameraModel camera = *CameraModel::Create(1, 640, 480, {500.0, 400.0, 320.0, 240.0});
   // The principal point maps to the optical axis; one focal length right is x = 1.
