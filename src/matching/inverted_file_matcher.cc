@@ -121,30 +121,37 @@ struct HitFilter {
   }
 };
 
-// Appends the `count` hits of descriptor `query_index` that `filter` keeps to `out` as matches,
-// ordered by point and with a duplicated (q, p) kept once at its smaller distance.
-void AppendHits(const InvertedFileView& inverted_file, uint32_t query_index, const uint32_t* entries,
-                const uint32_t* distances, uint32_t count, const HitFilter& filter,
-                std::vector<Match>& out) {
+using Hit = MatchingScratch::Hit;
+
+// Appends the `count` hits of one descriptor that `filter` keeps to `out`, ordered by point and
+// with a duplicated point (a malformed list) kept once at its smaller distance.
+void CollectHits(const InvertedFileView& inverted_file, const uint32_t* entries,
+                 const uint32_t* distances, uint32_t count, const HitFilter& filter,
+                 std::vector<Hit>& out) {
   const size_t first = out.size();
   for (uint32_t c = 0; c < count; ++c) {
-    Match m;
-    m.query_index = query_index;
-    m.point_id = inverted_file.entry_point_ids[entries[c]];
-    m.hamming_distance = distances[c];
-    if (filter.Keeps(m.point_id, m.hamming_distance)) out.push_back(m);
+    const Hit hit{inverted_file.entry_point_ids[entries[c]], distances[c]};
+    if (filter.Keeps(hit.point_id, hit.distance)) out.push_back(hit);
   }
   if (out.size() - first > 1) {
-    // Order by point, then distance, so a duplicated (q, p) keeps its smaller distance.
     auto run_begin = out.begin() + static_cast<std::ptrdiff_t>(first);
-    std::sort(run_begin, out.end(), [](const Match& a, const Match& b) {
-      return a.point_id != b.point_id ? a.point_id < b.point_id
-                                      : a.hamming_distance < b.hamming_distance;
+    std::sort(run_begin, out.end(), [](const Hit& a, const Hit& b) {
+      return a.point_id != b.point_id ? a.point_id < b.point_id : a.distance < b.distance;
     });
-    auto unique_end = std::unique(run_begin, out.end(), [](const Match& a, const Match& b) {
+    auto unique_end = std::unique(run_begin, out.end(), [](const Hit& a, const Hit& b) {
       return a.point_id == b.point_id;
     });
     out.erase(unique_end, out.end());
+  }
+}
+
+// The matches of descriptor `query_index` from its hits [first, first + count).
+void AppendMatches(uint32_t query_index, const Hit* first, uint32_t count, std::vector<Match>& out) {
+  for (uint32_t c = 0; c < count; ++c) {
+    Match& m = out.emplace_back();
+    m.query_index = query_index;
+    m.point_id = first[c].point_id;
+    m.hamming_distance = first[c].distance;
   }
 }
 
@@ -173,7 +180,10 @@ void MatchPerDescriptor(const InvertedFileView& inverted_file, std::span<const u
                                     query_signatures.data() + i * words_per_signature,
                                     hamming_threshold, entries, distances);
     if (count > 0) {
-      AppendHits(inverted_file, static_cast<uint32_t>(i), entries, distances, count, filter, matches);
+      scratch.hits.clear();
+      CollectHits(inverted_file, entries, distances, count, filter, scratch.hits);
+      AppendMatches(static_cast<uint32_t>(i), scratch.hits.data(),
+                    static_cast<uint32_t>(scratch.hits.size()), matches);
     }
   }
 }
@@ -241,8 +251,8 @@ void MatchGroupedByWord(const InvertedFileView& inverted_file, std::span<const u
         const uint32_t i = order[b + d];
         const size_t before = scratch.hits.size();
         if (hit_counts[d] > 0) {
-          AppendHits(inverted_file, i, entries + d * stride, distances + d * stride, hit_counts[d],
-                     filter, scratch.hits);
+          CollectHits(inverted_file, entries + d * stride, distances + d * stride, hit_counts[d],
+                      filter, scratch.hits);
         }
         scratch.descriptor_hit_begin[i] = static_cast<uint32_t>(before);
         scratch.descriptor_hit_count[i] = static_cast<uint32_t>(scratch.hits.size() - before);
@@ -250,12 +260,12 @@ void MatchGroupedByWord(const InvertedFileView& inverted_file, std::span<const u
     }
     g = g_end;
   }
-  matches.reserve(scratch.hits.size());
+  matches.reserve(matches.size() + scratch.hits.size());
   for (size_t i = 0; i < n; ++i) {
     const uint32_t count = scratch.descriptor_hit_count[i];
     if (count == 0) continue;
-    const auto first = scratch.hits.begin() + scratch.descriptor_hit_begin[i];
-    matches.insert(matches.end(), first, first + count);
+    AppendMatches(static_cast<uint32_t>(i), scratch.hits.data() + scratch.descriptor_hit_begin[i], count,
+                  matches);
   }
 }
 

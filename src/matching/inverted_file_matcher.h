@@ -49,7 +49,12 @@ struct MatchingScratch {
   std::vector<uint32_t> descriptors_by_word;
   std::vector<uint32_t> descriptor_hit_begin;  // per descriptor, into hits
   std::vector<uint32_t> descriptor_hit_count;
-  std::vector<Match> hits;
+  // A descriptor's kept hits before they become matches (8 bytes each instead of a Match's 48).
+  struct Hit {
+    uint32_t point_id;
+    uint32_t distance;
+  };
+  std::vector<Hit> hits;
 };
 
 // Appends to `matches` (cleared first) one match {q <-> p} for every entry of q's word whose
