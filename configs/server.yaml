@@ -109,6 +109,9 @@ localizer:
   prior_fallback: true
   prior_hamming_slack: 8
   prior_slack_on_failure_only: true
+  # prior_region_matching: the restricted attempts match only the points the prior's images see
+  # (faster at city scale, slower on noisy streams: docs/LOCALIZER.md "Pose priors").
+  prior_region_matching: false
   stream_radius_m: 20
   stream_radius_growth_m_per_s: 10
   stream_max_radius_m: 500

@@ -14,8 +14,9 @@
 #             sequential priors vs per-frame GPS priors, through cpfloc-server + cpfloc-client
 #             (CPFLOC_TRAJECTORY_OUTLIERS: the outlier share). Both sections use the defaults
 #             (prior_hamming_slack 8 after a failure at tau) unless CPFLOC_PRIOR_HAMMING_SLACK
-#             (bits) or CPFLOC_PRIOR_SLACK_ON_FAILURE_ONLY (0/1) override them: the server's
-#             localizer.prior_* keys, `--param prior_*` for the dubrovnik prior rounds.
+#             (bits), CPFLOC_PRIOR_SLACK_ON_FAILURE_ONLY or CPFLOC_PRIOR_REGION_MATCHING (0/1)
+#             override them: the server's localizer.prior_* keys, `--param prior_*` for the
+#             dubrovnik prior rounds and the real sets.
 # real:       castle-P30 and south_building with a prior at each reference centre (20 m): the
 #             largest centre difference against no prior.
 # Output: out/prior_bench/*.txt and a summary on stdout. CPFLOC_BUILD_DIR: default build.
@@ -133,6 +134,7 @@ if printf '%s\n' "${what[@]}" | grep -qx dubrovnik; then
         extra=(--priors "$out/dubrovnik_priors.txt")
         [ -n "${CPFLOC_PRIOR_HAMMING_SLACK:-}" ] && extra+=(--param "prior_hamming_slack=$CPFLOC_PRIOR_HAMMING_SLACK")
         [ -n "${CPFLOC_PRIOR_SLACK_ON_FAILURE_ONLY:-}" ] && extra+=(--param "prior_slack_on_failure_only=$CPFLOC_PRIOR_SLACK_ON_FAILURE_ONLY")
+        [ -n "${CPFLOC_PRIOR_REGION_MATCHING:-}" ] && extra+=(--param "prior_region_matching=$CPFLOC_PRIOR_REGION_MATCHING")
       fi
       "$cpfloc" -q localize --model "$model" --queries "$scene/queries/queries_with_intrinsics.txt" \
         --features "$scene/queries/query_features.db" --focal known --out "$out/dubrovnik_${mode}_$round.txt" \
@@ -186,6 +188,7 @@ if printf '%s\n' "${what[@]}" | grep -qx trajectory; then
     echo "localizer:"
     [ -n "${CPFLOC_PRIOR_HAMMING_SLACK:-}" ] && echo "  prior_hamming_slack: $CPFLOC_PRIOR_HAMMING_SLACK"
     [ -n "${CPFLOC_PRIOR_SLACK_ON_FAILURE_ONLY:-}" ] && echo "  prior_slack_on_failure_only: $( [ "$CPFLOC_PRIOR_SLACK_ON_FAILURE_ONLY" = 1 ] && echo true || echo false)"
+    [ -n "${CPFLOC_PRIOR_REGION_MATCHING:-}" ] && echo "  prior_region_matching: $( [ "$CPFLOC_PRIOR_REGION_MATCHING" = 1 ] && echo true || echo false)"
     echo "  prior_fallback: true"
   } > "$out/traj_server.yaml"
   "$server_bin" --config "$out/traj_server.yaml" --listen 127.0.0.1:0 --model "traj=$dir.cpfm" \
@@ -219,6 +222,7 @@ if printf '%s\n' "${what[@]}" | grep -qx real; then
     for mode in global prior; do
       extra=()
       [ "$mode" = prior ] && extra=(--priors "$out/${dataset}_priors.txt")
+      [ "$mode" = prior ] && [ -n "${CPFLOC_PRIOR_REGION_MATCHING:-}" ] && extra+=(--param "prior_region_matching=$CPFLOC_PRIOR_REGION_MATCHING")
       "$cpfloc" -q localize --model "$m" --queries "$d/queries/queries_with_intrinsics.txt" \
         --features "$d/queries/query_features.db" --out "$out/${dataset}_$mode.txt" \
         --diagnostics "$out/${dataset}_$mode.jsonl" "${extra[@]}" > /dev/null

@@ -164,10 +164,11 @@ Status ParseNode(const YAML::Node& root, ServerConfig* config) {
   if (const YAML::Node localizer = root["localizer"]) {
     CPFLOC_RETURN_IF_ERROR(CheckKeys(localizer, "localizer",
                                      {"preset", "verify_checksums", "prior_fallback", "prior_hamming_slack",
-                                      "prior_slack_on_failure_only", "stream_radius_m", "stream_radius_growth_m_per_s", "stream_max_radius_m"}));
+                                      "prior_slack_on_failure_only", "prior_region_matching", "stream_radius_m", "stream_radius_growth_m_per_s", "stream_max_radius_m"}));
     CPFLOC_RETURN_IF_ERROR(Read(localizer, "preset", &config->localizer_preset));
     CPFLOC_RETURN_IF_ERROR(Read(localizer, "prior_fallback", &config->prior.fallback_to_global));
     CPFLOC_RETURN_IF_ERROR(Read(localizer, "prior_hamming_slack", &config->prior.hamming_slack));
+    CPFLOC_RETURN_IF_ERROR(Read(localizer, "prior_region_matching", &config->prior.region_matching));
     CPFLOC_RETURN_IF_ERROR(Read(localizer, "prior_slack_on_failure_only",
                                 &config->prior.slack_on_failure_only));
     CPFLOC_RETURN_IF_ERROR(Read(localizer, "stream_radius_m", &config->prior.stream_radius_m));

@@ -33,23 +33,27 @@ Status RunMatchingStages(const InvertedFileView& inverted_file, const CascadeQue
   const uint32_t tau = options.effective_hamming_threshold();
   const uint32_t slack =
       std::min(query.prior_hamming_slack, options.signature_bits - std::min(tau, options.signature_bits));
-  const bool prior_region = !query.allowed_images.empty() && !query.prior_region_points.empty() &&
-                            slack > 0 && !options.baseline_voting;
+  const bool region_bits = !query.allowed_images.empty() && !query.prior_region_points.empty() &&
+                           !options.baseline_voting;
+  const bool prior_region = region_bits && slack > 0;
+  const bool region_only = region_bits && query.prior_region_only;
   MatchingOptions matching;
   matching.group_by_word = options.grouped_matching;
   matching.allow_simd = options.matching_simd;
   matching.num_threads = options.matching_threads;
-  if (prior_region) {  // beyond tau, only the region's hits are kept
+  if (prior_region || region_only) {  // beyond tau (or everywhere), only the region's hits
     matching.region_points = query.prior_region_points;
     matching.region_threshold = tau;
+    matching.region_at_every_distance = region_only;
   }
   CPFLOC_RETURN_IF_ERROR(MatchAgainstInvertedFile(inverted_file, query.words, query.signatures,
                                                   prior_region ? tau + slack : tau,
                                                   scratch.matching, result.matches, matching));
   uint32_t used_tau = tau;
   if (prior_region) {
-    used_tau = KeepPriorRegionMatches(query.prior_region_points, tau, slack, scratch.prior_region,
-                                      result.matches);
+    used_tau = KeepPriorRegionMatches(
+        query.prior_region_points, tau, slack, scratch.prior_region, result.matches,
+        region_only ? std::optional<size_t>(scratch.matching.num_within_region_threshold) : std::nullopt);
   }
   d.prior_hamming_threshold = used_tau;
   d.num_matches = result.matches.size();

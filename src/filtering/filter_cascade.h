@@ -38,6 +38,10 @@ struct CascadeQuery {
   // tau (filtering/prior_region_matching.h); empty or 0 keeps tau everywhere.
   std::span<const uint64_t> prior_region_points;
   uint32_t prior_hamming_slack = 0;
+  // With prior_region_points: step 2 keeps only the region's points at every distance (the
+  // prior's region matching: the ratio test then weighs a descriptor's candidates within the
+  // region); false keeps the whole map's matches up to tau.
+  bool prior_region_only = false;
 };
 
 struct CascadeScratch {

@@ -28,7 +28,7 @@ void MarkRegionPoints(const VisibilityView& visibility, std::span<const uint8_t>
 
 uint32_t KeepPriorRegionMatches(std::span<const uint64_t> region_points, uint32_t tau,
                                 uint32_t max_slack, PriorRegionMatchingScratch& scratch,
-                                std::vector<Match>& matches) {
+                                std::vector<Match>& matches, std::optional<size_t> map_budget) {
   const uint32_t max_tau = tau + max_slack;
   scratch.region_count.assign(max_tau + 1, 0);
   size_t budget = 0;  // the whole map's matches at tau
@@ -38,6 +38,7 @@ uint32_t KeepPriorRegionMatches(std::span<const uint64_t> region_points, uint32_
       ++scratch.region_count[m.hamming_distance];
     }
   }
+  if (map_budget) budget = *map_budget;
   // The region's matches at tau never exceed the map's; widen while they stay within it.
   size_t region = 0;
   for (uint32_t h = 0; h <= tau; ++h) region += scratch.region_count[h];

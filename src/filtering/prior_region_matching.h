@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -40,9 +41,12 @@ struct PriorRegionMatchingScratch {
 // `matches` found at a threshold of at least tau + max_slack (those beyond tau may already be
 // limited to region points). Keeps every match with h <= tau and, of those with tau < h <= tau',
 // the ones of region points, where tau' is the largest threshold in [tau, tau + max_slack] at
-// which the region holds at most as many matches as the whole map holds at tau. Returns tau'.
+// which the region holds at most as many matches as the whole map holds at tau: `map_budget`
+// when given (matches limited to the region at every distance no longer show the map's count),
+// else counted from `matches`. Returns tau'.
 uint32_t KeepPriorRegionMatches(std::span<const uint64_t> region_points, uint32_t tau,
                                 uint32_t max_slack, PriorRegionMatchingScratch& scratch,
-                                std::vector<Match>& matches);
+                                std::vector<Match>& matches,
+                                std::optional<size_t> map_budget = std::nullopt);
 
 }  // namespace cpfloc

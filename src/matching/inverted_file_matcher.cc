@@ -114,8 +114,10 @@ struct HitFilter {
   const uint64_t* region_points = nullptr;
   size_t num_region_words = 0;  // a point beyond the bits is outside the region
   uint32_t region_threshold = 0;
+  bool region_at_every_distance = false;
   bool Keeps(uint32_t point, uint32_t distance) const {
-    if (region_points == nullptr || distance <= region_threshold) return true;
+    if (region_points == nullptr) return true;
+    if (distance <= region_threshold && !region_at_every_distance) return true;
     const size_t word = point >> 6;
     return word < num_region_words && ((region_points[word] >> (point & 63)) & 1) != 0;
   }
@@ -127,10 +129,11 @@ using Hit = MatchingScratch::Hit;
 // with a duplicated point (a malformed list) kept once at its smaller distance.
 void CollectHits(const InvertedFileView& inverted_file, const uint32_t* entries,
                  const uint32_t* distances, uint32_t count, const HitFilter& filter,
-                 std::vector<Hit>& out) {
+                 std::vector<Hit>& out, size_t& num_within_region_threshold) {
   const size_t first = out.size();
   for (uint32_t c = 0; c < count; ++c) {
     const Hit hit{inverted_file.entry_point_ids[entries[c]], distances[c]};
+    num_within_region_threshold += hit.distance <= filter.region_threshold ? 1 : 0;
     if (filter.Keeps(hit.point_id, hit.distance)) out.push_back(hit);
   }
   if (out.size() - first > 1) {
@@ -181,7 +184,8 @@ void MatchPerDescriptor(const InvertedFileView& inverted_file, std::span<const u
                                     hamming_threshold, entries, distances);
     if (count > 0) {
       scratch.hits.clear();
-      CollectHits(inverted_file, entries, distances, count, filter, scratch.hits);
+      CollectHits(inverted_file, entries, distances, count, filter, scratch.hits,
+                  scratch.num_within_region_threshold);
       AppendMatches(static_cast<uint32_t>(i), scratch.hits.data(),
                     static_cast<uint32_t>(scratch.hits.size()), matches);
     }
@@ -252,7 +256,7 @@ void MatchGroupedByWord(const InvertedFileView& inverted_file, std::span<const u
         const size_t before = scratch.hits.size();
         if (hit_counts[d] > 0) {
           CollectHits(inverted_file, entries + d * stride, distances + d * stride, hit_counts[d],
-                      filter, scratch.hits);
+                      filter, scratch.hits, scratch.num_within_region_threshold);
         }
         scratch.descriptor_hit_begin[i] = static_cast<uint32_t>(before);
         scratch.descriptor_hit_count[i] = static_cast<uint32_t>(scratch.hits.size() - before);
@@ -305,9 +309,11 @@ Status MatchAgainstInvertedFile(const InvertedFileView& inverted_file,
     filter.region_points = options.region_points.data();
     filter.num_region_words = options.region_points.size();
     filter.region_threshold = options.region_threshold;
+    filter.region_at_every_distance = options.region_at_every_distance;
   }
   const bool simd = options.allow_simd && CpuHasAvx512Popcount();
   auto match_range = [&](size_t begin, size_t end, MatchingScratch& s, std::vector<Match>& out) {
+    s.num_within_region_threshold = 0;
     const auto words = query_words.subspan(begin, end - begin);
     const auto sigs = query_signatures.subspan(begin * words_per_signature,
                                                (end - begin) * words_per_signature);
@@ -326,13 +332,18 @@ Status MatchAgainstInvertedFile(const InvertedFileView& inverted_file,
     return Status::Ok();
   }
   std::vector<std::vector<Match>> chunk_matches(chunks);
+  std::vector<size_t> chunk_within(chunks, 0);
   index_internal::ParallelFor(chunks, static_cast<int>(chunks), [&](size_t c, int thread) {
     const size_t begin = n * c / chunks, end = n * (c + 1) / chunks;
     thread_local MatchingScratch worker_scratch;
-    match_range(begin, end, thread == 0 ? scratch : worker_scratch, chunk_matches[c]);
+    MatchingScratch& s = thread == 0 ? scratch : worker_scratch;
+    match_range(begin, end, s, chunk_matches[c]);
+    chunk_within[c] = s.num_within_region_threshold;
     for (Match& m : chunk_matches[c]) m.query_index += static_cast<uint32_t>(begin);
   });
   for (const auto& part : chunk_matches) matches.insert(matches.end(), part.begin(), part.end());
+  scratch.num_within_region_threshold = 0;
+  for (size_t within : chunk_within) scratch.num_within_region_threshold += within;
   return Status::Ok();
 }
 

@@ -34,6 +34,9 @@ struct MatchingOptions {
   // copies outside it.
   std::span<const uint64_t> region_points;
   uint32_t region_threshold = 0;
+  // With region_points: every hit needs a region point, whatever its distance (the prior's
+  // region matching); region_threshold then only sets what MatchingScratch counts.
+  bool region_at_every_distance = false;
 };
 
 // True when the CPU runs the AVX-512 VPOPCNTQ scan (avx512f + avx512vl + avx512vpopcntdq).
@@ -55,6 +58,9 @@ struct MatchingScratch {
     uint32_t distance;
   };
   std::vector<Hit> hits;
+  // After a call with region_points: the hits within region_threshold before the region filter
+  // (a point listed twice in a word counts twice), i.e. the whole map's match count there.
+  size_t num_within_region_threshold = 0;
 };
 
 // Appends to `matches` (cleared first) one match {q <-> p} for every entry of q's word whose

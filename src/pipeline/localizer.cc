@@ -360,7 +360,8 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
   // Steps 2-4 once. With a prior's slack, step 2 first marks the points the prior's images see
   // (counted in its time).
   std::span<const uint64_t> region_points;
-  if (!allowed_images.empty() && hamming_slack > 0) {
+  const bool region_matching = !allowed_images.empty() && options.prior.region_matching;
+  if (!allowed_images.empty() && (hamming_slack > 0 || region_matching)) {
     if (!model_->image_point_index().empty()) {
       MarkRegionPoints(model_->image_point_index(), allowed_images, model_->num_points(),
                        scratch.region_points);
@@ -372,7 +373,7 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
   const double region_ms = step.ElapsedMs();
   const CascadeQuery cascade_query{scratch.words, scratch.signatures, query.keypoints_xy,
                                    query.image_width, query.image_height, allowed_images,
-                                   region_points, hamming_slack};
+                                   region_points, hamming_slack, region_matching};
   CascadeResult& cascade = scratch.cascade_result;
   CascadeOptions cascade_options = options.cascade;
   cascade_options.matching_threads = options.intra_query_threads;

@@ -124,6 +124,10 @@ struct PriorOptions {
   // true: the restricted attempt runs at tau first and only a failed one runs again with the
   // slack (a localizable query pays nothing for it); false: the slack from the first attempt.
   bool slack_on_failure_only = true;
+  // Step 2 inside the prior's region only: the restricted attempts match the points the kept
+  // images see and no others, so the ratio test and every later stage work on the region's
+  // candidates (a local map); false: the whole map's matches up to tau, as the global search.
+  bool region_matching = false;
 
   Status Validate() const;
   bool operator==(const PriorOptions&) const = default;

@@ -47,6 +47,7 @@ const std::map<std::string, Entry, std::less<>>& Table() {
     CPFLOC_OPTION(t, "confidence_threshold", cascade.confidence_threshold, "alpha: FC / VFC threshold (steps 4, 7)");
     CPFLOC_OPTION(t, "min_votes", cascade.min_votes, "images with fewer votes dropped (step 5)");
     CPFLOC_OPTION(t, "prior_hamming_slack", prior.hamming_slack, "beyond the paper, with a pose prior: step 2's tau may grow by this many bits inside the prior's region, within the whole map's match count at tau (0 = off)");
+    CPFLOC_OPTION(t, "prior_region_matching", prior.region_matching, "beyond the paper, with a pose prior: step 2 keeps only the points the prior's images see, so the ratio test and later stages work on the region's candidates (0 = the whole map's matches up to tau)");
     CPFLOC_OPTION(t, "prior_slack_on_failure_only", prior.slack_on_failure_only, "beyond the paper, with a pose prior: the restricted attempt runs at tau first and only a failed one again with prior_hamming_slack (0 = the slack from the first attempt)");
     CPFLOC_OPTION(t, "top_k", cascade.top_k, "k: images forming VC (step 6)");
     CPFLOC_OPTION(t, "top_k1", cascade.top_k1, "k1: images forming the pool (step 6)");

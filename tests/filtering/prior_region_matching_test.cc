@@ -83,5 +83,23 @@ TEST(PriorRegionMatchingTest, SlackCapsTheWideningAndZeroSlackKeepsTau) {
   EXPECT_EQ(matches.size(), 4u);  // ... and keeps nothing beyond tau
 }
 
+// Matches limited to the region at every distance no longer show the whole map's count at tau:
+// the budget is then given (the matcher's count before its region filter).
+TEST(PriorRegionMatchingTest, GivenMapBudgetReplacesTheCountOfTheMatches) {
+  const auto visibility = Scene();
+  const std::vector<uint64_t> region = Region(visibility, {1, 0});
+  // Region points only (0-3 and 8): 1 at <= tau = 10, then one each at 11, 12, 13, 14.
+  const std::vector<Match> input = {At(0, 0, 5), At(1, 1, 11), At(2, 8, 12), At(3, 2, 13), At(4, 3, 14)};
+  PriorRegionMatchingScratch scratch;
+  std::vector<Match> matches = input;
+  // Counted from the matches the budget would be 1: no widening.
+  EXPECT_EQ(KeepPriorRegionMatches(region, 10, 8, scratch, matches), 10u);
+  EXPECT_EQ(matches.size(), 1u);
+  // The map held 3 matches at tau: the region may grow to 3 (h 11 and 12).
+  matches = input;
+  EXPECT_EQ(KeepPriorRegionMatches(region, 10, 8, scratch, matches, size_t{3}), 12u);
+  EXPECT_EQ(matches.size(), 3u);
+}
+
 }  // namespace
 }  // namespace cpfloc

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <random>
 
 #include "matching/view_fixtures.h"
@@ -173,7 +174,8 @@ TEST(MatchAgainstInvertedFile, EveryScanGivesTheSameMatches) {
 }
 
 // A pose prior's region (MatchingOptions::region_points): beyond region_threshold only region
-// points' hits come out, exactly the unfiltered matches with the others removed, in every scan.
+// points' hits come out, exactly the unfiltered matches with the others removed, in every scan;
+// with region_at_every_distance only region points' at all. Both count the map's hits at tau.
 TEST(MatchAgainstInvertedFile, RegionFilterDropsOnlyHitsBeyondItsThresholdOutsideTheRegion) {
   std::mt19937_64 random(11);
   const uint32_t num_words = 30, num_points = 3000, tau = 20, wide = 28;
@@ -204,6 +206,15 @@ TEST(MatchAgainstInvertedFile, RegionFilterDropsOnlyHitsBeyondItsThresholdOutsid
   std::vector<Match> reference, got;
   ASSERT_TRUE(MatchAgainstInvertedFile(ivf.view, words, signatures, wide, scratch, reference).ok());
   const size_t unfiltered = reference.size();
+  size_t within_tau = 0;  // raw hits: a duplicated entry counts twice
+  for (size_t i = 0; i < words.size(); ++i) {
+    for (const auto& entry : lists[words[i]]) {
+      within_tau += std::popcount(entry.signature[0] ^ signatures[i]) <= static_cast<int>(tau) ? 1 : 0;
+    }
+  }
+  std::vector<Match> region_only = reference;
+  std::erase_if(region_only, [&](const Match& m) { return !in_region(m.point_id); });
+  ASSERT_GT(region_only.size(), 50u);
   std::erase_if(reference, [&](const Match& m) { return m.hamming_distance > tau && !in_region(m.point_id); });
   ASSERT_GT(reference.size(), 200u);
   ASSERT_LT(reference.size(), unfiltered);  // the filter has something to drop
@@ -224,6 +235,17 @@ TEST(MatchAgainstInvertedFile, RegionFilterDropsOnlyHitsBeyondItsThresholdOutsid
           ASSERT_EQ(got[k].point_id, reference[k].point_id) << k;
           ASSERT_EQ(got[k].hamming_distance, reference[k].hamming_distance) << k;
         }
+        // The whole map's hits within tau, before the filter.
+        EXPECT_EQ(scratch.num_within_region_threshold, within_tau) << grouped << simd << threads;
+        // Region at every distance: only region points, the same count reported.
+        options.region_at_every_distance = true;
+        ASSERT_TRUE(MatchAgainstInvertedFile(ivf.view, words, signatures, wide, scratch, got, options).ok());
+        ASSERT_EQ(got.size(), region_only.size()) << grouped << simd << threads;
+        for (size_t k = 0; k < got.size(); ++k) {
+          ASSERT_EQ(got[k].point_id, region_only[k].point_id) << k;
+          ASSERT_EQ(got[k].hamming_distance, region_only[k].hamming_distance) << k;
+        }
+        EXPECT_EQ(scratch.num_within_region_threshold, within_tau);
       }
     }
   }

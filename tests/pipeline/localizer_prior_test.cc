@@ -100,6 +100,42 @@ TEST_F(CastleTest, PriorWidensTheHammingThresholdWithinTheMapsBudget) {
   EXPECT_NE(bad.message().find("prior.hamming_slack is 129"), std::string::npos) << bad.ToString();
 }
 
+// PriorOptions::region_matching: the restricted attempt matches only the region's points, so it
+// holds fewer matches than the global search (castle's prior keeps 8 of 24 images) and still
+// gives the camera where the global search does (the prior tests' 1 cm).
+TEST_F(CastleTest, PriorRegionMatchingKeepsOnlyTheRegionsPoints) {
+  ASSERT_FALSE(localizer_->options().prior.region_matching);  // off by default
+  LocalizerOptions region = localizer_->options();
+  region.prior.region_matching = true;
+  size_t fewer = 0;
+  for (const NamedQuery& named : queries_) {
+    SCOPED_TRACE(named.entry.name);
+    const auto global = localizer_->Localize(named.query.view(), region);
+    ASSERT_TRUE(global.ok() && global->success);
+    NamedQuery q = named;
+    q.query.prior = PriorAt(Centre(references_.at(q.entry.name)), 20.0);
+    const auto local = localizer_->Localize(q.query.view(), region);
+    ASSERT_TRUE(local.ok() && local->success && local->prior.used) << local->failure_reason;
+    EXPECT_LE(local->cascade.num_matches, global->cascade.num_matches);
+    fewer += local->cascade.num_matches < global->cascade.num_matches ? 1 : 0;
+    EXPECT_LT((local->camera_center - global->camera_center).norm(), 0.01);
+    // Every final inlier is a point a kept image sees.
+    const ImageCentreIndexView& index = castle_->model->image_centre_index();
+    std::vector<uint8_t> allowed(castle_->model->num_images(), 0);
+    const Eigen::Vector3d centre = Centre(references_.at(q.entry.name)) -
+                                   Eigen::Vector3d(castle_->model->points().origin[0],
+                                                   castle_->model->points().origin[1],
+                                                   castle_->model->points().origin[2]);
+    index.ForEachWithin(centre, 20.0, [&](uint32_t image) { allowed[image] = 1; });
+    for (uint32_t point : local->inlier_point_ids) {
+      bool seen = false;
+      castle_->model->visibility().ForEachImage(point, [&](uint32_t image) { seen = seen || allowed[image]; });
+      ASSERT_TRUE(seen) << "inlier point " << point << " is outside the prior's region";
+    }
+  }
+  EXPECT_GT(fewer, 0u);
+}
+
 // The default order with a prior: the restricted attempt at tau, then (failed) again with the
 // slack, then the global search; the answer says which ran and counts every attempt's time.
 // An inlier bar no castle query reaches makes every attempt fail.

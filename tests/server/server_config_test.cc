@@ -24,7 +24,8 @@ retain_freed_memory_mb: 0
 tls: {cert_file: /etc/c.pem, key_file: /etc/k.pem, client_ca_file: /etc/ca.pem}
 listener_stall_seconds: 4
 limits: {max_features_per_request: 900, max_image_dimension: 4000, max_message_bytes: 2000000, max_connections: 77}
-localizer: {preset: aachen, verify_checksums: false, prior_hamming_slack: 4, prior_slack_on_failure_only: false}
+localizer: {preset: aachen, verify_checksums: false, prior_hamming_slack: 4, prior_slack_on_failure_only: false,
+            prior_region_matching: true}
 models:
   list:
     - {name: a, path: /m/a.cpfm}
@@ -47,6 +48,7 @@ models:
   EXPECT_FALSE(config->verify_checksums);
   EXPECT_EQ(config->prior.hamming_slack, 4u);
   EXPECT_FALSE(config->prior.slack_on_failure_only);
+  EXPECT_TRUE(config->prior.region_matching);
   ASSERT_EQ(config->models.size(), 2u);
   EXPECT_EQ(config->models[0].version, "1");
   EXPECT_EQ(config->models[1].version, "7");
