@@ -307,6 +307,7 @@ void FillResponse(const LocalizationResult& result, bool return_inliers,
   d->set_prior_matched_no_image(prior.matched_no_image);
   d->set_prior_fell_back(prior.fell_back);
   d->set_prior_slack_retry(prior.slack_retry);
+  d->set_prior_restricted_ms(prior.restricted_ms);
   d->set_prior_failure_reason(prior.restricted_failure);
 }
 

@@ -430,6 +430,8 @@ TEST_F(ServerTest, PriorsAreReportedAndTheStreamCarriesTheLastPose) {
   EXPECT_TRUE(off.diagnostics().prior_matched_no_image());
   EXPECT_TRUE(off.diagnostics().prior_fell_back());
   EXPECT_NE(off.diagnostics().prior_failure_reason().find("no map image"), std::string::npos);
+  EXPECT_EQ(off.diagnostics().prior_restricted_ms(), 0.0);  // no restricted attempt ran
+  EXPECT_FALSE(near.diagnostics().prior_slack_retry());      // localized at tau
 
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
