@@ -50,24 +50,13 @@ if [ "$seeds" -gt 0 ]; then
       done
     done
   done
-  /usr/bin/python3 - "$out" "$data" "$seeds" <<'PY' | tee "$out/paper_seeds.txt"
+  PYTHONPATH=$root/scripts /usr/bin/python3 - "$out" "$data" "$seeds" <<'PY' | tee "$out/paper_seeds.txt"
 import glob, math, sys
 import numpy as np
+from pose_files import read_poses
 out, data, seeds = sys.argv[1], sys.argv[2], int(sys.argv[3])
 datasets = {"castle": "strecha_castle_p30", "castle_p19": "strecha_castle_p19_on_p30",
             "fountain": "strecha_fountain_p11", "south_building": "south_building"}
-def read_poses(path):
-    poses = {}
-    for line in open(path):
-        p = line.split()
-        if not p or p[0].startswith("#"):
-            continue
-        qw, qx, qy, qz, tx, ty, tz = map(float, p[1:8])
-        R = np.array([[1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)],
-                      [2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)],
-                      [2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)]])
-        poses[p[0]] = (R, -R.T @ np.array([tx, ty, tz]))
-    return poses
 for variant, title in (("paper", "paper preset"), ("paper_refined", "paper preset + our refinement")):
   print("%s over %d RANSAC seeds: per query, seeds within (0.25 m, 2 deg) and the median position error" % (title, seeds))
   for name, dataset in datasets.items():

@@ -35,26 +35,19 @@ what=("$@")
 [ ${#what[@]} -eq 0 ] && what=(dubrovnik trajectory real)
 log() { echo "[$(date -u +%H:%M:%S)] $*" >&2; }
 py=/usr/bin/python3
+export PYTHONPATH=$root/scripts${PYTHONPATH:+:$PYTHONPATH}  # pose_files.py
 
 # GPS-like priors from reference poses: centre + N(0, sigma) per horizontal axis, sigma/2 up.
 make_priors() {  # reference_poses out radius sigma seed
   "$py" - "$@" <<'PY'
 import random, sys
-import numpy as np
+from pose_files import read_poses
 ref, out, radius, sigma, seed = sys.argv[1], sys.argv[2], float(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
 rng = random.Random(seed)
-with open(ref) as f, open(out, "w") as o:
-    for line in f:
-        p = line.split()
-        if not p or p[0].startswith("#"):
-            continue
-        qw, qx, qy, qz, tx, ty, tz = map(float, p[1:8])
-        R = np.array([[1-2*(qy*qy+qz*qz), 2*(qx*qy-qz*qw), 2*(qx*qz+qy*qw)],
-                      [2*(qx*qy+qz*qw), 1-2*(qx*qx+qz*qz), 2*(qy*qz-qx*qw)],
-                      [2*(qx*qz-qy*qw), 2*(qy*qz+qx*qw), 1-2*(qx*qx+qy*qy)]])
-        c = -R.T @ np.array([tx, ty, tz])
-        c += [rng.gauss(0, sigma), rng.gauss(0, sigma), rng.gauss(0, sigma / 2)]
-        o.write("%s %.6f %.6f %.6f %.3f\n" % (p[0], c[0], c[1], c[2], radius))
+with open(out, "w") as o:
+    for name, (_, c) in read_poses(ref).items():
+        c = c + [rng.gauss(0, sigma), rng.gauss(0, sigma), rng.gauss(0, sigma / 2)]
+        o.write("%s %.6f %.6f %.6f %.3f\n" % (name, c[0], c[1], c[2], radius))
 PY
 }
 
@@ -63,17 +56,8 @@ summarize() {  # reference label=diag[:results] ...
   "$py" - "$@" <<'PY'
 import json, sys
 import numpy as np
-def centre(v):
-    qw, qx, qy, qz, tx, ty, tz = v
-    R = np.array([[1-2*(qy*qy+qz*qz), 2*(qx*qy-qz*qw), 2*(qx*qz+qy*qw)],
-                  [2*(qx*qy+qz*qw), 1-2*(qx*qx+qz*qz), 2*(qy*qz-qx*qw)],
-                  [2*(qx*qz-qy*qw), 2*(qy*qz+qx*qw), 1-2*(qx*qx+qy*qy)]])
-    return -R.T @ np.array([tx, ty, tz])
-ref = {}
-for line in open(sys.argv[1]):
-    p = line.split()
-    if p and not p[0].startswith("#"):
-        ref[p[0]] = centre(list(map(float, p[1:8])))
+from pose_files import read_poses
+ref = {name: c for name, (_, c) in read_poses(sys.argv[1]).items()}
 for arg in sys.argv[2:]:
     label, path = arg.split("=", 1)
     times, errors, localized, total, used, kept, fell, retried = [], [], 0, 0, 0, [], 0, 0

@@ -24,6 +24,16 @@ MatchingOptions Scan(bool group_by_word, bool allow_simd) {
   return options;
 }
 
+// The same matches in the same order (query, point, distance).
+void ExpectSameMatches(const std::vector<Match>& got, const std::vector<Match>& want) {
+  ASSERT_EQ(got.size(), want.size());
+  for (size_t k = 0; k < got.size(); ++k) {
+    ASSERT_EQ(got[k].query_index, want[k].query_index) << k;
+    ASSERT_EQ(got[k].point_id, want[k].point_id) << k;
+    ASSERT_EQ(got[k].hamming_distance, want[k].hamming_distance) << k;
+  }
+}
+
 void ExpectMatches(const std::vector<Match>& got, const std::vector<Expected>& want) {
   ASSERT_EQ(got.size(), want.size());
   for (size_t i = 0; i < want.size(); ++i) {
@@ -162,12 +172,8 @@ TEST(MatchAgainstInvertedFile, EveryScanGivesTheSameMatches) {
       ASSERT_TRUE(MatchAgainstInvertedFile(ivf.view, words, signatures, tau, scratch, got,
                                            Scan(true, simd))
                       .ok());
-      ASSERT_EQ(got.size(), reference.size()) << "B = " << 64 * words_per_signature << " simd " << simd;
-      for (size_t k = 0; k < got.size(); ++k) {
-        ASSERT_EQ(got[k].query_index, reference[k].query_index) << k;
-        ASSERT_EQ(got[k].point_id, reference[k].point_id) << k;
-        ASSERT_EQ(got[k].hamming_distance, reference[k].hamming_distance) << k;
-      }
+      SCOPED_TRACE(::testing::Message() << "B = " << 64 * words_per_signature << " simd " << simd);
+      ExpectSameMatches(got, reference);
     }
   }
   std::printf("AVX-512 VPOPCNTQ scan %s on this CPU\n", CpuHasAvx512Popcount() ? "tested" : "not available");
@@ -229,22 +235,14 @@ TEST(MatchAgainstInvertedFile, RegionFilterDropsOnlyHitsBeyondItsThresholdOutsid
         options.region_points = region;
         options.region_threshold = tau;
         ASSERT_TRUE(MatchAgainstInvertedFile(ivf.view, words, signatures, wide, scratch, got, options).ok());
-        ASSERT_EQ(got.size(), reference.size()) << grouped << simd << threads;
-        for (size_t k = 0; k < got.size(); ++k) {
-          ASSERT_EQ(got[k].query_index, reference[k].query_index) << k;
-          ASSERT_EQ(got[k].point_id, reference[k].point_id) << k;
-          ASSERT_EQ(got[k].hamming_distance, reference[k].hamming_distance) << k;
-        }
+        SCOPED_TRACE(::testing::Message() << "grouped " << grouped << " simd " << simd << " threads " << threads);
+        ExpectSameMatches(got, reference);
         // The whole map's hits within tau, before the filter.
         EXPECT_EQ(scratch.num_within_region_threshold, within_tau) << grouped << simd << threads;
         // Region at every distance: only region points, the same count reported.
         options.region_at_every_distance = true;
         ASSERT_TRUE(MatchAgainstInvertedFile(ivf.view, words, signatures, wide, scratch, got, options).ok());
-        ASSERT_EQ(got.size(), region_only.size()) << grouped << simd << threads;
-        for (size_t k = 0; k < got.size(); ++k) {
-          ASSERT_EQ(got[k].point_id, region_only[k].point_id) << k;
-          ASSERT_EQ(got[k].hamming_distance, region_only[k].hamming_distance) << k;
-        }
+        ExpectSameMatches(got, region_only);
         EXPECT_EQ(scratch.num_within_region_threshold, within_tau);
       }
     }

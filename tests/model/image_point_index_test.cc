@@ -8,31 +8,12 @@
 #include <random>
 #include <vector>
 
+#include "matching/view_fixtures.h"
+
 namespace cpfloc {
 namespace {
 
-// A visibility view over point_images (uint32 image ids) and the arrays behind it.
-struct Visibility {
-  std::vector<uint32_t> offsets{0};
-  std::vector<uint32_t> ids;
-  std::vector<uint32_t> per_image;
-  VisibilityView view;
-  Visibility(const std::vector<std::vector<uint32_t>>& point_images, uint32_t num_images)
-      : per_image(num_images, 0) {
-    for (const auto& images : point_images) {
-      for (uint32_t image : images) {
-        ids.push_back(image);
-        ++per_image[image];
-      }
-      offsets.push_back(static_cast<uint32_t>(ids.size()));
-    }
-    view.num_points = static_cast<uint32_t>(point_images.size());
-    view.num_images = num_images;
-    view.point_image_offsets = offsets;
-    view.point_image_ids32 = ids;
-    view.image_num_points = per_image;
-  }
-};
+using Visibility = testing::VisibilityFixture;  // uint32 image ids
 
 std::vector<uint32_t> PointsOf(const ImagePointIndex& index, uint32_t image) {
   std::vector<uint32_t> points;
