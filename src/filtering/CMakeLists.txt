@@ -8,6 +8,7 @@ add_library(cpfloc_filtering STATIC
   two_step_selection.cc
   spatial_reconfiguration.cc
   prior_region_matching.cc
+  match_visibility.cc
   filter_cascade.cc)
 target_include_directories(cpfloc_filtering PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(cpfloc_filtering PUBLIC cpfloc_matching cpfloc_model cpfloc_util)

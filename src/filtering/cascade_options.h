@@ -56,6 +56,10 @@ struct CascadeOptions {
   // Implementation only: software prefetch of the visibility lists in voting and the visibility
   // selection (filtering/visibility_prefetch.h); same votes and pool either way.
   bool visibility_prefetch = true;
+  // Implementation only: gather the pool's visibility lists once per query in point order
+  // (filtering/match_visibility.h) for voting, the visibility and the two-step selection;
+  // false reads the graph in each (with visibility_prefetch). Same votes and pool either way.
+  bool gather_visibility = true;
   // Implementation only: threads of the matching stage (LocalizerOptions::intra_query_threads
   // sets it); 1 = the calling thread.
   uint32_t matching_threads = 1;

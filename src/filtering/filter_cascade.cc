@@ -26,6 +26,7 @@ Status RunMatchingStages(const InvertedFileView& inverted_file, const CascadeQue
         std::to_string(64 * inverted_file.words_per_signature) + " bits");
   }
   d.num_query_descriptors = query.words.size();
+  scratch.match_visibility_current = false;  // a new pool
 
   Timer timer;
   // With a pose prior, matching reaches tau + slack and KeepPriorRegionMatches keeps what the
@@ -98,10 +99,20 @@ Status RunSelectionStages(const VisibilityView& visibility, const CascadeQuery& 
   }
 
   Timer timer;
+  // Counted in voting's time: the first reader of the lists.
+  const MatchVisibility* gathered = nullptr;
+  if (options.gather_visibility) {
+    if (!scratch.match_visibility_current ||
+        scratch.match_visibility.num_matches() != result.matches.size()) {
+      scratch.match_visibility.Gather(result.matches, visibility);
+      scratch.match_visibility_current = true;
+    }
+    gathered = &scratch.match_visibility;
+  }
   const VotingCounts voting =
       VoteForImages(result.matches, visibility, alpha, options.min_votes,
                     scratch.voting, scratch.ranked_images, query.allowed_images,
-                    options.visibility_prefetch);
+                    options.visibility_prefetch, gathered);
   d.num_images_voted = voting.num_images_voted;
   d.num_images_ranked = voting.num_images_ranked;
   d.voting_ms = timer.ElapsedMs();
@@ -110,7 +121,7 @@ Status RunSelectionStages(const VisibilityView& visibility, const CascadeQuery& 
   VisibilitySelection& vis = scratch.visibility_selection;
   SelectVisibilityMatches(result.matches, visibility, scratch.ranked_images, options.top_k,
                           options.top_k1, options.image_distance_threshold, scratch.visibility,
-                          vis, options.visibility_prefetch);
+                          vis, options.visibility_prefetch, gathered);
   d.top_k_images = vis.top_k_images;
   d.num_top_k_skipped = vis.num_top_k_skipped;
   d.num_visibility_confident = vis.confident.size();
@@ -124,7 +135,7 @@ Status RunSelectionStages(const VisibilityView& visibility, const CascadeQuery& 
     SelectAllVisibilityConfident(vis.confident, two_step);
   } else {
     SelectTwoStep(result.matches, visibility, vis.top_k_images, vis.confident,
-                  alpha, scratch.two_step, two_step);
+                  alpha, scratch.two_step, two_step, gathered);
   }
   d.num_vfc = two_step.vfc.size();
   d.num_vnfc = two_step.vnfc.size();

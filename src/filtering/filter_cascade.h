@@ -11,6 +11,7 @@
 #include "filtering/cascade_diagnostics.h"
 #include "filtering/cascade_options.h"
 #include "filtering/image_voting.h"
+#include "filtering/match_visibility.h"
 #include "filtering/prior_region_matching.h"
 #include "filtering/spatial_reconfiguration.h"
 #include "filtering/two_step_selection.h"
@@ -57,6 +58,10 @@ struct CascadeScratch {
   TwoStepSelection two_step_selection;
   QsrSelection qsr_selection;
   std::vector<double> scores;  // AdaptConfidenceThreshold
+  // The pool's visibility lists (CascadeOptions::gather_visibility), gathered by the first
+  // RunSelectionStages on a pool and reused by a second one (the lowered-alpha retry).
+  MatchVisibility match_visibility;
+  bool match_visibility_current = false;
 };
 
 struct CascadeResult {

@@ -7,6 +7,7 @@
 #include <span>
 #include <vector>
 
+#include "filtering/match_visibility.h"
 #include "matching/match.h"
 #include "model/views.h"
 
@@ -46,10 +47,12 @@ struct VotingCounts {
 // prior): when non-empty, one flag per image; only images flagged non-zero receive votes, so the
 // later stages (top-k, visibility, two-step) consider only them. Empty: every image (the paper).
 // `prefetch` (speed only, same result): prefetch the visibility lists of the matches a few votes
-// ahead (filtering/visibility_prefetch.h).
+// ahead (filtering/visibility_prefetch.h). `gathered` (speed only, same result): the pool's lists
+// gathered once (MatchVisibility::Gather on this pool), read instead of the graph.
 VotingCounts VoteForImages(std::span<const Match> pool, const VisibilityView& visibility,
                            double confidence_threshold, uint32_t min_votes,
                            VotingScratch& scratch, std::vector<ImageVote>& ranked_images,
-                           std::span<const uint8_t> allowed_images = {}, bool prefetch = true);
+                           std::span<const uint8_t> allowed_images = {}, bool prefetch = true,
+                           const MatchVisibility* gathered = nullptr);
 
 }  // namespace cpfloc

@@ -13,7 +13,7 @@ constexpr uint32_t kNotTop = std::numeric_limits<uint32_t>::max();
 void SelectTwoStep(std::span<Match> pool, const VisibilityView& visibility,
                    std::span<const ImageVote> top_k_images, std::span<const uint32_t> confident,
                    double confidence_threshold, TwoStepScratch& scratch,
-                   TwoStepSelection& selection) {
+                   TwoStepSelection& selection, const MatchVisibility* gathered) {
   selection.vfc.clear();
   selection.vnfc.clear();
   selection.vfc_inferred.clear();
@@ -27,14 +27,22 @@ void SelectTwoStep(std::span<Match> pool, const VisibilityView& visibility,
     if (image < num_images) scratch.image_slot[image] = static_cast<uint32_t>(r);
   }
 
+  // The images of pool match `index`: gathered, or from the graph.
+  const auto for_each_image = [&](uint32_t index, auto&& f) {
+    if (gathered != nullptr) {
+      gathered->ForEachImage(index, f);
+    } else if (pool[index].point_id < visibility.num_points) {
+      visibility.ForEachImage(pool[index].point_id, f);
+    }
+  };
+
   // Step one: split VC and count, per top-k image, the VFC / VNFC matches it sees.
   for (uint32_t index : confident) {
     Match& m = pool[index];
     m.updated_score = m.score;
     const bool is_vfc = IsFeatureConfident(m, confidence_threshold);
     (is_vfc ? selection.vfc : selection.vnfc).push_back(index);
-    if (m.point_id >= visibility.num_points) continue;
-    visibility.ForEachImage(m.point_id, [&](uint32_t image) {
+    for_each_image(index, [&](uint32_t image) {
       if (image >= num_images || scratch.image_slot[image] == kNotTop) return;
       ImageMatchCounts& c = selection.image_counts[scratch.image_slot[image]];
       (is_vfc ? c.num_vfc : c.num_vnfc) += 1;
@@ -46,13 +54,11 @@ void SelectTwoStep(std::span<Match> pool, const VisibilityView& visibility,
   for (uint32_t index : selection.vnfc) {
     Match& m = pool[index];
     double promotion = 0.0;
-    if (m.point_id < visibility.num_points) {
-      visibility.ForEachImage(m.point_id, [&](uint32_t image) {
-        if (image >= num_images || scratch.image_slot[image] == kNotTop) return;
-        const ImageMatchCounts& c = selection.image_counts[scratch.image_slot[image]];
-        promotion += half_alpha * std::log1p(static_cast<double>(c.num_vfc) / c.num_vnfc);
-      });
-    }
+    for_each_image(index, [&](uint32_t image) {
+      if (image >= num_images || scratch.image_slot[image] == kNotTop) return;
+      const ImageMatchCounts& c = selection.image_counts[scratch.image_slot[image]];
+      promotion += half_alpha * std::log1p(static_cast<double>(c.num_vfc) / c.num_vnfc);
+    });
     m.updated_score = m.score + promotion;
     if (m.updated_score >= confidence_threshold) selection.vfc_inferred.push_back(index);
   }

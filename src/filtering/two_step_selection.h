@@ -11,6 +11,8 @@
 #include <span>
 #include <vector>
 
+#include "filtering/match_visibility.h"
+
 #include "filtering/image_voting.h"
 #include "matching/match.h"
 #include "model/views.h"
@@ -35,11 +37,12 @@ struct TwoStepScratch {
 };
 
 // Sets updated_score of every VNFC match to E'(m) and of every VFC match to E(m).
-// `confident` are the VC indices into `pool` (SelectVisibilityMatches).
+// `confident` are the VC indices into `pool` (SelectVisibilityMatches). `gathered` (speed only,
+// same result): as VoteForImages'.
 void SelectTwoStep(std::span<Match> pool, const VisibilityView& visibility,
                    std::span<const ImageVote> top_k_images, std::span<const uint32_t> confident,
                    double confidence_threshold, TwoStepScratch& scratch,
-                   TwoStepSelection& selection);
+                   TwoStepSelection& selection, const MatchVisibility* gathered = nullptr);
 
 // Ablation "baseline voting": no two-step selection; every VC match is taken as VFC.
 void SelectAllVisibilityConfident(std::span<const uint32_t> confident,

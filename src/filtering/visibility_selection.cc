@@ -14,7 +14,7 @@ void SelectVisibilityMatches(std::span<const Match> pool, const VisibilityView& 
                              std::span<const ImageVote> ranked_images, uint32_t top_k,
                              uint32_t top_k1, double image_distance_threshold,
                              VisibilityScratch& scratch, VisibilitySelection& selection,
-                             bool prefetch) {
+                             bool prefetch, const MatchVisibility* gathered) {
   top_k1 = std::max(top_k1, top_k);
   const size_t num_k = std::min<size_t>(top_k, ranked_images.size());
   const size_t num_k1 = std::min<size_t>(top_k1, ranked_images.size());
@@ -42,18 +42,21 @@ void SelectVisibilityMatches(std::span<const Match> pool, const VisibilityView& 
   }
 
   for (size_t i = 0; i < pool.size(); ++i) {
-    if (prefetch) {
+    if (prefetch && gathered == nullptr) {
       if (i + kVisibilityOffsetsAhead < pool.size()) {
         PrefetchVisibilityOffsets(visibility, pool[i + kVisibilityOffsetsAhead].point_id);
       }
       if (i + kVisibilityIdsAhead < pool.size()) PrefetchVisibilityIds(visibility, pool[i + kVisibilityIdsAhead].point_id);
     }
-    const uint32_t point = pool[i].point_id;
-    if (point >= visibility.num_points) continue;
     uint32_t best_rank = kUnranked;
-    visibility.ForEachImage(point, [&](uint32_t image) {
+    const auto rank = [&](uint32_t image) {
       if (image < num_images) best_rank = std::min(best_rank, scratch.image_rank[image]);
-    });
+    };
+    if (gathered != nullptr) {
+      gathered->ForEachImage(i, rank);
+    } else if (pool[i].point_id < visibility.num_points) {
+      visibility.ForEachImage(pool[i].point_id, rank);
+    }
     if (best_rank == kUnranked) continue;
     selection.pool.push_back(static_cast<uint32_t>(i));
     if (best_rank < num_k) selection.confident.push_back(static_cast<uint32_t>(i));

@@ -30,11 +30,12 @@ struct VisibilityScratch {
 // images takes them all. Requires top_k <= top_k1. image_distance_threshold > 0 (the authors'
 // rule, CascadeOptions): a top-k image whose votes' mean Hamming distance is above it is left
 // out of d(k), and so its matches out of VC unless another top-k image sees them; it still
-// counts towards k and stays in d(k1). `prefetch` (speed only, same result): as VoteForImages'.
+// counts towards k and stays in d(k1). `prefetch` and `gathered` (speed only, same result): as
+// VoteForImages'.
 void SelectVisibilityMatches(std::span<const Match> pool, const VisibilityView& visibility,
                              std::span<const ImageVote> ranked_images, uint32_t top_k,
                              uint32_t top_k1, double image_distance_threshold,
                              VisibilityScratch& scratch, VisibilitySelection& selection,
-                             bool prefetch = true);
+                             bool prefetch = true, const MatchVisibility* gathered = nullptr);
 
 }  // namespace cpfloc

@@ -63,6 +63,7 @@ const std::map<std::string, Entry, std::less<>>& Table() {
     CPFLOC_OPTION(t, "spatial_reconfiguration", cascade.spatial_reconfiguration, "false: ablation without QSR");
     CPFLOC_OPTION(t, "grouped_matching", cascade.grouped_matching, "speed only: 1 = each inverted list scanned once for all descriptors of its word, 0 = once per descriptor (same matches)");
     CPFLOC_OPTION(t, "matching_simd", cascade.matching_simd, "speed only: 1 = AVX-512 VPOPCNTQ list scan where present, 0 = portable (same matches)");
+    CPFLOC_OPTION(t, "gather_visibility", cascade.gather_visibility, "speed only: 1 = the pool's visibility lists gathered once per query in point order for voting, visibility and two-step, 0 = each reads the graph (same result)");
     CPFLOC_OPTION(t, "visibility_prefetch", cascade.visibility_prefetch, "speed only: 1 = prefetch visibility lists in voting / visibility selection, 0 = none (same result)");
     CPFLOC_OPTION(t, "auxiliary_ransac_iterations", pose.auxiliary_ransac_iterations, "aux RANSAC iterations (step 9)");
     CPFLOC_OPTION(t, "auxiliary_inlier_threshold_px", pose.auxiliary_inlier_threshold_px, "aux RANSAC threshold (step 9)");

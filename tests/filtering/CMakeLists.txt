@@ -8,4 +8,5 @@ cpfloc_add_test(filtering_tests
     spatial_reconfiguration_test.cc
     filter_cascade_test.cc
     prior_region_matching_test.cc
+    match_visibility_test.cc
   LIBS cpfloc_filtering)

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <random>
+
 #include "matching/view_fixtures.h"
 
 namespace cpfloc {
@@ -89,6 +92,39 @@ TEST_P(ImageVotingTest, AllowedImagesFilterTheVotes) {
 }
 
 INSTANTIATE_TEST_SUITE_P(ImageIdWidth, ImageVotingTest, ::testing::Bool());
+
+// A pool grouped by query (matching's order: only each descriptor's matches are sorted) and the
+// same pool shuffled (everything sorted) give the same votes.
+TEST(VoteForImages, PoolOrderDoesNotChangeTheVotes) {
+  std::mt19937 rng(4);
+  std::vector<std::vector<uint32_t>> point_images(300);
+  for (auto& images : point_images) {
+    for (uint32_t k = 0, n = rng() % 4; k < n; ++k) images.push_back(rng() % 12);
+  }
+  const VisibilityFixture vis(point_images, 12);
+  std::vector<Match> grouped;
+  for (uint32_t q = 0; q < 200; ++q) {
+    for (uint32_t k = 0, n = 1 + rng() % 4; k < n; ++k) {
+      // Few score levels, so that ties fall to the point id.
+      grouped.push_back(Scored(q, rng() % 300, 0.8 + 0.05 * (rng() % 4)));
+    }
+  }
+  std::vector<Match> shuffled = grouped;
+  std::shuffle(shuffled.begin(), shuffled.end(), rng);
+  VotingScratch scratch;
+  std::vector<ImageVote> a, b;
+  const VotingCounts ca = VoteForImages(grouped, vis.view, 0.8, 1, scratch, a);
+  const VotingCounts cb = VoteForImages(shuffled, vis.view, 0.8, 1, scratch, b);
+  ASSERT_GT(a.size(), 5u);
+  EXPECT_EQ(ca.num_images_voted, cb.num_images_voted);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t r = 0; r < a.size(); ++r) {
+    EXPECT_EQ(a[r].image_id, b[r].image_id) << r;
+    EXPECT_EQ(a[r].num_votes, b[r].num_votes) << r;
+    EXPECT_DOUBLE_EQ(a[r].score, b[r].score) << r;
+    EXPECT_DOUBLE_EQ(a[r].mean_hamming_distance, b[r].mean_hamming_distance) << r;
+  }
+}
 
 TEST(VoteForImages, SqrtNormalisationAndTiesByImageId) {
   // Images 0, 1, 2 each see points p0..p2 (one query each, E 1.0): sum 3 for every image.
