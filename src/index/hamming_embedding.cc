@@ -265,6 +265,11 @@ Status HammingEmbedder::ComputeSignatures(std::span<const uint32_t> words,
       rows[q] = descriptors.data() + (i + q) * kDim;
       thresholds[q] = thresholds_.data() + static_cast<size_t>(words[i + q]) * bits_;
     }
+    // The next tile's threshold rows (one random row of B floats per descriptor's word).
+    for (size_t q = i + kTile; q < std::min(count, i + 2 * kTile); ++q) {
+      const float* row = thresholds_.data() + static_cast<size_t>(words[q]) * bits_;
+      for (uint32_t line = 0; line < bits_; line += 16) __builtin_prefetch(row + line);
+    }
     const uint32_t ambiguous =
         int16_->SignTile(rows, n, thresholds, signatures_out.data() + i * words_per_signature);
     for (int q = 0; q < n; ++q) {

@@ -139,8 +139,14 @@ void GatherCorrespondences(const CascadeResult& cascade, std::span<const uint32_
   points2d->clear();
   points3d->clear();
   keypoint_ids->clear();
-  for (uint32_t m : match_indices) {
-    const Match& match = cascade.matches[m];
+  // The points are random reads into the model (12 B each, 22 MB at Dubrovnik size): prefetch a
+  // few matches ahead.
+  constexpr size_t kAhead = 8;
+  for (size_t k = 0; k < match_indices.size(); ++k) {
+    if (k + kAhead < match_indices.size()) {
+      __builtin_prefetch(points.offsets_xyz.data() + 3ull * cascade.matches[match_indices[k + kAhead]].point_id);
+    }
+    const Match& match = cascade.matches[match_indices[k]];
     const Eigen::Vector2d& keypoint = centred_keypoints[match.query_index];
     if (!keypoint.allFinite()) continue;  // undistortion failed: rejected (the geometry filter's
                                           // projection test drops such keypoints by itself)
