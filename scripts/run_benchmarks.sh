@@ -20,7 +20,7 @@ cpfloc="$build/src/tools/cpfloc"
 bench="$build/bench/pipeline/localize_bench"
 log() { echo "== $*" >&2; }
 # The speed-only switches of issue 16 off: the quantizer, matching and visibility code before it.
-before_issue16="grouped_matching=0,matching_simd=0,visibility_prefetch=0,quantizer_search=0"
+before_issue16="grouped_matching=0,matching_simd=0,visibility_prefetch=0,gather_visibility=0,quantizer_search=0"
 : > "$out/pose_check.txt"
 # localize_bench arguments of one map with its own scene's queries: scene_args LABEL MODEL SCENE_DIR
 scene_args() {
