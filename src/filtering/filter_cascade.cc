@@ -13,6 +13,7 @@ Status RunMatchingStages(const InvertedFileView& inverted_file, const CascadeQue
                          const CascadeOptions& options, CascadeScratch& scratch, CascadeResult& result) {
   result.selection.clear();
   result.visibility_pool.clear();
+  scratch.match_visibility_current = false;  // a new pool
   CascadeDiagnostics& d = result.diagnostics;
   std::vector<ImageVote> top_k_images = std::move(d.top_k_images);  // keep its capacity
   d = CascadeDiagnostics();
@@ -26,7 +27,6 @@ Status RunMatchingStages(const InvertedFileView& inverted_file, const CascadeQue
         std::to_string(64 * inverted_file.words_per_signature) + " bits");
   }
   d.num_query_descriptors = query.words.size();
-  scratch.match_visibility_current = false;  // a new pool
 
   Timer timer;
   // With a pose prior, matching reaches tau + slack and KeepPriorRegionMatches keeps what the

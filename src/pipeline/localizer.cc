@@ -213,10 +213,8 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     return InvalidArgumentError("focal mode is 'known' but the query carries no intrinsics");
   }
 
-  // Step 1 once: every attempt below (prior-restricted, widened, global) reuses its words and
-  // signatures.
-  CPFLOC_ASSIGN_OR_RETURN(const EmbeddedQuery embedded, EmbedQuery(query, options));
   if (query.prior == nullptr) {
+    CPFLOC_ASSIGN_OR_RETURN(const EmbeddedQuery embedded, EmbedQuery(query, options));
     CPFLOC_ASSIGN_OR_RETURN(LocalizationResult result,
                             Attempt(query, options, embedded, camera, request_camera, {}, nullptr, 0));
     result.pose.total_ms += embedded.total_ms;
@@ -233,6 +231,9 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
         std::to_string(model_->format_version()) +
         ") has no image-centre index; rebuild it with `cpfloc build` of this version to use priors");
   }
+  // Step 1 once (after the prior is known to be usable): every attempt below (prior-restricted,
+  // widened, global) reuses its words and signatures.
+  CPFLOC_ASSIGN_OR_RETURN(const EmbeddedQuery embedded, EmbedQuery(query, options));
   const PointsView& points = model_->points();
   const PoseConstraint constraint = ToPoseConstraint(*query.prior, points.origin);
   thread_local std::vector<uint8_t> allowed;
