@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "model/inspect.h"
@@ -140,11 +141,16 @@ int main(int argc, char** argv) {
   std::printf("wrote %s in %.0f ms (validation, write, fsync)\n", path.c_str(), timer.ElapsedMs());
   }
 
-  for (const bool verify : {false, true}) {
+  // Without checksums, with them, and without checksums or the image -> point index derived at
+  // open (the difference to the first is what the index costs).
+  for (const auto& [verify, point_index] : {std::pair{false, true}, std::pair{true, true}, std::pair{false, false}}) {
     std::vector<double> times;
+    cpfloc::ModelOpenOptions open_options;
+    open_options.verify_checksums = verify;
+    open_options.build_image_point_index = point_index;
     for (int r = 0; r < repeats + 1; ++r) {
       timer.Restart();
-      auto model = cpfloc::Model::Open(path, {.verify_checksums = verify});
+      auto model = cpfloc::Model::Open(path, open_options);
       const double ms = timer.ElapsedMs();
       if (!model.ok()) {
         std::fprintf(stderr, "%s\n", model.status().ToString().c_str());
@@ -152,13 +158,16 @@ int main(int argc, char** argv) {
       }
       if (r > 0) times.push_back(ms);  // the first run pages the file in
     }
-    std::printf("Open %-18s median %7.2f ms  (min %.2f, max %.2f, %d repeats, warm page cache)\n",
-                verify ? "with checksums:" : "without checksums:", Median(times),
+    std::printf("Open %-38s median %7.2f ms  (min %.2f, max %.2f, %d repeats, warm page cache)\n",
+                verify ? "with checksums:" : point_index ? "without checksums:" : "without checksums or point index:",
+                Median(times),
                 *std::min_element(times.begin(), times.end()),
                 *std::max_element(times.begin(), times.end()), repeats);
   }
 
-  auto model = cpfloc::Model::Open(path, {.verify_checksums = false});
+  cpfloc::ModelOpenOptions inspect_options;
+  inspect_options.verify_checksums = false;
+  auto model = cpfloc::Model::Open(path, inspect_options);
   const cpfloc::InspectReport report = cpfloc::BuildInspectReport(**model);
   std::printf("\n%s", cpfloc::RenderInspectText(report).c_str());
   std::printf("\nfile size %.4f GB (%.1f MiB)\n", report.file_size / 1e9,

@@ -32,7 +32,7 @@ struct ModelOpenOptions {
   bool verify_checksums = true;
   // Derive the image -> point index (model/image_point_index.h) when the model has an
   // image-centre index, i.e. can take pose priors: the prior's step-2 slack reads it. About 2 B
-  // of memory per observation and one pass over the visibility graph at open (~60 ms and 18 MiB
+  // of memory per observation and two passes over the visibility graph at open (55 ms, 18 MiB
   // at Dubrovnik scale); off for tools that never localize with a prior.
   bool build_image_point_index = true;
 };
