@@ -9,11 +9,17 @@
 
 namespace cpfloc {
 
+uint32_t EffectivePriorHammingSlack(const CascadeOptions& options, uint32_t slack) {
+  if (options.baseline_voting) return 0;
+  const uint32_t tau = options.effective_hamming_threshold();
+  return std::min(slack, options.signature_bits - std::min(tau, options.signature_bits));
+}
+
 Status RunMatchingStages(const InvertedFileView& inverted_file, const CascadeQuery& query,
                          const CascadeOptions& options, CascadeScratch& scratch, CascadeResult& result) {
   result.selection.clear();
   result.visibility_pool.clear();
-  scratch.match_visibility_current = false;  // a new pool
+  ++scratch.pool_generation;  // a new pool: the gathered visibility lists are stale
   CascadeDiagnostics& d = result.diagnostics;
   std::vector<ImageVote> top_k_images = std::move(d.top_k_images);  // keep its capacity
   d = CascadeDiagnostics();
@@ -32,8 +38,7 @@ Status RunMatchingStages(const InvertedFileView& inverted_file, const CascadeQue
   // With a pose prior, matching reaches tau + slack and KeepPriorRegionMatches keeps what the
   // region's budget allows (baseline voting keeps its own tau).
   const uint32_t tau = options.effective_hamming_threshold();
-  const uint32_t slack =
-      std::min(query.prior_hamming_slack, options.signature_bits - std::min(tau, options.signature_bits));
+  const uint32_t slack = EffectivePriorHammingSlack(options, query.prior_hamming_slack);
   const bool region_bits = !query.allowed_images.empty() && !query.prior_region_points.empty() &&
                            !options.baseline_voting;
   const bool prior_region = region_bits && slack > 0;
@@ -102,10 +107,12 @@ Status RunSelectionStages(const VisibilityView& visibility, const CascadeQuery& 
   // Counted in voting's time: the first reader of the lists.
   const MatchVisibility* gathered = nullptr;
   if (options.gather_visibility) {
-    if (!scratch.match_visibility_current ||
+    if (scratch.match_visibility_generation != scratch.pool_generation ||
+        scratch.match_visibility_of != &visibility ||
         scratch.match_visibility.num_matches() != result.matches.size()) {
       scratch.match_visibility.Gather(result.matches, visibility);
-      scratch.match_visibility_current = true;
+      scratch.match_visibility_generation = scratch.pool_generation;
+      scratch.match_visibility_of = &visibility;
     }
     gathered = &scratch.match_visibility;
   }

@@ -61,7 +61,9 @@ struct CascadeScratch {
   // The pool's visibility lists (CascadeOptions::gather_visibility), gathered by the first
   // RunSelectionStages on a pool and reused by a second one (the lowered-alpha retry).
   MatchVisibility match_visibility;
-  bool match_visibility_current = false;
+  uint64_t pool_generation = 0;              // RunMatchingStages calls on this scratch
+  uint64_t match_visibility_generation = 0;  // the pool generation match_visibility is of
+  const VisibilityView* match_visibility_of = nullptr;
 };
 
 struct CascadeResult {
@@ -70,6 +72,10 @@ struct CascadeResult {
   std::vector<uint32_t> visibility_pool;  // M^{d(k1)}: indices into matches (step 6)
   CascadeDiagnostics diagnostics;
 };
+
+// The prior's step-2 slack that RunMatchingStages applies: `slack` capped at B - tau, none under
+// baseline voting (which keeps its own tau).
+uint32_t EffectivePriorHammingSlack(const CascadeOptions& options, uint32_t slack);
 
 // Steps 2-4: matching, the ratio test and the scores; afterwards result.matches is the pool M and
 // the diagnostics of steps 2-4 are set (|FC| at options.confidence_threshold). Errors: invalid

@@ -78,7 +78,7 @@ struct PriorDiagnostics {
                                   // 2's slack (PriorOptions::slack_on_failure_only)
   bool fell_back = false;         // the restricted attempt failed; the answer is the global search's
   std::string restricted_failure; // when fell_back or !used: why the restricted attempt failed
-  double restricted_ms = 0;       // the restricted attempt's time when it fell back (included in
+  double restricted_ms = 0;       // the failed restricted attempts' time when it fell back (in
                                   // PoseDiagnostics::total_ms)
 };
 

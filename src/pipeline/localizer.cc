@@ -231,9 +231,6 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
         std::to_string(model_->format_version()) +
         ") has no image-centre index; rebuild it with `cpfloc build` of this version to use priors");
   }
-  // Step 1 once (after the prior is known to be usable): every attempt below (prior-restricted,
-  // widened, global) reuses its words and signatures.
-  CPFLOC_ASSIGN_OR_RETURN(const EmbeddedQuery embedded, EmbedQuery(query, options));
   const PointsView& points = model_->points();
   const PoseConstraint constraint = ToPoseConstraint(*query.prior, points.origin);
   thread_local std::vector<uint8_t> allowed;
@@ -246,6 +243,17 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   PriorDiagnostics prior;
   prior.given = true;
   prior.images_kept = kept;
+  if (kept == 0 && !options.prior.fallback_to_global) {
+    LocalizationResult result;
+    result.prior = prior;
+    result.prior.matched_no_image = true;
+    result.failure_reason = result.prior.restricted_failure =
+        "prior: no map image within " + std::to_string(query.prior->radius_m) + " m of the prior position";
+    return result;
+  }
+  // Step 1 once, now that an attempt will run: every attempt below (prior-restricted, widened,
+  // global) reuses its words and signatures.
+  CPFLOC_ASSIGN_OR_RETURN(const EmbeddedQuery embedded, EmbedQuery(query, options));
   if (kept == 0) {
     prior.matched_no_image = true;
     prior.restricted_failure = "prior: no map image within " + std::to_string(query.prior->radius_m) +
@@ -253,7 +261,9 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
   } else {
     // Step 2's slack inside the region: on the first restricted attempt, or (the default) only
     // on a second one after the first, at tau, failed.
-    const uint32_t slack = options.prior.hamming_slack;
+    // The slack that widens tau (none under baseline voting or at tau = B): a retry without it
+    // would repeat the first attempt.
+    const uint32_t slack = EffectivePriorHammingSlack(options.cascade, options.prior.hamming_slack);
     const bool slack_first = slack > 0 && !options.prior.slack_on_failure_only;
     CPFLOC_ASSIGN_OR_RETURN(LocalizationResult restricted,
                             Attempt(query, options, embedded, camera, request_camera, allowed,
@@ -274,13 +284,6 @@ StatusOr<LocalizationResult> Localizer::Localize(const QueryView& query,
     }
     prior.restricted_failure = restricted.failure_reason;
     prior.restricted_ms = restricted.pose.total_ms;
-  }
-  if (!options.prior.fallback_to_global) {
-    LocalizationResult result;
-    result.failure_reason = prior.restricted_failure;
-    result.prior = prior;
-    result.pose.total_ms = embedded.total_ms;
-    return result;
   }
   CPFLOC_ASSIGN_OR_RETURN(LocalizationResult global,
                           Attempt(query, options, embedded, camera, request_camera, {}, nullptr, 0));

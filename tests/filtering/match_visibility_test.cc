@@ -50,8 +50,10 @@ struct RandomScene {
 };
 
 TEST(MatchVisibilityTest, GatheredListsAreTheGraphsForEveryMatch) {
-  // 3,000 points need one radix pass, 5 M three (ids up to 2^23).
-  for (const uint32_t num_points : {3000u, 5000000u}) {
+  // Ids below 2,048 (1,900 points + 50 beyond) take one radix pass, 5 M points three. The lists
+  // are written by match index, so the sort decides only the read order: this checks that every
+  // pass count gathers the right lists, not the order itself.
+  for (const uint32_t num_points : {1900u, 5000000u}) {
     for (const bool uint16 : {true, false}) {
       const RandomScene scene(num_points, 4000, uint16, num_points + uint16);
       MatchVisibility gathered;

@@ -155,11 +155,21 @@ TEST_F(CastleTest, FailedPriorAttemptRetriesWithTheSlackBeforeTheGlobalSearch) {
   EXPECT_TRUE(retried->prior.fell_back);
   EXPECT_EQ(retried->cascade.prior_hamming_threshold, 19u);  // the answer is the global search's
   EXPECT_GT(retried->prior.restricted_ms, 0.0);
-  EXPECT_GT(retried->pose.total_ms, retried->prior.restricted_ms);
+  // The query's time: step 1 (once), the two failed restricted attempts and the global search.
+  EXPECT_GE(retried->pose.total_ms, retried->prior.restricted_ms + retried->pose.quantization_ms +
+                                        retried->pose.embedding_ms + retried->cascade.matching_ms);
   const auto single = localizer_->Localize(q.query.view(), no_slack);
   ASSERT_TRUE(single.ok());
   EXPECT_FALSE(single->prior.slack_retry);
   EXPECT_TRUE(single->prior.fell_back);
+  // Baseline voting keeps its own tau, so there is no slack to retry with.
+  LocalizerOptions baseline = unreachable;
+  baseline.cascade.baseline_voting = true;
+  ASSERT_TRUE(baseline.Validate().ok()) << baseline.Validate().ToString();
+  const auto no_retry = localizer_->Localize(q.query.view(), baseline);
+  ASSERT_TRUE(no_retry.ok());
+  EXPECT_FALSE(no_retry->prior.slack_retry);
+  EXPECT_TRUE(no_retry->prior.fell_back);
   // Without the fallback the answer is the widened attempt's.
   LocalizerOptions no_fallback = unreachable;
   no_fallback.prior.fallback_to_global = false;
@@ -204,6 +214,7 @@ TEST_F(CastleTest, PriorOffTheMapMatchesNoImageAndFallsBackToTheGlobalSearch) {
   EXPECT_TRUE(refused->prior.matched_no_image);
   EXPECT_FALSE(refused->prior.fell_back);
   EXPECT_NE(refused->failure_reason.find("no map image"), std::string::npos) << refused->failure_reason;
+  EXPECT_EQ(refused->pose.quantization_ms, 0.0);  // no attempt will run: step 1 is skipped
 }
 
 // A prior whose ball holds map images but not the camera: RANSAC may not return the true pose
