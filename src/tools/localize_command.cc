@@ -72,6 +72,8 @@ int RunLocalizeCommand(const LocalizeCommandOptions& o) {
     return Fail(InvalidArgumentError("--threads is " + std::to_string(o.threads) + "; must be in [1, 256]"));
   }
   ModelOpenOptions open_options;
+  // The image -> point index serves the priors' step-2 slack only.
+  open_options.build_image_point_index = !o.priors_path.empty();
   open_options.verify_checksums = o.verify_checksums;
   auto model = Model::Open(o.model_path, open_options);
   if (!model.ok()) return Fail(model.status());
