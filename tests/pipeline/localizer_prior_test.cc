@@ -143,42 +143,41 @@ TEST_F(CastleTest, FailedPriorAttemptRetriesWithTheSlackBeforeTheGlobalSearch) {
   LocalizerOptions unreachable = localizer_->options();
   unreachable.pose.min_inliers = 100000;
   ASSERT_TRUE(unreachable.Validate().ok()) << unreachable.Validate().ToString();
-  LocalizerOptions no_slack = unreachable;
-  no_slack.prior.hamming_slack = 0;
   NamedQuery q = queries_.front();
   q.query.prior = PriorAt(Centre(references_.at(q.entry.name)), 20.0);
-  const auto retried = localizer_->Localize(q.query.view(), unreachable);
-  ASSERT_TRUE(retried.ok()) << retried.status().ToString();
-  EXPECT_FALSE(retried->success);
-  EXPECT_TRUE(retried->prior.given);
-  EXPECT_TRUE(retried->prior.slack_retry);
-  EXPECT_TRUE(retried->prior.fell_back);
-  EXPECT_EQ(retried->cascade.prior_hamming_threshold, 19u);  // the answer is the global search's
-  EXPECT_GT(retried->prior.restricted_ms, 0.0);
+  // The query under `unreachable` changed by `change`.
+  const auto localize = [&](auto&& change) {
+    LocalizerOptions options = unreachable;
+    change(options);
+    EXPECT_TRUE(options.Validate().ok()) << options.Validate().ToString();
+    const auto result = localizer_->Localize(q.query.view(), options);
+    EXPECT_TRUE(result.ok()) << result.status().ToString();
+    return result.ok() ? *result : LocalizationResult();
+  };
+  const LocalizationResult retried = localize([](LocalizerOptions&) {});
+  EXPECT_FALSE(retried.success);
+  EXPECT_TRUE(retried.prior.given);
+  EXPECT_TRUE(retried.prior.slack_retry);
+  EXPECT_TRUE(retried.prior.fell_back);
+  EXPECT_EQ(retried.cascade.prior_hamming_threshold, 19u);  // the answer is the global search's
+  EXPECT_GT(retried.prior.restricted_ms, 0.0);
   // The query's time: step 1 (once), the two failed restricted attempts and the global search.
-  EXPECT_GE(retried->pose.total_ms, retried->prior.restricted_ms + retried->pose.quantization_ms +
-                                        retried->pose.embedding_ms + retried->cascade.matching_ms);
-  const auto single = localizer_->Localize(q.query.view(), no_slack);
-  ASSERT_TRUE(single.ok());
-  EXPECT_FALSE(single->prior.slack_retry);
-  EXPECT_TRUE(single->prior.fell_back);
-  // Baseline voting keeps its own tau, so there is no slack to retry with.
-  LocalizerOptions baseline = unreachable;
-  baseline.cascade.baseline_voting = true;
-  ASSERT_TRUE(baseline.Validate().ok()) << baseline.Validate().ToString();
-  const auto no_retry = localizer_->Localize(q.query.view(), baseline);
-  ASSERT_TRUE(no_retry.ok());
-  EXPECT_FALSE(no_retry->prior.slack_retry);
-  EXPECT_TRUE(no_retry->prior.fell_back);
+  EXPECT_GE(retried.pose.total_ms, retried.prior.restricted_ms + retried.pose.quantization_ms +
+                                       retried.pose.embedding_ms + retried.cascade.matching_ms);
+  // No slack, or baseline voting (which keeps its own tau): nothing to retry with.
+  for (const auto& no_slack : {+[](LocalizerOptions& o) { o.prior.hamming_slack = 0; },
+                               +[](LocalizerOptions& o) { o.cascade.baseline_voting = true; }}) {
+    const LocalizationResult single = localize(no_slack);
+    EXPECT_TRUE(single.prior.given);
+    EXPECT_FALSE(single.prior.slack_retry);
+    EXPECT_TRUE(single.prior.fell_back);
+  }
   // Without the fallback the answer is the widened attempt's.
-  LocalizerOptions no_fallback = unreachable;
-  no_fallback.prior.fallback_to_global = false;
-  const auto widened = localizer_->Localize(q.query.view(), no_fallback);
-  ASSERT_TRUE(widened.ok());
-  EXPECT_TRUE(widened->prior.used && widened->prior.slack_retry);
-  EXPECT_FALSE(widened->prior.fell_back);
-  EXPECT_GT(widened->cascade.prior_hamming_threshold, 19u);
-  EXPECT_LE(widened->cascade.prior_hamming_threshold, 27u);
+  const LocalizationResult widened = localize([](LocalizerOptions& o) { o.prior.fallback_to_global = false; });
+  EXPECT_TRUE(widened.prior.used && widened.prior.slack_retry);
+  EXPECT_FALSE(widened.prior.fell_back);
+  EXPECT_GT(widened.cascade.prior_hamming_threshold, 19u);
+  EXPECT_LE(widened.cascade.prior_hamming_threshold, 27u);
 }
 
 TEST(SouthBuildingPriorTest, PriorAtTheReferenceCentreGivesTheSamePoses) {
