@@ -229,11 +229,15 @@ void BM_RefinePose(benchmark::State& state) {
   start.translation += Eigen::Vector3d(0.01, -0.01, 0.02);
   PoseRefinementOptions options;
   options.refine_focal = refine_focal;
+  int iterations = 0;
   for (auto _ : state) {
     CameraPose pose = start;
     double focal = refine_focal ? 1435.0 * 1.01 : 1435.0;
-    benchmark::DoNotOptimize(RefinePose(points2d, points3d, {}, options, &pose, &focal));
+    const PoseRefinementSummary summary = RefinePose(points2d, points3d, {}, options, &pose, &focal);
+    iterations = summary.iterations;
+    benchmark::DoNotOptimize(summary);
   }
+  state.counters["iterations"] = iterations;
 }
 BENCHMARK(BM_RefinePose)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 

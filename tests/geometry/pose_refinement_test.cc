@@ -1,4 +1,5 @@
 #include "geometry/pose_refinement.h"
+#include "geometry/pose_refinement_internal.h"
 
 #include <cmath>
 #include <cstdio>
@@ -223,6 +224,85 @@ TEST(PoseRefinementTest, FocalPriorNarrowsTheFocalAndDepthAndPullsTowardsItsValu
   PoseRefinementOptions tolerance;
   tolerance.step_tolerance_sigmas = 0.0;
   EXPECT_FALSE(tolerance.Validate().ok());
+}
+
+// The hand-folded normal equations equal sum w J^T J and sum w J^T r with J taken by central
+// differences of the projection under RefinePose's update (rotation about the pivot, translation,
+// log f); the robust cost equals the per-point sum of the loss, huge residuals included.
+TEST(PoseRefinementTest, NormalEquationsAndCostMatchTheirDefinitions) {
+  std::mt19937_64 rng(41);
+  const CameraPose pose = RandomPose(rng);
+  const double focal = 1300.0;
+  std::normal_distribution<double> noise(0.0, 3.0);
+  std::vector<Eigen::Vector2d> points2d;
+  std::vector<Eigen::Vector3d> points3d;
+  for (int i = 0; i < 300; ++i) {
+    points3d.push_back(RandomVisiblePoint(pose, 0.5, rng));
+    points2d.push_back(Project(pose, focal, points3d.back()) + Eigen::Vector2d(noise(rng), noise(rng)));
+  }
+  points2d[7] += Eigen::Vector2d(1e60, 0.0);  // a factor 1 + s / c2 beyond 1e100: its own log1p
+  points3d.push_back(pose.rotation.transpose() * (Eigen::Vector3d(0.1, 0.2, -3.0) - pose.translation));
+  points2d.push_back(Eigen::Vector2d::Zero());  // behind the camera: not used
+  const Eigen::Vector3d pivot(0.3, -0.2, 4.0);
+
+  for (const RobustLoss loss : {RobustLoss::kCauchy, RobustLoss::kHuber, RobustLoss::kTrivial}) {
+    const double loss_scale = 2.0, c2 = loss_scale * loss_scale;
+    std::vector<refinement_internal::UsedResidual> residuals;
+    const double cost = refinement_internal::TransformAndCost(points2d, points3d, {}, pose, focal,
+                                                              loss, loss_scale, &residuals);
+    ASSERT_EQ(residuals.size(), 300u);
+    double expected_cost = 0.0;
+    for (size_t i = 0; i < 300; ++i) {
+      const double s = (Project(pose, focal, points3d[i]) - points2d[i]).squaredNorm();
+      expected_cost += loss == RobustLoss::kCauchy  ? c2 * std::log1p(s / c2)
+                       : loss == RobustLoss::kHuber ? (s <= c2 ? s : 2.0 * std::sqrt(c2 * s) - c2)
+                                                    : s;
+    }
+    EXPECT_NEAR(cost, expected_cost, 1e-12 * expected_cost);
+    if (loss == RobustLoss::kTrivial) continue;  // the 1e60 residual makes w J^T J meaningless
+
+    for (const bool refine_focal : {false, true}) {
+      Eigen::Matrix<double, 7, 7> hessian, expected_hessian = Eigen::Matrix<double, 7, 7>::Zero();
+      Eigen::Matrix<double, 7, 1> gradient, expected_gradient = Eigen::Matrix<double, 7, 1>::Zero();
+      const auto sums = refinement_internal::AccumulateNormalEquations(
+          residuals, pivot, focal, loss, loss_scale, refine_focal, &hessian, &gradient);
+      double expected_weights = 0.0;
+      for (size_t i = 0; i < 300; ++i) {
+        const Eigen::Vector3d cam = pose.Transform(points3d[i]);
+        const Eigen::Vector2d r = focal * cam.head<2>() / cam.z() - points2d[i];
+        const double s = r.squaredNorm();
+        const double w = loss == RobustLoss::kCauchy ? 1.0 / (1.0 + s / c2)
+                                                     : (s <= c2 ? 1.0 : std::sqrt(c2 / s));
+        const auto project = [&](const Eigen::Matrix<double, 7, 1>& d) {
+          const double angle = d.head<3>().norm();
+          const Eigen::Matrix3d turn =
+              angle > 0 ? Eigen::AngleAxisd(angle, d.head<3>() / angle).toRotationMatrix()
+                        : Eigen::Matrix3d::Identity();
+          const Eigen::Vector3d moved = turn * (cam - pivot) + pivot + d.segment<3>(3);
+          return Eigen::Vector2d(focal * std::exp(d[6]) * moved.head<2>() / moved.z());
+        };
+        Eigen::Matrix<double, 2, 7> jacobian = Eigen::Matrix<double, 2, 7>::Zero();
+        for (int k = 0; k < (refine_focal ? 7 : 6); ++k) {
+          Eigen::Matrix<double, 7, 1> d = Eigen::Matrix<double, 7, 1>::Zero();
+          d[k] = 1e-6;
+          jacobian.col(k) = (project(d) - project(-d)) / 2e-6;
+        }
+        expected_hessian += w * jacobian.transpose() * jacobian;
+        expected_gradient += w * jacobian.transpose() * r;
+        expected_weights += w;
+      }
+      EXPECT_NEAR(sums.weights, expected_weights, 1e-12 * expected_weights);
+      const double scale = expected_hessian.cwiseAbs().maxCoeff();
+      EXPECT_LT((hessian - expected_hessian).cwiseAbs().maxCoeff(), 1e-6 * scale)
+          << "loss " << static_cast<int>(loss) << " refine_focal " << refine_focal;
+      EXPECT_LT((gradient - expected_gradient).cwiseAbs().maxCoeff(),
+                1e-6 * expected_gradient.cwiseAbs().maxCoeff());
+      if (!refine_focal) {
+        EXPECT_EQ(hessian.col(6).cwiseAbs().sum(), 0.0);
+        EXPECT_EQ(gradient(6), 0.0);
+      }
+    }
+  }
 }
 
 }  // namespace
