@@ -238,6 +238,22 @@ void NearestKInGroup(const Int8Kernels& kernels, const Int8Centroids& centroids,
   s.candidates.resize(centroids.max_group_slots() + kInt8PanelWidth);
   const int8_t* panels = centroids.group_panels(group);
   const uint32_t first = centroids.group_first(group);
+  // The re-ranking reads the low rows of a few candidates per query, at random in the group, in
+  // a dependent chain; in a localizer the whole vocabulary has left the caches since the last
+  // query (matching streams MBs of signatures), so each such read went to memory. The group's
+  // rows (size x 128 B, ~13 KB for a 100-word cell) are requested up front instead, in one
+  // sequential sweep that overlaps the first tiles' dot products.
+  // The next group's panels and low rows likewise (the quantizer visits the cells in order).
+  const auto prefetch = [](const int8_t* data, size_t bytes) {
+    for (size_t offset = 0; offset < bytes; offset += 64) __builtin_prefetch(data + offset);
+  };
+  prefetch(centroids.low_row(first), static_cast<size_t>(centroids.group_size(group)) * kDim);
+  if (group + 1 < centroids.num_groups()) {
+    prefetch(centroids.group_panels(group + 1),
+             static_cast<size_t>(centroids.group_num_panels(group + 1)) * kInt8PanelBytes);
+    prefetch(centroids.low_row(centroids.group_first(group + 1)),
+             static_cast<size_t>(centroids.group_size(group + 1)) * kDim);
+  }
   for (size_t i = 0; i < num_ids; i += kInt8TileQueries) {
     const int n = static_cast<int>(std::min<size_t>(kInt8TileQueries, num_ids - i));
     const uint8_t* bytes[kInt8TileQueries];
