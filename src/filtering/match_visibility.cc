@@ -34,7 +34,7 @@ void MatchVisibility::Gather(std::span<const Match> pool, const VisibilityView& 
 
   // Per match its list's range (the offsets read in ascending point order, prefetched a few
   // matches ahead), then the lists (their ids likewise).
-  constexpr size_t kOffsetsAhead = 16, kIdsAhead = 8;
+  constexpr size_t kOffsetsAhead = 64, kIdsAhead = 32;
   ranges_.resize(n);
   offsets_.assign(n + 1, 0);
   const uint32_t* point_offsets = visibility.point_image_offsets.data();

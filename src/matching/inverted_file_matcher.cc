@@ -220,6 +220,10 @@ void MatchGroupedByWord(const InvertedFileView& inverted_file, std::span<const u
   scratch.descriptor_hit_begin.assign(n, 0);
   scratch.descriptor_hit_count.assign(n, 0);
   scratch.hits.clear();
+  std::vector<uint32_t>& raw_entries = scratch.raw_hit_entries;
+  std::vector<uint32_t>& raw_distances = scratch.raw_hit_distances;
+  raw_entries.clear();
+  raw_distances.clear();
   const bool batch_simd = simd && words_per_signature == 1;
 
   const uint32_t* order = scratch.descriptors_by_word.data();
@@ -251,18 +255,40 @@ void MatchGroupedByWord(const InvertedFileView& inverted_file, std::span<const u
                                    hamming_threshold, entries + d * stride, distances + d * stride);
         }
       }
+      // Kept as entry indices for now: their point ids are read below, all at once.
       for (uint32_t d = 0; d < batch; ++d) {
         const uint32_t i = order[b + d];
-        const size_t before = scratch.hits.size();
-        if (hit_counts[d] > 0) {
-          CollectHits(inverted_file, entries + d * stride, distances + d * stride, hit_counts[d],
-                      filter, scratch.hits, scratch.num_within_region_threshold);
-        }
-        scratch.descriptor_hit_begin[i] = static_cast<uint32_t>(before);
-        scratch.descriptor_hit_count[i] = static_cast<uint32_t>(scratch.hits.size() - before);
+        scratch.descriptor_hit_begin[i] = static_cast<uint32_t>(raw_entries.size());
+        scratch.descriptor_hit_count[i] = hit_counts[d];
+        raw_entries.insert(raw_entries.end(), entries + d * stride, entries + d * stride + hit_counts[d]);
+        raw_distances.insert(raw_distances.end(), distances + d * stride,
+                             distances + d * stride + hit_counts[d]);
       }
     }
     g = g_end;
+  }
+
+  // The hits' point ids: one random read each into an array of MBs (the lists have left the
+  // caches). Read in scan order with the reads requested kIdsAhead hits ahead, they overlap;
+  // read right after each list's scan, each waited for memory on its own.
+  constexpr size_t kIdsAhead = 32;
+  const uint32_t* point_ids = inverted_file.entry_point_ids.data();
+  const size_t num_raw = raw_entries.size();
+  size_t prefetched = 0;
+  for (uint32_t g = 0; g < num_scanned; ++g) {
+    const uint32_t i = order[g];
+    const uint32_t begin = scratch.descriptor_hit_begin[i], count = scratch.descriptor_hit_count[i];
+    for (const size_t until = std::min(num_raw, size_t{begin} + count + kIdsAhead); prefetched < until;
+         ++prefetched) {
+      __builtin_prefetch(point_ids + raw_entries[prefetched]);
+    }
+    const size_t before = scratch.hits.size();
+    if (count > 0) {
+      CollectHits(inverted_file, raw_entries.data() + begin, raw_distances.data() + begin, count,
+                  filter, scratch.hits, scratch.num_within_region_threshold);
+    }
+    scratch.descriptor_hit_begin[i] = static_cast<uint32_t>(before);
+    scratch.descriptor_hit_count[i] = static_cast<uint32_t>(scratch.hits.size() - before);
   }
   matches.reserve(matches.size() + scratch.hits.size());
   for (size_t i = 0; i < n; ++i) {

@@ -52,6 +52,9 @@ struct MatchingScratch {
   std::vector<uint32_t> descriptors_by_word;
   std::vector<uint32_t> descriptor_hit_begin;  // per descriptor, into hits
   std::vector<uint32_t> descriptor_hit_count;
+  // Every descriptor's hits as (entry, distance) in scan order, before their point ids are read.
+  std::vector<uint32_t> raw_hit_entries;
+  std::vector<uint32_t> raw_hit_distances;
   // A descriptor's kept hits before they become matches (8 bytes each instead of a Match's 48).
   struct Hit {
     uint32_t point_id;
