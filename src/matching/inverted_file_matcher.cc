@@ -54,16 +54,18 @@ constexpr uint32_t kScanBatch = 8;
 // Cache lines of the next list prefetched while the current one is scanned.
 constexpr uint32_t kPrefetchLines = 4;
 
-// One pass over the 64-bit signatures [begin, end) for `count` (<= kScanBatch) descriptors:
-// 8 entries per step, VPOPCNTQ distances, the hits compressed into entries / distances of each
-// descriptor (slot d at d * stride; stride >= end - begin + 8). Same hits, same order as
-// ScanWordFixed<1> per descriptor.
-__attribute__((target("avx512f,avx512vl,avx512vpopcntdq"))) void ScanBatch64Avx512(
+// One pass over the 64-bit signatures [begin, end) for kCount descriptors: 8 entries per step,
+// VPOPCNTQ distances, the hits compressed into entries / distances of each descriptor (slot d at
+// d * stride; stride >= end - begin + 8). Same hits, same order as ScanWordFixed<1> per
+// descriptor. A fixed count keeps the signatures in registers, and the ~90 % of steps without
+// any hit take one well-predicted branch.
+template <uint32_t kCount>
+__attribute__((target("avx512f,avx512vl,avx512vpopcntdq"))) void ScanBatch64Fixed(
     const uint64_t* signatures, uint32_t begin, uint32_t end, const uint64_t* const* queries,
-    uint32_t count, uint32_t hamming_threshold, uint32_t* entries, uint32_t* distances,
-    size_t stride, uint32_t* hit_counts) {
-  __m512i q[kScanBatch];
-  for (uint32_t d = 0; d < count; ++d) {
+    uint32_t hamming_threshold, uint32_t* entries, uint32_t* distances, size_t stride,
+    uint32_t* hit_counts) {
+  __m512i q[kCount];
+  for (uint32_t d = 0; d < kCount; ++d) {
     q[d] = _mm512_set1_epi64(static_cast<long long>(*queries[d]));
     hit_counts[d] = 0;
   }
@@ -73,17 +75,49 @@ __attribute__((target("avx512f,avx512vl,avx512vpopcntdq"))) void ScanBatch64Avx5
     const __mmask8 valid = end - e >= 8 ? static_cast<__mmask8>(0xFF)
                                         : static_cast<__mmask8>((1u << (end - e)) - 1);
     const __m512i s = _mm512_maskz_loadu_epi64(valid, signatures + e);
+    __m512i h[kCount];
+    __mmask8 hit[kCount];
+    unsigned any = 0;
+    for (uint32_t d = 0; d < kCount; ++d) {
+      h[d] = _mm512_popcnt_epi64(_mm512_xor_si512(s, q[d]));
+      hit[d] = _mm512_mask_cmple_epu64_mask(valid, h[d], tau);
+      any |= hit[d];
+    }
+    if (any == 0) continue;
     const __m256i index = _mm256_add_epi32(_mm256_set1_epi32(static_cast<int>(e)), lane);
-    for (uint32_t d = 0; d < count; ++d) {
-      const __m512i h = _mm512_popcnt_epi64(_mm512_xor_si512(s, q[d]));
-      const __mmask8 hit = _mm512_mask_cmple_epu64_mask(valid, h, tau);
-      if (hit == 0) continue;
+    for (uint32_t d = 0; d < kCount; ++d) {
+      if (hit[d] == 0) continue;
       uint32_t* out_entries = entries + d * stride + hit_counts[d];
       uint32_t* out_distances = distances + d * stride + hit_counts[d];
-      _mm256_mask_compressstoreu_epi32(out_entries, hit, index);
-      _mm256_mask_compressstoreu_epi32(out_distances, hit, _mm512_cvtepi64_epi32(h));
-      hit_counts[d] += static_cast<uint32_t>(std::popcount(static_cast<unsigned>(hit)));
+      _mm256_mask_compressstoreu_epi32(out_entries, hit[d], index);
+      _mm256_mask_compressstoreu_epi32(out_distances, hit[d], _mm512_cvtepi64_epi32(h[d]));
+      hit_counts[d] += static_cast<uint32_t>(std::popcount(static_cast<unsigned>(hit[d])));
     }
+  }
+}
+
+// ScanBatch64Fixed for `count` (1..kScanBatch) descriptors.
+void ScanBatch64Avx512(const uint64_t* signatures, uint32_t begin, uint32_t end,
+                       const uint64_t* const* queries, uint32_t count, uint32_t hamming_threshold,
+                       uint32_t* entries, uint32_t* distances, size_t stride, uint32_t* hit_counts) {
+  static_assert(kScanBatch == 8);
+  switch (count) {
+#define CPFLOC_SCAN_CASE(n)                                                                  \
+  case n:                                                                                    \
+    ScanBatch64Fixed<n>(signatures, begin, end, queries, hamming_threshold, entries, distances, \
+                        stride, hit_counts);                                                 \
+    return;
+    CPFLOC_SCAN_CASE(1)
+    CPFLOC_SCAN_CASE(2)
+    CPFLOC_SCAN_CASE(3)
+    CPFLOC_SCAN_CASE(4)
+    CPFLOC_SCAN_CASE(5)
+    CPFLOC_SCAN_CASE(6)
+    CPFLOC_SCAN_CASE(7)
+    CPFLOC_SCAN_CASE(8)
+#undef CPFLOC_SCAN_CASE
+    default:
+      return;
   }
 }
 
