@@ -19,14 +19,17 @@ uint32_t CellOf(float coordinate, uint32_t extent, uint32_t cells) {
 template <typename Key>
 void SortBest(std::vector<QsrScratch::Candidate>& candidates, std::span<const Match> pool,
               Key key) {
+  for (QsrScratch::Candidate& c : candidates) {
+    const Match& m = pool[c.index];
+    c.key = key(m);
+    c.query_index = m.query_index;
+    c.point_id = m.point_id;
+  }
   std::sort(candidates.begin(), candidates.end(),
-            [&](const QsrScratch::Candidate& a, const QsrScratch::Candidate& b) {
-              const Match& x = pool[a.index];
-              const Match& y = pool[b.index];
-              const double kx = key(x), ky = key(y);
-              if (kx != ky) return kx > ky;
-              if (x.query_index != y.query_index) return x.query_index < y.query_index;
-              return x.point_id < y.point_id;
+            [](const QsrScratch::Candidate& a, const QsrScratch::Candidate& b) {
+              if (a.key != b.key) return a.key > b.key;
+              if (a.query_index != b.query_index) return a.query_index < b.query_index;
+              return a.point_id < b.point_id;
             });
 }
 

@@ -43,6 +43,11 @@ struct QsrScratch {
   struct Candidate {
     uint32_t index;  // into the pool
     uint32_t bin;
+    // The sort's keys, copied from the match before sorting (the comparator then reads no
+    // 48-byte match at random).
+    double key = 0.0;
+    uint32_t query_index = 0;
+    uint32_t point_id = 0;
   };
   std::vector<Candidate> vfc;
   std::vector<Candidate> vfc_inferred;
