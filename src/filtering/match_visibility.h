@@ -34,7 +34,7 @@ class MatchVisibility {
  private:
   std::vector<uint32_t> offsets_;  // pool.size() + 1, into images_
   std::vector<uint32_t> images_;
-  // Gather's buffers: (point, match) pairs radix-sorted by point.
+  // Gather's buffers: (point, match) keys sorted by point (SortMatchesByPoint).
   std::vector<uint64_t> keys_;
   std::vector<uint64_t> sorted_;
   std::vector<std::pair<uint32_t, uint32_t>> ranges_;  // per sorted key: its list in the graph

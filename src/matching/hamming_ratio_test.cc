@@ -1,62 +1,51 @@
 #include "matching/hamming_ratio_test.h"
 
 #include <algorithm>
-#include <bit>
 #include <limits>
 
+#include "matching/point_order.h"
+
 namespace cpfloc {
-namespace {
-
-constexpr uint32_t kEmptySlot = std::numeric_limits<uint32_t>::max();
-
-inline uint32_t HashPoint(uint32_t point_id, uint32_t shift) {
-  return static_cast<uint32_t>((static_cast<uint64_t>(point_id) * 0x9E3779B97F4A7C15ull) >> shift);
-}
-
-}  // namespace
 
 size_t ApplyBilateralHammingRatioTest(std::span<Match> matches, double image_ratio_threshold,
                                       RatioTestForm form, RatioTestScratch& scratch) {
   if (matches.empty()) return 0;
-
-  // Q(p) aggregates in an open-addressing table of at least twice the number of matches.
-  const size_t capacity = std::bit_ceil(std::max<size_t>(16, 2 * matches.size()));
-  const uint32_t shift = 64 - static_cast<uint32_t>(std::countr_zero(capacity));
-  scratch.point_slots.assign(capacity, {kEmptySlot, 0, 0});
-  scratch.match_point_slot.resize(matches.size());
-  const size_t mask = capacity - 1;
-
+  // Q(p) aggregates over the runs of equal points in point order (a radix sort, instead of an
+  // open-addressing table whose probes were most of this step's time).
+  SortMatchesByPoint(matches, &scratch.point_order, &scratch.sort_buffer);
+  // match_point_sum holds each match's distance until its run is summed (a run is read whole
+  // before it is written): the runs read the distances at random, from 4 bytes per match.
+  scratch.match_point_sum.resize(matches.size());
+  scratch.match_point_count.resize(matches.size());
+  for (size_t i = 0; i < matches.size(); ++i) scratch.match_point_sum[i] = matches[i].hamming_distance;
+  const std::vector<uint64_t>& order = scratch.point_order;
+  for (size_t begin = 0; begin < order.size();) {
+    const uint32_t point = KeyPoint(order[begin]);
+    size_t end = begin;
+    uint32_t sum = 0;
+    for (; end < order.size() && KeyPoint(order[end]) == point; ++end) {
+      sum += scratch.match_point_sum[KeyMatch(order[end])];
+    }
+    for (size_t k = begin; k < end; ++k) {
+      scratch.match_point_sum[KeyMatch(order[k])] = sum;
+      scratch.match_point_count[KeyMatch(order[k])] = static_cast<uint32_t>(end - begin);
+    }
+    begin = end;
+  }
   uint32_t max_query = 0;
   for (const Match& m : matches) max_query = std::max(max_query, m.query_index);
   scratch.query_sums.assign(static_cast<size_t>(max_query) + 1, 0);
   scratch.query_counts.assign(static_cast<size_t>(max_query) + 1, 0);
-
-  for (size_t i = 0; i < matches.size(); ++i) {
-    const Match& m = matches[i];
-    size_t slot = HashPoint(m.point_id, shift);
-    while (true) {
-      RatioTestScratch::PointSlot& s = scratch.point_slots[slot];
-      if (s.point_id == m.point_id) break;
-      if (s.point_id == kEmptySlot) {
-        s.point_id = m.point_id;
-        break;
-      }
-      slot = (slot + 1) & mask;
-    }
-    scratch.point_slots[slot].sum += m.hamming_distance;
-    scratch.point_slots[slot].count += 1;
-    scratch.match_point_slot[i] = static_cast<uint32_t>(slot);
+  for (const Match& m : matches) {
     scratch.query_sums[m.query_index] += m.hamming_distance;
     scratch.query_counts[m.query_index] += 1;
   }
-
   size_t num_passed = 0;
   for (size_t i = 0; i < matches.size(); ++i) {
     Match& m = matches[i];
-    const RatioTestScratch::PointSlot& slot = scratch.point_slots[scratch.match_point_slot[i]];
-    const double q_count = slot.count;
+    const double q_count = scratch.match_point_count[i];
     const double p_count = scratch.query_counts[m.query_index];
-    const double q_sum = slot.sum, p_sum = scratch.query_sums[m.query_index];
+    const double q_sum = scratch.match_point_sum[i], p_sum = scratch.query_sums[m.query_index];
     const double h = m.hamming_distance;
     bool passed = false;
     if (form == RatioTestForm::kOffsetAllDistances) {

@@ -38,13 +38,10 @@ enum class RatioTestForm {
 
 // Reusable per-query buffers (one per thread); sized by the number of matches, not the model.
 struct RatioTestScratch {
-  struct PointSlot {
-    uint32_t point_id;  // or kEmpty
-    uint32_t sum;       // sum of h over Q(p)
-    uint32_t count;     // |Q(p)|
-  };
-  std::vector<PointSlot> point_slots;       // open-addressing table keyed by point id
-  std::vector<uint32_t> match_point_slot;   // slot of each match's point
+  std::vector<uint64_t> point_order;        // (point, match) keys sorted by point
+  std::vector<uint64_t> sort_buffer;
+  std::vector<uint32_t> match_point_sum;    // per match: sum of h over Q(p) of its point
+  std::vector<uint32_t> match_point_count;  // per match: |Q(p)|
   std::vector<uint32_t> query_sums;         // sum of h over P(q), by query index
   std::vector<uint32_t> query_counts;       // |P(q)|
 };
