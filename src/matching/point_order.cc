@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 
 namespace cpfloc {
 
@@ -15,18 +16,26 @@ void SortMatchesByPoint(std::span<const Match> matches, std::vector<uint64_t>* k
     (*keys)[i] = (uint64_t{matches[i].point_id} << 32) | i;
     max_point = std::max(max_point, matches[i].point_id);
   }
-  constexpr int kDigitBits = 11;
-  constexpr size_t kBuckets = size_t{1} << kDigitBits;
-  for (int shift = 32; shift < 64 && (uint64_t{max_point} >> (shift - 32)) != 0; shift += kDigitBits) {
-    std::array<uint32_t, kBuckets> counts{};
-    for (uint64_t key : *keys) ++counts[(key >> shift) & (kBuckets - 1)];
+  // As few passes as the ids need, digits of at most 12 bits (a 16 KB histogram): 21-bit ids
+  // (Dubrovnik size) in two passes of 11 bits, 24-bit ids (10 M points) in two of 12.
+  constexpr int kMaxDigitBits = 12;
+  const int id_bits = std::bit_width(max_point);
+  const int passes = (id_bits + kMaxDigitBits - 1) / kMaxDigitBits;
+  if (passes == 0) return;
+  const int digit_bits = (id_bits + passes - 1) / passes;
+  const uint64_t digit_mask = (uint64_t{1} << digit_bits) - 1;
+  std::array<uint32_t, size_t{1} << kMaxDigitBits> counts;
+  for (int pass = 0; pass < passes; ++pass) {
+    const int shift = 32 + pass * digit_bits;
+    std::fill(counts.begin(), counts.begin() + (digit_mask + 1), 0u);
+    for (uint64_t key : *keys) ++counts[(key >> shift) & digit_mask];
     uint32_t sum = 0;
-    for (uint32_t& c : counts) {
-      const uint32_t here = c;
-      c = sum;
+    for (size_t d = 0; d <= digit_mask; ++d) {
+      const uint32_t here = counts[d];
+      counts[d] = sum;
       sum += here;
     }
-    for (uint64_t key : *keys) (*buffer)[counts[(key >> shift) & (kBuckets - 1)]++] = key;
+    for (uint64_t key : *keys) (*buffer)[counts[(key >> shift) & digit_mask]++] = key;
     keys->swap(*buffer);
   }
 }

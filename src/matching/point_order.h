@@ -12,7 +12,8 @@
 namespace cpfloc {
 
 // keys: point id in the high 32 bits, match index in the low, ascending by point (then index).
-// `buffer` is scratch of the same size. As many 11-bit passes as the largest point id needs.
+// `buffer` is scratch of the same size. As many passes of up to 12 bits as the largest point id
+// needs (none when every id is 0).
 void SortMatchesByPoint(std::span<const Match> matches, std::vector<uint64_t>* keys,
                         std::vector<uint64_t>* buffer);
 

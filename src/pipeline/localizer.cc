@@ -139,9 +139,9 @@ void GatherCorrespondences(const CascadeResult& cascade, std::span<const uint32_
   points2d->clear();
   points3d->clear();
   keypoint_ids->clear();
-  // The points are random reads into the model (12 B each, 22 MB at Dubrovnik size): prefetch a
-  // few matches ahead.
-  constexpr size_t kAhead = 8;
+  // The points are random reads into the model (12 B each, 22 MB at Dubrovnik size): prefetched
+  // far enough ahead to cover a memory latency (an iteration takes a few ns).
+  constexpr size_t kAhead = 48;
   for (size_t k = 0; k < match_indices.size(); ++k) {
     if (k + kAhead < match_indices.size()) {
       __builtin_prefetch(points.offsets_xyz.data() + 3ull * cascade.matches[match_indices[k + kAhead]].point_id);

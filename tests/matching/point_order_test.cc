@@ -10,11 +10,11 @@ namespace cpfloc {
 namespace {
 
 // The keys are the (point, index) pairs of the input, in the order std::stable_sort by point
-// gives, whatever the id range (1, 2 or 3 radix passes, and point 0 alone: none).
+// gives, whatever the id range (1, 2 or 3 radix passes of 11 or 12 bits; point 0 alone: none).
 TEST(SortMatchesByPoint, EqualsAStableSortByPointForEveryIdWidth) {
   std::mt19937 random(11);
   std::vector<uint64_t> keys, buffer;
-  for (const uint32_t max_point : {0u, 1500u, 3'000'000u, 0xFFFFFFFFu}) {
+  for (const uint32_t max_point : {0u, 1500u, 3'000'000u, 10'000'000u, 0xFFFFFFFFu}) {
     std::uniform_int_distribution<uint32_t> point(0, max_point);
     std::vector<Match> matches(5000);
     for (size_t i = 0; i < matches.size(); ++i) {
