@@ -9,8 +9,9 @@ namespace {
 
 template <bool kUseBilateral>
 FeatureScoringCounts ScoreAndCompact(const GaussianWeight& weight, double confidence_threshold,
-                                     std::vector<Match>& matches) {
+                                     std::vector<Match>& matches, std::vector<uint32_t>* kept_from) {
   FeatureScoringCounts counts;
+  if (kept_from != nullptr) kept_from->clear();
   counts.num_matches = matches.size();
   size_t kept = 0;
   for (size_t i = 0; i < matches.size(); ++i) {
@@ -20,6 +21,7 @@ FeatureScoringCounts ScoreAndCompact(const GaussianWeight& weight, double confid
     m.updated_score = m.score;
     if (!(m.score > 0)) continue;
     counts.num_feature_confident += IsFeatureConfident(m, confidence_threshold) ? 1 : 0;
+    if (kept_from != nullptr) kept_from->push_back(static_cast<uint32_t>(i));
     matches[kept++] = m;
   }
   matches.resize(kept);
@@ -45,14 +47,15 @@ double AdaptConfidenceThreshold(const std::vector<Match>& pool, double alpha, ui
 
 FeatureScoringCounts ScoreMatchesAndKeepPool(const GaussianWeight& weight,
                                              double confidence_threshold,
-                                             std::vector<Match>& matches) {
-  return ScoreAndCompact<true>(weight, confidence_threshold, matches);
+                                             std::vector<Match>& matches,
+                                             std::vector<uint32_t>* kept_from) {
+  return ScoreAndCompact<true>(weight, confidence_threshold, matches, kept_from);
 }
 
 FeatureScoringCounts ScoreMatchesBaselineAndKeepPool(const GaussianWeight& weight,
                                                      double confidence_threshold,
                                                      std::vector<Match>& matches) {
-  return ScoreAndCompact<false>(weight, confidence_threshold, matches);
+  return ScoreAndCompact<false>(weight, confidence_threshold, matches, nullptr);
 }
 
 }  // namespace cpfloc

@@ -16,10 +16,12 @@ struct FeatureScoringCounts {
 };
 
 // Sets score = updated_score = bilateral_score * w(h) and removes, in place and keeping order,
-// every match with E <= 0: afterwards `matches` is the pool M.
+// every match with E <= 0: afterwards `matches` is the pool M. `kept_from` (optional): for each
+// pool match, its index before the removal.
 FeatureScoringCounts ScoreMatchesAndKeepPool(const GaussianWeight& weight,
                                              double confidence_threshold,
-                                             std::vector<Match>& matches);
+                                             std::vector<Match>& matches,
+                                             std::vector<uint32_t>* kept_from = nullptr);
 
 // Ablation "baseline voting": score = updated_score = w(h) (paper Eq. 4 only, the bilateral
 // ratio test is ignored); keeps E > 0 as above.

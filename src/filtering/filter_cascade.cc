@@ -5,6 +5,7 @@
 
 #include "filtering/feature_scoring.h"
 #include "filtering/gaussian_weight.h"
+#include "matching/point_order.h"
 #include "util/timer.h"
 
 namespace cpfloc {
@@ -69,6 +70,7 @@ Status RunMatchingStages(const InvertedFileView& inverted_file, const CascadeQue
   // w(h) up to the threshold used (above tau only for the prior's region).
   const GaussianWeight weight(options.gaussian_sigma, used_tau);
   FeatureScoringCounts scoring;
+  scratch.pool_point_order.clear();
   if (options.baseline_voting) {
     d.num_ratio_test_passed = result.matches.size();
     d.ratio_test_ms = 0;
@@ -81,7 +83,12 @@ Status RunMatchingStages(const InvertedFileView& inverted_file, const CascadeQue
         scratch.ratio_test);
     d.ratio_test_ms = timer.ElapsedMs();
     timer.Restart();
-    scoring = ScoreMatchesAndKeepPool(weight, options.confidence_threshold, result.matches);
+    scoring = ScoreMatchesAndKeepPool(weight, options.confidence_threshold, result.matches,
+                                      options.gather_visibility ? &scratch.pool_kept_from : nullptr);
+    if (options.gather_visibility) {
+      KeepSortedKeys(scratch.ratio_test.point_order, scratch.pool_kept_from,
+                     &scratch.pool_old_to_new, &scratch.pool_point_order);
+    }
   }
   d.num_pool = scoring.num_pool;
   d.num_feature_confident = scoring.num_feature_confident;
@@ -110,7 +117,7 @@ Status RunSelectionStages(const VisibilityView& visibility, const CascadeQuery& 
     if (scratch.match_visibility_generation != scratch.pool_generation ||
         scratch.match_visibility_of != &visibility ||
         scratch.match_visibility.num_matches() != result.matches.size()) {
-      scratch.match_visibility.Gather(result.matches, visibility);
+      scratch.match_visibility.Gather(result.matches, visibility, scratch.pool_point_order);
       scratch.match_visibility_generation = scratch.pool_generation;
       scratch.match_visibility_of = &visibility;
     }

@@ -64,6 +64,11 @@ struct CascadeScratch {
   uint64_t pool_generation = 0;              // RunMatchingStages calls on this scratch
   uint64_t match_visibility_generation = 0;  // the pool generation match_visibility is of
   const VisibilityView* match_visibility_of = nullptr;
+  // The pool's (point, match) keys sorted by point, kept from the ratio test's sort through the
+  // pool's compaction (empty under baseline voting, which has no ratio test: Gather sorts).
+  std::vector<uint64_t> pool_point_order;
+  std::vector<uint32_t> pool_kept_from;   // scratch: old index of each pool match
+  std::vector<uint32_t> pool_old_to_new;  // scratch
 };
 
 struct CascadeResult {

@@ -4,9 +4,14 @@
 
 namespace cpfloc {
 
-void MatchVisibility::Gather(std::span<const Match> pool, const VisibilityView& visibility) {
+void MatchVisibility::Gather(std::span<const Match> pool, const VisibilityView& visibility,
+                             std::span<const uint64_t> point_order) {
   const size_t n = pool.size();
-  SortMatchesByPoint(pool, &keys_, &sorted_);
+  if (point_order.size() == n && n > 0) {
+    keys_.assign(point_order.begin(), point_order.end());
+  } else {
+    SortMatchesByPoint(pool, &keys_, &sorted_);
+  }
 
   // Per match its list's range (the offsets read in ascending point order, prefetched a few
   // matches ahead), then the lists (their ids likewise).

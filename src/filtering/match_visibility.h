@@ -28,8 +28,11 @@ class MatchVisibility {
   }
   size_t num_matches() const { return offsets_.empty() ? 0 : offsets_.size() - 1; }
 
-  // Gathers the lists of every match of `pool`.
-  void Gather(std::span<const Match> pool, const VisibilityView& visibility);
+  // Gathers the lists of every match of `pool`. `point_order`: the pool's keys already sorted by
+  // point (SortMatchesByPoint's form, e.g. kept from the ratio test's sort); empty, or of another
+  // size than the pool: sorted here.
+  void Gather(std::span<const Match> pool, const VisibilityView& visibility,
+              std::span<const uint64_t> point_order = {});
 
  private:
   std::vector<uint32_t> offsets_;  // pool.size() + 1, into images_

@@ -9,6 +9,7 @@ namespace cpfloc {
 
 size_t ApplyBilateralHammingRatioTest(std::span<Match> matches, double image_ratio_threshold,
                                       RatioTestForm form, RatioTestScratch& scratch) {
+  scratch.point_order.clear();  // (callers reuse it: see RatioTestScratch)
   if (matches.empty()) return 0;
   // Q(p) aggregates over the runs of equal points in point order (a radix sort, instead of an
   // open-addressing table whose probes were most of this step's time).

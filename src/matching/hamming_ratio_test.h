@@ -38,7 +38,9 @@ enum class RatioTestForm {
 
 // Reusable per-query buffers (one per thread); sized by the number of matches, not the model.
 struct RatioTestScratch {
-  std::vector<uint64_t> point_order;        // (point, match) keys sorted by point
+  // After a call: the matches' (point, index) keys sorted by point (matching/point_order.h; the
+  // cascade keeps them for the visibility gather instead of sorting the pool again).
+  std::vector<uint64_t> point_order;
   std::vector<uint64_t> sort_buffer;
   std::vector<uint32_t> match_point_sum;    // per match: sum of h over Q(p) of its point
   std::vector<uint32_t> match_point_count;  // per match: |Q(p)|

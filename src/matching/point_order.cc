@@ -40,4 +40,18 @@ void SortMatchesByPoint(std::span<const Match> matches, std::vector<uint64_t>* k
   }
 }
 
+void KeepSortedKeys(std::span<const uint64_t> keys, std::span<const uint32_t> kept_from,
+                    std::vector<uint32_t>* old_to_new, std::vector<uint64_t>* kept_keys) {
+  constexpr uint32_t kDropped = 0xFFFFFFFFu;
+  old_to_new->assign(keys.size(), kDropped);
+  for (size_t j = 0; j < kept_from.size(); ++j) {
+    if (kept_from[j] < keys.size()) (*old_to_new)[kept_from[j]] = static_cast<uint32_t>(j);
+  }
+  kept_keys->clear();
+  for (uint64_t key : keys) {
+    const uint32_t j = (*old_to_new)[KeyMatch(key)];
+    if (j != kDropped) kept_keys->push_back((key & 0xFFFFFFFF00000000ull) | j);
+  }
+}
+
 }  // namespace cpfloc

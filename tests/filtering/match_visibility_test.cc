@@ -10,6 +10,7 @@
 #include "filtering/image_voting.h"
 #include "filtering/two_step_selection.h"
 #include "filtering/visibility_selection.h"
+#include "matching/point_order.h"
 #include "matching/view_fixtures.h"
 
 namespace cpfloc {
@@ -50,7 +51,7 @@ struct RandomScene {
 };
 
 TEST(MatchVisibilityTest, GatheredListsAreTheGraphsForEveryMatch) {
-  // Ids below 2,048 (1,900 points + 50 beyond) take one radix pass, 5 M points three. The lists
+  // Ids below 2,048 (1,900 points + 50 beyond) take one radix pass, 5 M points two. The lists
   // are written by match index, so the sort decides only the read order: this checks that every
   // pass count gathers the right lists, not the order itself.
   for (const uint32_t num_points : {1900u, 5000000u}) {
@@ -62,6 +63,18 @@ TEST(MatchVisibilityTest, GatheredListsAreTheGraphsForEveryMatch) {
       for (size_t i = 0; i < scene.pool.size(); ++i) {
         ASSERT_EQ(Images(gathered, i), Images(scene.visibility->view, scene.pool[i].point_id))
             << "match " << i << " point " << scene.pool[i].point_id;
+      }
+      // With the keys handed in (sorted beforehand, as the cascade keeps the ratio test's): the
+      // same lists; keys of another size are ignored (sorted here).
+      std::vector<uint64_t> keys, buffer;
+      SortMatchesByPoint(scene.pool, &keys, &buffer);
+      for (const size_t key_count : {keys.size(), keys.size() - 1}) {
+        MatchVisibility given;
+        given.Gather(scene.pool, scene.visibility->view, std::span(keys).first(key_count));
+        ASSERT_EQ(given.num_matches(), scene.pool.size());
+        for (size_t i = 0; i < scene.pool.size(); ++i) {
+          ASSERT_EQ(Images(given, i), Images(gathered, i)) << "match " << i << " keys " << key_count;
+        }
       }
       gathered.Gather({}, scene.visibility->view);  // an empty pool
       EXPECT_EQ(gathered.num_matches(), 0u);

@@ -36,5 +36,27 @@ TEST(SortMatchesByPoint, EqualsAStableSortByPointForEveryIdWidth) {
   EXPECT_TRUE(keys.empty());
 }
 
+// A kept subsequence's keys (KeepSortedKeys) equal sorting the compacted matches afresh.
+TEST(SortMatchesByPoint, KeptKeysEqualSortingTheKeptMatches) {
+  std::mt19937 random(12);
+  std::vector<Match> matches(3000);
+  for (Match& m : matches) m.point_id = random() % 700;  // many repeated points
+  std::vector<uint64_t> keys, buffer, kept_keys, expected;
+  SortMatchesByPoint(matches, &keys, &buffer);
+  for (const int keep_percent : {0, 37, 100}) {
+    std::vector<uint32_t> kept_from, old_to_new;
+    std::vector<Match> kept;
+    for (size_t i = 0; i < matches.size(); ++i) {
+      if (static_cast<int>(random() % 100) < keep_percent) {
+        kept_from.push_back(static_cast<uint32_t>(i));
+        kept.push_back(matches[i]);
+      }
+    }
+    KeepSortedKeys(keys, kept_from, &old_to_new, &kept_keys);
+    SortMatchesByPoint(kept, &expected, &buffer);
+    EXPECT_EQ(kept_keys, expected) << keep_percent << " % kept";
+  }
+}
+
 }  // namespace
 }  // namespace cpfloc
