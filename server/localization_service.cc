@@ -6,6 +6,7 @@
 
 #include "cpfloc/transport.h"
 #include "server/grpc_status.h"
+#include "server/raw_unary.h"
 #include "server/request_parsing.h"
 #include "util/timer.h"
 #include "util/untrusted_text.h"
@@ -468,30 +469,30 @@ void FillModelList(const ModelManager& models, bool with_paths, v1::ListModelsRe
 }
 
 grpc::ServerUnaryReactor* LocalizationService::ListModels(grpc::CallbackServerContext* context,
-                                                          const v1::ListModelsRequest*,
-                                                          v1::ListModelsResponse* response) {
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  auto caller = Authorize(*context, "Localization.ListModels");
-  // Host paths only to admins.
-  if (caller.ok()) FillModelList(*state_.models, caller->is_admin(), response);
-  reactor->Finish(ToGrpcStatus(caller.status()));
-  return reactor;
+                                                          const grpc::ByteBuffer* request_bytes,
+                                                          grpc::ByteBuffer* response_bytes) {
+  return HandleRawUnary<v1::ListModelsRequest, v1::ListModelsResponse>(
+      context, request_bytes, response_bytes, "ListModels",
+      [&](const v1::ListModelsRequest&, v1::ListModelsResponse* response) -> Status {
+        CPFLOC_ASSIGN_OR_RETURN(const Caller caller, Authorize(*context, "Localization.ListModels"));
+        FillModelList(*state_.models, caller.is_admin(), response);  // host paths only to admins
+        return Status::Ok();
+      });
 }
 
 grpc::ServerUnaryReactor* LocalizationService::GetModelStatus(
-    grpc::CallbackServerContext* context, const v1::GetModelStatusRequest* request,
-    v1::ModelStatus* response) {
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  const Status status = [&]() -> Status {
-    CPFLOC_ASSIGN_OR_RETURN(const Caller caller, Authorize(*context, "Localization.GetModelStatus"));
-    CPFLOC_RETURN_IF_ERROR(CheckModelName("model", request->model()));
-    CPFLOC_RETURN_IF_ERROR(CheckRoutedModel(*context, request->model()));
-    CPFLOC_ASSIGN_OR_RETURN(const ModelStatusInfo info, state_.models->Get(request->model()));
-    FillModelStatus(info, caller.is_admin(), response);
-    return Status::Ok();
-  }();
-  reactor->Finish(ToGrpcStatus(status));
-  return reactor;
+    grpc::CallbackServerContext* context, const grpc::ByteBuffer* request_bytes,
+    grpc::ByteBuffer* response_bytes) {
+  return HandleRawUnary<v1::GetModelStatusRequest, v1::ModelStatus>(
+      context, request_bytes, response_bytes, "GetModelStatus",
+      [&](const v1::GetModelStatusRequest& request, v1::ModelStatus* response) -> Status {
+        CPFLOC_ASSIGN_OR_RETURN(const Caller caller, Authorize(*context, "Localization.GetModelStatus"));
+        CPFLOC_RETURN_IF_ERROR(CheckModelName("model", request.model()));
+        CPFLOC_RETURN_IF_ERROR(CheckRoutedModel(*context, request.model()));
+        CPFLOC_ASSIGN_OR_RETURN(const ModelStatusInfo info, state_.models->Get(request.model()));
+        FillModelStatus(info, caller.is_admin(), response);
+        return Status::Ok();
+      });
 }
 
 }  // namespace cpfloc::server

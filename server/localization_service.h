@@ -28,9 +28,10 @@ namespace cpfloc::server {
 
 class LocalizeStreamReactor;
 
+// Every method takes its bytes raw: parsed bounded (request_parsing.h, raw_unary.h).
 using LocalizationServiceBase = v1::Localization::WithRawCallbackMethod_Localize<
-    v1::Localization::WithRawCallbackMethod_LocalizeStream<v1::Localization::WithCallbackMethod_ListModels<
-        v1::Localization::WithCallbackMethod_GetModelStatus<v1::Localization::Service>>>>;
+    v1::Localization::WithRawCallbackMethod_LocalizeStream<v1::Localization::WithRawCallbackMethod_ListModels<
+        v1::Localization::WithRawCallbackMethod_GetModelStatus<v1::Localization::Service>>>>;
 
 class LocalizationService final : public LocalizationServiceBase {
  public:
@@ -41,12 +42,13 @@ class LocalizationService final : public LocalizationServiceBase {
                                      grpc::ByteBuffer* response) override;
   grpc::ServerBidiReactor<grpc::ByteBuffer, grpc::ByteBuffer>* LocalizeStream(
       grpc::CallbackServerContext* context) override;
+  // ListModelsRequest -> ListModelsResponse, GetModelStatusRequest -> ModelStatus.
   grpc::ServerUnaryReactor* ListModels(grpc::CallbackServerContext* context,
-                                       const v1::ListModelsRequest* request,
-                                       v1::ListModelsResponse* response) override;
+                                       const grpc::ByteBuffer* request,
+                                       grpc::ByteBuffer* response) override;
   grpc::ServerUnaryReactor* GetModelStatus(grpc::CallbackServerContext* context,
-                                           const v1::GetModelStatusRequest* request,
-                                           v1::ModelStatus* response) override;
+                                           const grpc::ByteBuffer* request,
+                                           grpc::ByteBuffer* response) override;
 
   // The caller of a Localization call, if its credentials allow localizing (access_control.h).
   StatusOr<Caller> Authorize(const grpc::CallbackServerContext& context, std::string_view call) const;

@@ -9,22 +9,29 @@
 
 namespace cpfloc::server {
 
-class ModelAdminService final : public v1::ModelAdmin::CallbackService {
+// Every method takes its bytes raw and parses them bounded (raw_unary.h).
+using ModelAdminServiceBase = v1::ModelAdmin::WithRawCallbackMethod_LoadModel<
+    v1::ModelAdmin::WithRawCallbackMethod_UnloadModel<v1::ModelAdmin::WithRawCallbackMethod_ReloadModel<
+        v1::ModelAdmin::WithRawCallbackMethod_ListModels<v1::ModelAdmin::Service>>>>;
+
+class ModelAdminService final : public ModelAdminServiceBase {
  public:
   explicit ModelAdminService(ServingState state) : state_(state) {}
 
+  // LoadModelRequest -> ModelStatus, UnloadModelRequest -> UnloadModelResponse,
+  // ReloadModelRequest -> ModelStatus, ListModelsRequest -> ListModelsResponse.
   grpc::ServerUnaryReactor* LoadModel(grpc::CallbackServerContext* context,
-                                      const v1::LoadModelRequest* request,
-                                      v1::ModelStatus* response) override;
+                                      const grpc::ByteBuffer* request,
+                                      grpc::ByteBuffer* response) override;
   grpc::ServerUnaryReactor* UnloadModel(grpc::CallbackServerContext* context,
-                                        const v1::UnloadModelRequest* request,
-                                        v1::UnloadModelResponse* response) override;
+                                        const grpc::ByteBuffer* request,
+                                        grpc::ByteBuffer* response) override;
   grpc::ServerUnaryReactor* ReloadModel(grpc::CallbackServerContext* context,
-                                        const v1::ReloadModelRequest* request,
-                                        v1::ModelStatus* response) override;
+                                        const grpc::ByteBuffer* request,
+                                        grpc::ByteBuffer* response) override;
   grpc::ServerUnaryReactor* ListModels(grpc::CallbackServerContext* context,
-                                       const v1::ListModelsRequest* request,
-                                       v1::ListModelsResponse* response) override;
+                                       const grpc::ByteBuffer* request,
+                                       grpc::ByteBuffer* response) override;
 
  private:
   ServingState state_;

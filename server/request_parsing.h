@@ -13,4 +13,8 @@ namespace cpfloc::server {
 // size: a 69-byte garbage request made the server allocate 20-50 MB (docs/RELIABILITY.md, Soak).
 bool ParseLocalizeRequest(const grpc::ByteBuffer& bytes, v1::LocalizeRequest* request);
 
+// The same bounded parse for any request message (the model-status and admin calls, which take
+// their bytes raw for this reason: server/raw_unary.h).
+bool ParseBoundedMessage(const grpc::ByteBuffer& bytes, google::protobuf::MessageLite* message);
+
 }  // namespace cpfloc::server

@@ -79,6 +79,25 @@ TEST(ParseLocalizeRequest, AFieldDeclaringMoreThanArrivedFailsWithoutReservingIt
   EXPECT_LT(largest, size_t{1} << 20) << "the parse of " << garbage.size() << " bytes allocated " << largest;
 }
 
+TEST(ParseBoundedMessage, AnyMessageWithAHugeDeclaredFieldFailsWithoutReservingIt) {
+  // GetModelStatusRequest.model (field 1) declaring 40 MB, 64 bytes following.
+  std::string garbage;
+  AppendVarint(1 << 3 | 2, &garbage);
+  AppendVarint(40'000'000, &garbage);
+  garbage.append(64, 'm');
+  v1::GetModelStatusRequest request;
+  g_largest = 0;
+  g_counting = true;
+  const bool parsed = ParseBoundedMessage(InSlices(garbage, garbage.size()), &request);
+  g_counting = false;
+  EXPECT_FALSE(parsed);
+  EXPECT_LT(g_largest.load(), size_t{1} << 20);
+  v1::GetModelStatusRequest good;
+  good.set_model("castle");
+  ASSERT_TRUE(ParseBoundedMessage(InSlices(good.SerializeAsString(), 3), &request));
+  EXPECT_EQ(request.model(), "castle");
+}
+
 TEST(ParseLocalizeRequest, ARequestInManySlicesParsesWhole) {
   v1::LocalizeRequest original;
   original.set_model("castle");

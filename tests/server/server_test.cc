@@ -714,6 +714,50 @@ TEST_F(ServerTest, UnparseableUnaryRequestIsInvalidArgument) {
   EXPECT_TRUE(Localize(testing::MakeLocalizeRequest(castle_->loaded_queries[0], "castle", "after"), &response).ok());
 }
 
+// The model-status and admin calls take their bytes raw too: garbage declaring a huge field is
+// INVALID_ARGUMENT naming the message (gRPC's generated parse would first reserve up to 50 MB
+// for the field), and well-formed calls still work on both listeners.
+TEST_F(ServerTest, UnparseableStatusAndAdminRequestsAreInvalidArgument) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  const std::string garbage = std::string("\x0a\xff\xff\xff\x0f", 5) + "garbage";
+  auto admin_channel = testing::Connect(server_->admin_address());
+  const struct {
+    grpc::Channel* channel;
+    const char* method;
+    const char* message;
+  } calls[] = {
+      {channel_.get(), "/cpfloc.v1.Localization/GetModelStatus", "cpfloc.v1.GetModelStatusRequest"},
+      {channel_.get(), "/cpfloc.v1.Localization/ListModels", "cpfloc.v1.ListModelsRequest"},
+      {admin_channel.get(), "/cpfloc.v1.ModelAdmin/LoadModel", "cpfloc.v1.LoadModelRequest"},
+      {admin_channel.get(), "/cpfloc.v1.ModelAdmin/UnloadModel", "cpfloc.v1.UnloadModelRequest"},
+      {admin_channel.get(), "/cpfloc.v1.ModelAdmin/ReloadModel", "cpfloc.v1.ReloadModelRequest"},
+      {admin_channel.get(), "/cpfloc.v1.ModelAdmin/ListModels", "cpfloc.v1.ListModelsRequest"},
+  };
+  for (const auto& call : calls) {
+    std::string reply;
+    const grpc::Status status = testing::RawUnaryCall(call.channel, call.method, garbage, &reply);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << call.method;
+    EXPECT_NE(status.error_message().find(std::string("cannot parse ") + call.message), std::string::npos)
+        << call.method << ": " << status.error_message();
+  }
+  // Well-formed bytes through the same raw path, then the typed stubs.
+  v1::GetModelStatusRequest status_request;
+  status_request.set_model("castle");
+  std::string reply;
+  ASSERT_TRUE(testing::RawUnaryCall(channel_.get(), "/cpfloc.v1.Localization/GetModelStatus",
+                                    status_request.SerializeAsString(), &reply)
+                  .ok());
+  v1::ModelStatus model_status;
+  ASSERT_TRUE(model_status.ParseFromString(reply));
+  EXPECT_EQ(model_status.name(), "castle");
+  EXPECT_TRUE(model_status.path().empty());  // not an admin caller
+  grpc::ClientContext context;
+  v1::ListModelsResponse admin_list;
+  ASSERT_TRUE(admin_->ListModels(&context, v1::ListModelsRequest(), &admin_list).ok());
+  ASSERT_GE(admin_list.models_size(), 1);
+  EXPECT_FALSE(admin_list.models(0).path().empty());  // the admin listener shows paths
+}
+
 // Issue 13 (2): a garbage frame ended LocalizeStream with OK, silently dropping the later frames
 // (20 of 20 trials). It must end the stream with INVALID_ARGUMENT naming the frame.
 TEST_F(ServerTest, GarbageStreamFrameEndsTheStreamWithInvalidArgument) {
