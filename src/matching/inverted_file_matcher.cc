@@ -90,7 +90,7 @@ __attribute__((target("avx512f,avx512vl,avx512vpopcntdq"))) void ScanBatch64Fixe
       uint32_t* out_entries = entries + d * stride + hit_counts[d];
       uint32_t* out_distances = distances + d * stride + hit_counts[d];
       _mm256_mask_compressstoreu_epi32(out_entries, hit[d], index);
-      _mm256_mask_compressstoreu_epi32(out_distances, hit[d], _mm512_cvtepi64_epi32(h[d]));
+      _mm256_mask_compressstoreu_epi32(out_distances, hit[d], _mm512_maskz_cvtepi64_epi32(static_cast<__mmask8>(0xFF), h[d]));
       hit_counts[d] += static_cast<uint32_t>(std::popcount(static_cast<unsigned>(hit[d])));
     }
   }
@@ -100,25 +100,14 @@ __attribute__((target("avx512f,avx512vl,avx512vpopcntdq"))) void ScanBatch64Fixe
 void ScanBatch64Avx512(const uint64_t* signatures, uint32_t begin, uint32_t end,
                        const uint64_t* const* queries, uint32_t count, uint32_t hamming_threshold,
                        uint32_t* entries, uint32_t* distances, size_t stride, uint32_t* hit_counts) {
-  static_assert(kScanBatch == 8);
-  switch (count) {
-#define CPFLOC_SCAN_CASE(n)                                                                  \
-  case n:                                                                                    \
-    ScanBatch64Fixed<n>(signatures, begin, end, queries, hamming_threshold, entries, distances, \
-                        stride, hit_counts);                                                 \
-    return;
-    CPFLOC_SCAN_CASE(1)
-    CPFLOC_SCAN_CASE(2)
-    CPFLOC_SCAN_CASE(3)
-    CPFLOC_SCAN_CASE(4)
-    CPFLOC_SCAN_CASE(5)
-    CPFLOC_SCAN_CASE(6)
-    CPFLOC_SCAN_CASE(7)
-    CPFLOC_SCAN_CASE(8)
-#undef CPFLOC_SCAN_CASE
-    default:
-      return;
-  }
+  using Scan = void (*)(const uint64_t*, uint32_t, uint32_t, const uint64_t* const*, uint32_t,
+                        uint32_t*, uint32_t*, size_t, uint32_t*);
+  static constexpr Scan kScans[kScanBatch] = {
+      &ScanBatch64Fixed<1>, &ScanBatch64Fixed<2>, &ScanBatch64Fixed<3>, &ScanBatch64Fixed<4>,
+      &ScanBatch64Fixed<5>, &ScanBatch64Fixed<6>, &ScanBatch64Fixed<7>, &ScanBatch64Fixed<8>};
+  if (count == 0 || count > kScanBatch) return;
+  kScans[count - 1](signatures, begin, end, queries, hamming_threshold, entries, distances, stride,
+                    hit_counts);
 }
 
 bool CpuHasAvx512PopcountImpl() {
