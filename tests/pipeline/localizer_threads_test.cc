@@ -77,7 +77,8 @@ TEST_F(CastleTest, RepeatedLocalizationOnOneThreadIsDeterministic) {
 
 // intra_query_threads splits one query's quantization, embedding and matching over threads: the
 // results (pose, inliers, cascade counts) are the single-thread ones, in both focal modes, and
-// the speed-only matching switches (per-descriptor scan, portable kernel) change nothing either.
+// the speed-only switches (per-descriptor scan, portable kernel, no prefetch, no gather, the
+// other quantizer searches) change nothing either.
 TEST_F(CastleTest, IntraQueryThreadsAndMatchingSwitchesReproduceTheDefaultResults) {
   for (const FocalMode mode : {FocalMode::kKnown, FocalMode::kUnknown}) {
     LocalizerOptions base = localizer_->options();
@@ -95,6 +96,10 @@ TEST_F(CastleTest, IntraQueryThreadsAndMatchingSwitchesReproduceTheDefaultResult
     variants.back().cascade.matching_simd = false;
     variants.push_back(base);
     variants.back().cascade.visibility_prefetch = false;
+    // The graph read per match instead of the gathered lists (whose point order is kept from
+    // the ratio test's sort).
+    variants.push_back(base);
+    variants.back().cascade.gather_visibility = false;
     for (const uint32_t search : {0u, 2u}) {
       variants.push_back(base);
       variants.back().quantizer_search = search;
