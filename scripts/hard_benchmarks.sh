@@ -3,8 +3,9 @@
 # method of configs/hard_benchmark_methods.txt on the same queries in one process (`cpfloc
 # methods`), in both focal modes, one knob at a time from easy to failing:
 #   synthetic (100k points, 300 images, 100 queries, descriptors seeded from the castle):
-#     scene knobs (a scene and a model per value): descriptor noise, repeated-structure fraction,
-#     group size and likeness (scattered over the city; identical lookalikes in groups of 8-32),
+#     scene knobs (a scene and a model per value): descriptor noise, repeated-structure fraction
+#     (also of identical lookalikes in groups of 16), group size and likeness (scattered over the
+#     city; identical lookalikes in groups of 8-32),
 #     track length (at descriptor noise 0.11 and 0.14);
 #     query knobs (new queries for the base map, `cpfloc synth --queries-only`): outlier keypoint
 #     fraction (real descriptors of the fountain scene), keypoints per query (down to 30);
@@ -142,6 +143,10 @@ if [ "$what" = all ] || [ "$what" = synth ]; then
   # descriptor of any member, so the candidates per descriptor grow with the group.
   scene_knob repeated_group_size_identical --repeated-group-size \
     "--repeated-layout scattered --repeated-fraction 1 --repeated-prototype-noise 0" 8 12 16 24 32
+  # The repeated fraction where lookalikes break the methods (identical, in groups of 16, where
+  # the group-size sweep takes CPF below 50 %): at the default prototype noise no fraction does.
+  scene_knob repeated_structure_fraction_identical --repeated-fraction \
+    "--repeated-layout scattered --repeated-group-size 16 --repeated-prototype-noise 0" 0 0.9 0.95 0.98 0.99 0.995 1
   # At the default noise no track length breaks anything; near CPF's breaking noise it shows
   # what longer tracks buy.
   scene_knob mean_track_length --track-length "--descriptor-noise 0.11" 2 3 5 8
