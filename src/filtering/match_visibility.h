@@ -37,7 +37,7 @@ class MatchVisibility {
  private:
   std::vector<uint32_t> offsets_;  // pool.size() + 1, into images_
   std::vector<uint32_t> images_;
-  // Gather's buffers: (point, match) keys sorted by point (SortMatchesByPoint).
+  // Gather's buffers when it sorts the keys itself (no point_order handed in).
   std::vector<uint64_t> keys_;
   std::vector<uint64_t> sorted_;
   std::vector<std::pair<uint32_t, uint32_t>> ranges_;  // per sorted key: its list in the graph
