@@ -111,6 +111,44 @@ class UnknownFocalPoseEstimator {
   mutable std::vector<size_t> scratch_inliers_;
 };
 
+// Unknown focal by P3P over a focal grid: each 3-point sample is solved at every focal of
+// `focals` (ascending), each solution scored at its focal. Where few matches are correct, a
+// correct triple is far likelier than a correct quadruple (P4Pf), and its pose at the grid's
+// nearest focal already gathers the inliers that LO then refines with f. Model = PoseWithFocal.
+class FocalGridPoseEstimator {
+ public:
+  using Model = PoseWithFocal;
+  static constexpr int kSampleSize = 3;
+
+  FocalGridPoseEstimator(std::span<const Eigen::Vector2d> points2d,
+                         std::span<const Eigen::Vector3d> points3d, std::span<const double> focals,
+                         double pixel_threshold, std::span<const uint32_t> sample_groups = {},
+                         const PoseConstraint* constraint = nullptr);
+
+  size_t num_data() const { return points2d_.size(); }
+  uint32_t SampleGroup(size_t i) const {
+    return sample_groups_.empty() ? static_cast<uint32_t>(i) : sample_groups_[i];
+  }
+  int GenerateModels(const size_t* sample, std::vector<Model>* models) const;
+  double ScoreModel(const Model& model, size_t* num_inliers) const;
+  void InlierMask(const Model& model, std::vector<char>* mask) const;
+  void Refine(Model* model) const;
+
+ private:
+  std::span<const Eigen::Vector2d> points2d_;
+  std::span<const Eigen::Vector3d> points3d_;
+  std::span<const double> focals_;
+  std::span<const uint32_t> sample_groups_;
+  const PoseConstraint* constraint_;
+  double squared_threshold_;
+  mutable std::vector<CameraPose> scratch_poses_;
+  mutable std::vector<size_t> scratch_inliers_;
+};
+
+// The focals of a grid over [min_focal, max_focal] whose neighbours differ by the factor `step`
+// (> 1), both ends included.
+std::vector<double> GeometricFocalGrid(double min_focal, double max_focal, double step);
+
 // Squared pixel reprojection error, or +infinity when the point is behind the camera.
 double SquaredReprojectionError(const CameraPose& cam_from_world, double focal,
                                 const Eigen::Vector2d& point2d, const Eigen::Vector3d& point3d);
@@ -126,6 +164,13 @@ StatusOr<AbsolutePoseResult> EstimateAbsolutePose(std::span<const Eigen::Vector2
 StatusOr<AbsolutePoseResult> EstimateAbsolutePoseUnknownFocal(
     std::span<const Eigen::Vector2d> points2d, std::span<const Eigen::Vector3d> points3d,
     const P4PfOptions& p4pf_options, const RansacOptions& ransac_options, double pixel_threshold,
+    std::span<const uint32_t> sample_groups = {}, const PoseConstraint* constraint = nullptr);
+
+// Errors as EstimateAbsolutePoseUnknownFocal, and an empty or non-positive focal grid.
+StatusOr<AbsolutePoseResult> EstimateAbsolutePoseFocalGrid(
+    std::span<const Eigen::Vector2d> points2d, std::span<const Eigen::Vector3d> points3d,
+    std::span<const double> focals,
+    const RansacOptions& ransac_options, double pixel_threshold,
     std::span<const uint32_t> sample_groups = {}, const PoseConstraint* constraint = nullptr);
 
 }  // namespace cpfloc

@@ -82,10 +82,9 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
                           EstimateAbsolutePoseUnknownFocal(points2d, points3d, p4pf, ransac,
                                                            options.auxiliary_inlier_threshold_px,
                                                            keypoint_ids, constraint));
-  if (!TakeRansacResult(aux, aux.focal, "auxiliary pose: P4Pf RANSAC found no pose with inliers", &result)) {
-    return result;
-  }
-  if (options.principal_focal_length) {
+  const bool p4pf_found =
+      TakeRansacResult(aux, aux.focal, "auxiliary pose: P4Pf RANSAC found no pose with inliers", &result);
+  if (p4pf_found && options.principal_focal_length) {
     const PoseHypothesis* principal = PrincipalFocalHypothesis(
         aux.hypotheses, options.pfl_inlier_ratio, options.pfl_num_hypotheses,
         options.pfl_lower_median ? EvenMedian::kLower : EvenMedian::kMoreInliers);
@@ -95,6 +94,25 @@ StatusOr<AuxiliaryPose> EstimateAuxiliaryPose(std::span<const Eigen::Vector2d> p
       result.num_inliers = principal->num_inliers;
     }
     result.hypotheses = std::move(aux.hypotheses);
+  }
+  if (options.focal_grid_step > 1.0) {
+    const std::vector<double> focals =
+        GeometricFocalGrid(focal_range.first, focal_range.second, options.focal_grid_step);
+    CPFLOC_ASSIGN_OR_RETURN(
+        const AbsolutePoseResult grid,
+        EstimateAbsolutePoseFocalGrid(points2d, points3d, focals,
+                                      PoseStageRansacOptions(options, options.focal_grid_iterations),
+                                      options.auxiliary_inlier_threshold_px, keypoint_ids, constraint));
+    result.focal_grid_iterations = grid.stats.iterations;
+    result.lo_runs += grid.stats.num_lo_runs;
+    if (grid.success && grid.num_inliers > result.num_inliers) {
+      result.success = true;
+      result.failure_reason.clear();
+      result.cam_from_local = grid.cam_from_world;
+      result.focal = grid.focal;
+      result.num_inliers = grid.num_inliers;
+      result.focal_grid = true;
+    }
   }
   return result;
 }

@@ -28,6 +28,10 @@ struct AuxiliaryPose {
   size_t num_inliers = 0;      // of the chosen hypothesis
   size_t iterations = 0;       // RANSAC samples drawn
   size_t lo_runs = 0;          // LO-RANSAC refinements
+  // Unknown focal with PoseStageOptions::focal_grid_step: the grid's samples, and whether its
+  // pose (more inliers than P4Pf's) is the one chosen.
+  size_t focal_grid_iterations = 0;
+  bool focal_grid = false;
   // Unknown focal with PFL: the hypotheses PFL chose from, most inliers first.
   std::vector<PoseHypothesis> hypotheses;
 };

@@ -24,6 +24,10 @@ struct PoseDiagnostics {
   // focal, the request's distortion, PoseStageOptions::pfl_undistort_selection) and that pass's
   // pose is the auxiliary pose.
   bool auxiliary_undistorted = false;
+  // Step 9 in the lowered-alpha retry with an unknown focal (LocalizerOptions::
+  // lowered_alpha_focal_grid_step): the focal grid's samples, and whether its pose was chosen.
+  size_t auxiliary_focal_grid_iterations = 0;
+  bool auxiliary_focal_grid = false;
   size_t num_geometry_filtered = 0;       // step 10: pool matches within theta of the aux pose
   size_t final_iterations = 0;
   size_t final_lo_runs = 0;               // step 11: LO-RANSAC refinements

@@ -412,6 +412,10 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
     if (retry && options.lowered_alpha_auxiliary_ransac_iterations > 0) {
       po.auxiliary_ransac_iterations = options.lowered_alpha_auxiliary_ransac_iterations;
     }
+    if (retry && options.lowered_alpha_focal_grid_step > 0.0) {
+      po.focal_grid_step = options.lowered_alpha_focal_grid_step;
+      po.focal_grid_iterations = options.lowered_alpha_focal_grid_iterations;
+    }
     const PointsView& points = model_->points();
     result.pose.focal_known = camera.has_value();
     auto fail = [&](std::string reason) { return Failed(std::move(reason), total.ElapsedMs(), &result); };
@@ -443,6 +447,8 @@ StatusOr<LocalizationResult> Localizer::Attempt(const QueryView& query,
                                                   po, constraint));
     result.pose.auxiliary_iterations = aux.iterations;
     result.pose.auxiliary_lo_runs = aux.lo_runs;
+    result.pose.auxiliary_focal_grid_iterations = aux.focal_grid_iterations;
+    result.pose.auxiliary_focal_grid = aux.focal_grid;
     if (!aux.success) return fail(aux.failure_reason);
     PoseStageTrace& trace = result.pose_trace;
     if (options.record_pose_trace) {

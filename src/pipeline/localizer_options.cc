@@ -66,6 +66,16 @@ Status PoseStageOptions::Validate() const {
                                   "; must be <= 10 (a relative 1-sigma uncertainty)");
     }
   }
+  if (focal_grid_step != 0.0) {
+    if (!(focal_grid_step > 1.0 && focal_grid_step <= 10.0)) {
+      return InvalidArgumentError("focal_grid_step is " + std::to_string(focal_grid_step) +
+                                  "; must be 0 (off) or in (1, 10]");
+    }
+    if (focal_grid_iterations < 1 || focal_grid_iterations > 1'000'000) {
+      return InvalidArgumentError("focal_grid_iterations is " + std::to_string(focal_grid_iterations) +
+                                  "; must be in [1, 1000000] with a focal grid step");
+    }
+  }
   if (min_focal_px != 0.0) CPFLOC_RETURN_IF_ERROR(Positive("min_focal_px", min_focal_px));
   if (max_focal_px != 0.0) {
     CPFLOC_RETURN_IF_ERROR(Positive("max_focal_px", max_focal_px));
@@ -142,6 +152,18 @@ Status LocalizerOptions::Validate() const {
                                 std::to_string(lowered_alpha_auxiliary_ransac_iterations) +
                                 "; must be in [0, 1000000] (0: auxiliary_ransac_iterations)");
   }
+  if (lowered_alpha_focal_grid_step != 0.0 &&
+      !(lowered_alpha_focal_grid_step > 1.0 && lowered_alpha_focal_grid_step <= 10.0)) {
+    return InvalidArgumentError("lowered_alpha_focal_grid_step is " +
+                                std::to_string(lowered_alpha_focal_grid_step) +
+                                "; must be 0 (off) or in (1, 10]");
+  }
+  if (lowered_alpha_focal_grid_step != 0.0 &&
+      (lowered_alpha_focal_grid_iterations < 1 || lowered_alpha_focal_grid_iterations > 1'000'000)) {
+    return InvalidArgumentError("lowered_alpha_focal_grid_iterations is " +
+                                std::to_string(lowered_alpha_focal_grid_iterations) +
+                                "; must be in [1, 1000000] with a focal grid step");
+  }
   if (max_features < 1) return InvalidArgumentError("max_features is 0; must be >= 1");
   if (max_image_dimension < 1) return InvalidArgumentError("max_image_dimension is 0; must be >= 1");
   return Status::Ok();
@@ -163,6 +185,7 @@ LocalizerOptions LocalizerOptions::PaperPreset() {
   options.pose.refine_final_pose = false;
   options.pose.local_optimization = false;
   options.pose.geometry_filter_whole_pool = false;  // step 10 on M^{d(k1)}
+  options.lowered_alpha_focal_grid_step = 0.0;      // P4Pf only (no retry either: alpha is fixed)
   options.coarse_probes = kPaperCoarseProbes;
   return options;
 }

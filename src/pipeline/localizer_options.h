@@ -88,6 +88,12 @@ struct PoseStageOptions {
   // (min/max_focal_factor * max(width, height)). It does not bound the refinement.
   double min_focal_px = 0.0;
   double max_focal_px = 0.0;
+  // Beyond the paper, unknown focal: a step > 1 also runs step 9 as P3P RANSAC over a grid of
+  // the focal range above (neighbours a factor focal_grid_step apart, at most
+  // focal_grid_iterations samples) and takes its pose when it has more inliers than P4Pf's
+  // (+ PFL); 0 = off. Set by the lowered-alpha retry (LocalizerOptions).
+  double focal_grid_step = 0.0;
+  uint32_t focal_grid_iterations = 0;
 
   Status Validate() const;
 
@@ -153,6 +159,14 @@ struct LocalizerOptions {
   // draws an all-inlier sample with probability w^4: 0.2 % at w = 21 %), and early stopping
   // (ransac_confidence) still ends a clean selection after a handful of samples.
   uint32_t lowered_alpha_auxiliary_ransac_iterations = 10000;
+  // Beyond the paper: with an unknown focal, the lowered-alpha retry's step 9 also runs P3P over
+  // a focal grid (PoseStageOptions::focal_grid_step, _iterations) and keeps whichever of it and
+  // P4Pf has more inliers; step 0 = P4Pf only (the paper's solver). The retry's selection holds
+  // few correct matches (6 of 82 at track length 2, noise 0.14): a correct triple is ~20x likelier
+  // than a correct quadruple. 1.2 keeps every focal within 10 % of a grid node; 3,000 samples
+  // over its 21 nodes (0.3-10 x the image size) cost about the retry's 10,000 P4Pf samples.
+  double lowered_alpha_focal_grid_step = 1.2;
+  uint32_t lowered_alpha_focal_grid_iterations = 3000;
   // Speed only (same result): threads one query's quantization, embedding and matching are split
   // over (descriptors in contiguous chunks), for latency when cores are idle; 1 = the calling
   // thread only. The server raises it per request when its queue is empty (docs/SERVER.md).

@@ -96,6 +96,8 @@ const std::map<std::string, Entry, std::less<>>& Table() {
     CPFLOC_OPTION(t, "intra_query_threads", intra_query_threads, "speed only: threads for one query's quantization, embedding and matching (same result)");
     CPFLOC_OPTION(t, "lower_alpha_on_failure_only", lower_alpha_on_failure_only, "beyond the paper, with min_feature_confident: 1 = the lowered alpha only after the paper's alpha failed, 0 = from the start (steps 5-11)");
     CPFLOC_OPTION(t, "lowered_alpha_auxiliary_ransac_iterations", lowered_alpha_auxiliary_ransac_iterations, "beyond the paper: aux RANSAC iteration cap (step 9) in the lowered-alpha retry (0 = auxiliary_ransac_iterations)");
+    CPFLOC_OPTION(t, "lowered_alpha_focal_grid_step", lowered_alpha_focal_grid_step, "beyond the paper: unknown focal, the lowered-alpha retry's step 9 also runs P3P over a focal grid with neighbours this factor apart (0 = P4Pf only)");
+    CPFLOC_OPTION(t, "lowered_alpha_focal_grid_iterations", lowered_alpha_focal_grid_iterations, "beyond the paper: the focal grid's RANSAC sample cap in the lowered-alpha retry");
     CPFLOC_OPTION(t, "quantizer_search", quantizer_search, "speed only: step 1's re-ranking at 1/128 precision, 0 = query by query (before), 1 = the words' row selection in one AVX-512 call, 2 = second int8 pass over every panel, no bound (same words)");
     CPFLOC_OPTION(t, "coarse_probes", coarse_probes, "deviation: coarse cells searched per query descriptor (step 1; 2 ours, 4 = the map's, the paper)");
     CPFLOC_OPTION(t, "prior_fallback_to_global", prior.fallback_to_global, "beyond the paper: a failed prior-restricted attempt is retried as the global search (issue 15)");

@@ -59,6 +59,8 @@ nlohmann::json LocalizationResultToJson(const LocalizationResult& r, bool includ
                {"pfl_hypothesis_inliers", r.pose.pfl_hypothesis_inliers},
                {"auxiliary_iterations", r.pose.auxiliary_iterations},
                {"auxiliary_lo_runs", r.pose.auxiliary_lo_runs},
+               {"auxiliary_focal_grid_iterations", r.pose.auxiliary_focal_grid_iterations},
+               {"auxiliary_focal_grid", r.pose.auxiliary_focal_grid},
                {"final_iterations", r.pose.final_iterations},
                {"final_lo_runs", r.pose.final_lo_runs},
                {"refined", r.pose.refined},

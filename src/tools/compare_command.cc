@@ -243,6 +243,7 @@ std::vector<OptionVariant> PaperDeviationVariants() {
       {"fixed alpha (paper's)", "fixed_alpha", "", {"min_feature_confident=0"}},
       {"step 10 on M^d(k1) (paper's)", "step10_visibility_pool", "", {"geometry_filter_whole_pool=false"}},
       {"retry aux cap 1000", "retry_aux_cap_1000", "", {"lowered_alpha_auxiliary_ransac_iterations=0"}},
+      {"retry P4Pf only (no focal grid)", "retry_no_focal_grid", "", {"lowered_alpha_focal_grid_step=0"}},
       {"no early stopping", "no_early_stopping", "", {"ransac_confidence=1"}},
       {"most inliers, not MSAC", "most_inliers", "", {"msac_scoring=false"}},
       {"no de-duplication", "no_deduplication", "", {"deduplicate_hypotheses=false"}},

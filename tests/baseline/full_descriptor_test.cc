@@ -214,7 +214,8 @@ TEST_F(FullDescriptorCastleTest, DeviationsRunsEveryVariantInBothFocalModes) {
   // PaperDeviationVariants() order (src/tools/compare_command.cc).
   const std::vector<std::string> labels = {
       "ours (default)", "paper preset", "paper ratio test (no +1)", "fixed alpha (paper's)",
-      "step 10 on M^d(k1) (paper's)", "retry aux cap 1000", "no early stopping",
+      "step 10 on M^d(k1) (paper's)", "retry aux cap 1000", "retry P4Pf only (no focal grid)",
+      "no early stopping",
       "most inliers, not MSAC", "no de-duplication", "no refinement", "query probes 4 (map's)",
       "lower median (authors)", "one PFL hyp. per sample", "image distance 24 (authors)",
       "paper, every P4Pf root a hyp.", "paper, P4Pf on distorted kp.", "P4Pf again, undistorted",
@@ -229,7 +230,7 @@ TEST_F(FullDescriptorCastleTest, DeviationsRunsEveryVariantInBothFocalModes) {
     // The refinement is what separates ours from the paper: without it the median position
     // error grows (castle, measured: 0.8 -> 14.7 cm known, 3.0 -> 13.7 cm unknown focal).
     const double ours = mode["variants"][0]["position_error_m"]["q50"].get<double>();
-    const double unrefined = mode["variants"][9]["position_error_m"]["q50"].get<double>();
+    const double unrefined = mode["variants"][10]["position_error_m"]["q50"].get<double>();
     EXPECT_GT(unrefined, 2.0 * ours) << mode["focal"];
   }
   // A bad --focal names the value.

@@ -1,6 +1,7 @@
 #include "geometry/ransac/ransac.h"
 
 #include <algorithm>
+#include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -97,6 +98,70 @@ TEST(RansacTest, UnknownFocalFindsPoseAndFocalWith80PercentOutliers) {
     EXPECT_GE(result->hypotheses.front().num_inliers, result->num_inliers);
     for (const PoseHypothesis& h : result->hypotheses) EXPECT_GT(h.focal, 0.0);
   }
+}
+
+TEST(RansacTest, GeometricFocalGridCoversTheRangeWithinItsStep) {
+  const std::vector<double> grid = GeometricFocalGrid(300.0, 10000.0, 1.2);
+  ASSERT_EQ(grid.size(), 21u);  // ceil(log(10000 / 300) / log(1.2)) = 20 steps
+  EXPECT_DOUBLE_EQ(grid.front(), 300.0);
+  EXPECT_NEAR(grid.back(), 10000.0, 1e-9);
+  for (size_t i = 1; i < grid.size(); ++i) {
+    EXPECT_GT(grid[i] / grid[i - 1], 1.0);
+    EXPECT_LE(grid[i] / grid[i - 1], 1.2 + 1e-12);
+  }
+  EXPECT_EQ(GeometricFocalGrid(500.0, 500.0, 1.2), std::vector<double>{500.0});
+  EXPECT_TRUE(GeometricFocalGrid(500.0, 1000.0, 1.0).empty());
+  EXPECT_TRUE(GeometricFocalGrid(0.0, 1000.0, 1.2).empty());
+  EXPECT_TRUE(GeometricFocalGrid(1000.0, 500.0, 1.2).empty());
+}
+
+// P3P over a focal grid: 85 % outliers, 2,000 samples (P4Pf would draw an all-inlier sample
+// with probability 0.15^4 = 5e-4 per sample, the grid's triples 0.15^3 = 3.4e-3). LO then
+// refines the focal off the grid.
+TEST(RansacTest, FocalGridFindsPoseAndFocalWith85PercentOutliers) {
+  const std::vector<double> grid = GeometricFocalGrid(300.0, 10000.0, 1.2);
+  for (uint64_t seed = 30; seed < 35; ++seed) {
+    const Correspondences c = MakeCorrespondences(seed, 200, 0.85, 0.5);
+    RansacOptions options;
+    options.max_iterations = 2000;
+    options.enable_local_optimization = true;
+    const StatusOr<AbsolutePoseResult> result =
+        EstimateAbsolutePoseFocalGrid(c.points2d, c.points3d, grid, options, 10.0);
+    ASSERT_TRUE(result.ok()) << result.status().ToString();
+    ASSERT_TRUE(result->success) << "seed " << seed;
+    EXPECT_LT(testing::PoseError(result->cam_from_world, c.truth), 0.03) << "seed " << seed;
+    EXPECT_NEAR(result->focal, c.focal, 0.03 * c.focal) << "seed " << seed;
+    const size_t true_inliers = std::count(c.is_inlier.begin(), c.is_inlier.end(), 1);
+    EXPECT_GE(CountTrueInliersFound(c, result->inlier_indices), true_inliers * 9 / 10) << "seed " << seed;
+    EXPECT_GT(result->stats.num_lo_runs, 0u);
+  }
+  // Without LO the focal is the nearest grid node's (within a factor sqrt(1.2)) and the pose is
+  // still the right one's neighbourhood.
+  const Correspondences c = MakeCorrespondences(30, 200, 0.85, 0.5);
+  RansacOptions options;
+  options.max_iterations = 2000;
+  const auto plain = EstimateAbsolutePoseFocalGrid(c.points2d, c.points3d, grid, options, 10.0);
+  ASSERT_TRUE(plain.ok() && plain->success);
+  EXPECT_NE(std::find(grid.begin(), grid.end(), plain->focal), grid.end());
+  EXPECT_LT(std::abs(std::log(plain->focal / c.focal)), std::log(1.2));
+  EXPECT_LT(testing::PoseError(plain->cam_from_world, c.truth), 0.2);
+}
+
+TEST(RansacTest, FocalGridRejectsABadGrid) {
+  const Correspondences c = MakeCorrespondences(36, 20, 0.0, 0.0);
+  const auto empty = EstimateAbsolutePoseFocalGrid(c.points2d, c.points3d, {}, RansacOptions(), 3.0);
+  EXPECT_FALSE(empty.ok());
+  EXPECT_NE(empty.status().message().find("focal grid is empty"), std::string::npos);
+  const std::vector<double> descending = {2000.0, 1000.0};
+  const auto bad = EstimateAbsolutePoseFocalGrid(c.points2d, c.points3d, descending, RansacOptions(), 3.0);
+  EXPECT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("focal grid[1] = 1000"), std::string::npos);
+  const std::vector<double> grid = {1000.0};
+  const auto few = EstimateAbsolutePoseFocalGrid(std::span(c.points2d).first(2),
+                                                 std::span(c.points3d).first(2), grid,
+                                                 RansacOptions(), 3.0);
+  ASSERT_TRUE(few.ok());
+  EXPECT_FALSE(few->success);  // fewer correspondences than a sample
 }
 
 TEST(RansacTest, DeterministicForASeedAndAdaptiveStopping) {

@@ -360,6 +360,62 @@ TEST_F(CastleTest, LoweredAlphaRetryHasItsOwnAuxiliaryIterationCap) {
             std::string::npos);
 }
 
+// lowered_alpha_focal_grid_step: with an unknown focal the retry's step 9 also runs the focal
+// grid (its own sample cap, reported apart from P4Pf's); never in the first pass, never with a
+// known focal, never at step 0; validation names the field.
+TEST_F(CastleTest, LoweredAlphaRetryRunsTheFocalGridOnlyForAnUnknownFocal) {
+  for (const FocalMode mode : {FocalMode::kKnown, FocalMode::kUnknown}) {
+    LocalizerOptions options = localizer_->options();
+    options.focal_mode = mode;
+    options.cascade.min_feature_confident = 3000;
+    options.pose.ransac_confidence = 1.0;
+    options.pose.auxiliary_ransac_iterations = 200;
+    options.lowered_alpha_auxiliary_ransac_iterations = 300;
+    options.lowered_alpha_focal_grid_iterations = 150;
+    ASSERT_EQ(options.lowered_alpha_focal_grid_step, 1.2);  // on by default
+    const Results localized = LocalizeAll(*localizer_, queries_, options);
+    options.pose.min_inliers = 1000000;  // no pass can localize: the answer is the retry's
+    const Results retried = LocalizeAll(*localizer_, queries_, options);
+    options.lowered_alpha_focal_grid_step = 0.0;
+    const Results p4pf_only = LocalizeAll(*localizer_, queries_, options);
+    const bool unknown = mode == FocalMode::kUnknown;
+    for (size_t i = 0; i < queries_.size(); ++i) {
+      SCOPED_TRACE(queries_[i].entry.name);
+      ASSERT_FALSE(localized[i].cascade.lowered_alpha_retry);
+      EXPECT_EQ(localized[i].pose.auxiliary_focal_grid_iterations, 0u);
+      EXPECT_FALSE(localized[i].pose.auxiliary_focal_grid);
+      ASSERT_TRUE(retried[i].cascade.lowered_alpha_retry);
+      EXPECT_EQ(retried[i].pose.auxiliary_iterations, 300u);
+      EXPECT_EQ(retried[i].pose.auxiliary_focal_grid_iterations, unknown ? 150u : 0u);
+      EXPECT_EQ(p4pf_only[i].pose.auxiliary_focal_grid_iterations, 0u);
+      EXPECT_FALSE(p4pf_only[i].pose.auxiliary_focal_grid);
+      // The grid's pose is taken only when it has more inliers than P4Pf's.
+      if (retried[i].pose.auxiliary_focal_grid) {
+        EXPECT_GT(retried[i].pose.auxiliary_inliers, p4pf_only[i].pose.auxiliary_inliers);
+      } else {
+        EXPECT_EQ(retried[i].pose.auxiliary_inliers, p4pf_only[i].pose.auxiliary_inliers);
+      }
+    }
+  }
+  EXPECT_EQ(LocalizerOptions::PaperPreset().lowered_alpha_focal_grid_step, 0.0);
+  LocalizerOptions options;
+  options.lowered_alpha_focal_grid_step = 0.9;
+  Status status = options.Validate();
+  EXPECT_FALSE(status.ok());
+  EXPECT_NE(status.message().find("lowered_alpha_focal_grid_step is 0.9"), std::string::npos);
+  options.lowered_alpha_focal_grid_step = 1.2;
+  options.lowered_alpha_focal_grid_iterations = 0;
+  status = options.Validate();
+  EXPECT_FALSE(status.ok());
+  EXPECT_NE(status.message().find("lowered_alpha_focal_grid_iterations is 0"), std::string::npos);
+  PoseStageOptions pose;
+  pose.focal_grid_step = 11.0;
+  pose.focal_grid_iterations = 10;
+  status = pose.Validate();
+  EXPECT_FALSE(status.ok());
+  EXPECT_NE(status.message().find("focal_grid_step is 11"), std::string::npos);
+}
+
 std::string AblationName(const ::testing::TestParamInfo<Ablation>& info) {
   std::string name;
   for (const char* c = info.param.name; *c != '\0'; ++c) {
