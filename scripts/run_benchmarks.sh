@@ -71,10 +71,13 @@ if [ "$mode" = scale ]; then
   big=${CPFLOC_10M_SCENE:?set CPFLOC_10M_SCENE to a scene of >= 10 M points (cpfloc synth --points 10000000 ...)}
   dub=${CPFLOC_DUBROVNIK_SCENE:-$out/synth_dubrovnik}
   if [ ! -f "$out/synth_10m.cpfm" ]; then
-    log "10 M: build (vocabulary of the Dubrovnik-scale model; niced)"
+    # Its own vocabulary of the automatic size (30,364 words at 10 M points: K grows beyond
+    # Dubrovnik's size, docs/BENCHMARKS.md "10 M points"); `--vocabulary-from` the
+    # Dubrovnik-scale model would keep the paper's 10,000.
+    log "10 M: build (automatic vocabulary; niced)"
     free -g > "$out/synth_10m.free_before.txt"
     /usr/bin/time -f "wall %e s, peak RSS %M KiB" nice -n 10 "$cpfloc" -q build --sparse "$big/map" \
-      --database "$big/map/database.db" --vocabulary-from "$out/synth_dubrovnik.cpfm" \
+      --database "$big/map/database.db" --threads 2 \
       --out "$out/synth_10m.cpfm" > "$out/synth_10m.build.txt" 2>&1
   fi
   "$cpfloc" inspect "$out/synth_10m.cpfm" > "$out/synth_10m.inspect.txt"

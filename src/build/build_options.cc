@@ -91,11 +91,23 @@ Status SetReconstructionPairs(const std::vector<std::string>& sparse_dirs,
   return Status::Ok();
 }
 
-uint32_t ChooseNumWords(const BuildOptions& options, uint64_t num_descriptors) {
+uint32_t MaxAutomaticWords(const BuildOptions& options, uint64_t num_points) {
+  if (options.max_words_points == 0 || num_points <= options.max_words_points) {
+    return options.max_words;
+  }
+  const double growth = std::cbrt(std::pow(static_cast<double>(num_points) /
+                                               static_cast<double>(options.max_words_points),
+                                           2.0));
+  const double words = std::round(options.max_words * growth);
+  return static_cast<uint32_t>(std::min(words, static_cast<double>(kMaxNumWords)));
+}
+
+uint32_t ChooseNumWords(const BuildOptions& options, uint64_t num_descriptors,
+                        uint64_t num_points) {
   if (options.num_words != 0) return options.num_words;
   const uint64_t by_data = num_descriptors / options.descriptors_per_word;
-  return static_cast<uint32_t>(
-      std::clamp<uint64_t>(by_data, options.min_words, options.max_words));
+  const uint32_t cap = std::max(options.min_words, MaxAutomaticWords(options, num_points));
+  return static_cast<uint32_t>(std::clamp<uint64_t>(by_data, options.min_words, cap));
 }
 
 }  // namespace cpfloc

@@ -40,11 +40,16 @@ struct BuildOptions {
 
   // Vocabulary (METHOD.md "vocabulary"): K words, 0 = automatic: the paper's 10,000 for large
   // maps, fewer for small ones so that each word keeps about `descriptors_per_word` training
-  // descriptors (see ChooseNumWords).
+  // descriptors, more for maps beyond Dubrovnik's size (see ChooseNumWords).
   uint32_t num_words = 0;  // at most kMaxNumWords
   uint32_t descriptors_per_word = 50;
   uint32_t max_words = 10000;  // K of the paper (Dubrovnik)
   uint32_t min_words = 256;
+  // Beyond the paper: above this many map points the automatic K's cap grows as
+  // max_words * (points / max_words_points)^(2/3), the K that balances quantization (~sqrt(K))
+  // against the inverted lists' length (~entries / K); 1.89 M = the paper's Dubrovnik, so K stays
+  // 10,000 up to its size. 0 = the paper's fixed cap at any size.
+  uint64_t max_words_points = 1'890'000;
   size_t max_training_descriptors = 2'000'000;  // k-means trains on a sample of this size
   int kmeans_iterations = 15;
   // Coarse cells searched when assigning the map's descriptors to words.
@@ -72,7 +77,13 @@ Status SetReconstructionPairs(const std::vector<std::string>& sparse_dirs,
                               const std::vector<std::string>& database_paths,
                               BuildOptions* options);
 
-// The automatic vocabulary size for a map with `num_descriptors` descriptors.
-uint32_t ChooseNumWords(const BuildOptions& options, uint64_t num_descriptors);
+// The automatic vocabulary size for a map with `num_descriptors` descriptors and `num_points`
+// points: num_words when set, else num_descriptors / descriptors_per_word clamped to
+// [min_words, MaxAutomaticWords(num_points)].
+uint32_t ChooseNumWords(const BuildOptions& options, uint64_t num_descriptors,
+                        uint64_t num_points);
+// The automatic K's cap: max_words up to max_words_points points (or when that is 0), then
+// max_words * (num_points / max_words_points)^(2/3), at most kMaxNumWords.
+uint32_t MaxAutomaticWords(const BuildOptions& options, uint64_t num_points);
 
 }  // namespace cpfloc

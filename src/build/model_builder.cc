@@ -272,7 +272,8 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
     rep.vocabulary_source = "reused from " + AbsolutePath(options.vocabulary_from);
   } else {
     VocabularyTrainingOptions vocabulary_options;
-    vocabulary_options.num_words = ChooseNumWords(options, obs.size());
+    vocabulary_options.num_words =
+        ChooseNumWords(options, obs.size(), parts.positions.size());
     vocabulary_options.iterations = options.kmeans_iterations;
     vocabulary_options.seed = options.seed;
     vocabulary_options.max_training_descriptors = options.max_training_descriptors;
@@ -405,6 +406,7 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
   metadata["options"] = {{"num_words_requested", options.num_words},
                          {"descriptors_per_word", options.descriptors_per_word},
                          {"max_words", options.max_words},
+                         {"max_words_points", options.max_words_points},
                          {"min_words", options.min_words},
                          {"max_training_descriptors", options.max_training_descriptors},
                          {"kmeans_iterations", options.kmeans_iterations},

@@ -34,9 +34,13 @@ void AddBuildCommand(CLI::App& app, cpfloc::BuildCommandOptions& c) {
   cmd->add_option("--out", o.out_path, "Model file to write (atomically)")->required();
   cmd->add_option("--words", o.num_words,
                   "Vocabulary size K (0: automatic, about one word per "
-                  "--descriptors-per-word descriptors, at most 10000; explicit: 2 to " +
+                  "--descriptors-per-word descriptors, at most 10000 up to --max-words-points "
+                  "points; explicit: 2 to " +
                       std::to_string(cpfloc::kMaxNumWords) + ")");
   cmd->add_option("--descriptors-per-word", o.descriptors_per_word, "Automatic K: descriptors per word");
+  cmd->add_option("--max-words-points", o.max_words_points,
+                  "Automatic K: above this many map points the 10000-word cap grows as "
+                  "(points / this)^(2/3) (beyond the paper; 0: the paper's fixed cap)");
   cmd->add_option("--vocabulary-from", o.vocabulary_from, "Reuse the vocabulary of this model file");
   cmd->add_option("--bits", o.signature_bits, "Hamming signature bits B (64 or 128)");
   cmd->add_option("--projection-seed", o.projection_seed, "Seed of the random orthogonal projection");

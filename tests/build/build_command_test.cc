@@ -74,8 +74,9 @@ TEST_F(BuildCommandTest, HelpListsTheBuildOptions) {
   EXPECT_NE(top.output.find("build"), std::string::npos) << top.output;
   const CommandResult help = RunCpfloc("build --help");
   EXPECT_EQ(help.exit_code, 0) << help.output;
-  for (const char* option : {"--sparse", "--database", "--out", "--words", "--bits",
-                             "--vocabulary-from", "--descriptors", "--format", "--json"}) {
+  for (const char* option : {"--sparse", "--database", "--out", "--words", "--max-words-points",
+                             "--bits", "--vocabulary-from", "--descriptors", "--format",
+                             "--json"}) {
     EXPECT_NE(help.output.find(option), std::string::npos) << option << "\n" << help.output;
   }
 }
@@ -99,6 +100,21 @@ TEST_F(BuildCommandTest, BuildsAndPrintsJsonReport) {
   EXPECT_EQ((*model)->num_words(), 16u);
   EXPECT_EQ(report["entries"], (*model)->num_entries());
   EXPECT_EQ(report["observations"], (*model)->num_observations());
+}
+
+TEST_F(BuildCommandTest, MaxWordsPointsReachesTheBuildAndItsMetadata) {
+  const Scene scene = MakeScene();
+  const WrittenScene written = WriteScene(scene, dir_ + "/map");
+  // 0: the paper's fixed cap (the scene is far too small for the growth to act either way).
+  ASSERT_EQ(RunCpfloc(Args(written, out_, "--max-words-points 0")).exit_code, 0);
+  auto model = Model::Open(out_);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  const auto metadata = nlohmann::json::parse((*model)->metadata_json());
+  EXPECT_EQ(metadata["options"]["max_words_points"], 0);
+  EXPECT_EQ(metadata["options"]["max_words"], 10000);
+  // Not a number: refused by the parser, naming the option, and no model written.
+  ExpectFailure(Args(written, out_dir_ + "/other.cpf", "--max-words-points many"),
+                {"--max-words-points"}, {"model.cpf"});
 }
 
 TEST_F(BuildCommandTest, BinaryFormatBitsAndSiftFlags) {

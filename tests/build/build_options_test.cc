@@ -70,20 +70,22 @@ TEST(BuildOptionsTest, SupportedSignatureBits) {
   }
 }
 
+constexpr uint64_t kCastlePoints = 14454;
+
 TEST(ChooseNumWordsTest, AboutOneWordPerDescriptorsPerWordWithinBounds) {
   const BuildOptions options = ValidOptions();
   // The castle map: 56,382 descriptors at 50 per word.
-  EXPECT_EQ(ChooseNumWords(options, 56382), 56382u / options.descriptors_per_word);
-  EXPECT_EQ(ChooseNumWords(options, 56382), 1127u);
+  EXPECT_EQ(ChooseNumWords(options, 56382, kCastlePoints), 56382u / options.descriptors_per_word);
+  EXPECT_EQ(ChooseNumWords(options, 56382, kCastlePoints), 1127u);
   // Small maps get the floor, big ones the paper's K.
-  EXPECT_EQ(ChooseNumWords(options, 0), options.min_words);
-  EXPECT_EQ(ChooseNumWords(options, 1000), options.min_words);
-  EXPECT_EQ(ChooseNumWords(options, 8'000'000), options.max_words);
+  EXPECT_EQ(ChooseNumWords(options, 0, kCastlePoints), options.min_words);
+  EXPECT_EQ(ChooseNumWords(options, 1000, kCastlePoints), options.min_words);
+  EXPECT_EQ(ChooseNumWords(options, 8'000'000, kCastlePoints), options.max_words);
   EXPECT_EQ(options.max_words, 10000u);
   // Monotone in the number of descriptors.
   uint32_t previous = 0;
   for (uint64_t n = 0; n < 1'000'000; n += 7919) {
-    const uint32_t k = ChooseNumWords(options, n);
+    const uint32_t k = ChooseNumWords(options, n, kCastlePoints);
     EXPECT_GE(k, previous);
     EXPECT_GE(k, options.min_words);
     EXPECT_LE(k, options.max_words);
@@ -94,10 +96,39 @@ TEST(ChooseNumWordsTest, AboutOneWordPerDescriptorsPerWordWithinBounds) {
 TEST(ChooseNumWordsTest, ExplicitWordsAndDensityHonoured) {
   BuildOptions options = ValidOptions();
   options.num_words = 37;
-  EXPECT_EQ(ChooseNumWords(options, 56382), 37u);
+  EXPECT_EQ(ChooseNumWords(options, 56382, kCastlePoints), 37u);
   options.num_words = 0;
   options.descriptors_per_word = 10;
-  EXPECT_EQ(ChooseNumWords(options, 56382), 5638u);
+  EXPECT_EQ(ChooseNumWords(options, 56382, kCastlePoints), 5638u);
+  // An explicit K is not capped by the map's size either way.
+  options.num_words = 40000;
+  EXPECT_EQ(ChooseNumWords(options, 56382, kCastlePoints), 40000u);
+}
+
+TEST(ChooseNumWordsTest, TheCapGrowsAsTwoThirdsPowerOfThePointsBeyondDubrovnik) {
+  BuildOptions options = ValidOptions();
+  const uint64_t dubrovnik = options.max_words_points;
+  EXPECT_EQ(dubrovnik, 1'890'000u);
+  // Up to Dubrovnik's size: the paper's K, however many descriptors.
+  EXPECT_EQ(MaxAutomaticWords(options, dubrovnik), 10000u);
+  EXPECT_EQ(ChooseNumWords(options, 9'450'000, dubrovnik), 10000u);
+  // 8x the points: 8^(2/3) = 4 times the words; 10 M points: 30,364 (5.291^(2/3) = 3.0364).
+  EXPECT_EQ(MaxAutomaticWords(options, 8 * dubrovnik), 40000u);
+  EXPECT_EQ(ChooseNumWords(options, 50'000'000, 10'000'000), 30364u);
+  // The descriptors still bound it: a big map with few descriptors per point gets fewer words.
+  EXPECT_EQ(ChooseNumWords(options, 1'000'000, 10'000'000), 20000u);
+  // At most kMaxNumWords.
+  EXPECT_EQ(MaxAutomaticWords(options, 10'000 * dubrovnik), kMaxNumWords);
+  // Monotone in the points.
+  uint32_t previous = 0;
+  for (uint64_t points = 1'000'000; points < 40'000'000; points += 777'777) {
+    const uint32_t cap = MaxAutomaticWords(options, points);
+    EXPECT_GE(cap, previous) << points;
+    previous = cap;
+  }
+  // 0: the paper's fixed cap at any size.
+  options.max_words_points = 0;
+  EXPECT_EQ(ChooseNumWords(options, 50'000'000, 10'000'000), 10000u);
 }
 
 }  // namespace

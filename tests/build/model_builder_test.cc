@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <bit>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -150,8 +151,38 @@ TEST_F(ModelBuilderTest, AutomaticWordsFollowChooseNumWords) {
   for (const auto& [id, p] : scene.reconstruction.points3D) track_elements += p.track.size();
   auto content = BuildModelContent(options, nullptr);
   ASSERT_TRUE(content.ok()) << content.status().ToString();
-  EXPECT_EQ(content->num_words, ChooseNumWords(options, track_elements));
-  EXPECT_EQ(nlohmann::json::parse(content->metadata_json)["counts"]["words"], content->num_words);
+  EXPECT_EQ(content->num_words, ChooseNumWords(options, track_elements,
+                                                 scene.reconstruction.points3D.size()));
+  const auto metadata = nlohmann::json::parse(content->metadata_json);
+  EXPECT_EQ(metadata["counts"]["words"], content->num_words);
+  // The rule's inputs are recorded, so a model says how its K was chosen.
+  EXPECT_EQ(metadata["options"]["max_words_points"], options.max_words_points);
+}
+
+TEST_F(ModelBuilderTest, AutomaticWordsGrowWithThePointsBeyondMaxWordsPoints) {
+  // The growth at toy scale: a cap of 4 words up to an eighth of the scene's points, so the
+  // scene gets about 4 * 8^(2/3) = 16 words, fewer than its descriptors allow. The builder must
+  // hand the rule the map's points (not its descriptors, 5x as many).
+  const Scene scene = MakeScene();
+  const WrittenScene written = WriteScene(scene, dir_ + "/map");
+  BuildOptions options = OptionsFor(written);
+  const uint64_t points = scene.reconstruction.points3D.size();
+  options.num_words = 0;
+  options.min_words = 2;
+  options.max_words = 4;
+  options.descriptors_per_word = 1;
+  options.max_words_points = points / 8;
+  const double ratio = static_cast<double>(points) / static_cast<double>(points / 8);
+  const auto expected = static_cast<uint32_t>(std::round(4.0 * std::pow(ratio, 2.0 / 3.0)));
+  ASSERT_GE(expected, 16u);
+  auto grown = BuildModelContent(options, nullptr);
+  ASSERT_TRUE(grown.ok()) << grown.status().ToString();
+  EXPECT_EQ(grown->num_words, expected);
+  // The paper's fixed cap on the same scene.
+  options.max_words_points = 0;
+  auto fixed = BuildModelContent(options, nullptr);
+  ASSERT_TRUE(fixed.ok()) << fixed.status().ToString();
+  EXPECT_EQ(fixed->num_words, 4u);
 }
 
 TEST_F(ModelBuilderTest, Bits128) {
