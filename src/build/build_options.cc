@@ -38,6 +38,11 @@ Status BuildOptions::Validate() const {
                                 ") cannot be combined with --vocabulary-from: the reused "
                                 "vocabulary fixes the word count");
   }
+  if (!vocabulary_from.empty() && integer_centroids) {
+    return InvalidArgumentError("--integer-centroids (integer_centroids true) cannot be combined "
+                                "with --vocabulary-from: it rounds a vocabulary this build "
+                                "trains, and the reused one is kept as it is");
+  }
   if (min_words < 2 || max_words < min_words || max_words > kMaxNumWords) {
     return InvalidArgumentError("min_words / max_words are " + std::to_string(min_words) + " / " +
                                 std::to_string(max_words) + "; need 2 <= min_words <= max_words <= " +

@@ -52,6 +52,9 @@ struct BuildOptions {
   uint64_t max_words_points = 1'890'000;
   size_t max_training_descriptors = 2'000'000;  // k-means trains on a sample of this size
   int kmeans_iterations = 15;
+  // Beyond the paper, off: centroids rounded to the descriptors' uint8 grid
+  // (VocabularyTrainingOptions::integer_centroids).
+  bool integer_centroids = false;
   // Coarse cells searched when assigning the map's descriptors to words.
   int build_coarse_probes = 4;
   // Reuse the vocabulary (and projection) of another model instead of training one; one general

@@ -277,6 +277,7 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
     vocabulary_options.iterations = options.kmeans_iterations;
     vocabulary_options.seed = options.seed;
     vocabulary_options.max_training_descriptors = options.max_training_descriptors;
+    vocabulary_options.integer_centroids = options.integer_centroids;
     vocabulary_options.num_threads = options.num_threads;
     spdlog::info("training a {}-word vocabulary on {} descriptors", vocabulary_options.num_words,
                  std::min(obs.size(), options.max_training_descriptors));
@@ -407,6 +408,7 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
                          {"descriptors_per_word", options.descriptors_per_word},
                          {"max_words", options.max_words},
                          {"max_words_points", options.max_words_points},
+                         {"integer_centroids", options.integer_centroids},
                          {"min_words", options.min_words},
                          {"max_training_descriptors", options.max_training_descriptors},
                          {"kmeans_iterations", options.kmeans_iterations},

@@ -176,6 +176,12 @@ StatusOr<TrainedVocabulary> TrainVocabulary(std::span<const uint8_t> descriptors
                                              fine[c].num_clusters());
   }
   vocabulary.num_words = vocabulary.coarse_word_offsets.back();
+  if (options.integer_centroids) {
+    // Means of uint8 descriptors lie in [0, 255]; the clamp only guards the rounding.
+    for (std::vector<float>* centroids : {&vocabulary.coarse_centroids, &vocabulary.word_centroids}) {
+      for (float& v : *centroids) v = std::clamp(std::nearbyint(v), 0.0f, 255.0f);
+    }
+  }
   return vocabulary;
 }
 

@@ -22,6 +22,11 @@ struct VocabularyTrainingOptions {
   size_t max_training_descriptors = 1'000'000;  // uniform random sample above this many
   int num_threads = 0;          // <= 0: hardware concurrency
   bool allow_simd = true;       // false forces the portable kernels (tests)
+  // Beyond the paper, off by default: every centroid rounded to the uint8 grid of the
+  // descriptors it averages (at most 0.5 per component), so a centroid could be stored in 128 B
+  // instead of 512 and the quantizer's int8 pass is exact. Measured in docs/BENCHMARKS.md
+  // ("Integer centroids").
+  bool integer_centroids = false;
 
   Status Validate() const;
 };

@@ -41,6 +41,9 @@ void AddBuildCommand(CLI::App& app, cpfloc::BuildCommandOptions& c) {
   cmd->add_option("--max-words-points", o.max_words_points,
                   "Automatic K: above this many map points the 10000-word cap grows as "
                   "(points / this)^(2/3) (beyond the paper; 0: the paper's fixed cap)");
+  cmd->add_flag("--integer-centroids", o.integer_centroids,
+               "Round the trained centroids to the descriptors' uint8 grid (beyond the paper; "
+               "docs/BENCHMARKS.md \"Integer centroids\")");
   cmd->add_option("--vocabulary-from", o.vocabulary_from, "Reuse the vocabulary of this model file");
   cmd->add_option("--bits", o.signature_bits, "Hamming signature bits B (64 or 128)");
   cmd->add_option("--projection-seed", o.projection_seed, "Seed of the random orthogonal projection");

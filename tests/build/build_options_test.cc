@@ -151,5 +151,19 @@ TEST(BuildOptionsTest, WordsCannotBeCombinedWithAReusedVocabulary) {
   EXPECT_TRUE(options.Validate().ok());
 }
 
+TEST(BuildOptionsTest, IntegerCentroidsCannotBeCombinedWithAReusedVocabulary) {
+  BuildOptions options;
+  options.sparse_dir = "sparse";
+  options.database_path = "db";
+  options.out_path = "out";
+  options.integer_centroids = true;
+  EXPECT_TRUE(options.Validate().ok());
+  options.vocabulary_from = "other.cpfm";
+  const Status status = options.Validate();
+  EXPECT_EQ(status.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(status.message().find("--integer-centroids"), std::string::npos) << status.message();
+  EXPECT_NE(status.message().find("--vocabulary-from"), std::string::npos) << status.message();
+}
+
 }  // namespace
 }  // namespace cpfloc

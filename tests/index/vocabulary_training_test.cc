@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <random>
 #include <set>
@@ -103,6 +104,38 @@ TEST_F(VocabularyTrainingTest, HierarchyRecoversNestedClusters) {
   EXPECT_EQ(words_of_label.size(), 16u);
   EXPECT_EQ(labels_of_word.size(), 16u);
   for (const auto& [l, w] : words_of_label) EXPECT_EQ(w.size(), 1u) << "cluster " << l;
+}
+
+TEST_F(VocabularyTrainingTest, IntegerCentroidsAreTheRoundedFloatCentroids) {
+  const Clustered data = MakeClustered(4, 4, 30, 11);
+  VocabularyTrainingOptions options;
+  options.num_words = 16;
+  options.num_coarse = 4;
+  auto exact = TrainVocabulary(data.descriptors, data.label.size(), options);
+  options.integer_centroids = true;
+  auto rounded = TrainVocabulary(data.descriptors, data.label.size(), options);
+  ASSERT_TRUE(exact.ok() && rounded.ok());
+  EXPECT_EQ(rounded->coarse_word_offsets, exact->coarse_word_offsets);
+  ASSERT_EQ(rounded->word_centroids.size(), exact->word_centroids.size());
+  ASSERT_EQ(rounded->coarse_centroids.size(), exact->coarse_centroids.size());
+  size_t fractional = 0;
+  for (size_t i = 0; i < exact->word_centroids.size(); ++i) {
+    const float r = rounded->word_centroids[i];
+    EXPECT_EQ(r, std::nearbyint(exact->word_centroids[i])) << i;
+    EXPECT_GE(r, 0.0f);
+    EXPECT_LE(r, 255.0f);
+    fractional += exact->word_centroids[i] != r;
+  }
+  for (size_t i = 0; i < exact->coarse_centroids.size(); ++i) {
+    EXPECT_EQ(rounded->coarse_centroids[i], std::nearbyint(exact->coarse_centroids[i])) << i;
+  }
+  EXPECT_GT(fractional, 0u) << "the data should give some non-integer means to round";
+  // The clusters are still told apart through the rounded vocabulary.
+  const std::vector<uint32_t> words = AssignAll(*rounded, data.descriptors, 4);
+  std::map<uint32_t, std::set<uint32_t>> labels_of_word;
+  for (size_t i = 0; i < words.size(); ++i) labels_of_word[words[i]].insert(data.label[i]);
+  EXPECT_EQ(labels_of_word.size(), 16u);
+  for (const auto& [w, l] : labels_of_word) EXPECT_EQ(l.size(), 1u) << "word " << w;
 }
 
 TEST_F(VocabularyTrainingTest, DeterministicBySeedAndThreadCount) {
