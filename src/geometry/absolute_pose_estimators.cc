@@ -132,22 +132,38 @@ double SquaredReprojectionError(const CameraPose& cam_from_world, double focal,
 
 // ---- known focal ----------------------------------------------------------------------------
 
+CorrespondenceEstimatorBase::CorrespondenceEstimatorBase(
+    std::span<const Eigen::Vector2d> points2d, std::span<const Eigen::Vector3d> points3d,
+    double pixel_threshold, std::span<const uint32_t> sample_groups,
+    const PoseConstraint* constraint)
+    : points2d_(points2d),
+      points3d_(points3d),
+      sample_groups_(sample_groups),
+      constraint_(constraint),
+      squared_threshold_(pixel_threshold * pixel_threshold) {
+  scratch_inliers_.reserve(points2d.size());
+}
+
+double PoseWithFocalEstimatorBase::ScoreModel(const Model& model, size_t* num_inliers) const {
+  return ScorePoseWithFocal(model, points2d_, points3d_, squared_threshold_, constraint_, num_inliers);
+}
+
+void PoseWithFocalEstimatorBase::InlierMask(const Model& model, std::vector<char>* mask) const {
+  ReprojectionInlierMask(model.cam_from_world, model.focal, points2d_, points3d_,
+                         squared_threshold_, mask);
+}
+
 KnownFocalPoseEstimator::KnownFocalPoseEstimator(std::span<const Eigen::Vector2d> points2d,
                                                  std::span<const Eigen::Vector3d> points3d,
                                                  double focal, double pixel_threshold,
                                                  std::span<const uint32_t> sample_groups,
                                                  const PoseConstraint* constraint)
-    : points2d_(points2d),
-      points3d_(points3d),
-      sample_groups_(sample_groups),
-      constraint_(constraint),
-      focal_(focal),
-      squared_threshold_(pixel_threshold * pixel_threshold) {
+    : CorrespondenceEstimatorBase(points2d, points3d, pixel_threshold, sample_groups, constraint),
+      focal_(focal) {
   bearings_.reserve(points2d.size());
   for (const Eigen::Vector2d& p : points2d) {
     bearings_.push_back(Eigen::Vector3d(p.x() / focal, p.y() / focal, 1.0).normalized());
   }
-  scratch_inliers_.reserve(points2d.size());
 }
 
 int KnownFocalPoseEstimator::GenerateModels(const size_t* sample, std::vector<Model>* models) const {
@@ -186,15 +202,10 @@ UnknownFocalPoseEstimator::UnknownFocalPoseEstimator(std::span<const Eigen::Vect
                                                      double pixel_threshold,
                                                      std::span<const uint32_t> sample_groups,
                                                      const PoseConstraint* constraint)
-    : points2d_(points2d),
-      points3d_(points3d),
-      sample_groups_(sample_groups),
-      constraint_(constraint),
-      p4pf_options_(p4pf_options),
-      squared_threshold_(pixel_threshold * pixel_threshold) {
+    : PoseWithFocalEstimatorBase(points2d, points3d, pixel_threshold, sample_groups, constraint),
+      p4pf_options_(p4pf_options) {
   scratch_poses_.reserve(8);
   scratch_focals_.reserve(8);
-  scratch_inliers_.reserve(points2d.size());
 }
 
 int UnknownFocalPoseEstimator::GenerateModels(const size_t* sample, std::vector<Model>* models) const {
@@ -206,15 +217,6 @@ int UnknownFocalPoseEstimator::GenerateModels(const size_t* sample, std::vector<
   const int n = SolveP4Pf(x, X, p4pf_options_, &scratch_poses_, &scratch_focals_);
   for (int s = 0; s < n; ++s) models->push_back({scratch_poses_[s], scratch_focals_[s]});
   return n;
-}
-
-double UnknownFocalPoseEstimator::ScoreModel(const Model& model, size_t* num_inliers) const {
-  return ScorePoseWithFocal(model, points2d_, points3d_, squared_threshold_, constraint_, num_inliers);
-}
-
-void UnknownFocalPoseEstimator::InlierMask(const Model& model, std::vector<char>* mask) const {
-  ReprojectionInlierMask(model.cam_from_world, model.focal, points2d_, points3d_,
-                         squared_threshold_, mask);
 }
 
 void UnknownFocalPoseEstimator::Refine(Model* model) const {
@@ -243,14 +245,9 @@ FocalGridPoseEstimator::FocalGridPoseEstimator(std::span<const Eigen::Vector2d> 
                                                double pixel_threshold,
                                                std::span<const uint32_t> sample_groups,
                                                const PoseConstraint* constraint)
-    : points2d_(points2d),
-      points3d_(points3d),
-      focals_(focals),
-      sample_groups_(sample_groups),
-      constraint_(constraint),
-      squared_threshold_(pixel_threshold * pixel_threshold) {
+    : PoseWithFocalEstimatorBase(points2d, points3d, pixel_threshold, sample_groups, constraint),
+      focals_(focals) {
   scratch_poses_.reserve(4);
-  scratch_inliers_.reserve(points2d.size());
 }
 
 int FocalGridPoseEstimator::GenerateModels(const size_t* sample, std::vector<Model>* models) const {
@@ -266,15 +263,6 @@ int FocalGridPoseEstimator::GenerateModels(const size_t* sample, std::vector<Mod
     for (int s = 0; s < n; ++s) models->push_back({scratch_poses_[s], focal});
   }
   return static_cast<int>(models->size());
-}
-
-double FocalGridPoseEstimator::ScoreModel(const Model& model, size_t* num_inliers) const {
-  return ScorePoseWithFocal(model, points2d_, points3d_, squared_threshold_, constraint_, num_inliers);
-}
-
-void FocalGridPoseEstimator::InlierMask(const Model& model, std::vector<char>* mask) const {
-  ReprojectionInlierMask(model.cam_from_world, model.focal, points2d_, points3d_,
-                         squared_threshold_, mask);
 }
 
 void FocalGridPoseEstimator::Refine(Model* model) const {

@@ -47,8 +47,42 @@ struct AbsolutePoseResult {
   std::vector<PoseHypothesis> hypotheses;
 };
 
+// What every estimator below holds: the correspondences, their sample groups, the pose
+// constraint and the squared pixel threshold, with the data half of the RANSAC contract.
+class CorrespondenceEstimatorBase {
+ public:
+  size_t num_data() const { return points2d_.size(); }
+  uint32_t SampleGroup(size_t i) const {
+    return sample_groups_.empty() ? static_cast<uint32_t>(i) : sample_groups_[i];
+  }
+
+ protected:
+  CorrespondenceEstimatorBase(std::span<const Eigen::Vector2d> points2d,
+                              std::span<const Eigen::Vector3d> points3d, double pixel_threshold,
+                              std::span<const uint32_t> sample_groups,
+                              const PoseConstraint* constraint);
+
+  std::span<const Eigen::Vector2d> points2d_;
+  std::span<const Eigen::Vector3d> points3d_;
+  std::span<const uint32_t> sample_groups_;
+  const PoseConstraint* constraint_;
+  double squared_threshold_;
+  mutable std::vector<size_t> scratch_inliers_;  // Refine's inlier indices
+};
+
+// Scoring of a pose with its own focal, shared by the unknown-focal estimators.
+class PoseWithFocalEstimatorBase : public CorrespondenceEstimatorBase {
+ public:
+  using Model = PoseWithFocal;
+  double ScoreModel(const Model& model, size_t* num_inliers) const;
+  void InlierMask(const Model& model, std::vector<char>* mask) const;
+
+ protected:
+  using CorrespondenceEstimatorBase::CorrespondenceEstimatorBase;
+};
+
 // Known focal: P3P on bearings normalize(x / f, y / f, 1). Model = CameraPose.
-class KnownFocalPoseEstimator {
+class KnownFocalPoseEstimator : public CorrespondenceEstimatorBase {
  public:
   using Model = CameraPose;
   static constexpr int kSampleSize = 3;
@@ -58,30 +92,19 @@ class KnownFocalPoseEstimator {
                           double pixel_threshold, std::span<const uint32_t> sample_groups = {},
                           const PoseConstraint* constraint = nullptr);
 
-  size_t num_data() const { return points2d_.size(); }
-  uint32_t SampleGroup(size_t i) const {
-    return sample_groups_.empty() ? static_cast<uint32_t>(i) : sample_groups_[i];
-  }
   int GenerateModels(const size_t* sample, std::vector<Model>* models) const;
   double ScoreModel(const Model& model, size_t* num_inliers) const;
   void InlierMask(const Model& model, std::vector<char>* mask) const;
   void Refine(Model* model) const;
 
  private:
-  std::span<const Eigen::Vector2d> points2d_;
-  std::span<const Eigen::Vector3d> points3d_;
-  std::span<const uint32_t> sample_groups_;
-  const PoseConstraint* constraint_;
   std::vector<Eigen::Vector3d> bearings_;
   double focal_;
-  double squared_threshold_;
-  mutable std::vector<size_t> scratch_inliers_;
 };
 
 // Unknown focal: P4Pf. Model = PoseWithFocal.
-class UnknownFocalPoseEstimator {
+class UnknownFocalPoseEstimator : public PoseWithFocalEstimatorBase {
  public:
-  using Model = PoseWithFocal;
   static constexpr int kSampleSize = 4;
 
   UnknownFocalPoseEstimator(std::span<const Eigen::Vector2d> points2d,
@@ -90,34 +113,21 @@ class UnknownFocalPoseEstimator {
                             std::span<const uint32_t> sample_groups = {},
                             const PoseConstraint* constraint = nullptr);
 
-  size_t num_data() const { return points2d_.size(); }
-  uint32_t SampleGroup(size_t i) const {
-    return sample_groups_.empty() ? static_cast<uint32_t>(i) : sample_groups_[i];
-  }
   int GenerateModels(const size_t* sample, std::vector<Model>* models) const;
-  double ScoreModel(const Model& model, size_t* num_inliers) const;
-  void InlierMask(const Model& model, std::vector<char>* mask) const;
   void Refine(Model* model) const;
 
  private:
-  std::span<const Eigen::Vector2d> points2d_;
-  std::span<const Eigen::Vector3d> points3d_;
-  std::span<const uint32_t> sample_groups_;
-  const PoseConstraint* constraint_;
   P4PfOptions p4pf_options_;
-  double squared_threshold_;
   mutable std::vector<CameraPose> scratch_poses_;
   mutable std::vector<double> scratch_focals_;
-  mutable std::vector<size_t> scratch_inliers_;
 };
 
 // Unknown focal by P3P over a focal grid: each 3-point sample is solved at every focal of
 // `focals` (ascending), each solution scored at its focal. Where few matches are correct, a
 // correct triple is far likelier than a correct quadruple (P4Pf), and its pose at the grid's
 // nearest focal already gathers the inliers that LO then refines with f. Model = PoseWithFocal.
-class FocalGridPoseEstimator {
+class FocalGridPoseEstimator : public PoseWithFocalEstimatorBase {
  public:
-  using Model = PoseWithFocal;
   static constexpr int kSampleSize = 3;
 
   FocalGridPoseEstimator(std::span<const Eigen::Vector2d> points2d,
@@ -125,24 +135,12 @@ class FocalGridPoseEstimator {
                          double pixel_threshold, std::span<const uint32_t> sample_groups = {},
                          const PoseConstraint* constraint = nullptr);
 
-  size_t num_data() const { return points2d_.size(); }
-  uint32_t SampleGroup(size_t i) const {
-    return sample_groups_.empty() ? static_cast<uint32_t>(i) : sample_groups_[i];
-  }
   int GenerateModels(const size_t* sample, std::vector<Model>* models) const;
-  double ScoreModel(const Model& model, size_t* num_inliers) const;
-  void InlierMask(const Model& model, std::vector<char>* mask) const;
   void Refine(Model* model) const;
 
  private:
-  std::span<const Eigen::Vector2d> points2d_;
-  std::span<const Eigen::Vector3d> points3d_;
   std::span<const double> focals_;
-  std::span<const uint32_t> sample_groups_;
-  const PoseConstraint* constraint_;
-  double squared_threshold_;
   mutable std::vector<CameraPose> scratch_poses_;
-  mutable std::vector<size_t> scratch_inliers_;
 };
 
 // The focals of a grid over [min_focal, max_focal] whose neighbours differ by the factor `step`
