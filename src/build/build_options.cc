@@ -111,8 +111,8 @@ uint32_t ChooseNumWords(const BuildOptions& options, uint64_t num_descriptors,
                         uint64_t num_points) {
   if (options.num_words != 0) return options.num_words;
   const uint64_t by_data = num_descriptors / options.descriptors_per_word;
-  const uint32_t cap = std::max(options.min_words, MaxAutomaticWords(options, num_points));
-  return static_cast<uint32_t>(std::clamp<uint64_t>(by_data, options.min_words, cap));
+  return static_cast<uint32_t>(std::clamp<uint64_t>(by_data, options.min_words,
+                                                    MaxAutomaticWords(options, num_points)));
 }
 
 }  // namespace cpfloc

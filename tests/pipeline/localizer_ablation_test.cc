@@ -326,16 +326,24 @@ TEST_F(CastleTest, LowersAlphaOnlyAfterAFailedPassAtAlpha) {
   }
 }
 
+// Options that force the lowered-alpha retry to be reached and make every RANSAC draw exactly
+// its cap (ransac_confidence = 1): the first pass's step 9 draws 200 samples, the retry's
+// `retry_aux_iterations`.
+LocalizerOptions FixedCountRetryOptions(LocalizerOptions options, FocalMode mode,
+                                        uint32_t retry_aux_iterations) {
+  options.focal_mode = mode;
+  options.cascade.min_feature_confident = 3000;
+  options.pose.ransac_confidence = 1.0;
+  options.pose.auxiliary_ransac_iterations = 200;
+  options.lowered_alpha_auxiliary_ransac_iterations = retry_aux_iterations;
+  return options;
+}
+
 // lowered_alpha_auxiliary_ransac_iterations caps step 9 of the retry only; with fixed iteration
 // counts (ransac_confidence = 1) each pass draws exactly its cap.
 TEST_F(CastleTest, LoweredAlphaRetryHasItsOwnAuxiliaryIterationCap) {
   for (const FocalMode mode : {FocalMode::kKnown, FocalMode::kUnknown}) {
-    LocalizerOptions options = localizer_->options();
-    options.focal_mode = mode;
-    options.cascade.min_feature_confident = 3000;
-    options.pose.ransac_confidence = 1.0;
-    options.pose.auxiliary_ransac_iterations = 200;
-    options.lowered_alpha_auxiliary_ransac_iterations = 700;
+    LocalizerOptions options = FixedCountRetryOptions(localizer_->options(), mode, 700);
     ASSERT_TRUE(options.Validate().ok());
     const Results localized = LocalizeAll(*localizer_, queries_, options);
     options.pose.min_inliers = 1000000;  // no pass can localize: the answer is the retry's
@@ -365,12 +373,7 @@ TEST_F(CastleTest, LoweredAlphaRetryHasItsOwnAuxiliaryIterationCap) {
 // known focal, never at step 0; validation names the field.
 TEST_F(CastleTest, LoweredAlphaRetryRunsTheFocalGridOnlyForAnUnknownFocal) {
   for (const FocalMode mode : {FocalMode::kKnown, FocalMode::kUnknown}) {
-    LocalizerOptions options = localizer_->options();
-    options.focal_mode = mode;
-    options.cascade.min_feature_confident = 3000;
-    options.pose.ransac_confidence = 1.0;
-    options.pose.auxiliary_ransac_iterations = 200;
-    options.lowered_alpha_auxiliary_ransac_iterations = 300;
+    LocalizerOptions options = FixedCountRetryOptions(localizer_->options(), mode, 300);
     options.lowered_alpha_focal_grid_iterations = 150;
     ASSERT_EQ(options.lowered_alpha_focal_grid_step, 1.2);  // on by default
     const Results localized = LocalizeAll(*localizer_, queries_, options);
