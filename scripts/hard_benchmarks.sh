@@ -24,6 +24,8 @@
 #   CPFLOC_VALUES_query_outlier_fraction="0.993 0.995"); the other knobs keep their full range.
 #   CPFLOC_METHODS=FILE: another methods file (configs/paper_deviation_methods.txt: issue 11's
 #   deviations from the paper).
+#   CPFLOC_BUILD_FLAGS="...": extra `cpfloc build` flags for every model (a build-side A/B, e.g.
+#   --integer-centroids; with CPFLOC_HARD_DIR set apart so the default records stay).
 #   focal|crops|before_after: the unknown-focal field-of-view curves (scripts/focal_benchmarks.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -38,6 +40,7 @@ data=${CPFLOC_DATASETS:-../shared/datasets}
 out=${CPFLOC_HARD_DIR:-out/hard_benchmarks}
 methods=${CPFLOC_METHODS:-configs/hard_benchmark_methods.txt}
 cpfloc="$build/src/tools/cpfloc"
+read -r -a build_flags <<< "${CPFLOC_BUILD_FLAGS:-}"
 castle_db="$data/strecha_castle_p30/map/database.db"
 fountain_db="$data/strecha_fountain_p11/map/database.db"
 south="$data/south_building"
@@ -89,7 +92,7 @@ scene_knob() {  # knob flag "fixed synth args" values...
     # shellcheck disable=SC2086
     "$cpfloc" -q synth --out "$dir" "${synth_size[@]}" $(keypoints "$flag") $fixed "$flag" "$value" > /dev/null
     "$cpfloc" -q build --sparse "$dir/map" --database "$dir/map/database.db" --out "$dir.cpfm" \
-      --threads 2 > /dev/null
+      --threads 2 "${build_flags[@]}" > /dev/null
     methods_run "$out/records_synth.jsonl" --model "$dir.cpfm" --sparse "$dir/map" \
       --database "$dir/map/database.db" --query-dir "$dir/queries" --scene synth \
       --knob "$knob" --values "$value"
@@ -125,7 +128,7 @@ if [ "$what" = all ] || [ "$what" = synth ]; then
     log "synth: base scene"
     "$cpfloc" -q synth --out "$out/base" "${synth_size[@]}" $(keypoints none) > /dev/null
     "$cpfloc" -q build --sparse "$out/base/map" --database "$out/base/map/database.db" \
-      --out "$out/base.cpfm" --threads 2 > /dev/null
+      --out "$out/base.cpfm" --threads 2 "${build_flags[@]}" > /dev/null
   fi
   query_knob query_outlier_fraction --query-outlier-fraction "" \
     0.5 0.9 0.97 0.99 0.993 0.995 0.997 0.998
@@ -159,7 +162,7 @@ if [ "$what" = all ] || [ "$what" = south ]; then
   start_records "$out/records_south.jsonl"
   log "south_building: model"
   "$cpfloc" -q build --sparse "$south/map" --database "$south/map/database.db" \
-    --out "$out/south_building.cpfm" > /dev/null
+    --out "$out/south_building.cpfm" "${build_flags[@]}" > /dev/null
   common=(--model "$out/south_building.cpfm" --sparse "$south/map" --database "$south/map/database.db"
           --query-dir "$south/queries" --scene south_building)
   if wanted keep_fraction; then

@@ -13,6 +13,7 @@
 #include <sqlite3.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <random>
@@ -61,7 +62,27 @@ struct Fixture {
   size_t training_count = 0;
   std::vector<float> projection64, thresholds64, projection128, thresholds128;
   TrainedVocabulary castle;  // 1,127 words in 34 cells trained on the castle map
+  // The two with every centroid rounded (what VocabularyTrainingOptions::integer_centroids does
+  // after training): the integral search's vocabularies.
+  TrainedVocabulary vocabulary_rounded, castle_rounded;
+
+  // Args value: 0 the 10k words, 1 castle, 2 / 3 the same rounded.
+  const TrainedVocabulary& Vocabulary(int64_t which) const {
+    switch (which) {
+      case 1: return castle;
+      case 2: return vocabulary_rounded;
+      case 3: return castle_rounded;
+      default: return vocabulary;
+    }
+  }
 };
+
+TrainedVocabulary Rounded(TrainedVocabulary v) {
+  for (std::vector<float>* centroids : {&v.coarse_centroids, &v.word_centroids}) {
+    for (float& c : *centroids) c = std::clamp(std::nearbyint(c), 0.0f, 255.0f);
+  }
+  return v;
+}
 
 const Fixture& GetFixture() {
   static const Fixture fixture = [] {
@@ -94,6 +115,8 @@ const Fixture& GetFixture() {
     VocabularyTrainingOptions castle_options;
     castle_options.num_words = 1127;
     f.castle = *TrainVocabulary(f.map, map_count, castle_options);
+    f.vocabulary_rounded = Rounded(f.vocabulary);
+    f.castle_rounded = Rounded(f.castle);
 
     // HE thresholds over the map descriptors' words (exhaustive assignment).
     QuantizerOptions exact;
@@ -156,7 +179,7 @@ void SetAssignCounters(const std::vector<uint32_t>& words, const std::vector<uin
 // Args: probes, kernel index into kKernels, vocabulary (0: 10k words, 1: castle 1.1k words).
 void BM_Assign5000(benchmark::State& state) {
   const Fixture& f = GetFixture();
-  const TrainedVocabulary& vocabulary = state.range(2) == 0 ? f.vocabulary : f.castle;
+  const TrainedVocabulary& vocabulary = f.Vocabulary(state.range(2));
   QuantizerOptions options;
   options.coarse_probes = static_cast<uint32_t>(state.range(0));
   options.kernel = kKernels[state.range(1)];
@@ -185,11 +208,12 @@ BENCHMARK(BM_Assign5000)
     ->Unit(benchmark::kMillisecond);
 
 // The integer searches (the same words) A/B: args probes, kernel index into kKernels (int8
-// only), vocabulary (0: 10k words, 1: castle 1.1k words), search (0: kCandidates, the search
-// before; 1: kFusedRow, the default; 2: kAllPanels), block (descriptors per block; 0: automatic).
+// only), vocabulary (0: 10k words, 1: castle 1.1k words, 2 / 3: the same rounded to integers),
+// search (0: kCandidates, the search before; 1: kFusedRow; 2: kAllPanels; 3: kIntegral, the
+// default: kFusedRow on vocabularies 0 and 1), block (descriptors per block; 0: automatic).
 void BM_Int8Search(benchmark::State& state) {
   const Fixture& f = GetFixture();
-  const TrainedVocabulary& vocabulary = state.range(2) == 0 ? f.vocabulary : f.castle;
+  const TrainedVocabulary& vocabulary = f.Vocabulary(state.range(2));
   QuantizerOptions options;
   options.coarse_probes = static_cast<uint32_t>(state.range(0));
   options.kernel = kKernels[state.range(1)];
@@ -200,7 +224,7 @@ void BM_Int8Search(benchmark::State& state) {
     return;
   }
   constexpr Int8Search kSearches[] = {Int8Search::kCandidates, Int8Search::kFusedRow,
-                                      Int8Search::kAllPanels};
+                                      Int8Search::kAllPanels, Int8Search::kIntegral};
   const Int8Search search = kSearches[state.range(3)];
   const size_t n = f.queries.size() / 128;
   std::vector<uint32_t> words(n), reference(n);
@@ -216,9 +240,10 @@ void BM_Int8Search(benchmark::State& state) {
 }
 BENCHMARK(BM_Int8Search)
     ->ArgsProduct({{2}, {2, 3, 4}, {0, 1}, {0, 1, 2}, {0}})
+    ->ArgsProduct({{2}, {2, 3, 4}, {2, 3}, {1, 3}, {0}})
     ->Args({2, 2, 0, 0, 8192})
     ->Args({2, 2, 0, 1, 8192})
-    ->ArgNames({"probes", "kernel", "castle", "search", "block"})
+    ->ArgNames({"probes", "kernel", "vocabulary", "search", "block"})
     ->MeasureProcessCPUTime()
     ->Unit(benchmark::kMillisecond);
 

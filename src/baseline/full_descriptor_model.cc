@@ -8,6 +8,7 @@
 #include "colmap/database.h"
 #include "colmap/reconstruction_io.h"
 #include "index/quantizer.h"
+#include "model/array_checks.h"
 #include "util/descriptor.h"
 #include "util/progress.h"
 
@@ -19,11 +20,17 @@ uint64_t BytesOf(const std::vector<T>& v) {
   return static_cast<uint64_t>(v.size()) * sizeof(T);
 }
 
+// A centroid set stored as the compact model stores it: uint8 when every value is a byte.
+uint64_t CentroidBytes(const std::vector<float>& centroids) {
+  return array_checks::AllBytes(centroids) ? centroids.size() : BytesOf(centroids);
+}
+
 }  // namespace
 
 FullDescriptorMemory FullDescriptorModel::Memory() const {
   FullDescriptorMemory m;
-  m.vocabulary_bytes = BytesOf(coarse_centroids) + BytesOf(coarse_word_offsets) + BytesOf(word_centroids);
+  m.vocabulary_bytes =
+      CentroidBytes(coarse_centroids) + BytesOf(coarse_word_offsets) + CentroidBytes(word_centroids);
   m.descriptor_bytes = BytesOf(entry_descriptors);
   m.entry_point_id_bytes = BytesOf(entry_point_ids);
   m.word_offset_bytes = BytesOf(word_entry_offsets);

@@ -46,11 +46,18 @@ struct FullDescriptorModel {
   uint64_t num_entries() const { return entry_point_ids.size(); }
   uint32_t num_points() const { return static_cast<uint32_t>(point_offsets_xyz.size() / 3); }
   VocabularyView vocabulary() const {
-    return {coarse_word_offsets.empty() ? 0u : static_cast<uint32_t>(coarse_word_offsets.size() - 1),
-            num_words, coarse_centroids, coarse_word_offsets, word_centroids};
+    VocabularyView view;
+    view.num_coarse =
+        coarse_word_offsets.empty() ? 0u : static_cast<uint32_t>(coarse_word_offsets.size() - 1);
+    view.num_words = num_words;
+    view.coarse_centroids = coarse_centroids;
+    view.coarse_word_offsets = coarse_word_offsets;
+    view.word_centroids = word_centroids;
+    return view;
   }
   // Exactly the bytes of the arrays above (what a file holding them would need, without
-  // headers): the memory the comparison reports.
+  // headers; centroid sets that are all bytes counted as uint8, as the compact format stores
+  // them): the memory the comparison reports.
   FullDescriptorMemory Memory() const;
 };
 

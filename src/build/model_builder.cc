@@ -293,9 +293,11 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
 
   // --- Assignment of every observation to its word.
   step.Restart();
-  const VocabularyView vocabulary_view{content.num_coarse(), content.num_words,
-                                       content.coarse_centroids, content.coarse_word_offsets,
-                                       content.word_centroids};
+  const VocabularyView vocabulary_view{.num_coarse = content.num_coarse(),
+                                       .num_words = content.num_words,
+                                       .coarse_centroids = content.coarse_centroids,
+                                       .coarse_word_offsets = content.coarse_word_offsets,
+                                       .word_centroids = content.word_centroids};
   QuantizerOptions quantizer_options;
   quantizer_options.coarse_probes = static_cast<uint32_t>(options.build_coarse_probes);
   CPFLOC_ASSIGN_OR_RETURN(const Quantizer quantizer,

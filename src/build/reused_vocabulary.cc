@@ -23,10 +23,10 @@ StatusOr<ReusedVocabulary> LoadReusedVocabulary(const std::string& model_path) {
   }
   ReusedVocabulary reused;
   reused.num_words = vocabulary.num_words;
-  reused.coarse_centroids.assign(vocabulary.coarse_centroids.begin(), vocabulary.coarse_centroids.end());
+  reused.coarse_centroids = vocabulary.CoarseCentroidsAsFloat();
   reused.coarse_word_offsets.assign(vocabulary.coarse_word_offsets.begin(),
                                     vocabulary.coarse_word_offsets.end());
-  reused.word_centroids.assign(vocabulary.word_centroids.begin(), vocabulary.word_centroids.end());
+  reused.word_centroids = vocabulary.WordCentroidsAsFloat();
   const HammingEmbeddingView& embedding = (*model)->hamming_embedding();
   reused.signature_bits = embedding.signature_bits;
   reused.projection_seed = (*model)->projection_seed();

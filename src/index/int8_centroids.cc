@@ -55,6 +55,9 @@ Int8Centroids::Int8Centroids(std::span<const float> centroids,
   panels_.assign(total_panels * kInt8PanelBytes, 0);
   low_panels_.assign(total_panels * kInt8PanelBytes, 0);
   slot_exact_norm_.assign(total_panels * kInt8PanelWidth, kExactPaddingNorm);
+  integral_ = std::all_of(centroids.begin(), centroids.end(),
+                          [](float v) { return v == std::nearbyint(v); });
+  if (integral_) slot_integral_norm_.assign(total_panels * kInt8PanelWidth, kIntegralPaddingNorm);
   slot_norm_.assign(total_panels * kInt8PanelWidth, kPaddingNorm);
   slot_weight_.assign(total_panels * kInt8PanelWidth, 0.0f);
   norm_.resize(num_centroids);
@@ -93,6 +96,7 @@ Int8Centroids::Int8Centroids(std::span<const float> centroids,
       slot_norm_[slot] = static_cast<float>(norm);
       slot_exact_norm_[slot] = norm;
       slot_weight_[slot] = static_cast<float>(2.0 * (128.0 + mean_error));
+      if (integral_) slot_integral_norm_[slot] = static_cast<int32_t>(norm);  // exact: < 2^24
     }
   }
 }
@@ -315,6 +319,74 @@ void SmallestK(const double* scores, uint32_t size, uint32_t k, uint32_t* best,
 }
 
 }  // namespace
+
+namespace {
+
+// (F, slot) as one ordered integer: F * 2^32 + slot (|F| < 2^31, slot < 2^32).
+inline int64_t IntegralKey(int32_t score, uint32_t slot) {
+  return static_cast<int64_t>(score) * (int64_t{1} << 32) + slot;
+}
+inline uint32_t KeySlot(int64_t key) { return static_cast<uint32_t>(key & 0xffffffff); }
+inline double KeyScore(int64_t key) {
+  return static_cast<double>((key - KeySlot(key)) / (int64_t{1} << 32));
+}
+
+}  // namespace
+
+void NearestKInGroupIntegral(const Int8Kernels& kernels, const Int8Centroids& centroids,
+                             uint32_t group, const Int8Query* queries, const uint32_t* ids,
+                             size_t num_ids, uint32_t k, uint32_t* best, double* best_score,
+                             Int8SearchScratch& s) {
+  const uint32_t num_panels = centroids.group_num_panels(group);
+  const uint32_t slots = num_panels * kInt8PanelWidth;
+  const uint32_t size = centroids.group_size(group);
+  const int8_t* panels = centroids.group_panels(group);
+  const int32_t* norms = centroids.group_integral_norms(group);
+  const bool fused = k <= 2 && kernels.nearest_integral_tile != nullptr;
+  s.keys.resize(fused ? static_cast<size_t>(kInt8TileQueries) * k : slots);
+  if (!fused) s.dots.resize(static_cast<size_t>(kInt8TileQueries) * centroids.max_group_slots());
+  if (group + 1 < centroids.num_groups()) {
+    // The next cell's panels (the quantizer visits the cells in order).
+    const int8_t* next = centroids.group_panels(group + 1);
+    const size_t bytes = static_cast<size_t>(centroids.group_num_panels(group + 1)) * kInt8PanelBytes;
+    for (size_t offset = 0; offset < bytes; offset += 64) __builtin_prefetch(next + offset);
+  }
+  for (size_t i = 0; i < num_ids; i += kInt8TileQueries) {
+    const int n = static_cast<int>(std::min<size_t>(kInt8TileQueries, num_ids - i));
+    const uint8_t* bytes[kInt8TileQueries];
+    const int16_t* widened[kInt8TileQueries];
+    int32_t sums[kInt8TileQueries];
+    for (int q = 0; q < n; ++q) {
+      const Int8Query& query = queries[ids[i + q]];
+      bytes[q] = query.bytes;
+      widened[q] = query.widened;
+      sums[q] = query.sum;
+    }
+    if (fused) {
+      kernels.nearest_integral_tile(bytes, n, panels, static_cast<int>(num_panels), norms, sums, k,
+                                    s.keys.data());
+      for (size_t j = 0; j < static_cast<size_t>(n) * k; ++j) {
+        best[i * k + j] = KeySlot(s.keys[j]);
+        best_score[i * k + j] = KeyScore(s.keys[j]);
+      }
+      continue;
+    }
+    kernels.dot_tile(bytes, widened, n, panels, static_cast<int>(num_panels), s.dots.data(), slots);
+    for (int q = 0; q < n; ++q) {
+      const int32_t* dots = s.dots.data() + q * slots;
+      // x.c = dot + 128 sum(x) (the panels hold c - 128).
+      const int32_t offset = 256 * sums[q];
+      for (uint32_t j = 0; j < size; ++j) {
+        s.keys[j] = IntegralKey(norms[j] - 2 * dots[j] - offset, j);
+      }
+      std::partial_sort(s.keys.begin(), s.keys.begin() + k, s.keys.begin() + size);
+      for (uint32_t j = 0; j < k; ++j) {
+        best[(i + q) * k + j] = KeySlot(s.keys[j]);
+        best_score[(i + q) * k + j] = KeyScore(s.keys[j]);
+      }
+    }
+  }
+}
 
 void NearestKInGroupExact(const Int8Kernels& kernels, const Int8Centroids& centroids,
                           uint32_t group, const Int8Query* queries, const uint32_t* ids,

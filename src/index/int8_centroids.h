@@ -11,6 +11,12 @@
 // is |c|^2 - 2 x.c up to 2 |x| |c - round(128 c)/128| (about 1 for RootSIFT; float rounding in
 // the float kernel is of the same order).
 //
+// The integral search (NearestKInGroupIntegral): when every component of every centroid is an
+// integer (a vocabulary trained with integer centroids), low = 0 and A, F and |c|^2 - 2 x.c are
+// one integer, |c|^2 - 2 (dot + 128 sum(x)), exact in int32 (|F| <= 128 * 255^2 < 2^24). One int8
+// pass then decides everything: no bound, no re-ranking, no second pass, and the same k smallest
+// F (ties: the lower index) as the other searches.
+//
 // The exact search (NearestKInGroupExact) needs no bound: the low values are also stored as
 // panels, a second int8 pass gives x.low for every centroid, and F is evaluated for all of them
 // with the same double arithmetic as the re-ranking, so both searches return the k smallest F
@@ -40,6 +46,9 @@ class Int8Centroids {
   // True when all components are finite and in [0, 255] (every mean of uint8 descriptors is).
   static bool CentroidsFitInt8(std::span<const float> centroids);
 
+  // Every component of every centroid is an integer: the integral search applies.
+  bool integral() const { return integral_; }
+
   uint32_t num_groups() const { return static_cast<uint32_t>(group_first_.size()); }
   uint32_t group_first(uint32_t g) const { return group_first_[g]; }
   uint32_t group_size(uint32_t g) const { return group_size_[g]; }
@@ -59,6 +68,11 @@ class Int8Centroids {
   // Per slot of group g (padding slots: norm 1e30, weight 0).
   const float* group_norms(uint32_t g) const { return slot_norm_.data() + SlotBase(g); }
   const float* group_weights(uint32_t g) const { return slot_weight_.data() + SlotBase(g); }
+  // |c|^2 as an integer per slot of group g, for integral centroids (padding slots:
+  // kIntegralPaddingNorm; unset when !integral()).
+  const int32_t* group_integral_norms(uint32_t g) const {
+    return slot_integral_norm_.data() + SlotBase(g);
+  }
   // max over the group's centroids of |e - mean(e)|, rounded up.
   double group_spread(uint32_t g) const { return group_spread_[g]; }
   // Per centroid (index within the whole set).
@@ -74,6 +88,7 @@ class Int8Centroids {
   std::vector<int8_t> panels_;
   std::vector<int8_t> low_panels_;
   std::vector<double> slot_exact_norm_;
+  std::vector<int32_t> slot_integral_norm_;
   std::vector<float> slot_norm_;    // |c|^2
   std::vector<float> slot_weight_;  // 2 (128 + mean(e)): folds the -128 offset and mean(e) in
   std::vector<double> group_spread_;
@@ -83,7 +98,12 @@ class Int8Centroids {
   std::vector<uint32_t> group_first_;
   std::vector<uint32_t> group_size_;
   uint32_t max_group_slots_ = 0;
+  bool integral_ = false;
 };
+
+// Norm of padding slots in the integral search: F there is above every real F (< 2^25) and
+// F * 2^32 + slot stays inside int64.
+inline constexpr int32_t kIntegralPaddingNorm = 1 << 30;
 
 // One descriptor prepared for the integer search.
 struct Int8Query {
@@ -105,6 +125,7 @@ struct Int8SearchScratch {
   std::vector<float> kth;        // one row (selection copy for large k)
   std::vector<uint32_t> candidates;  // per query of a tile
   std::vector<double> candidate_scores;
+  std::vector<int64_t> keys;  // integral search: (F, slot) keys of a tile's queries
   uint64_t reranked = 0;  // candidates scored by F so far (statistics for the benchmark)
   uint64_t rows = 0;                // rows searched by the re-ranking search (statistics)
   uint64_t rows_k_candidates = 0;   // of those, rows with exactly k candidates (the bound alone
@@ -124,6 +145,13 @@ void NearestKInGroup(const Int8Kernels& kernels, const Int8Centroids& centroids,
                      const Int8Query* queries, const uint32_t* ids, size_t num_ids, uint32_t k,
                      uint32_t* best, double* best_score, Int8SearchScratch& scratch,
                      Int8Rerank rerank = Int8Rerank::kFusedRow);
+
+// The same result for integral centroids (centroids.integral()) from one int8 pass:
+// kernels.nearest_integral_tile where it exists and k <= 2, else dot_tile and the selection here.
+void NearestKInGroupIntegral(const Int8Kernels& kernels, const Int8Centroids& centroids,
+                             uint32_t group, const Int8Query* queries, const uint32_t* ids,
+                             size_t num_ids, uint32_t k, uint32_t* best, double* best_score,
+                             Int8SearchScratch& scratch);
 
 // The same result from F evaluated for every centroid of the group (no bound, no candidates):
 // kernels.nearest_exact_tile (the selection fused into the tile) where it exists and k == 1,

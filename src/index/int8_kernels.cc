@@ -505,6 +505,110 @@ __attribute__((target("avx512f,avx512bw,avx512vnni"))) void NearestExactTileVnni
   }
 }
 
+// ---- The integral search: one int8 pass, F exact in int32, (F, slot) keys as int64 so that
+// the smallest key is the lexicographic (F, slot) minimum; per lane the k (1 or 2) smallest
+// keys of the slots it has seen, merged across the 16 lanes at the end.
+struct IntegralMinima {
+  __m512i first[2];   // lanes' smallest key: slots 0-7, 8-15 of each panel
+  __m512i second[2];  // their second smallest (k = 2)
+};
+
+template <int NQ, int NP>
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) inline void IntegralTileVnni(
+    const uint8_t* const* queries, const int8_t* panels, const int32_t* norms,
+    const __m512i* offsets, int panel_index, uint32_t k, IntegralMinima* minima) {
+  __m512i acc[NQ][NP];
+  for (int q = 0; q < NQ; ++q) {
+    for (int p = 0; p < NP; ++p) acc[q][p] = _mm512_setzero_si512();
+  }
+  const int8_t* panel0 = panels + static_cast<size_t>(panel_index) * kInt8PanelBytes;
+  for (int quad = 0; quad < kQuads; ++quad) {
+    __m512i column[NP];
+    for (int p = 0; p < NP; ++p) {
+      column[p] = _mm512_loadu_si512(panel0 + p * kInt8PanelBytes + quad * 4 * kInt8PanelWidth);
+    }
+    for (int q = 0; q < NQ; ++q) {
+      int32_t bytes;
+      std::memcpy(&bytes, queries[q] + 4 * quad, 4);
+      const __m512i xq = _mm512_set1_epi32(bytes);
+      for (int p = 0; p < NP; ++p) acc[q][p] = _mm512_dpbusd_epi32(acc[q][p], xq, column[p]);
+    }
+  }
+  const __m512i lanes = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7);
+  for (int p = 0; p < NP; ++p) {
+    const int first_slot = (panel_index + p) * kInt8PanelWidth;
+    const __m512i norm = _mm512_loadu_si512(norms + first_slot);
+    const __m512i slots[2] = {_mm512_add_epi64(lanes, _mm512_set1_epi64(first_slot)),
+                              _mm512_add_epi64(lanes, _mm512_set1_epi64(first_slot + 8))};
+    for (int q = 0; q < NQ; ++q) {
+      // F = |c|^2 - 2 dot - 256 sum; |F| < 2^31 (int8_centroids.h), so F * 2^32 as a shifted
+      // sign extension is exact and the slot fills the low half.
+      const __m512i f = _mm512_sub_epi32(_mm512_sub_epi32(norm, _mm512_add_epi32(acc[q][p], acc[q][p])),
+                                         offsets[q]);
+      const __m512i wide[2] = {_mm512_cvtepi32_epi64(_mm512_castsi512_si256(f)),
+                               _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(f, 1))};
+      for (int h = 0; h < 2; ++h) {
+        const __m512i key = _mm512_or_si512(_mm512_slli_epi64(wide[h], 32), slots[h]);
+        if (k == 2) {
+          minima[q].second[h] =
+              _mm512_min_epi64(minima[q].second[h], _mm512_max_epi64(minima[q].first[h], key));
+        }
+        minima[q].first[h] = _mm512_min_epi64(minima[q].first[h], key);
+      }
+    }
+  }
+}
+
+template <int NQ>
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) void NearestIntegralVnniRows(
+    const uint8_t* const* queries, const int8_t* panels, int num_panels, const int32_t* norms,
+    const int32_t* sums, uint32_t k, int64_t* keys) {
+  IntegralMinima minima[NQ];
+  __m512i offsets[NQ];
+  const __m512i none = _mm512_set1_epi64(std::numeric_limits<int64_t>::max());
+  for (int q = 0; q < NQ; ++q) {
+    minima[q].first[0] = minima[q].first[1] = minima[q].second[0] = minima[q].second[1] = none;
+    offsets[q] = _mm512_set1_epi32(256 * sums[q]);
+  }
+  // 4 panels per tile, as the dot tile: 16 accumulators + 4 columns.
+  int p = 0;
+  for (; p + 4 <= num_panels; p += 4) {
+    IntegralTileVnni<NQ, 4>(queries, panels, norms, offsets, p, k, minima);
+  }
+  switch (num_panels - p) {
+    case 3: IntegralTileVnni<NQ, 3>(queries, panels, norms, offsets, p, k, minima); break;
+    case 2: IntegralTileVnni<NQ, 2>(queries, panels, norms, offsets, p, k, minima); break;
+    case 1: IntegralTileVnni<NQ, 1>(queries, panels, norms, offsets, p, k, minima); break;
+    default: break;
+  }
+  for (int q = 0; q < NQ; ++q) {
+    const IntegralMinima& m = minima[q];
+    const int64_t best = _mm512_reduce_min_epi64(_mm512_min_epi64(m.first[0], m.first[1]));
+    keys[q * k] = best;
+    if (k == 2) {
+      // Keys are distinct (the slot is in them): the second smallest is another lane's
+      // smallest or the runner-up of the best one's lane.
+      const __m512i target = _mm512_set1_epi64(best);
+      const __m512i rest0 = _mm512_mask_mov_epi64(
+          m.first[0], _mm512_cmpeq_epi64_mask(m.first[0], target), m.second[0]);
+      const __m512i rest1 = _mm512_mask_mov_epi64(
+          m.first[1], _mm512_cmpeq_epi64_mask(m.first[1], target), m.second[1]);
+      keys[q * k + 1] = _mm512_reduce_min_epi64(_mm512_min_epi64(rest0, rest1));
+    }
+  }
+}
+
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) void NearestIntegralTileVnni(
+    const uint8_t* const* queries, int num_queries, const int8_t* panels, int num_panels,
+    const int32_t* norms, const int32_t* sums, uint32_t k, int64_t* keys) {
+  switch (num_queries) {
+    case 1: NearestIntegralVnniRows<1>(queries, panels, num_panels, norms, sums, k, keys); break;
+    case 2: NearestIntegralVnniRows<2>(queries, panels, num_panels, norms, sums, k, keys); break;
+    case 3: NearestIntegralVnniRows<3>(queries, panels, num_panels, norms, sums, k, keys); break;
+    default: NearestIntegralVnniRows<4>(queries, panels, num_panels, norms, sums, k, keys); break;
+  }
+}
+
 }  // namespace
 
 bool CpuHasAvx512Vnni() {
@@ -519,8 +623,8 @@ const Int8Kernels& PortableInt8Kernels() {
                                    &CollectBelowPortable, &LowDotPortable,
                                    &FinishExactPortable,  nullptr,
                                    nullptr,               nullptr,
-                                   "int8-portable",       false,
-                                   false};
+                                   nullptr,               "int8-portable",
+                                   false,                 false};
   return kernels;
 }
 
@@ -529,8 +633,8 @@ const Int8Kernels* Avx2Int8Kernels() {
                                    &CollectBelowAvx2,    &LowDotAvx2,
                                    &FinishExactPortable, nullptr,
                                    nullptr,              nullptr,
-                                   "int8-avx2",          true,
-                                   true};
+                                   nullptr,              "int8-avx2",
+                                   true,                 true};
   return CpuHasAvx2Fma() ? &kernels : nullptr;
 }
 
@@ -539,8 +643,8 @@ const Int8Kernels* Avx512VnniInt8Kernels() {
                                    &CollectBelowAvx512, &LowDotAvx512,
                                    &FinishExactAvx512,  &NearestExactTileVnni,
                                    &SelectRowAvx512,    &FinishRowTwoAvx512,
-                                   "int8-avx512vnni",   true,
-                                   false};
+                                   &NearestIntegralTileVnni, "int8-avx512vnni",
+                                   true,                false};
   return CpuHasAvx512Vnni() ? &kernels : nullptr;
 }
 

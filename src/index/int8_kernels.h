@@ -70,6 +70,15 @@ using SelectRowFn = uint32_t (*)(const int32_t* dots, const float* norms, const 
                                  const double* exact_norms, float* approx, uint32_t* candidates,
                                  uint32_t* num_candidates, double* best_score);
 
+// The integral search (centroids that are all integers, int8_centroids.h): for q < num_queries,
+// the k (1 or 2) smallest keys of query q against num_panels panels, best first, in
+// keys[q * k ..]: key = F * 2^32 + slot with the exact integer score
+//   F[s] = norms[s] - 2 dots[s] - 256 sums[q]   (= |c|^2 - 2 x.c; int32 throughout)
+// so the smallest key is the smallest F, the lowest slot on ties.
+using NearestIntegralTileFn = void (*)(const uint8_t* const* queries, int num_queries,
+                                       const int8_t* panels, int num_panels, const int32_t* norms,
+                                       const int32_t* sums, uint32_t k, int64_t* keys);
+
 struct Int8Kernels {
   DotTileFn dot_tile;
   FinishRowFn finish_row;
@@ -79,6 +88,7 @@ struct Int8Kernels {
   NearestExactTileFn nearest_exact_tile;  // null: dot_tile twice + finish_exact
   SelectRowFn select_row;                 // null: the separate calls
   FinishRowTwoFn finish_row_two;          // null: the k-th smallest A found by selection
+  NearestIntegralTileFn nearest_integral_tile;  // null: dot_tile + the selection in C++
   const char* name;  // "int8-portable", "int8-avx2", "int8-avx512vnni"
   bool simd;
   bool reads_queries16;  // dot_tile reads the widened rows (else they may be left unset)

@@ -39,8 +39,8 @@ constexpr size_t kInt8Block = 8192;
 Status QuantizerOptions::Validate() const {
   if (int8_search == Int8Search::kConfigured) {
     return InvalidArgumentError(
-        "QuantizerOptions.int8_search is kConfigured; must be kCandidates, kFusedRow or "
-        "kAllPanels");
+        "QuantizerOptions.int8_search is kConfigured; must be kCandidates, kFusedRow, "
+        "kAllPanels or kIntegral");
   }
   if (block_descriptors > (1u << 20)) {
     return InvalidArgumentError("QuantizerOptions.block_descriptors is " +
@@ -56,17 +56,30 @@ Status QuantizerOptions::Validate() const {
 StatusOr<Quantizer> Quantizer::Create(const VocabularyView& vocabulary,
                                       const QuantizerOptions& options) {
   CPFLOC_RETURN_IF_ERROR(options.Validate());
+  // Centroids stored as uint8 (format v3) are copied to floats for the layouts below, which copy
+  // them again: the copies live only here.
+  std::vector<float> coarse_copy, word_copy;
+  std::span<const float> coarse_centroids = vocabulary.coarse_centroids;
+  std::span<const float> word_centroids = vocabulary.word_centroids;
+  if (!vocabulary.coarse_centroids8.empty()) {
+    coarse_copy = vocabulary.CoarseCentroidsAsFloat();
+    coarse_centroids = coarse_copy;
+  }
+  if (!vocabulary.word_centroids8.empty()) {
+    word_copy = vocabulary.WordCentroidsAsFloat();
+    word_centroids = word_copy;
+  }
   const uint32_t num_coarse = vocabulary.num_coarse;
   if (num_coarse == 0) return InvalidArgumentError("vocabulary: num_coarse is 0; must be >= 1");
-  if (vocabulary.coarse_centroids.size() != static_cast<size_t>(num_coarse) * kDim) {
+  if (coarse_centroids.size() != static_cast<size_t>(num_coarse) * kDim) {
     return InvalidArgumentError("vocabulary: coarse_centroids holds " +
-                                std::to_string(vocabulary.coarse_centroids.size()) +
+                                std::to_string(coarse_centroids.size()) +
                                 " floats; num_coarse " + std::to_string(num_coarse) + " x 128 = " +
                                 std::to_string(static_cast<size_t>(num_coarse) * kDim));
   }
-  if (vocabulary.word_centroids.size() != static_cast<size_t>(vocabulary.num_words) * kDim) {
+  if (word_centroids.size() != static_cast<size_t>(vocabulary.num_words) * kDim) {
     return InvalidArgumentError("vocabulary: word_centroids holds " +
-                                std::to_string(vocabulary.word_centroids.size()) +
+                                std::to_string(word_centroids.size()) +
                                 " floats; num_words " + std::to_string(vocabulary.num_words) +
                                 " x 128 = " +
                                 std::to_string(static_cast<size_t>(vocabulary.num_words) * kDim));
@@ -92,8 +105,8 @@ StatusOr<Quantizer> Quantizer::Create(const VocabularyView& vocabulary,
     }
   }
   using index_internal::Int8Centroids;
-  const bool fits_int8 = Int8Centroids::CentroidsFitInt8(vocabulary.coarse_centroids) &&
-                         Int8Centroids::CentroidsFitInt8(vocabulary.word_centroids);
+  const bool fits_int8 = Int8Centroids::CentroidsFitInt8(coarse_centroids) &&
+                         Int8Centroids::CentroidsFitInt8(word_centroids);
   QuantizerKernel kernel = options.kernel;
   if (kernel == QuantizerKernel::kAuto) {
     if (!fits_int8) {
@@ -145,11 +158,11 @@ StatusOr<Quantizer> Quantizer::Create(const VocabularyView& vocabulary,
   }
   const uint32_t all_coarse[2] = {0, num_coarse};
   if (quantizer.kernels_ != nullptr) {
-    quantizer.coarse_ = index_internal::CentroidPanels(vocabulary.coarse_centroids, all_coarse);
-    quantizer.words_ = index_internal::CentroidPanels(vocabulary.word_centroids, offsets);
+    quantizer.coarse_ = index_internal::CentroidPanels(coarse_centroids, all_coarse);
+    quantizer.words_ = index_internal::CentroidPanels(word_centroids, offsets);
   } else {
-    quantizer.coarse_int8_ = Int8Centroids(vocabulary.coarse_centroids, all_coarse);
-    quantizer.words_int8_ = Int8Centroids(vocabulary.word_centroids, offsets);
+    quantizer.coarse_int8_ = Int8Centroids(coarse_centroids, all_coarse);
+    quantizer.words_int8_ = Int8Centroids(word_centroids, offsets);
   }
   return quantizer;
 }
@@ -164,6 +177,7 @@ const char* Int8SearchName(Int8Search search) {
     case Int8Search::kCandidates: return "candidates";
     case Int8Search::kFusedRow: return "fused-row";
     case Int8Search::kAllPanels: return "all-panels";
+    case Int8Search::kIntegral: return "integral";
   }
   return "unknown";
 }
@@ -259,15 +273,18 @@ void Quantizer::AssignBlockInt8(const uint8_t* descriptors, size_t count, uint32
   auto nearest = [&](const index_internal::Int8Centroids& centroids, uint32_t group,
                      const uint32_t* ids, size_t num_ids, uint32_t k, uint32_t* best,
                      double* best_score) {
-    if (search == Int8Search::kAllPanels) {
+    if (search == Int8Search::kIntegral && centroids.integral()) {
+      index_internal::NearestKInGroupIntegral(kernels, centroids, group, s.int8_queries.data(),
+                                              ids, num_ids, k, best, best_score, s.int8);
+    } else if (search == Int8Search::kAllPanels) {
       index_internal::NearestKInGroupExact(kernels, centroids, group, s.int8_queries.data(), ids,
                                            num_ids, k, best, best_score, s.int8);
     } else {
       index_internal::NearestKInGroup(kernels, centroids, group, s.int8_queries.data(), ids,
                                       num_ids, k, best, best_score, s.int8,
-                                      search == Int8Search::kFusedRow
-                                          ? index_internal::Int8Rerank::kFusedRow
-                                          : index_internal::Int8Rerank::kSeparateCalls);
+                                      search == Int8Search::kCandidates
+                                          ? index_internal::Int8Rerank::kSeparateCalls
+                                          : index_internal::Int8Rerank::kFusedRow);
     }
   };
 

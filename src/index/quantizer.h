@@ -39,6 +39,9 @@ enum class Int8Search {
   kFusedRow,    // the same, the words' row selection in one AVX-512 call (select_row) inline,
                 // the coarse row's second smallest first-pass score straight from the row
   kAllPanels,   // a second int8 pass over every panel, argmin fused into the AVX-512 tile; no bound
+  kIntegral,    // centroids that are all integers (--integer-centroids): one int8 pass, exact
+                // integer scores, the selection fused into the AVX-512 tile; any other centroid
+                // set (coarse or words) is searched as kFusedRow
 };
 const char* Int8SearchName(Int8Search search);
 
@@ -52,7 +55,7 @@ struct QuantizerOptions {
   // or the vocabulary cannot run makes Create fail.
   QuantizerKernel kernel = QuantizerKernel::kAuto;
   // Integer search only, speed only (AssignBatch can override it per call).
-  Int8Search int8_search = Int8Search::kFusedRow;
+  Int8Search int8_search = Int8Search::kIntegral;
   // Descriptors grouped by probed cell per block; 0 = automatic (float search and kCandidates:
   // 1024, enough that every probed cell gets several full register tiles, few enough that the
   // float rows stay in L2; the other integer searches 8192, their rows being 128 B).
@@ -96,6 +99,9 @@ class Quantizer {
   // Effective probes: min(options.coarse_probes, num_coarse).
   uint32_t coarse_probes() const { return probes_; }
   Int8Search int8_search() const { return int8_search_; }
+  // Whether kIntegral applies to the coarse centroids / the words (int8 kernels only).
+  bool coarse_integral() const { return int8_kernels_ != nullptr && coarse_int8_.integral(); }
+  bool words_integral() const { return int8_kernels_ != nullptr && words_int8_.integral(); }
   bool uses_simd() const;
   QuantizerKernel kernel() const { return kernel_; }
 

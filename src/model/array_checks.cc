@@ -36,6 +36,12 @@ uint32_t MaxValue(std::span<const uint32_t> values) { return MaxOf(values); }
 uint16_t MaxValue(std::span<const uint16_t> values) { return MaxOf(values); }
 uint64_t MaxValue(std::span<const uint64_t> values) { return MaxOf(values); }
 
+bool AllBytes(std::span<const float> values) {
+  bool all = true;  // no early exit: vectorised like the other scans
+  for (const float v : values) all &= v >= 0.0f && v <= 255.0f && v == static_cast<float>(static_cast<int>(v));
+  return all;
+}
+
 size_t FirstAtLeast(std::span<const uint32_t> values, uint64_t limit) {
   if (values.empty() || MaxValue(values) < limit) return values.size();
   return FirstAtLeastOf(values, limit);

@@ -22,6 +22,9 @@ size_t FirstAtLeast(std::span<const uint16_t> values, uint64_t limit);
 // Index i of the first values[i + 1] < values[i], or values.size() when non-decreasing.
 size_t FirstDecrease(std::span<const uint32_t> values);
 
+// True when every value is an integer in [0, 255] (a centroid set storable as uint8).
+bool AllBytes(std::span<const float> values);
+
 // Index of the first NaN or infinity, or values.size().
 size_t FirstNonFinite(std::span<const float> values);
 size_t FirstNonFinite(std::span<const double> values);

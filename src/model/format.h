@@ -1,4 +1,4 @@
-// On-disk layout of a compact cpfloc model (format version 2; version 1 files are read too). docs/MODEL_FORMAT.md is the
+// On-disk layout of a compact cpfloc model (format version 3; versions 1 and 2 are read too). docs/MODEL_FORMAT.md is the
 // user-facing description; this comment is the contract the writer and the loader share.
 //
 // The file is little-endian and is used in place through a read-only memory mapping, so every
@@ -11,15 +11,15 @@
 //
 // FileHeader (64 bytes):
 //   0  char[8]  magic "CPFLOCMD"
-//   8  uint32   format_version (2); any layout change bumps it. A reader accepts every version
-//               in [kMinReadableFormatVersion, kFormatVersion] (1 and 2 here) and refuses others
+//   8  uint32   format_version (3); any layout change bumps it. A reader accepts every version
+//               in [kMinReadableFormatVersion, kFormatVersion] (1 to 3 here) and refuses others
 //   12 uint32   header_size (64)
 //   16 uint32   section_count
 //   20 uint32   section_entry_size (48)
 //   24 uint64   file_size: the exact size of the file in bytes (detects truncation)
 //   32 uint64   section_table_offset (64)
 //   40 uint32   section_table_crc: CRC-32C of the section_count x 48 table bytes
-//   44 uint32   flags (0; no bit is defined in versions 1-2, any set bit is refused)
+//   44 uint32   flags (0; no bit is defined in versions 1-3, any set bit is refused)
 //   48 byte[12] reserved (0)
 //   60 uint32   header_crc: CRC-32C of header bytes [0, 60)
 //
@@ -39,11 +39,13 @@
 // present it is validated as completely as a required one. A new section is added as optional
 // so that files of earlier versions keep loading; the writer always writes every section of
 // its version. Version 1 = the required sections below; version 2 adds ICTR + ISPX (present
-// together or not at all).
+// together or not at all); version 3 stores a centroid set whose values are all integers in
+// [0, 255] (a vocabulary trained with integer centroids) as u8 instead of f32, the same values.
 //   PARM params               record ParamsRecord x 1: counts, B, projection seed, origin
-//   VCOC coarse_centroids     f32 num_coarse x 128
+//   VCOC coarse_centroids     f32, or u8 since v3 when every value is an integer in [0, 255];
+//                             num_coarse x 128
 //   VCWO coarse_word_offsets  u32 num_coarse + 1 (0 ... num_words, non-decreasing)
-//   VWRD word_centroids       f32 num_words x 128
+//   VWRD word_centroids       f32, or u8 since v3 (as VCOC); num_words x 128
 //   HPRJ projection           f32 B x 128, row-major
 //   HTHR thresholds           f32 num_words x B
 //   IWOF word_entry_offsets   u32 num_words + 1 (0 ... num_entries, non-decreasing)
@@ -77,7 +79,7 @@ static_assert(std::endian::native == std::endian::little,
               "the model file is little-endian and mapped in place");
 
 inline constexpr char kMagic[8] = {'C', 'P', 'F', 'L', 'O', 'C', 'M', 'D'};
-inline constexpr uint32_t kFormatVersion = 2;
+inline constexpr uint32_t kFormatVersion = 3;
 // The oldest version this build reads (its files lack the optional sections of later versions).
 inline constexpr uint32_t kMinReadableFormatVersion = 1;
 inline constexpr uint32_t kHeaderSize = 64;
@@ -208,17 +210,20 @@ struct SectionSpec {
   uint32_t record_size;          // for kRecord
   bool optional = false;         // may be missing (files of earlier versions lack it)
   uint32_t since_version = 1;    // the first format version that writes it
+  uint32_t alternative_since_version = 1;  // the first version that may use alternative_type
 };
 
 inline constexpr SectionSpec kSectionSpecs[kNumSections] = {
     {SectionId::kParams, MakeTag("PARM"), "PARM", "params", ElementType::kRecord,
      ElementType::kRecord, sizeof(ParamsRecord)},
     {SectionId::kCoarseCentroids, MakeTag("VCOC"), "VCOC", "coarse_centroids",
-     ElementType::kFloat32, ElementType::kFloat32, 0},
+     ElementType::kFloat32, ElementType::kUint8, 0, /*optional=*/false, /*since_version=*/1,
+     /*alternative_since_version=*/3},
     {SectionId::kCoarseWordOffsets, MakeTag("VCWO"), "VCWO", "coarse_word_offsets",
      ElementType::kUint32, ElementType::kUint32, 0},
     {SectionId::kWordCentroids, MakeTag("VWRD"), "VWRD", "word_centroids", ElementType::kFloat32,
-     ElementType::kFloat32, 0},
+     ElementType::kUint8, 0, /*optional=*/false, /*since_version=*/1,
+     /*alternative_since_version=*/3},
     {SectionId::kProjection, MakeTag("HPRJ"), "HPRJ", "projection", ElementType::kFloat32,
      ElementType::kFloat32, 0},
     {SectionId::kThresholds, MakeTag("HTHR"), "HTHR", "thresholds", ElementType::kFloat32,

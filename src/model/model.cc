@@ -167,6 +167,13 @@ class ModelLoader {
                             ? std::string(" or ") + fmt::ElementTypeName(spec->alternative_type)
                             : std::string()));
       }
+      if (type != spec->type && header_.format_version < spec->alternative_since_version) {
+        return Corrupt(label + ": element type " + fmt::ElementTypeName(type) +
+                       " is defined since format version " +
+                       Str(spec->alternative_since_version) + "; this file is version " +
+                       Str(header_.format_version) + " (expected " +
+                       fmt::ElementTypeName(spec->type) + ")");
+      }
       const uint32_t expected_size =
           type == fmt::ElementType::kRecord ? spec->record_size : fmt::ScalarSize(type);
       if (entry.element_size != expected_size) {
@@ -307,9 +314,17 @@ class ModelLoader {
     VocabularyView& vocabulary = model_->vocabulary_;
     vocabulary.num_coarse = params_.num_coarse;
     vocabulary.num_words = params_.num_words;
-    vocabulary.coarse_centroids = Typed<float>(SectionId::kCoarseCentroids);
+    if (TypeOf(SectionId::kCoarseCentroids) == fmt::ElementType::kUint8) {
+      vocabulary.coarse_centroids8 = Typed<uint8_t>(SectionId::kCoarseCentroids);
+    } else {
+      vocabulary.coarse_centroids = Typed<float>(SectionId::kCoarseCentroids);
+    }
     vocabulary.coarse_word_offsets = Typed<uint32_t>(SectionId::kCoarseWordOffsets);
-    vocabulary.word_centroids = Typed<float>(SectionId::kWordCentroids);
+    if (TypeOf(SectionId::kWordCentroids) == fmt::ElementType::kUint8) {
+      vocabulary.word_centroids8 = Typed<uint8_t>(SectionId::kWordCentroids);
+    } else {
+      vocabulary.word_centroids = Typed<float>(SectionId::kWordCentroids);
+    }
 
     HammingEmbeddingView& hamming = model_->hamming_embedding_;
     hamming.signature_bits = bits;
@@ -507,11 +522,10 @@ StatusOr<ModelContent> ReadModelContent(const Model& model) {
   ModelContent content;
   const VocabularyView& vocabulary = model.vocabulary();
   content.num_words = vocabulary.num_words;
-  content.coarse_centroids.assign(vocabulary.coarse_centroids.begin(),
-                                  vocabulary.coarse_centroids.end());
+  content.coarse_centroids = vocabulary.CoarseCentroidsAsFloat();
   content.coarse_word_offsets.assign(vocabulary.coarse_word_offsets.begin(),
                                      vocabulary.coarse_word_offsets.end());
-  content.word_centroids.assign(vocabulary.word_centroids.begin(), vocabulary.word_centroids.end());
+  content.word_centroids = vocabulary.WordCentroidsAsFloat();
 
   const HammingEmbeddingView& hamming = model.hamming_embedding();
   content.signature_bits = hamming.signature_bits;

@@ -32,7 +32,7 @@ constexpr uint64_t kProgressMinBytes = 16ull << 20;
 // Conversions (narrowing ids) and CRC run over chunks of this many bytes.
 constexpr size_t kChunkBytes = 4u << 20;
 
-enum class Conversion { kNone, kUint32ToUint16, kUint64ToUint32 };
+enum class Conversion { kNone, kUint32ToUint16, kUint64ToUint32, kFloat32ToUint8 };
 
 struct SectionPlan {
   const fmt::SectionSpec* spec = nullptr;
@@ -175,6 +175,14 @@ Status WriteSection(TempFile& file, SectionPlan& plan, Progress* progress) {
         chunk = buffer.data();
         break;
       }
+      case Conversion::kFloat32ToUint8: {  // exact: the plan checked every value is a byte
+        buffer.resize(bytes);
+        const auto* in = static_cast<const float*>(plan.source) + elements_done;
+        auto* out = reinterpret_cast<uint8_t*>(buffer.data());
+        for (uint64_t i = 0; i < elements; ++i) out[i] = static_cast<uint8_t>(in[i]);
+        chunk = buffer.data();
+        break;
+      }
     }
     crc = Crc32c(chunk, bytes, crc);
     CPFLOC_RETURN_IF_ERROR(file.WriteAt(plan.offset + done, chunk, bytes));
@@ -296,9 +304,21 @@ Status WriteModel(const ModelContent& content, const std::string& path,
   using fmt::SectionId;
   std::vector<SectionPlan> plans;
   plans.push_back(PlanRecords(SectionId::kParams, params_bytes, sizeof(fmt::ParamsRecord)));
-  plans.push_back(Plan(SectionId::kCoarseCentroids, content.coarse_centroids, ElementType::kFloat32));
+  // Centroids that are all bytes (integer centroids) as uint8 from version 3: the same values in
+  // a quarter of the bytes.
+  const auto plan_centroids = [&](SectionId id, const std::vector<float>& centroids) {
+    SectionPlan plan = Plan(id, centroids, ElementType::kFloat32);
+    if (options.format_version >= fmt::Spec(id).alternative_since_version &&
+        array_checks::AllBytes(centroids)) {
+      plan.type = ElementType::kUint8;
+      plan.element_size = 1;
+      plan.conversion = Conversion::kFloat32ToUint8;
+    }
+    return plan;
+  };
+  plans.push_back(plan_centroids(SectionId::kCoarseCentroids, content.coarse_centroids));
   plans.push_back(Plan(SectionId::kCoarseWordOffsets, content.coarse_word_offsets, ElementType::kUint32));
-  plans.push_back(Plan(SectionId::kWordCentroids, content.word_centroids, ElementType::kFloat32));
+  plans.push_back(plan_centroids(SectionId::kWordCentroids, content.word_centroids));
   plans.push_back(Plan(SectionId::kProjection, content.projection, ElementType::kFloat32));
   plans.push_back(Plan(SectionId::kThresholds, content.thresholds, ElementType::kFloat32));
   plans.push_back(Plan(SectionId::kWordEntryOffsets, content.word_entry_offsets, ElementType::kUint32));

@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "model/format.h"
 #include "model/model_content.h"
 #include "util/status.h"
 
@@ -15,10 +16,10 @@ namespace cpfloc {
 // as uint16 when the model has at most 65,535 images, point COLMAP ids as uint32 when they fit.
 // Before writing, removes the temporary files of earlier writers that died (RemoveStale...).
 // Format version 2 adds the image-centre index (model/image_centre_index.h), derived from the
-// images' poses here; `format_version` 1 writes the older layout without it (compatibility
-// tests and tools for older readers).
+// images' poses here; version 3 stores centroid sets that are all bytes as uint8. An older
+// `format_version` writes that version's layout (compatibility tests, tools for older readers).
 struct WriteModelOptions {
-  uint32_t format_version = 2;
+  uint32_t format_version = model_format::kFormatVersion;
 };
 Status WriteModel(const ModelContent& content, const std::string& path,
                   const WriteModelOptions& options = {});

@@ -89,12 +89,18 @@ Status ValidateModelViews(const ModelViews& views, const ArrayLabel& label) {
   if (vocabulary.num_words == 0) {
     return InvalidArgumentError(label("num_words") + ": the vocabulary has no word (need >= 1)");
   }
-  CPFLOC_RETURN_IF_ERROR(CheckSize(label, "coarse_centroids", vocabulary.coarse_centroids.size(),
+  if (!vocabulary.coarse_centroids.empty() && !vocabulary.coarse_centroids8.empty()) {
+    return InvalidArgumentError(label("coarse_centroids") + ": both float and uint8 centroids are set");
+  }
+  if (!vocabulary.word_centroids.empty() && !vocabulary.word_centroids8.empty()) {
+    return InvalidArgumentError(label("word_centroids") + ": both float and uint8 centroids are set");
+  }
+  CPFLOC_RETURN_IF_ERROR(CheckSize(label, "coarse_centroids", vocabulary.coarse_centroid_values(),
                                    uint64_t{vocabulary.num_coarse} * kDim, "num_coarse x 128"));
   CPFLOC_RETURN_IF_ERROR(CheckOffsets(label, "coarse_word_offsets", vocabulary.coarse_word_offsets,
                                       vocabulary.num_coarse, "num_coarse", vocabulary.num_words,
                                       "the vocabulary (num_words)"));
-  CPFLOC_RETURN_IF_ERROR(CheckSize(label, "word_centroids", vocabulary.word_centroids.size(),
+  CPFLOC_RETURN_IF_ERROR(CheckSize(label, "word_centroids", vocabulary.word_centroid_values(),
                                    uint64_t{vocabulary.num_words} * kDim, "num_words x 128"));
   CPFLOC_RETURN_IF_ERROR(CheckFinite(label, "coarse_centroids", vocabulary.coarse_centroids));
   CPFLOC_RETURN_IF_ERROR(CheckFinite(label, "word_centroids", vocabulary.word_centroids));

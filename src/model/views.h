@@ -6,15 +6,33 @@
 #include <cstdint>
 #include <span>
 #include <string_view>
+#include <vector>
 
 namespace cpfloc {
 
 struct VocabularyView {
   uint32_t num_coarse = 0;
   uint32_t num_words = 0;
+  // Each centroid set is either float or, when every value is an integer in [0, 255] (trained
+  // with integer centroids; format v3 stores it so), uint8: exactly one of the two spans is set.
   std::span<const float> coarse_centroids;        // num_coarse x 128
+  std::span<const uint8_t> coarse_centroids8;     // num_coarse x 128
   std::span<const uint32_t> coarse_word_offsets;  // num_coarse + 1
   std::span<const float> word_centroids;          // num_words x 128
+  std::span<const uint8_t> word_centroids8;       // num_words x 128
+
+  // Values stored, whichever the type.
+  size_t coarse_centroid_values() const { return coarse_centroids.size() + coarse_centroids8.size(); }
+  size_t word_centroid_values() const { return word_centroids.size() + word_centroids8.size(); }
+  // The centroids as floats (a copy; exact for both types). For building, not the request path.
+  std::vector<float> CoarseCentroidsAsFloat() const { return AsFloat(coarse_centroids, coarse_centroids8); }
+  std::vector<float> WordCentroidsAsFloat() const { return AsFloat(word_centroids, word_centroids8); }
+
+ private:
+  static std::vector<float> AsFloat(std::span<const float> floats, std::span<const uint8_t> bytes) {
+    return floats.empty() ? std::vector<float>(bytes.begin(), bytes.end())
+                          : std::vector<float>(floats.begin(), floats.end());
+  }
 };
 
 struct HammingEmbeddingView {

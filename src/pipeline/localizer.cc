@@ -160,8 +160,9 @@ void GatherCorrespondences(const CascadeResult& cascade, std::span<const uint32_
 Int8Search QuantizerSearch(const LocalizerOptions& options) {
   switch (options.quantizer_search) {
     case 0: return Int8Search::kCandidates;
+    case 1: return Int8Search::kFusedRow;
     case 2: return Int8Search::kAllPanels;
-    default: return Int8Search::kFusedRow;
+    default: return Int8Search::kIntegral;
   }
 }
 

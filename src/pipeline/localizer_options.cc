@@ -139,9 +139,9 @@ Status LocalizerOptions::Validate() const {
     return InvalidArgumentError("coarse_probes is " + std::to_string(coarse_probes) +
                                 "; must be in [1, 65535]");
   }
-  if (quantizer_search > 2) {
+  if (quantizer_search > 3) {
     return InvalidArgumentError("quantizer_search is " + std::to_string(quantizer_search) +
-                                "; must be 0, 1 or 2");
+                                "; must be 0, 1, 2 or 3");
   }
   if (intra_query_threads < 1 || intra_query_threads > kMaxIntraQueryThreads) {
     return InvalidArgumentError("intra_query_threads is " + std::to_string(intra_query_threads) +

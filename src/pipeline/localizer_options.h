@@ -174,8 +174,10 @@ struct LocalizerOptions {
   // Speed only (same words, hence the same result): how step 1's integer search re-ranks the
   // candidates of its int8 pass at 1/128 precision (index/quantizer.h Int8Search): 0 = query by
   // query, one kernel call per step (the quantizer before), 1 = the words' row selection in one
-  // AVX-512 call, 2 = a second int8 pass over every panel, no bound.
-  uint32_t quantizer_search = 1;
+  // AVX-512 call, 2 = a second int8 pass over every panel, no bound, 3 = on centroids that are
+  // all integers (cpfloc build --integer-centroids) one int8 pass with exact integer scores, on
+  // any other centroids 1.
+  uint32_t quantizer_search = 3;
   // Request limits (validation, not the method).
   uint32_t max_features = 100000;
   uint32_t max_image_dimension = 100000;

@@ -256,8 +256,11 @@ uint64_t ExpectContentMatchesInputs(const ModelContent& content,
   }
 
   // --- Entries: one per (point, word), mean of the observations the quantizer puts in that word.
-  const VocabularyView vocabulary{content.num_coarse(), content.num_words, content.coarse_centroids,
-                                  content.coarse_word_offsets, content.word_centroids};
+  const VocabularyView vocabulary{.num_coarse = content.num_coarse(),
+                                  .num_words = content.num_words,
+                                  .coarse_centroids = content.coarse_centroids,
+                                  .coarse_word_offsets = content.coarse_word_offsets,
+                                  .word_centroids = content.word_centroids};
   QuantizerOptions quantizer_options;
   quantizer_options.coarse_probes = coarse_probes;
   auto quantizer = Quantizer::Create(vocabulary, quantizer_options);

@@ -35,6 +35,13 @@ TrainedVocabulary RandomVocabulary(uint32_t num_coarse, std::mt19937& rng) {
   return v;
 }
 
+// The same vocabulary with every centroid rounded to an integer (integer_centroids).
+TrainedVocabulary Rounded(TrainedVocabulary v) {
+  for (float& c : v.coarse_centroids) c = std::nearbyint(c);
+  for (float& c : v.word_centroids) c = std::nearbyint(c);
+  return v;
+}
+
 std::vector<uint8_t> RandomDescriptors(size_t n, std::mt19937& rng) {
   std::uniform_int_distribution<int> value(0, 255);
   std::vector<uint8_t> out(n * 128);
@@ -232,12 +239,17 @@ double FineScore(const uint8_t* x, const float* c) {
   return norm - 2.0 * static_cast<double>(coarse_dot) - static_cast<double>(low_dot) / 64.0;
 }
 
-// The three integer searches (one low_dot per candidate, the panels holding candidates, every
-// panel without the bound) return the same words: every integer kernel, probe count and block
-// size, on random vocabularies with uneven cells.
-TEST(QuantizerTest, Int8SearchesAgree) {
+// The integer searches (one low_dot per candidate, the fused row selection, every panel without
+// the bound, and the one-pass integral search) return the same words: every integer kernel, probe
+// count and block size, on random vocabularies with uneven cells — with half-integer words
+// (the integral search then applies to the coarse centroids only) and rounded to integers.
+class Int8SearchesAgreeTest : public ::testing::TestWithParam<bool> {};
+
+TEST_P(Int8SearchesAgreeTest, OnRandomVocabularies) {
+  const bool integral = GetParam();
   std::mt19937 rng(21);
-  const TrainedVocabulary vocabulary = RandomVocabulary(23, rng);
+  const TrainedVocabulary vocabulary =
+      integral ? Rounded(RandomVocabulary(23, rng)) : RandomVocabulary(23, rng);
   const std::vector<uint8_t> queries = RandomDescriptors(1500, rng);
   const size_t n = queries.size() / 128;
   for (const uint32_t probes : {1u, 2u, 3u, 5u, 9u, 23u}) {
@@ -250,12 +262,14 @@ TEST(QuantizerTest, Int8SearchesAgree) {
         options.block_descriptors = block;
         auto quantizer = Quantizer::Create(vocabulary.view(), options);
         ASSERT_TRUE(quantizer.ok());
-        EXPECT_EQ(quantizer->int8_search(), Int8Search::kFusedRow);
+        EXPECT_EQ(quantizer->int8_search(), Int8Search::kIntegral);
+        EXPECT_TRUE(quantizer->coarse_integral());
+        EXPECT_EQ(quantizer->words_integral(), integral);
         const std::vector<uint32_t> panels = AssignAll(*quantizer, queries, Int8Search::kFusedRow);
         EXPECT_EQ(AssignAll(*quantizer, queries, Int8Search::kConfigured), panels);
         if (reference.empty()) reference = panels;
-        for (const Int8Search search :
-             {Int8Search::kCandidates, Int8Search::kFusedRow, Int8Search::kAllPanels}) {
+        for (const Int8Search search : {Int8Search::kCandidates, Int8Search::kFusedRow,
+                                        Int8Search::kAllPanels, Int8Search::kIntegral}) {
           EXPECT_EQ(AssignAll(*quantizer, queries, search), reference)
               << QuantizerKernelName(kernel) << " " << Int8SearchName(search) << " probes "
               << probes << " block " << block;
@@ -280,10 +294,16 @@ TEST(QuantizerTest, Int8SearchesAgree) {
   }
 }
 
+INSTANTIATE_TEST_SUITE_P(HalfIntegerAndIntegralWords, Int8SearchesAgreeTest, ::testing::Bool());
+
 // Exact ties: copies of one word at other lanes and panels of its cell, and a second cell with the
 // same coarse centroid holding another copy. Every search and integer kernel: the lowest index
-// within the cell, and the better-ranked (lower) cell across cells.
-TEST(QuantizerTest, Int8SearchesBreakTiesAlike) {
+// within the cell, and the better-ranked (lower) cell across cells; with half-integer words and
+// with integral ones (the integral search's (score, slot) keys).
+class Int8SearchesBreakTiesAlikeTest : public ::testing::TestWithParam<bool> {};
+
+TEST_P(Int8SearchesBreakTiesAlikeTest, AtCopiesOfOneWord) {
+  const bool integral = GetParam();
   std::mt19937 rng(22);
   TrainedVocabulary vocabulary = RandomVocabulary(6, rng);
   // Cells 0 and 1 get 40 words each (3 panels of 16).
@@ -302,6 +322,7 @@ TEST(QuantizerTest, Int8SearchesBreakTiesAlike) {
     tied.coarse_word_offsets.push_back(tied.coarse_word_offsets.back() + size);
   }
   tied.num_words = tied.coarse_word_offsets.back();
+  if (integral) tied = Rounded(tied);
   const uint32_t original = 5;
   for (const uint32_t copy : {21u, 37u, 40u + 2u, 40u + 30u}) {  // cell 0 panels 1, 2; cell 1
     std::copy_n(tied.word_centroids.begin() + original * 128, 128,
@@ -330,8 +351,10 @@ TEST(QuantizerTest, Int8SearchesBreakTiesAlike) {
       options.kernel = kernel;
       auto quantizer = Quantizer::Create(tied.view(), options);
       ASSERT_TRUE(quantizer.ok());
+      EXPECT_EQ(quantizer->words_integral(), integral);
       const std::vector<uint32_t> exact = AssignAll(*quantizer, queries, Int8Search::kFusedRow);
-      for (const Int8Search search : {Int8Search::kCandidates, Int8Search::kAllPanels}) {
+      for (const Int8Search search :
+           {Int8Search::kCandidates, Int8Search::kAllPanels, Int8Search::kIntegral}) {
         EXPECT_EQ(AssignAll(*quantizer, queries, search), exact)
             << QuantizerKernelName(kernel) << " " << Int8SearchName(search) << " probes " << probes;
       }
@@ -353,6 +376,9 @@ TEST(QuantizerTest, Int8SearchesBreakTiesAlike) {
     }
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(HalfIntegerAndIntegralWords, Int8SearchesBreakTiesAlikeTest,
+                         ::testing::Bool());
 
 TEST(QuantizerTest, OutOfRangeCentroidsFallBackToFloat) {
   std::mt19937 rng(13);
@@ -419,9 +445,44 @@ TEST(QuantizerTest, CastleInt8MatchesFloatReference) {
       int8_options.kernel = kernel;
       auto int8 = Quantizer::Create(vocabulary->view(), int8_options);
       ASSERT_TRUE(int8.ok());
+      EXPECT_FALSE(int8->words_integral());
+      for (const Int8Search search : {Int8Search::kCandidates, Int8Search::kFusedRow,
+                                      Int8Search::kAllPanels, Int8Search::kIntegral}) {
+        EXPECT_EQ(AssignAll(*int8, queries, search), words)
+            << QuantizerKernelName(kernel) << " " << Int8SearchName(search) << " probes " << probes;
+      }
+    }
+  }
+}
+
+// A vocabulary trained with integer centroids on real descriptors: the one-pass integral search
+// is the default and returns the other searches' words for every query descriptor and kernel.
+TEST(QuantizerTest, CastleIntegralSearchEqualsTheOtherSearches) {
+  CPFLOC_REQUIRE_DATASET(dataset, "strecha_castle_p30");
+  Progress::SetQuiet(true);
+  std::string error;
+  testing::CastleDescriptors castle;
+  ASSERT_TRUE(testing::ReadCastleDescriptors(dataset, &castle, &error)) << error;
+  VocabularyTrainingOptions training;
+  training.num_words = 2000;
+  training.max_training_descriptors = 30000;
+  training.iterations = 8;
+  training.integer_centroids = true;
+  auto vocabulary = TrainVocabulary(castle.map, castle.map.size() / 128, training);
+  ASSERT_TRUE(vocabulary.ok()) << vocabulary.status().ToString();
+  for (const uint32_t probes : {1u, 2u, 3u}) {
+    for (const QuantizerKernel kernel : AvailableInt8Kernels(vocabulary->view())) {
+      QuantizerOptions options;
+      options.coarse_probes = probes;
+      options.kernel = kernel;
+      auto quantizer = Quantizer::Create(vocabulary->view(), options);
+      ASSERT_TRUE(quantizer.ok());
+      ASSERT_TRUE(quantizer->coarse_integral() && quantizer->words_integral());
+      const std::vector<uint32_t> integral =
+          AssignAll(*quantizer, castle.queries, Int8Search::kConfigured);
       for (const Int8Search search :
            {Int8Search::kCandidates, Int8Search::kFusedRow, Int8Search::kAllPanels}) {
-        EXPECT_EQ(AssignAll(*int8, queries, search), words)
+        EXPECT_EQ(AssignAll(*quantizer, castle.queries, search), integral)
             << QuantizerKernelName(kernel) << " " << Int8SearchName(search) << " probes " << probes;
       }
     }

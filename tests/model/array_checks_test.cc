@@ -44,6 +44,19 @@ TEST(ArrayChecks, FirstNonFinite) {
   EXPECT_EQ(FirstNonFinite(std::span<const double>(doubles)), 1u);
 }
 
+TEST(ArrayChecks, AllBytes) {
+  std::vector<float> values(300);
+  for (size_t i = 0; i < values.size(); ++i) values[i] = static_cast<float>(i % 256);
+  EXPECT_TRUE(AllBytes(values));
+  EXPECT_TRUE(AllBytes(std::span<const float>()));
+  for (const float bad : {255.5f, 256.0f, -1.0f, 0.25f, std::numeric_limits<float>::quiet_NaN(),
+                          std::numeric_limits<float>::infinity()}) {
+    std::vector<float> copy = values;
+    copy[123] = bad;
+    EXPECT_FALSE(AllBytes(copy)) << bad;
+  }
+}
+
 TEST(ArrayChecks, Utf8) {
   auto first_invalid = [](const std::string& s) {
     return FirstInvalidUtf8(std::span<const char>(s.data(), s.size()));

@@ -95,10 +95,12 @@ TEST(ImageCentreIndexTest, WriterStoresItAndVersionOneFilesLoadWithout) {
   EXPECT_EQ(a->entry_signatures, b->entry_signatures);
   EXPECT_EQ(a->point_image_ids, b->point_image_ids);
 
-  old.format_version = 3;
+  old.format_version = model_format::kFormatVersion + 1;
   const Status refused = WriteModel(content, v1 + ".bad", old);
   EXPECT_EQ(refused.code(), StatusCode::kInvalidArgument);
-  EXPECT_NE(refused.message().find("format_version is 3"), std::string::npos) << refused.message();
+  EXPECT_NE(refused.message().find("format_version is " + std::to_string(old.format_version)),
+            std::string::npos)
+      << refused.message();
 }
 
 }  // namespace

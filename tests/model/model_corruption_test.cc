@@ -201,7 +201,26 @@ TEST_F(ModelCorruptionTest, UnknownHeaderFlagsAreRefused) {
   auto opened = OpenBytes(bytes, true);
   ASSERT_FALSE(opened.ok());
   EXPECT_EQ(opened.status().code(), StatusCode::kDataLoss);
-  EXPECT_NE(opened.status().message().find("flags are 0x00000004; format version 2 defines none"),
+  EXPECT_NE(opened.status().message().find("flags are 0x00000004; format version 3 defines none"),
+            std::string::npos)
+      << opened.status().message();
+}
+
+// u8 centroids are defined since version 3: a file claiming an older version that holds them is
+// refused, naming the section, the type and both versions.
+TEST_F(ModelCorruptionTest, ByteCentroidsInAVersion2FileAreRefused) {
+  const std::string path = dir_ + "/integral.cpfloc";
+  ASSERT_TRUE(WriteModel(testing::MakeFixtureContent({.integer_centroids = true}), path).ok());
+  std::vector<char> bytes = ReadFileBytes(path);
+  const uint32_t version = 2;
+  std::memcpy(bytes.data() + offsetof(fmt::FileHeader, format_version), &version, 4);
+  Reseal(bytes);
+  auto opened = OpenBytes(bytes, true);
+  ASSERT_FALSE(opened.ok());
+  EXPECT_EQ(opened.status().code(), StatusCode::kDataLoss);
+  EXPECT_NE(opened.status().message().find(
+                "'VCOC' (coarse_centroids): element type u8 is defined since format version 3; "
+                "this file is version 2"),
             std::string::npos)
       << opened.status().message();
 }
@@ -225,7 +244,7 @@ TEST_F(ModelCorruptionTest, OtherFormatVersionIsRefusedNamingBothVersions) {
   EXPECT_EQ(opened.status().code(), StatusCode::kFailedPrecondition);
   EXPECT_NE(opened.status().message().find("format version 7"), std::string::npos)
       << opened.status().message();
-  EXPECT_NE(opened.status().message().find("reads format versions 1 to 2"), std::string::npos)
+  EXPECT_NE(opened.status().message().find("reads format versions 1 to 3"), std::string::npos)
       << opened.status().message();
 }
 

@@ -1,6 +1,7 @@
 #include "model/model_fixtures.h"
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <iterator>
 #include <random>
@@ -26,6 +27,11 @@ ModelContent MakeFixtureContent(const FixtureOptions& options) {
   content.coarse_word_offsets.back() = options.num_words;
   content.word_centroids.resize(size_t{options.num_words} * kDim);
   for (float& v : content.word_centroids) v = unit(rng);
+  if (options.integer_centroids) {
+    for (std::vector<float>* centroids : {&content.coarse_centroids, &content.word_centroids}) {
+      for (float& v : *centroids) v = std::nearbyint((v + 1.0f) * 127.5f);
+    }
+  }
 
   content.signature_bits = options.signature_bits;
   content.projection_seed = options.seed * 7919;

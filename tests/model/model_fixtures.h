@@ -18,6 +18,7 @@ struct FixtureOptions {
   uint32_t num_cameras = 3;
   bool large_colmap_ids = false;  // point COLMAP ids above 2^32 (stored as uint64)
   uint64_t seed = 1;
+  bool integer_centroids = false;  // centroids that are all bytes (stored as u8 since v3)
 };
 
 // A consistent content: every point has 1-3 words and sees 1-4 distinct images.

@@ -28,8 +28,8 @@ void ExpectViewsShowContent(const Views& model, const ModelContent& content) {
   const VocabularyView& vocabulary = model.vocabulary();
   EXPECT_EQ(vocabulary.num_coarse, content.num_coarse());
   EXPECT_EQ(vocabulary.num_words, content.num_words);
-  EXPECT_TRUE(std::equal(vocabulary.word_centroids.begin(), vocabulary.word_centroids.end(),
-                         content.word_centroids.begin(), content.word_centroids.end()));
+  EXPECT_EQ(vocabulary.WordCentroidsAsFloat(), content.word_centroids);
+  EXPECT_EQ(vocabulary.CoarseCentroidsAsFloat(), content.coarse_centroids);
   EXPECT_TRUE(std::equal(vocabulary.coarse_word_offsets.begin(),
                          vocabulary.coarse_word_offsets.end(),
                          content.coarse_word_offsets.begin(), content.coarse_word_offsets.end()));
@@ -139,11 +139,13 @@ INSTANTIATE_TEST_SUITE_P(
                       FixtureOptions{.signature_bits = 64, .num_images = 70000,
                                      .large_colmap_ids = true, .seed = 3},
                       FixtureOptions{.signature_bits = 128, .num_points = 200,
-                                     .num_images = 65535, .seed = 4}),
+                                     .num_images = 65535, .seed = 4},
+                      FixtureOptions{.signature_bits = 64, .seed = 5, .integer_centroids = true}),
     [](const ::testing::TestParamInfo<FixtureOptions>& info) {
       std::string name = "B";  // appended piecewise: GCC 12 warns falsely on "B" + str
       name.append(std::to_string(info.param.signature_bits)).append("_images");
-      return name.append(std::to_string(info.param.num_images));
+      name.append(std::to_string(info.param.num_images));
+      return info.param.integer_centroids ? name.append("_integer_centroids") : name;
     });
 
 TEST(ModelRoundTrip, StoresPointColmapIdsNarrowWhenTheyFit) {
@@ -166,6 +168,47 @@ TEST(ModelRoundTrip, StoresPointColmapIdsNarrowWhenTheyFit) {
   std::filesystem::remove_all(dir);
 }
 
+// Centroid sets that are all bytes are stored as u8 from version 3 (a quarter of the bytes, the
+// same values); float ones, and every set in an older version's file, as f32.
+TEST(ModelRoundTrip, StoresIntegerCentroidsAsBytes) {
+  const std::string dir = cpfloc::testing::MakeTempDir("cpfloc-model-centroids");
+  const ModelContent integral = MakeFixtureContent({.integer_centroids = true});
+  const ModelContent floats = MakeFixtureContent();
+  const auto centroid_types = [](const Model& model) {
+    std::string types;
+    for (const ModelSectionInfo& section : model.sections()) {
+      if (section.tag == "VCOC" || section.tag == "VWRD") types += section.element_type + " ";
+    }
+    return types;
+  };
+  for (const uint32_t version : {2u, model_format::kFormatVersion}) {
+    for (const bool is_integral : {false, true}) {
+      SCOPED_TRACE("version " + std::to_string(version) + (is_integral ? " integral" : " float"));
+      const ModelContent& content = is_integral ? integral : floats;
+      const std::string path = dir + "/m" + std::to_string(version) + std::to_string(is_integral);
+      ASSERT_TRUE(WriteModel(content, path, {.format_version = version}).ok());
+      auto model = Model::Open(path);
+      ASSERT_TRUE(model.ok()) << model.status().ToString();
+      const bool bytes = is_integral && version >= 3;
+      EXPECT_EQ(centroid_types(**model), bytes ? "u8 u8 " : "f32 f32 ");
+      const VocabularyView& vocabulary = (*model)->vocabulary();
+      EXPECT_EQ(vocabulary.word_centroids8.empty(), !bytes);
+      EXPECT_EQ(vocabulary.word_centroids.empty(), bytes);
+      EXPECT_EQ(vocabulary.WordCentroidsAsFloat(), content.word_centroids);
+      EXPECT_EQ(vocabulary.CoarseCentroidsAsFloat(), content.coarse_centroids);
+    }
+  }
+  // The same content in both versions: the u8 file is smaller by 3 bytes per centroid value
+  // (up to the 64-byte alignment of the sections).
+  const int64_t values = static_cast<int64_t>(integral.coarse_centroids.size() + integral.word_centroids.size());
+  const int64_t saved = static_cast<int64_t>(std::filesystem::file_size(dir + "/m21")) -
+                        static_cast<int64_t>(std::filesystem::file_size(dir + "/m" +
+                                             std::to_string(model_format::kFormatVersion) + "1"));
+  EXPECT_GE(saved, 3 * values - 128);
+  EXPECT_LE(saved, 3 * values + 128);
+  std::filesystem::remove_all(dir);
+}
+
 TEST(ModelRoundTrip, SectionsAreAlignedAndListed) {
   const std::string dir = cpfloc::testing::MakeTempDir("cpfloc-model-sections");
   const ModelContent content = MakeFixtureContent();
@@ -173,7 +216,7 @@ TEST(ModelRoundTrip, SectionsAreAlignedAndListed) {
   auto model = Model::Open(dir + "/m");
   ASSERT_TRUE(model.ok());
   const auto& sections = (*model)->sections();
-  EXPECT_EQ(sections.size(), 21u);  // version 2: the 19 of version 1 + ICTR, ISPX
+  EXPECT_EQ(sections.size(), 21u);  // versions 2 and 3: the 19 of version 1 + ICTR, ISPX
   uint64_t previous_end = 0;
   for (const ModelSectionInfo& section : sections) {
     EXPECT_EQ(section.offset % 64, 0u) << section.tag;

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 
+#include "build/model_builder.h"
 #include "pipeline/castle_test_data.h"
 #include "test_support/datasets.h"
 
@@ -144,6 +146,48 @@ TEST_F(CastleP19Test, UnknownFocalMedianPositionErrorWithin5cm) {
   const auto errors =
       EvaluateAndPrint("castle-P19 on P30, unknown focal", p19_queries_, results, p19_references_);
   EXPECT_LE(Median(Positions(errors)), kMaxMedianPositionErrorM);
+}
+
+// A castle model built with integer centroids: its vocabulary is stored as u8 (format 3), the
+// integral search is the default, and every query localizes within bounds in both focal modes
+// with the same results from every quantizer search (the same words).
+TEST_F(CastleTest, IntegerCentroidModelStoresBytesAndEverySearchAgrees) {
+  const std::string dir = MakeTempDir("cpfloc-castle-integer");
+  BuildOptions build;
+  build.sparse_dir = castle_dir_ + "/map";
+  build.database_path = castle_dir_ + "/map/database.db";
+  build.out_path = dir + "/castle_integer.cpfm";
+  build.integer_centroids = true;
+  ASSERT_TRUE(BuildModel(build).ok());
+  auto model = Model::Open(build.out_path);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  for (const ModelSectionInfo& section : (*model)->sections()) {
+    if (section.tag == "VCOC" || section.tag == "VWRD") EXPECT_EQ(section.element_type, "u8");
+  }
+  EXPECT_LT((*model)->file_size(), castle_->model->file_size());
+  auto localizer = Localizer::Create(*model, {});
+  ASSERT_TRUE(localizer.ok()) << localizer.status().ToString();
+  for (const FocalMode mode : {FocalMode::kKnown, FocalMode::kUnknown}) {
+    LocalizerOptions options = WithFocalMode(mode);
+    const auto results = LocalizeAll(**localizer, queries_, options);
+    const auto errors = EvaluateAndPrint(
+        mode == FocalMode::kKnown ? "castle-P30, integer centroids, known focal"
+                                  : "castle-P30, integer centroids, unknown focal",
+        queries_, results, references_);
+    ExpectAllWithinBounds(queries_, results, errors);
+    for (const uint32_t search : {0u, 1u, 2u}) {
+      options.quantizer_search = search;
+      const auto other = LocalizeAll(**localizer, queries_, options);
+      ASSERT_EQ(other.size(), results.size());
+      for (size_t i = 0; i < results.size(); ++i) {
+        EXPECT_EQ(other[i].success, results[i].success) << "search " << search;
+        EXPECT_EQ(other[i].inlier_point_ids, results[i].inlier_point_ids) << "search " << search;
+        EXPECT_EQ(other[i].cam_from_world_translation, results[i].cam_from_world_translation)
+            << "search " << search;
+      }
+    }
+  }
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

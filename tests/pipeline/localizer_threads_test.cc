@@ -100,7 +100,7 @@ TEST_F(CastleTest, IntraQueryThreadsAndMatchingSwitchesReproduceTheDefaultResult
     // the ratio test's sort).
     variants.push_back(base);
     variants.back().cascade.gather_visibility = false;
-    for (const uint32_t search : {0u, 2u}) {
+    for (const uint32_t search : {0u, 1u, 2u}) {  // the default is 3
       variants.push_back(base);
       variants.back().quantizer_search = search;
     }
