@@ -16,6 +16,7 @@
 #include "index/hamming_embedding.h"
 #include "index/quantizer.h"
 #include "index/vocabulary_training.h"
+#include "model/array_checks.h"
 #include "model/model_writer.h"
 #include "util/descriptor.h"
 #include "util/progress.h"
@@ -410,7 +411,12 @@ StatusOr<ModelContent> BuildModelContent(const BuildOptions& options, BuildRepor
                          {"descriptors_per_word", options.descriptors_per_word},
                          {"max_words", options.max_words},
                          {"max_words_points", options.max_words_points},
-                         {"integer_centroids", options.integer_centroids},
+                         // A reused vocabulary is what it is.
+                         {"integer_centroids",
+                          options.vocabulary_from.empty()
+                              ? options.integer_centroids
+                              : array_checks::AllBytes(content.coarse_centroids) &&
+                                    array_checks::AllBytes(content.word_centroids)},
                          {"min_words", options.min_words},
                          {"max_training_descriptors", options.max_training_descriptors},
                          {"kmeans_iterations", options.kmeans_iterations},

@@ -117,6 +117,44 @@ TEST_F(BuildCommandTest, MaxWordsPointsReachesTheBuildAndItsMetadata) {
                 {"--max-words-points"}, {"model.cpf"});
 }
 
+// --integer-centroids reaches the file (u8 centroids) and the metadata; the default keeps the
+// paper's float means. A build reusing an integer vocabulary keeps it integer, and its metadata
+// says what the vocabulary is; the flag itself with --vocabulary-from is refused, naming both,
+// and writes nothing.
+TEST_F(BuildCommandTest, IntegerCentroidsReachTheFileAndItsMetadata) {
+  const WrittenScene written = WriteScene(MakeScene(), dir_ + "/map");
+  const auto centroid_types = [](const Model& model) {
+    std::string types;
+    for (const ModelSectionInfo& section : model.sections()) {
+      if (section.tag == "VCOC" || section.tag == "VWRD") types += section.element_type + " ";
+    }
+    return types;
+  };
+  const auto integer_option = [](const Model& model) {
+    return nlohmann::json::parse(model.metadata_json())["options"]["integer_centroids"];
+  };
+  for (const bool integral : {false, true}) {
+    const std::string path = out_dir_ + (integral ? "/integer.cpf" : "/float.cpf");
+    ASSERT_EQ(RunCpfloc(Args(written, path, integral ? "--integer-centroids" : "")).exit_code, 0);
+    auto model = Model::Open(path);
+    ASSERT_TRUE(model.ok()) << model.status().ToString();
+    EXPECT_EQ(centroid_types(**model), integral ? "u8 u8 " : "f32 f32 ");
+    EXPECT_EQ(integer_option(**model), integral);
+  }
+  ASSERT_EQ(RunCpfloc(Args(written, out_dir_ + "/reused.cpf",
+                           "--vocabulary-from " + Quote(out_dir_ + "/integer.cpf")))
+                .exit_code,
+            0);
+  auto reused = Model::Open(out_dir_ + "/reused.cpf");
+  ASSERT_TRUE(reused.ok()) << reused.status().ToString();
+  EXPECT_EQ(centroid_types(**reused), "u8 u8 ");
+  EXPECT_EQ(integer_option(**reused), true);
+  ExpectFailure(Args(written, out_dir_ + "/other.cpf",
+                     "--integer-centroids --vocabulary-from " + Quote(out_dir_ + "/float.cpf")),
+                {"--integer-centroids", "--vocabulary-from"},
+                {"float.cpf", "integer.cpf", "reused.cpf"});
+}
+
 TEST_F(BuildCommandTest, BinaryFormatBitsAndSiftFlags) {
   const Scene scene = MakeScene();
   std::map<uint32_t, std::vector<uint8_t>> sift;
