@@ -11,6 +11,25 @@ constexpr float kPaddingNorm = 1e30f;
 // Float rounding of A (each of its 4 operations on values < 2^25 rounds by < 2) and of the bound.
 constexpr double kScoreSlack = 32.0;
 
+// The rows of one tile: queries[ids[begin ..]], up to kInt8TileQueries of them.
+struct TileRows {
+  int n = 0;
+  const uint8_t* bytes[kInt8TileQueries];
+  const int16_t* widened[kInt8TileQueries];
+  int32_t sums[kInt8TileQueries];
+};
+TileRows GatherTile(const Int8Query* queries, const uint32_t* ids, size_t begin, size_t num_ids) {
+  TileRows tile;
+  tile.n = static_cast<int>(std::min<size_t>(kInt8TileQueries, num_ids - begin));
+  for (int q = 0; q < tile.n; ++q) {
+    const Int8Query& query = queries[ids[begin + q]];
+    tile.bytes[q] = query.bytes;
+    tile.widened[q] = query.widened;
+    tile.sums[q] = query.sum;
+  }
+  return tile;
+}
+
 // Sorted insertion of (score, index) into the k best so far (*filled of them); strict < keeps
 // the earlier index first on ties, so indices offered in ascending order give the lexicographic
 // (score, index) order.
@@ -259,14 +278,10 @@ void NearestKInGroup(const Int8Kernels& kernels, const Int8Centroids& centroids,
              static_cast<size_t>(centroids.group_size(group + 1)) * kDim);
   }
   for (size_t i = 0; i < num_ids; i += kInt8TileQueries) {
-    const int n = static_cast<int>(std::min<size_t>(kInt8TileQueries, num_ids - i));
-    const uint8_t* bytes[kInt8TileQueries];
-    const int16_t* widened[kInt8TileQueries];
-    for (int q = 0; q < n; ++q) {
-      bytes[q] = queries[ids[i + q]].bytes;
-      widened[q] = queries[ids[i + q]].widened;
-    }
-    kernels.dot_tile(bytes, widened, n, panels, static_cast<int>(num_panels), s.dots.data(), slots);
+    const TileRows tile = GatherTile(queries, ids, i, num_ids);
+    const int n = tile.n;
+    kernels.dot_tile(tile.bytes, tile.widened, n, panels, static_cast<int>(num_panels),
+                     s.dots.data(), slots);
     if (rerank == Int8Rerank::kFusedRow && k == 1 && kernels.select_row != nullptr) {
       const double spread = centroids.group_spread(group);
       for (int q = 0; q < n; ++q) {
@@ -352,16 +367,11 @@ void NearestKInGroupIntegral(const Int8Kernels& kernels, const Int8Centroids& ce
     for (size_t offset = 0; offset < bytes; offset += 64) __builtin_prefetch(next + offset);
   }
   for (size_t i = 0; i < num_ids; i += kInt8TileQueries) {
-    const int n = static_cast<int>(std::min<size_t>(kInt8TileQueries, num_ids - i));
-    const uint8_t* bytes[kInt8TileQueries];
-    const int16_t* widened[kInt8TileQueries];
-    int32_t sums[kInt8TileQueries];
-    for (int q = 0; q < n; ++q) {
-      const Int8Query& query = queries[ids[i + q]];
-      bytes[q] = query.bytes;
-      widened[q] = query.widened;
-      sums[q] = query.sum;
-    }
+    const TileRows tile = GatherTile(queries, ids, i, num_ids);
+    const int n = tile.n;
+    const auto& bytes = tile.bytes;
+    const auto& widened = tile.widened;
+    const auto& sums = tile.sums;
     if (fused) {
       kernels.nearest_integral_tile(bytes, n, panels, static_cast<int>(num_panels), norms, sums, k,
                                     s.keys.data());
@@ -405,16 +415,11 @@ void NearestKInGroupExact(const Int8Kernels& kernels, const Int8Centroids& centr
     s.scores.resize(centroids.max_group_slots());
   }
   for (size_t i = 0; i < num_ids; i += kInt8TileQueries) {
-    const int n = static_cast<int>(std::min<size_t>(kInt8TileQueries, num_ids - i));
-    const uint8_t* bytes[kInt8TileQueries];
-    const int16_t* widened[kInt8TileQueries];
-    int32_t sums[kInt8TileQueries];
-    for (int q = 0; q < n; ++q) {
-      const Int8Query& query = queries[ids[i + q]];
-      bytes[q] = query.bytes;
-      widened[q] = query.widened;
-      sums[q] = query.sum;
-    }
+    const TileRows tile = GatherTile(queries, ids, i, num_ids);
+    const int n = tile.n;
+    const auto& bytes = tile.bytes;
+    const auto& widened = tile.widened;
+    const auto& sums = tile.sums;
     if (fused) {
       kernels.nearest_exact_tile(bytes, n, panels, low_panels, static_cast<int>(num_panels), norms,
                                  sums, best + i, best_score + i);

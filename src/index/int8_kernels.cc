@@ -35,10 +35,8 @@ void DotTilePortable(const uint8_t* const* queries, const int16_t* const* /*quer
 // ---- AVX-512 VNNI: vpdpbusd multiplies 4 unsigned descriptor bytes by 4 signed centroid bytes
 // and adds the sum to each int32 lane; a tile is NQ queries x NP panels of accumulators.
 template <int NQ, int NP>
-__attribute__((target("avx512f,avx512bw,avx512vnni"))) inline void TileVnni(
-    const uint8_t* const* queries, const int8_t* panels, int32_t* dots, size_t dot_stride,
-    int panel_index) {
-  __m512i acc[NQ][NP];
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) inline void AccumulateTileVnni(
+    const uint8_t* const* queries, const int8_t* panels, int panel_index, __m512i (&acc)[NQ][NP]) {
   for (int q = 0; q < NQ; ++q) {
     for (int p = 0; p < NP; ++p) acc[q][p] = _mm512_setzero_si512();
   }
@@ -55,6 +53,14 @@ __attribute__((target("avx512f,avx512bw,avx512vnni"))) inline void TileVnni(
       for (int p = 0; p < NP; ++p) acc[q][p] = _mm512_dpbusd_epi32(acc[q][p], xq, column[p]);
     }
   }
+}
+
+template <int NQ, int NP>
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) inline void TileVnni(
+    const uint8_t* const* queries, const int8_t* panels, int32_t* dots, size_t dot_stride,
+    int panel_index) {
+  __m512i acc[NQ][NP];
+  AccumulateTileVnni<NQ, NP>(queries, panels, panel_index, acc);
   for (int q = 0; q < NQ; ++q) {
     for (int p = 0; p < NP; ++p) {
       _mm512_storeu_si512(dots + q * dot_stride + (panel_index + p) * kInt8PanelWidth, acc[q][p]);
@@ -518,22 +524,7 @@ __attribute__((target("avx512f,avx512bw,avx512vnni"))) inline void IntegralTileV
     const uint8_t* const* queries, const int8_t* panels, const int32_t* norms,
     const __m512i* offsets, int panel_index, uint32_t k, IntegralMinima* minima) {
   __m512i acc[NQ][NP];
-  for (int q = 0; q < NQ; ++q) {
-    for (int p = 0; p < NP; ++p) acc[q][p] = _mm512_setzero_si512();
-  }
-  const int8_t* panel0 = panels + static_cast<size_t>(panel_index) * kInt8PanelBytes;
-  for (int quad = 0; quad < kQuads; ++quad) {
-    __m512i column[NP];
-    for (int p = 0; p < NP; ++p) {
-      column[p] = _mm512_loadu_si512(panel0 + p * kInt8PanelBytes + quad * 4 * kInt8PanelWidth);
-    }
-    for (int q = 0; q < NQ; ++q) {
-      int32_t bytes;
-      std::memcpy(&bytes, queries[q] + 4 * quad, 4);
-      const __m512i xq = _mm512_set1_epi32(bytes);
-      for (int p = 0; p < NP; ++p) acc[q][p] = _mm512_dpbusd_epi32(acc[q][p], xq, column[p]);
-    }
-  }
+  AccumulateTileVnni<NQ, NP>(queries, panels, panel_index, acc);
   const __m512i lanes = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7);
   for (int p = 0; p < NP; ++p) {
     const int first_slot = (panel_index + p) * kInt8PanelWidth;

@@ -143,6 +143,18 @@ class TempFile {
   bool committed_ = false;
 };
 
+// Elements [first, first + count) of `source` (From) converted to To in `buffer`; the plan has
+// checked that every value fits.
+template <typename From, typename To>
+const void* Narrowed(const void* source, uint64_t first, uint64_t count,
+                     std::vector<std::byte>& buffer) {
+  buffer.resize(static_cast<size_t>(count * sizeof(To)));
+  const auto* in = static_cast<const From*>(source) + first;
+  auto* out = reinterpret_cast<To*>(buffer.data());
+  for (uint64_t i = 0; i < count; ++i) out[i] = static_cast<To>(in[i]);
+  return buffer.data();
+}
+
 // Writes one section's bytes at its offset, computing its CRC on the way.
 Status WriteSection(TempFile& file, SectionPlan& plan, Progress* progress) {
   const uint64_t total = plan.bytes();
@@ -159,30 +171,15 @@ Status WriteSection(TempFile& file, SectionPlan& plan, Progress* progress) {
       case Conversion::kNone:
         chunk = static_cast<const std::byte*>(plan.source) + done;
         break;
-      case Conversion::kUint32ToUint16: {
-        buffer.resize(bytes);
-        const auto* in = static_cast<const uint32_t*>(plan.source) + elements_done;
-        auto* out = reinterpret_cast<uint16_t*>(buffer.data());
-        for (uint64_t i = 0; i < elements; ++i) out[i] = static_cast<uint16_t>(in[i]);
-        chunk = buffer.data();
+      case Conversion::kUint32ToUint16:
+        chunk = Narrowed<uint32_t, uint16_t>(plan.source, elements_done, elements, buffer);
         break;
-      }
-      case Conversion::kUint64ToUint32: {
-        buffer.resize(bytes);
-        const auto* in = static_cast<const uint64_t*>(plan.source) + elements_done;
-        auto* out = reinterpret_cast<uint32_t*>(buffer.data());
-        for (uint64_t i = 0; i < elements; ++i) out[i] = static_cast<uint32_t>(in[i]);
-        chunk = buffer.data();
+      case Conversion::kUint64ToUint32:
+        chunk = Narrowed<uint64_t, uint32_t>(plan.source, elements_done, elements, buffer);
         break;
-      }
-      case Conversion::kFloat32ToUint8: {  // exact: the plan checked every value is a byte
-        buffer.resize(bytes);
-        const auto* in = static_cast<const float*>(plan.source) + elements_done;
-        auto* out = reinterpret_cast<uint8_t*>(buffer.data());
-        for (uint64_t i = 0; i < elements; ++i) out[i] = static_cast<uint8_t>(in[i]);
-        chunk = buffer.data();
+      case Conversion::kFloat32ToUint8:  // exact: the plan checked every value is a byte
+        chunk = Narrowed<float, uint8_t>(plan.source, elements_done, elements, buffer);
         break;
-      }
     }
     crc = Crc32c(chunk, bytes, crc);
     CPFLOC_RETURN_IF_ERROR(file.WriteAt(plan.offset + done, chunk, bytes));
