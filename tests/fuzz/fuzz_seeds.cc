@@ -4,7 +4,8 @@
 // localize_request: the castle queries as the client serializes them (all keypoints, and the
 // first 64 / 512); colmap_text / colmap_binary: a consistent 3-image, <= 300-point subset of the
 // castle map; feature_database: 2 images x 40 features; model_file: a model built from that
-// subset (16 words), and OUT/castle.cpfm, the castle model localize_request_fuzz serves;
+// subset (16 words; float and integer centroids), and OUT/castle.cpfm, the castle model
+// localize_request_fuzz serves;
 // query_list / pose_file / server_config: the real files.
 #include <cstdio>
 #include <filesystem>
@@ -146,6 +147,12 @@ int main(int argc, char** argv) {
   auto built = BuildModel(build);
   if (!built.ok()) return Fail(built.status());
   Write(out / "model_file" / "castle_subset.cpfm", ReadAll(build.out_path));
+  // The same with integer centroids: the u8 centroid sections of format 3.
+  build.integer_centroids = true;
+  build.out_path = scratch + "/subset_integer.cpfm";
+  built = BuildModel(build);
+  if (!built.ok()) return Fail(built.status());
+  Write(out / "model_file" / "castle_subset_integer.cpfm", ReadAll(build.out_path));
 
   // The whole castle model, which localize_request_fuzz serves (not a seed).
   BuildOptions castle;
