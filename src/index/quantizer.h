@@ -4,8 +4,9 @@
 // scores uint8 descriptors against centroids rounded to int8 (AVX-512 VNNI / AVX2 / portable,
 // identical results), then re-ranks the few candidates the rounding could reorder with 1/128
 // precision (int8_centroids.h); or, without the bound, scores every centroid at 1/128 precision
-// with a second int8 pass (the same words either way). The float search is the reference they
-// are compared against.
+// with a second int8 pass; or, on centroids that are all integers (a vocabulary trained with
+// integer centroids), decides in the int8 pass alone, whose scores are then exact (the same
+// words every way). The float search is the reference they are compared against.
 #pragma once
 
 #include <cstddef>
