@@ -12,7 +12,8 @@
 #   south_building (real, 32 queries): keeping a share of the keypoints, adding keypoints with real
 #     castle descriptors (to the full query, and to one that kept 6 % of its keypoints).
 # Then `cpfloc curves`: one PNG per knob, curves.md (tables), curves.tsv, in $out/curves.
-# Not run in CI. Running time at these sizes on the shared 2-core machine: 1 h 38 min (5,859 s,
+# Not run in CI. Running time at these sizes on the shared 2-core machine: 1 h 23 min (4,978 s,
+# 2026-12-25 session 14, integer centroids, beside builds); 1 h 38 min (5,859 s,
 # the 11 methods of today's file, 2026-12-25, beside a sanitizer build; 3,319 s for 10 methods
 # at load 2-4 the day before; a scene knob value takes 1-4 min, south_building 17 min); the first run, 7 methods under load 2-8, took 1 h 50 min —
 # docs/BENCHMARKS.md "Breaking-point curves". Disk: one 260 MB scene at a time. The figures are
