@@ -72,25 +72,33 @@ Int8Centroids::Int8Centroids(std::span<const float> centroids,
   const size_t total_panels = group_panel_offsets_.back();
   const size_t num_centroids = centroids.size() / kDim;
   panels_.assign(total_panels * kInt8PanelBytes, 0);
-  low_panels_.assign(total_panels * kInt8PanelBytes, 0);
   slot_exact_norm_.assign(total_panels * kInt8PanelWidth, kExactPaddingNorm);
   integral_ = std::all_of(centroids.begin(), centroids.end(),
                           [](float v) { return v == std::nearbyint(v); });
-  if (integral_) slot_integral_norm_.assign(total_panels * kInt8PanelWidth, kIntegralPaddingNorm);
+  if (integral_) {
+    // low = 0 everywhere: one shared block of zeros instead of two copies of the set.
+    slot_integral_norm_.assign(total_panels * kInt8PanelWidth, kIntegralPaddingNorm);
+    const uint32_t max_size =
+        num_groups == 0 ? 0 : *std::max_element(group_size_.begin(), group_size_.end());
+    zero_low_panels_.assign(static_cast<size_t>(max_group_slots_) * kDim, 0);
+    zero_low_rows_.assign(static_cast<size_t>(max_size) * kDim, 0);
+  } else {
+    low_panels_.assign(total_panels * kInt8PanelBytes, 0);
+    low_.resize(num_centroids * kDim);
+  }
   slot_norm_.assign(total_panels * kInt8PanelWidth, kPaddingNorm);
   slot_weight_.assign(total_panels * kInt8PanelWidth, 0.0f);
   norm_.resize(num_centroids);
-  low_.resize(num_centroids * kDim);
   for (uint32_t g = 0; g < num_groups; ++g) {
     int8_t* panels = panels_.data() + static_cast<size_t>(group_panel_offsets_[g]) * kInt8PanelBytes;
     int8_t* low_panels =
-        low_panels_.data() + static_cast<size_t>(group_panel_offsets_[g]) * kInt8PanelBytes;
+        integral_ ? nullptr
+                  : low_panels_.data() + static_cast<size_t>(group_panel_offsets_[g]) * kInt8PanelBytes;
     for (uint32_t i = 0; i < group_size_[g]; ++i) {
       const uint32_t index = group_first_[g] + i;
       const float* c = centroids.data() + static_cast<size_t>(index) * kDim;
       const size_t panel_offset = static_cast<size_t>(i / kInt8PanelWidth) * kInt8PanelBytes;
       int8_t* panel = panels + panel_offset;
-      int8_t* low_panel = low_panels + panel_offset;
       const uint32_t lane = i % kInt8PanelWidth;
       double norm = 0.0, error_sum = 0.0, error_square_sum = 0.0;
       for (int d = 0; d < kDim; ++d) {
@@ -98,9 +106,12 @@ Int8Centroids::Int8Centroids(std::span<const float> centroids,
         const double fine = std::nearbyint(static_cast<double>(c[d]) * 128.0);  // 0..32640
         const size_t at = (d / 4) * 4 * kInt8PanelWidth + lane * 4 + d % 4;
         panel[at] = static_cast<int8_t>(static_cast<int>(coarse) - 128);
-        const auto low = static_cast<int8_t>(static_cast<int>(fine) - 128 * static_cast<int>(coarse));
-        low_[static_cast<size_t>(index) * kDim + d] = low;
-        low_panel[at] = low;
+        if (!integral_) {
+          const auto low =
+              static_cast<int8_t>(static_cast<int>(fine) - 128 * static_cast<int>(coarse));
+          low_[static_cast<size_t>(index) * kDim + d] = low;
+          low_panels[panel_offset + at] = low;
+        }
         norm += static_cast<double>(c[d]) * c[d];
         const double error = fine / 128.0 - coarse;
         error_sum += error;
@@ -118,6 +129,15 @@ Int8Centroids::Int8Centroids(std::span<const float> centroids,
       if (integral_) slot_integral_norm_[slot] = static_cast<int32_t>(norm);  // exact: < 2^24
     }
   }
+}
+
+size_t Int8Centroids::heap_bytes() const {
+  const auto bytes = [](const auto& v) { return v.size() * sizeof(v[0]); };
+  return bytes(panels_) + bytes(low_panels_) + bytes(slot_exact_norm_) +
+         bytes(slot_integral_norm_) + bytes(slot_norm_) + bytes(slot_weight_) +
+         bytes(group_spread_) + bytes(norm_) + bytes(low_) + bytes(zero_low_panels_) +
+         bytes(zero_low_rows_) + bytes(group_panel_offsets_) + bytes(group_first_) +
+         bytes(group_size_);
 }
 
 void PrepareInt8Query(const uint8_t* descriptor, int16_t* widened, Int8Query* query) {

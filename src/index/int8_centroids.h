@@ -59,8 +59,10 @@ class Int8Centroids {
   const int8_t* group_panels(uint32_t g) const {
     return panels_.data() + static_cast<size_t>(group_panel_offsets_[g]) * kInt8PanelBytes;
   }
-  // The low values of group g in the same panel layout (padding slots 0).
+  // The low values of group g in the same panel layout (padding slots 0). Integral centroids
+  // have none: every group shares one block of zeros (the other searches still run on them).
   const int8_t* group_low_panels(uint32_t g) const {
+    if (integral_) return zero_low_panels_.data();
     return low_panels_.data() + static_cast<size_t>(group_panel_offsets_[g]) * kInt8PanelBytes;
   }
   // |c|^2 in double per slot of group g (padding slots: kExactPaddingNorm).
@@ -78,7 +80,13 @@ class Int8Centroids {
   // Per centroid (index within the whole set).
   double norm(uint32_t c) const { return norm_[c]; }
   const double* norms_from(uint32_t c) const { return norm_.data() + c; }
-  const int8_t* low_row(uint32_t c) const { return low_.data() + static_cast<size_t>(c) * kDim; }
+  // Rows of a group are consecutive from low_row(group_first(g)) (integral: one block of zeros
+  // as long as the largest group).
+  const int8_t* low_row(uint32_t c) const {
+    return integral_ ? zero_low_rows_.data() : low_.data() + static_cast<size_t>(c) * kDim;
+  }
+  // Bytes this object holds (the quantizer's copy of a centroid set).
+  size_t heap_bytes() const;
 
  private:
   size_t SlotBase(uint32_t g) const {
@@ -94,6 +102,8 @@ class Int8Centroids {
   std::vector<double> group_spread_;
   std::vector<double> norm_;
   std::vector<int8_t> low_;
+  std::vector<int8_t> zero_low_panels_;  // integral: max group panels x kInt8PanelBytes zeros
+  std::vector<int8_t> zero_low_rows_;    // integral: max group size x 128 zeros
   std::vector<uint32_t> group_panel_offsets_;
   std::vector<uint32_t> group_first_;
   std::vector<uint32_t> group_size_;

@@ -90,8 +90,8 @@ struct QuantizerScratch {
 
 class Quantizer {
  public:
-  // Copies the centroids into the kernels' layout (int8: about 2.7 MB at 10k words; float: about
-  // 5 MB), so the view need not outlive the quantizer. Errors name the inconsistent field of the view.
+  // Copies the centroids into the kernels' layout (int8: about 2.7 MB at 10k words, under half of
+  // that for integer centroids; float: about 5 MB), so the view need not outlive the quantizer. Errors name the inconsistent field of the view.
   static StatusOr<Quantizer> Create(const VocabularyView& vocabulary,
                                     const QuantizerOptions& options = {});
 

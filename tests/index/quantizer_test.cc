@@ -380,6 +380,28 @@ TEST_P(Int8SearchesBreakTiesAlikeTest, AtCopiesOfOneWord) {
 INSTANTIATE_TEST_SUITE_P(HalfIntegerAndIntegralWords, Int8SearchesBreakTiesAlikeTest,
                          ::testing::Bool());
 
+// Integral centroids keep no low rows or low panels (all zero): the quantizer's copy of a
+// 100-cell vocabulary is well under half of the float one's, and the searches that read low
+// values still agree (Int8SearchesAgreeTest above runs them on integral words).
+TEST(QuantizerTest, IntegralCentroidsHoldNoLowValues) {
+  std::mt19937 rng(23);
+  const TrainedVocabulary half = RandomVocabulary(100, rng);
+  const TrainedVocabulary integral = Rounded(half);
+  const index_internal::Int8Centroids float_words(half.word_centroids, half.coarse_word_offsets);
+  const index_internal::Int8Centroids integral_words(integral.word_centroids,
+                                                     integral.coarse_word_offsets);
+  EXPECT_FALSE(float_words.integral());
+  EXPECT_TRUE(integral_words.integral());
+  std::printf("int8 copy of %u words: %zu B with low values, %zu B integral\n", half.num_words,
+              float_words.heap_bytes(), integral_words.heap_bytes());
+  EXPECT_LT(integral_words.heap_bytes(), float_words.heap_bytes() / 2);
+  for (uint32_t g = 0; g < integral_words.num_groups(); ++g) {
+    const int8_t* row = integral_words.low_row(integral_words.group_first(g));
+    EXPECT_TRUE(std::all_of(row, row + integral_words.group_size(g) * 128,
+                            [](int8_t v) { return v == 0; }));
+  }
+}
+
 TEST(QuantizerTest, OutOfRangeCentroidsFallBackToFloat) {
   std::mt19937 rng(13);
   TrainedVocabulary vocabulary = RandomVocabulary(4, rng);
