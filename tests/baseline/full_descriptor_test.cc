@@ -3,6 +3,9 @@
 // `cpfloc compare` prints a memory ratio equal to the ratio of the two measured sizes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -95,6 +98,18 @@ TEST_F(FullDescriptorCastleTest, MemoryIsTheBytesOfItsArrays) {
                             4 * (uint64_t{b.num_words} + 1) + 12 * uint64_t{b.num_points()} + 24;
   EXPECT_EQ(b.Memory().total_bytes(), expected);
   EXPECT_EQ(b.Memory().descriptor_bytes, 128 * entries);
+  // Integer centroids count one byte per value, as the compact format stores them.
+  FullDescriptorModel rounded;
+  rounded.coarse_centroids = b.coarse_centroids;
+  rounded.word_centroids = b.word_centroids;
+  for (std::vector<float>* centroids : {&rounded.coarse_centroids, &rounded.word_centroids}) {
+    for (float& v : *centroids) v = std::clamp(std::nearbyint(v), 0.0f, 255.0f);
+  }
+  FullDescriptorModel unrounded;
+  unrounded.coarse_centroids = b.coarse_centroids;
+  unrounded.word_centroids = b.word_centroids;
+  EXPECT_EQ(unrounded.Memory().vocabulary_bytes - rounded.Memory().vocabulary_bytes,
+            3 * (b.coarse_centroids.size() + b.word_centroids.size()));
 }
 
 TEST_F(FullDescriptorCastleTest, BaselineAndCpfLocalizeEveryCastleQuery) {
