@@ -419,6 +419,17 @@ TEST(QuantizerTest, OutOfRangeCentroidsFallBackToFloat) {
   EXPECT_FALSE(Quantizer::Create(vocabulary.view(), options).ok());
 }
 
+// A 2,000-word vocabulary of the castle map's descriptors (30k sampled, 8 k-means iterations).
+StatusOr<TrainedVocabulary> TrainCastleVocabulary(const testing::CastleDescriptors& castle,
+                                                  bool integer_centroids) {
+  VocabularyTrainingOptions training;
+  training.num_words = 2000;
+  training.max_training_descriptors = 30000;
+  training.iterations = 8;
+  training.integer_centroids = integer_centroids;
+  return TrainVocabulary(castle.map, castle.map.size() / 128, training);
+}
+
 // On real descriptors the integer search returns the float reference's word (they may differ
 // only where two words are tied to rounding).
 TEST(QuantizerTest, CastleInt8MatchesFloatReference) {
@@ -427,13 +438,8 @@ TEST(QuantizerTest, CastleInt8MatchesFloatReference) {
   std::string error;
   testing::CastleDescriptors castle;
   ASSERT_TRUE(testing::ReadCastleDescriptors(dataset, &castle, &error)) << error;
-  const std::vector<uint8_t>& map = castle.map;
   const std::vector<uint8_t>& queries = castle.queries;
-  VocabularyTrainingOptions training;
-  training.num_words = 2000;
-  training.max_training_descriptors = 30000;
-  training.iterations = 8;
-  auto vocabulary = TrainVocabulary(map, map.size() / 128, training);
+  auto vocabulary = TrainCastleVocabulary(castle, /*integer_centroids=*/false);
   ASSERT_TRUE(vocabulary.ok()) << vocabulary.status().ToString();
   const size_t n = queries.size() / 128;
   for (uint32_t probes : {1u, 2u, 3u}) {
@@ -485,12 +491,7 @@ TEST(QuantizerTest, CastleIntegralSearchEqualsTheOtherSearches) {
   std::string error;
   testing::CastleDescriptors castle;
   ASSERT_TRUE(testing::ReadCastleDescriptors(dataset, &castle, &error)) << error;
-  VocabularyTrainingOptions training;
-  training.num_words = 2000;
-  training.max_training_descriptors = 30000;
-  training.iterations = 8;
-  training.integer_centroids = true;
-  auto vocabulary = TrainVocabulary(castle.map, castle.map.size() / 128, training);
+  auto vocabulary = TrainCastleVocabulary(castle, /*integer_centroids=*/true);
   ASSERT_TRUE(vocabulary.ok()) << vocabulary.status().ToString();
   for (const uint32_t probes : {1u, 2u, 3u}) {
     for (const QuantizerKernel kernel : AvailableInt8Kernels(vocabulary->view())) {

@@ -62,6 +62,12 @@ class ModelCorruptionTest : public ::testing::Test {
                                                 index * fmt::kSectionEntrySize);
   }
 
+  // `bytes` claiming another format version, resealed.
+  void SetVersion(std::vector<char>& bytes, uint32_t version) {
+    std::memcpy(bytes.data() + offsetof(fmt::FileHeader, format_version), &version, 4);
+    Reseal(bytes);
+  }
+
   // After patching: recompute the CRCs of every section, the table and the header, so the
   // file is consistent again except for what the patch broke semantically.
   void Reseal(std::vector<char>& bytes) {
@@ -212,9 +218,7 @@ TEST_F(ModelCorruptionTest, ByteCentroidsInAVersion2FileAreRefused) {
   const std::string path = dir_ + "/integral.cpfloc";
   ASSERT_TRUE(WriteModel(testing::MakeFixtureContent({.integer_centroids = true}), path).ok());
   std::vector<char> bytes = ReadFileBytes(path);
-  const uint32_t version = 2;
-  std::memcpy(bytes.data() + offsetof(fmt::FileHeader, format_version), &version, 4);
-  Reseal(bytes);
+  SetVersion(bytes, 2);
   auto opened = OpenBytes(bytes, true);
   ASSERT_FALSE(opened.ok());
   EXPECT_EQ(opened.status().code(), StatusCode::kDataLoss);
@@ -236,9 +240,7 @@ TEST_F(ModelCorruptionTest, WrongMagicIsRefused) {
 
 TEST_F(ModelCorruptionTest, OtherFormatVersionIsRefusedNamingBothVersions) {
   std::vector<char> bytes = good_;
-  const uint32_t version = 7;
-  std::memcpy(bytes.data() + offsetof(fmt::FileHeader, format_version), &version, 4);
-  Reseal(bytes);
+  SetVersion(bytes, 7);
   auto opened = OpenBytes(bytes, true);
   ASSERT_FALSE(opened.ok());
   EXPECT_EQ(opened.status().code(), StatusCode::kFailedPrecondition);
