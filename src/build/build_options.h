@@ -42,7 +42,11 @@ struct BuildOptions {
   // maps, fewer for small ones so that each word keeps about `descriptors_per_word` training
   // descriptors, more for maps beyond Dubrovnik's size (see ChooseNumWords).
   uint32_t num_words = 0;  // at most kMaxNumWords
-  uint32_t descriptors_per_word = 50;
+  // Beyond the paper, which has no small maps: its 10k-word vocabularies for 1.5-1.9 M points
+  // hold hundreds of descriptors per word. 100 halves a small map's vocabulary and thresholds
+  // against 50 without losing any hard-benchmark setting; 200 loses heavy clutter with an
+  // unknown focal (docs/BENCHMARKS.md "Vocabulary density", session 15).
+  uint32_t descriptors_per_word = 100;
   uint32_t max_words = 10000;  // K of the paper (Dubrovnik)
   uint32_t min_words = 256;
   // Beyond the paper: above this many map points the automatic K's cap grows as

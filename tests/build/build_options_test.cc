@@ -74,9 +74,9 @@ constexpr uint64_t kCastlePoints = 14454;
 
 TEST(ChooseNumWordsTest, AboutOneWordPerDescriptorsPerWordWithinBounds) {
   const BuildOptions options = ValidOptions();
-  // The castle map: 56,382 descriptors at 50 per word.
+  // The castle map: 56,382 descriptors at 100 per word.
   EXPECT_EQ(ChooseNumWords(options, 56382, kCastlePoints), 56382u / options.descriptors_per_word);
-  EXPECT_EQ(ChooseNumWords(options, 56382, kCastlePoints), 1127u);
+  EXPECT_EQ(ChooseNumWords(options, 56382, kCastlePoints), 563u);
   // Small maps get the floor, big ones the paper's K.
   EXPECT_EQ(ChooseNumWords(options, 0, kCastlePoints), options.min_words);
   EXPECT_EQ(ChooseNumWords(options, 1000, kCastlePoints), options.min_words);
@@ -116,7 +116,7 @@ TEST(ChooseNumWordsTest, TheCapGrowsAsTwoThirdsPowerOfThePointsBeyondDubrovnik) 
   EXPECT_EQ(MaxAutomaticWords(options, 8 * dubrovnik), 40000u);
   EXPECT_EQ(ChooseNumWords(options, 50'000'000, 10'000'000), 30364u);
   // The descriptors still bound it: a big map with few descriptors per point gets fewer words.
-  EXPECT_EQ(ChooseNumWords(options, 1'000'000, 10'000'000), 20000u);
+  EXPECT_EQ(ChooseNumWords(options, 2'000'000, 10'000'000), 20000u);  // 100 per word
   // At most kMaxNumWords.
   EXPECT_EQ(MaxAutomaticWords(options, 10'000 * dubrovnik), kMaxNumWords);
   // Monotone in the points.

@@ -134,7 +134,7 @@ TEST_F(CastleBuildTest, CountsMatchTheDatasetReadme) {
 
   // Automatic vocabulary size: ChooseNumWords over the map's descriptors, recorded in metadata.
   const uint32_t chosen = ChooseNumWords(*options_, track_elements, m.num_points());
-  EXPECT_EQ(chosen, 1127u);  // 56,382 / 50
+  EXPECT_EQ(chosen, 563u);  // 56,382 / 100
   EXPECT_EQ(m.num_words(), chosen);
   const auto metadata = nlohmann::json::parse(m.metadata_json());
   EXPECT_EQ(metadata["counts"]["words"], chosen);

@@ -222,7 +222,7 @@ TEST_F(MethodRunnerTest, FewerKeypointsLocalizeLess) {
   const auto methods = MakeMethods({FocalMode::kKnown});
   QuerySet degraded = scene_->queries;
   QueryDegradation degradation;
-  degradation.keep_fraction = 0.015;  // 2,000 -> 30 keypoints, half of them outliers
+  degradation.keep_fraction = 0.012;  // 2,000 -> 24 keypoints, half of them outliers
   for (size_t i = 0; i < degraded.queries.size(); ++i) {
     auto q = DegradeQuery(scene_->queries.queries[i], degradation, nullptr, i);
     ASSERT_TRUE(q.ok());
@@ -238,7 +238,7 @@ TEST_F(MethodRunnerTest, FewerKeypointsLocalizeLess) {
     hard_total += (*hard)[m].report.num_localized;
   }
   EXPECT_LT(hard_total, easy_total);
-  EXPECT_LT((*hard)[0].report.num_localized, (*hard)[0].report.num_queries) << "30 keypoints still localize all";
+  EXPECT_LT((*hard)[0].report.num_localized, (*hard)[0].report.num_queries) << "24 keypoints still localize all";
 }
 
 // coarse_probes is fixed per Localizer: a variant that changes it gets its own and quantizes

@@ -60,7 +60,7 @@ std::shared_ptr<const Model> OpenModel(const std::string& path, bool verify_chec
 }
 
 void BuildMapModel(const std::string& name, const std::vector<std::string>& dataset_dirs,
-                   MapModelHolder* holder) {
+                   const MapBuildOverrides& overrides, MapModelHolder* holder) {
   namespace fs = std::filesystem;
 #ifdef CPFLOC_TEST_CACHE_DIR
   const std::string cache_dir = CPFLOC_TEST_CACHE_DIR;
@@ -86,6 +86,7 @@ void BuildMapModel(const std::string& name, const std::vector<std::string>& data
     options.more_reconstructions.push_back({dataset_dirs[k] + "/map", dataset_dirs[k] + "/map/database.db"});
   }
   options.out_path = holder->temp_dir + "/" + name + ".cpfm";
+  if (overrides.descriptors_per_word != 0) options.descriptors_per_word = overrides.descriptors_per_word;
   const auto report = BuildModel(options);
   if (!report.ok()) {
     ADD_FAILURE() << "building the " << name << " model: " << report.status().ToString();
@@ -116,10 +117,11 @@ void BuildMapModel(const std::string& name, const std::vector<std::string>& data
 
 }  // namespace
 
-const MapModel* GetMapModel(const std::string& name, const std::vector<std::string>& dataset_dirs) {
+const MapModel* GetMapModel(const std::string& name, const std::vector<std::string>& dataset_dirs,
+                            const MapBuildOverrides& overrides) {
   static std::map<std::string, MapModelHolder> holders;
   const auto [it, inserted] = holders.try_emplace(name);
-  if (inserted) BuildMapModel(name, dataset_dirs, &it->second);
+  if (inserted) BuildMapModel(name, dataset_dirs, overrides, &it->second);
   return it->second.ok ? &it->second.map : nullptr;
 }
 

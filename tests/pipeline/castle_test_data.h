@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cstdint>
 #include <map>
 #include <memory>
 #include <string>
@@ -33,9 +34,14 @@ struct MapModel {
 using CastleModel = MapModel;
 // The castle-P30 model.
 const CastleModel* GetCastleModel(const std::string& castle_dir);
+// Build options a test pins where its bars were measured on another build than the default.
+struct MapBuildOverrides {
+  uint32_t descriptors_per_word = 0;  // 0: BuildOptions' default
+};
 // The model of the `map/` folders of `dataset_dirs`, one reconstruction each (the first keeps
-// its frame, default scene gap), under the cache name `name`.
-const MapModel* GetMapModel(const std::string& name, const std::vector<std::string>& dataset_dirs);
+// its frame, default scene gap), under the cache name `name` (one name per set of overrides).
+const MapModel* GetMapModel(const std::string& name, const std::vector<std::string>& dataset_dirs,
+                            const MapBuildOverrides& overrides = {});
 
 // One query of a set: its list entry and its features loaded through QuerySource.
 struct NamedQuery {

@@ -43,6 +43,9 @@ struct Ablation {
   bool inert_with_known_focal = false;  // known focal: the runs must be identical
   bool inert = false;                   // in both modes: the runs must be identical
   bool must_localize = true;            // every castle query localized with the switch
+  // 0: the fixture's castle model. Else a castle model of this vocabulary density, for a switch
+  // whose effect on six queries is a matter of chance (the vocabulary it was observed on).
+  uint32_t model_descriptors_per_word = 0;
 };
 
 void FixedIterations(LocalizerOptions& o) { o.pose.ransac_confidence = 1.0; }
@@ -170,6 +173,10 @@ const Ablation kAblations[] = {
        return HasRepeatedHypothesis(sw.pose);
      },
      /*inert_with_known_focal=*/true, /*inert=*/false, /*must_localize=*/false},
+    // It acts only where the PFL count is even and the upper middle hypothesis has more inliers
+    // than the lower: on one castle query with the vocabulary of 50 descriptors per word, on none
+    // with the default 100 (nor on castle-P19; on 1 of 32 south_building queries). The rule itself
+    // is PrincipalFocalLengthTest's.
     {"lower median of an even PFL count",
      nullptr,
      [](LocalizerOptions& o) { o.pose.pfl_lower_median = true; },
@@ -189,7 +196,8 @@ const Ablation kAblations[] = {
        }
        return sw.pose.principal_focal_length != ref.pose.principal_focal_length;
      },
-     /*inert_with_known_focal=*/true},
+     /*inert_with_known_focal=*/true, /*inert=*/false, /*must_localize=*/true,
+     /*model_descriptors_per_word=*/50},
     {"map's coarse probes (4)",
      nullptr,
      [](LocalizerOptions& o) { o.coarse_probes = 4; },
@@ -261,6 +269,18 @@ class AblationTest : public CastleTest, public ::testing::WithParamInterface<Abl
 
 TEST_P(AblationTest, ChangesWhatItSwitchesAndStillLocalizesInBothFocalModes) {
   const Ablation& ablation = GetParam();
+  const Localizer* localizer = localizer_.get();
+  std::unique_ptr<Localizer> pinned;
+  if (ablation.model_descriptors_per_word != 0) {
+    const std::string name = "castle_d" + std::to_string(ablation.model_descriptors_per_word);
+    const MapModel* map =
+        GetMapModel(name, {castle_dir_}, {.descriptors_per_word = ablation.model_descriptors_per_word});
+    ASSERT_NE(map, nullptr);
+    auto created = Localizer::Create(map->model, localizer_->options());
+    ASSERT_TRUE(created.ok()) << created.status().ToString();
+    pinned = std::move(created).value();
+    localizer = pinned.get();
+  }
   for (const FocalMode mode : {FocalMode::kKnown, FocalMode::kUnknown}) {
     const std::string label =
         std::string(ablation.name) + (mode == FocalMode::kKnown ? ", known focal" : ", unknown focal");
@@ -271,8 +291,8 @@ TEST_P(AblationTest, ChangesWhatItSwitchesAndStillLocalizesInBothFocalModes) {
     LocalizerOptions options = reference_options;
     ablation.apply(options);
     ASSERT_TRUE(options.Validate().ok());
-    const Results reference = LocalizeAll(*localizer_, queries_, reference_options);
-    const Results switched = LocalizeAll(*localizer_, queries_, options);
+    const Results reference = LocalizeAll(*localizer, queries_, reference_options);
+    const Results switched = LocalizeAll(*localizer, queries_, options);
     EvaluateAndPrint(label, queries_, switched, references_);
     ASSERT_EQ(switched.size(), queries_.size());
     const bool inert = ablation.inert || (mode == FocalMode::kKnown && ablation.inert_with_known_focal);
@@ -297,20 +317,23 @@ TEST_P(AblationTest, ChangesWhatItSwitchesAndStillLocalizesInBothFocalModes) {
   }
 }
 
+// More matches than any castle query's pool holds: as min_feature_confident it lowers alpha for
+// every query (to its pool's lowest score), whatever the vocabulary.
+constexpr uint32_t kAboveEveryPool = 100000;
+
 // lower_alpha_on_failure_only: the lowered alpha runs only after the paper's alpha failed to
-// localize, on the same pool (steps 1-4 not repeated). Castle's queries have fewer than 3,000
-// matches reaching alpha, so min_feature_confident = 3000 lowers alpha for every one.
+// localize, on the same pool (steps 1-4 not repeated).
 TEST_F(CastleTest, LowersAlphaOnlyAfterAFailedPassAtAlpha) {
   for (const FocalMode mode : {FocalMode::kKnown, FocalMode::kUnknown}) {
     LocalizerOptions options = localizer_->options();
     options.focal_mode = mode;
-    options.cascade.min_feature_confident = 3000;
+    options.cascade.min_feature_confident = kAboveEveryPool;
     const Results localized = LocalizeAll(*localizer_, queries_, options);
     options.pose.min_inliers = 1000000;  // no pass can localize
     const Results failed = LocalizeAll(*localizer_, queries_, options);
     for (size_t i = 0; i < queries_.size(); ++i) {
       SCOPED_TRACE(queries_[i].entry.name);
-      ASSERT_LT(localized[i].cascade.num_feature_confident, 3000u);
+      ASSERT_LT(localized[i].cascade.num_feature_confident, kAboveEveryPool);
       // The pass at alpha localized: no second pass.
       EXPECT_TRUE(localized[i].success);
       EXPECT_FALSE(localized[i].cascade.lowered_alpha_retry);
@@ -321,7 +344,7 @@ TEST_F(CastleTest, LowersAlphaOnlyAfterAFailedPassAtAlpha) {
       EXPECT_LT(failed[i].cascade.effective_confidence_threshold, 0.8);
       EXPECT_EQ(failed[i].cascade.num_pool, localized[i].cascade.num_pool);
       EXPECT_GE(failed[i].cascade.num_feature_confident,
-                std::min<size_t>(3000, failed[i].cascade.num_pool));
+                std::min<size_t>(kAboveEveryPool, failed[i].cascade.num_pool));
     }
   }
 }
@@ -332,7 +355,7 @@ TEST_F(CastleTest, LowersAlphaOnlyAfterAFailedPassAtAlpha) {
 LocalizerOptions FixedCountRetryOptions(LocalizerOptions options, FocalMode mode,
                                         uint32_t retry_aux_iterations) {
   options.focal_mode = mode;
-  options.cascade.min_feature_confident = 3000;
+  options.cascade.min_feature_confident = kAboveEveryPool;
   options.pose.ransac_confidence = 1.0;
   options.pose.auxiliary_ransac_iterations = 200;
   options.lowered_alpha_auxiliary_ransac_iterations = retry_aux_iterations;

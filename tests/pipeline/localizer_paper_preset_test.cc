@@ -33,7 +33,10 @@ struct PaperCase {
   double max_focal_relative;  // unknown focal: |f - list f| / list f, worst measured x ~1.5
 };
 
-// Measured on 2026-12-17 (scripts/paper_deviations.sh, `paper preset` rows): within / median.
+// Measured on 2026-12-17 (scripts/paper_deviations.sh, `paper preset` rows): within / median,
+// on models of 50 descriptors per word, the automatic vocabulary density until session 15; the
+// models here keep it. At the default 100 the preset with an unknown focal is lower on castle
+// and castle-P19 (docs/BENCHMARKS.md "Vocabulary density": six k-means seeds, 65 vs 76 of 90).
 // Unknown focal since issue 11's second step-9 pass on undistorted keypoints
 // (pfl_undistort_selection): south_building 30/32, 7.9 cm -> 32/32, 4.7 cm; the others move
 // within the PFL focal's own spread (castle 8.6 -> 11.0 cm, castle-P19 6.4 -> 6.3 cm, fountain
@@ -53,6 +56,9 @@ const PaperCase kCases[] = {
     {"south_building_unknown", kSouthBuildingDataset, kSouthBuildingDataset, FocalMode::kUnknown, 32, 32, 0.07, 0.026},
 };
 
+// The vocabulary density the bars above were measured with.
+constexpr uint32_t kBarsDescriptorsPerWord = 50;
+
 void PrintTo(const PaperCase& c, std::ostream* os) { *os << c.name; }
 
 class PaperPresetTest : public ::testing::TestWithParam<PaperCase> {};
@@ -61,7 +67,8 @@ TEST_P(PaperPresetTest, LocalizesEveryQueryWithinItsMeasuredShareAndMedian) {
   const PaperCase& c = GetParam();
   CPFLOC_REQUIRE_DATASET(map_dir, c.map_dataset);
   CPFLOC_REQUIRE_DATASET(query_dir, c.query_dataset);
-  const MapModel* map = GetMapModel(c.map_dataset == kCastleDataset ? "castle" : c.map_dataset, {map_dir});
+  const std::string map_name = std::string(c.map_dataset == kCastleDataset ? "castle" : c.map_dataset) + "_d50";
+  const MapModel* map = GetMapModel(map_name, {map_dir}, {.descriptors_per_word = kBarsDescriptorsPerWord});
   ASSERT_NE(map, nullptr);
   LocalizerOptions options = LocalizerOptions::PaperPreset();
   options.focal_mode = c.focal;
