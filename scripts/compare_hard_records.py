@@ -1,6 +1,9 @@
 #!/usr/bin/env python3
-# Usage: python3 scripts/compare_hard_records.py OLD_DIR NEW_DIR  (two CPFLOC_HARD_DIR of
-# scripts/hard_benchmarks.sh, e.g. a build-flag A/B; docs/BENCHMARKS.md "Integer centroids")
+# Usage: python3 scripts/compare_hard_records.py OLD_DIR NEW_DIR [MERGED.jsonl OLD_LABEL NEW_LABEL
+#        [METHOD ...]]  (two CPFLOC_HARD_DIR of scripts/hard_benchmarks.sh, e.g. a build-flag A/B;
+# docs/BENCHMARKS.md "Integer centroids", "Vocabulary density"). With MERGED.jsonl: the common
+# cells' records of both runs (of METHOD ... only, when given) with the run's label appended to
+# each method name, for `cpfloc curves --records MERGED.jsonl` (one curve per method and run).
 """Hard-benchmark records of two runs side by side, matched by cell (scene, knob, value, focal)
 and method: the cells where full CPF is more than 2 points below the full-descriptor baseline in
 each run, and per method the mean change of the localized share, the cells that moved by more
@@ -18,6 +21,14 @@ def load(d):
     return cells
 old, new = load(sys.argv[1]), load(sys.argv[2])
 common = sorted(set(old) & set(new), key=str)
+if len(sys.argv) > 3:
+    merged_path, labels, keep = sys.argv[3], sys.argv[4:6], set(sys.argv[6:])
+    with open(merged_path, "w") as merged:
+        for cells, label in zip((old, new), labels):
+            for k in common:
+                if keep and k[4] not in keep: continue
+                r = dict(cells[k], method=f"{k[4]}_{label}")
+                merged.write(json.dumps(r) + "\n")
 print(f"records: old {len(old)}, new {len(new)}, common {len(common)}")
 def below(cells, keys):
     out = []

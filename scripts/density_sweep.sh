@@ -5,15 +5,19 @@
 # methods of configs/density_methods.txt in both focal modes on the set's own queries. Records
 # (localized share, (0.25 m, 2 deg) share, error quartiles, median ms, model bytes per method) go
 # to $out/records.jsonl; `cpfloc curves` draws localized share against the density per set and
-# writes $out/curves/curves.md. Not run in CI: about 15 min on the shared 2-core machine.
+# writes $out/curves/curves.md and density_table.py its table to $out/density_table.md. Not run in
+# CI: 46 s for 50 100 200 on the shared 2-core machine (2026-12-25), 2.7 min with the seed file.
 # Usage: bash scripts/density_sweep.sh [DENSITY ...]   (default 50 100 200)
 #   CPFLOC_BUILD_FLAGS="...": extra build flags for every model (e.g. --integer-centroids).
+#   CPFLOC_METHODS=FILE: other methods (configs/density_seed_methods.txt: six RANSAC seeds of the
+#   default and of the paper preset, for differences of a query or two).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${CPFLOC_BUILD_DIR:-build}
 data=${CPFLOC_DATASETS:-../shared/datasets}
 out=${CPFLOC_DENSITY_DIR:-out/density}
 cpfloc="$build/src/tools/cpfloc"
+methods=${CPFLOC_METHODS:-configs/density_methods.txt}
 read -r -a build_flags <<< "${CPFLOC_BUILD_FLAGS:-}"
 densities=("$@")
 [ ${#densities[@]} -gt 0 ] || densities=(50 100 200)
@@ -32,7 +36,7 @@ sweep_map() {
       --descriptors-per-word "$density" --threads 2 "${build_flags[@]}" > /dev/null
     for set in "$@"; do
       log "$set: methods at $density"
-      "$cpfloc" -q methods --methods configs/density_methods.txt --focal known unknown \
+      "$cpfloc" -q methods --methods "$methods" --focal known unknown \
         --model "$out/$name.cpfm" --sparse "$map" --database "$map/database.db" \
         --query-dir "$data/$set/queries" --scene "$set" --knob descriptors_per_word \
         --values "$density" --records "$out/records.jsonl" >> "$out/methods.log"

@@ -1,38 +1,46 @@
 #!/usr/bin/env python3
-"""The vocabulary-density table of docs/BENCHMARKS.md from scripts/density_sweep.sh's records.
+"""The vocabulary-density tables of docs/BENCHMARKS.md from scripts/density_sweep.sh's records.
 
-Per query set and density: the default method's and the paper preset's localized / (0.25 m, 2 deg)
-counts in both focal modes, the full-descriptor baseline's, and the compact model's bytes as a
-share of the full-descriptor representation's (the memory each method reports).
+Per query set, density and method: localized / within (0.25 m, 2 deg) with a known and with an
+unknown focal, summed over the methods that differ only by a RANSAC seed (names ending in _s<N>,
+configs/density_seed_methods.txt), and the compact model's bytes as a share of the
+full-descriptor representation's when the run has a full_descriptors method.
 Usage: density_table.py RECORDS.jsonl [RECORDS.jsonl ...]
 """
 import json
+import re
 import sys
 from collections import defaultdict
 
 
 def main(paths):
-    cells = defaultdict(dict)
+    counts = defaultdict(lambda: [0, 0, 0])  # (scene, value, method, focal) -> queries, loc, within
+    model_bytes = {}  # (scene, value, engine) -> bytes
     for path in paths:
         with open(path) as f:
             for line in f:
                 r = json.loads(line)
-                cells[(r["scene"], float(r["value"]))][(r["method"], r["focal"])] = r
-    print("| set | per word | full known | full unknown | paper known | paper unknown "
-          "| full desc. unknown | CPF bytes | full-desc. bytes | CPF / full desc. |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for (scene, value), row in sorted(cells.items()):
-        def hits(method, focal):
-            r = row.get((method, focal))
-            return f'{r["num_localized"]} / {r["num_within_025m_2deg"]}' if r else "-"
-        cpf = row[("full", "known")]["model_bytes"]
-        full_desc = row[("full_descriptors", "known")]["model_bytes"]
-        print(f"| {scene} | {value:g} | {hits('full', 'known')} | {hits('full', 'unknown')} "
-              f"| {hits('paper', 'known')} | {hits('paper', 'unknown')} "
-              f"| {hits('full_descriptors', 'unknown')} | {cpf:,} | {full_desc:,} "
-              f"| {cpf / full_desc:.3f} |")
-    print("\nCells: localized / within (0.25 m, 2 deg); queries: castle-P30 6, castle-P19 9, "
-          "fountain 2, south_building 32.")
+                value = float(r["value"])
+                method = re.sub(r"_s\d+$", "", r["method"])
+                c = counts[(r["scene"], value, method, r["focal"])]
+                c[0] += r["num_queries"]
+                c[1] += r["num_localized"]
+                c[2] += r["num_within_025m_2deg"]
+                model_bytes[(r["scene"], value, r["engine"])] = r["model_bytes"]
+    print("| set | per word | method | known focal | unknown focal | model bytes | / full desc. |")
+    print("|---|---|---|---|---|---|---|")
+    rows = sorted({k[:3] for k in counts})
+    for scene, value, method in rows:
+        cells = []
+        for focal in ("known", "unknown"):
+            c = counts.get((scene, value, method, focal))
+            cells.append(f"{c[1]} / {c[2]} of {c[0]}" if c else "-")
+        engine = "full_descriptors" if method == "full_descriptors" else "cpf"
+        own = model_bytes[(scene, value, engine)]
+        base = model_bytes.get((scene, value, "full_descriptors"))
+        share = f"{own / base:.3f}" if base else "-"
+        print(f"| {scene} | {value:g} | {method} | {cells[0]} | {cells[1]} | {own:,} | {share} |")
+    print("\nCells: localized / within (0.25 m, 2 deg) of the queries (summed over seeds).")
 
 
 if __name__ == "__main__":

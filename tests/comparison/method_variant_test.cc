@@ -1,6 +1,11 @@
 #include "comparison/method_variant.h"
 
+#include <algorithm>
+#include <cstdint>
 #include <cstdlib>
+#include <map>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -114,6 +119,32 @@ TEST(MethodVariantTest, ShippedHardBenchmarkMethodsParse) {
     EXPECT_EQ(resolved->localizer.pose.ransac_confidence, 1.0);
     EXPECT_FALSE(resolved->localizer.pose.local_optimization);
   }
+}
+
+// The methods files of scripts/density_sweep.sh parse; the seed file varies only the RANSAC seed,
+// six seeds of each method, so that density_table.py's sum over a method's seeds is a sum over
+// identical configurations.
+TEST(MethodVariantTest, ShippedDensitySweepMethodsParse) {
+  const char* source = std::getenv("CPFLOC_SOURCE_DIR");
+  ASSERT_NE(source, nullptr);
+  auto plain = ReadMethodVariants(std::string(source) + "/configs/density_methods.txt");
+  ASSERT_TRUE(plain.ok()) << plain.status().ToString();
+  std::vector<std::string> names;
+  for (const MethodVariant& v : *plain) names.push_back(v.name);
+  EXPECT_EQ(names, (std::vector<std::string>{"full", "paper", "full_descriptors"}));
+
+  auto seeds = ReadMethodVariants(std::string(source) + "/configs/density_seed_methods.txt");
+  ASSERT_TRUE(seeds.ok()) << seeds.status().ToString();
+  ASSERT_EQ(seeds->size(), 12u);
+  std::map<uint64_t, int> seen;
+  for (const MethodVariant& v : *seeds) {
+    auto resolved = ResolveMethodOptions(v, FocalMode::kUnknown);
+    ASSERT_TRUE(resolved.ok()) << v.name << ": " << resolved.status().ToString();
+    const uint64_t seed = resolved->localizer.pose.ransac_seed;
+    EXPECT_EQ(v.name.substr(v.name.size() - 3), "_s" + std::to_string(seed)) << v.name;
+    ++seen[seed];
+  }
+  for (uint64_t seed = 1; seed <= 6; ++seed) EXPECT_EQ(seen[seed], 2) << "seed " << seed;
 }
 
 }  // namespace
