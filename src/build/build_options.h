@@ -44,8 +44,9 @@ struct BuildOptions {
   uint32_t num_words = 0;  // at most kMaxNumWords
   // Beyond the paper, which has no small maps: its 10k-word vocabularies for 1.5-1.9 M points
   // hold hundreds of descriptors per word. 100 halves a small map's vocabulary and thresholds
-  // against 50 without losing any hard-benchmark setting; 200 loses heavy clutter with an
-  // unknown focal (docs/BENCHMARKS.md "Vocabulary density", session 15).
+  // against 50, every real query as before; on the hard curves it gains where matches are scarce
+  // or split and loses a few points at extreme descriptor noise; 200 loses heavy clutter with an
+  // unknown focal (docs/BENCHMARKS.md "Vocabulary density (session 15)").
   uint32_t descriptors_per_word = 100;
   uint32_t max_words = 10000;  // K of the paper (Dubrovnik)
   uint32_t min_words = 256;

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -98,20 +99,29 @@ TEST(MethodVariantTest, Table6VariantsSwitchWhatTheyName) {
   EXPECT_TRUE(options[3].pose.principal_focal_length);
 }
 
+// A methods file under configs/ of the source tree, parsed; and the names of its methods.
+void ReadShippedMethods(const std::string& file, std::vector<MethodVariant>* variants,
+                        std::vector<std::string>* names) {
+  const char* source = std::getenv("CPFLOC_SOURCE_DIR");
+  ASSERT_NE(source, nullptr);
+  auto read = ReadMethodVariants(std::string(source) + "/configs/" + file);
+  ASSERT_TRUE(read.ok()) << file << ": " << read.status().ToString();
+  *variants = std::move(read).value();
+  names->clear();
+  for (const MethodVariant& v : *variants) names->push_back(v.name);
+}
+
 // The shipped methods file of scripts/hard_benchmarks.sh parses and holds the methods the
 // breaking-point curves are about.
 TEST(MethodVariantTest, ShippedHardBenchmarkMethodsParse) {
-  const char* source = std::getenv("CPFLOC_SOURCE_DIR");
-  ASSERT_NE(source, nullptr);
-  auto variants = ReadMethodVariants(std::string(source) + "/configs/hard_benchmark_methods.txt");
-  ASSERT_TRUE(variants.ok()) << variants.status().ToString();
+  std::vector<MethodVariant> variants;
   std::vector<std::string> names;
-  for (const MethodVariant& v : *variants) names.push_back(v.name);
+  ASSERT_NO_FATAL_FAILURE(ReadShippedMethods("hard_benchmark_methods.txt", &variants, &names));
   for (const char* wanted : {"full", "without_qsr", "without_pfl", "baseline_voting", "paper_plain",
                              "full_descriptors"}) {
     EXPECT_NE(std::find(names.begin(), names.end(), wanted), names.end()) << wanted;
   }
-  for (const MethodVariant& v : *variants) {
+  for (const MethodVariant& v : variants) {
     if (v.name != "paper_plain") continue;
     auto resolved = ResolveMethodOptions(v, FocalMode::kKnown);
     ASSERT_TRUE(resolved.ok());
@@ -125,19 +135,15 @@ TEST(MethodVariantTest, ShippedHardBenchmarkMethodsParse) {
 // six seeds of each method, so that density_table.py's sum over a method's seeds is a sum over
 // identical configurations.
 TEST(MethodVariantTest, ShippedDensitySweepMethodsParse) {
-  const char* source = std::getenv("CPFLOC_SOURCE_DIR");
-  ASSERT_NE(source, nullptr);
-  auto plain = ReadMethodVariants(std::string(source) + "/configs/density_methods.txt");
-  ASSERT_TRUE(plain.ok()) << plain.status().ToString();
+  std::vector<MethodVariant> variants;
   std::vector<std::string> names;
-  for (const MethodVariant& v : *plain) names.push_back(v.name);
+  ASSERT_NO_FATAL_FAILURE(ReadShippedMethods("density_methods.txt", &variants, &names));
   EXPECT_EQ(names, (std::vector<std::string>{"full", "paper", "full_descriptors"}));
 
-  auto seeds = ReadMethodVariants(std::string(source) + "/configs/density_seed_methods.txt");
-  ASSERT_TRUE(seeds.ok()) << seeds.status().ToString();
-  ASSERT_EQ(seeds->size(), 12u);
+  ASSERT_NO_FATAL_FAILURE(ReadShippedMethods("density_seed_methods.txt", &variants, &names));
+  ASSERT_EQ(variants.size(), 12u);
   std::map<uint64_t, int> seen;
-  for (const MethodVariant& v : *seeds) {
+  for (const MethodVariant& v : variants) {
     auto resolved = ResolveMethodOptions(v, FocalMode::kUnknown);
     ASSERT_TRUE(resolved.ok()) << v.name << ": " << resolved.status().ToString();
     const uint64_t seed = resolved->localizer.pose.ransac_seed;
