@@ -15,7 +15,8 @@ from collections import defaultdict
 
 def main(paths):
     counts = defaultdict(lambda: [0, 0, 0])  # (scene, value, method, focal) -> queries, loc, within
-    model_bytes = {}  # (scene, value, engine) -> bytes
+    model_bytes = {}  # (scene, value, method) -> bytes
+    engines = {}  # method -> engine
     for path in paths:
         with open(path) as f:
             for line in f:
@@ -26,7 +27,8 @@ def main(paths):
                 c[0] += r["num_queries"]
                 c[1] += r["num_localized"]
                 c[2] += r["num_within_025m_2deg"]
-                model_bytes[(r["scene"], value, r["engine"])] = r["model_bytes"]
+                model_bytes[(r["scene"], value, method)] = r["model_bytes"]
+                engines[method] = r["engine"]
     print("| set | per word | method | known focal | unknown focal | model bytes | / full desc. |")
     print("|---|---|---|---|---|---|---|")
     rows = sorted({k[:3] for k in counts})
@@ -35,9 +37,9 @@ def main(paths):
         for focal in ("known", "unknown"):
             c = counts.get((scene, value, method, focal))
             cells.append(f"{c[1]} / {c[2]} of {c[0]}" if c else "-")
-        engine = "full_descriptors" if method == "full_descriptors" else "cpf"
-        own = model_bytes[(scene, value, engine)]
-        base = model_bytes.get((scene, value, "full_descriptors"))
+        own = model_bytes[(scene, value, method)]
+        base = next((b for (s, v, m), b in model_bytes.items()
+                     if (s, v) == (scene, value) and engines[m] == "full_descriptors"), None)
         share = f"{own / base:.3f}" if base else "-"
         print(f"| {scene} | {value:g} | {method} | {cells[0]} | {cells[1]} | {own:,} | {share} |")
     print("\nCells: localized / within (0.25 m, 2 deg) of the queries (summed over seeds).")

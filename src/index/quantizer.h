@@ -90,8 +90,9 @@ struct QuantizerScratch {
 
 class Quantizer {
  public:
-  // Copies the centroids into the kernels' layout (int8: about 450 B per word with the low
-  // values, 175 B for integer centroids, at 100 words per cell; float: about 5 MB at 10k words),
+  // Copies the centroids into the kernels' layout (int8: about 440 B per word with the low
+  // values, 190 B for integer centroids, at 100 words per cell, QuantizerTest.
+  // IntegralCentroidsHoldNoLowValues; float: about 5 MB at 10k words),
   // so the view need not outlive the quantizer. Errors name the inconsistent field of the view.
   static StatusOr<Quantizer> Create(const VocabularyView& vocabulary,
                                     const QuantizerOptions& options = {});

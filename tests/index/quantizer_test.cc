@@ -21,13 +21,14 @@ using testing::DistanceTolerance;
 using testing::ExactSquaredDistance;
 
 // A random vocabulary with uneven cells (sizes 1..20, not multiples of 8).
-TrainedVocabulary RandomVocabulary(uint32_t num_coarse, std::mt19937& rng) {
+// cells_of: every cell has this many words (0: 1-20 at random).
+TrainedVocabulary RandomVocabulary(uint32_t num_coarse, std::mt19937& rng, int cells_of = 0) {
   std::uniform_int_distribution<int> value(0, 255), cell_size(1, 20);
   TrainedVocabulary v;
   v.coarse_word_offsets.push_back(0);
   for (uint32_t c = 0; c < num_coarse; ++c) {
     for (int d = 0; d < 128; ++d) v.coarse_centroids.push_back(static_cast<float>(value(rng)));
-    const int n = cell_size(rng);
+    const int n = cells_of > 0 ? cells_of : cell_size(rng);
     for (int i = 0; i < n * 128; ++i) v.word_centroids.push_back(value(rng) * 0.5f + 30.0f);
     v.coarse_word_offsets.push_back(v.coarse_word_offsets.back() + n);
   }
@@ -400,6 +401,19 @@ TEST(QuantizerTest, IntegralCentroidsHoldNoLowValues) {
     EXPECT_TRUE(std::all_of(row, row + integral_words.group_size(g) * 128,
                             [](int8_t v) { return v == 0; }));
   }
+  // The per-word figures of Quantizer::Create's comment: 100 words per cell, as 10k words have.
+  const TrainedVocabulary full_cells = RandomVocabulary(20, rng, /*cells_of=*/100);
+  const index_internal::Int8Centroids full_float(full_cells.word_centroids,
+                                                 full_cells.coarse_word_offsets);
+  const TrainedVocabulary full_integral = Rounded(full_cells);
+  const index_internal::Int8Centroids full_int(full_integral.word_centroids,
+                                               full_integral.coarse_word_offsets);
+  const double per_word_float = static_cast<double>(full_float.heap_bytes()) / full_cells.num_words;
+  const double per_word_int = static_cast<double>(full_int.heap_bytes()) / full_cells.num_words;
+  std::printf("per word at 100 words per cell: %.0f B with low values, %.0f B integral\n",
+              per_word_float, per_word_int);
+  EXPECT_NEAR(per_word_float, 440, 15);
+  EXPECT_NEAR(per_word_int, 190, 10);
 }
 
 TEST(QuantizerTest, OutOfRangeCentroidsFallBackToFloat) {
